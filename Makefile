@@ -1,0 +1,30 @@
+# Set-up and main jobs. Every target builds its own virtual environment, so
+# `make demo` and `make test` work on a fresh machine with only Python and pip.
+PYTHON ?= python3
+VENV ?= .venv
+BIN := $(VENV)/bin
+OUT ?= results
+
+.PHONY: demo test bench clean
+
+$(BIN)/python:
+	$(PYTHON) -m venv $(VENV)
+	$(BIN)/python -m pip install --quiet --upgrade pip
+
+# The main job: install the package and compute the torques of the shipped example motion.
+demo: $(BIN)/python
+	$(BIN)/python -m pip install --quiet .
+	mkdir -p $(OUT)
+	$(BIN)/rrr-pin torques examples/motion.csv -o $(OUT)/torques.csv
+
+# Install (non-editable, so packaging mistakes fail) with the test extras and run the tests.
+test: $(BIN)/python
+	$(BIN)/python -m pip install --quiet ".[test]"
+	cd tests && ../$(BIN)/python -m pytest -c ../pyproject.toml --rootdir=.. $(PYTEST_ARGS) .
+
+bench: $(BIN)/python
+	$(BIN)/python -m pip install --quiet .
+	$(BIN)/python scripts/bench_dynamics.py
+
+clean:
+	rm -rf $(VENV) build *.egg-info

@@ -1,0 +1,1 @@
+"""Robot description files shipped inside the wheel as ``rrr_pin.models``."""

@@ -1,0 +1,93 @@
+"""Command line: ``rrr-pin torques`` (and later ``run``, ``validate``, ``viz``).
+
+Argument parsing, mapping errors to exit statuses, progress bars; nothing else.
+Exit statuses: 0 success; 1 other rrr_pin error; 2 configuration (and usage);
+3 kinematics (unreachable pose, singularity); 4 infeasible limits; 5 solver failure;
+6 input file; 7 output cannot be written; 8 model (URDF); 130 interrupted.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+import traceback
+from pathlib import Path
+from typing import List, Optional, Sequence
+
+from . import __version__
+from .errors import InputFileError, KinematicsError, RRRError
+
+
+def _progress(iterable, total: int, desc: str):
+    """A tqdm progress bar on a terminal, the bare iterable otherwise."""
+    if not sys.stderr.isatty():
+        return iterable
+    from tqdm import tqdm
+
+    return tqdm(iterable, total=total, desc=desc, unit="step", leave=False)
+
+
+def cmd_torques(args: argparse.Namespace) -> int:
+    """Inverse dynamics of a user-given motion CSV."""
+    from .dynamics import RRRDynamics
+    from .params import load_config
+    from .results import atomic_write_text, csv_text, read_motion_csv, torque_columns
+
+    cfg = load_config(args.config)
+    motion = read_motion_csv(args.motion)
+    dyn = RRRDynamics(cfg.robot)
+    out_rows = []
+    n = len(motion.rows)
+    for k in _progress(range(n), n, "torques"):
+        try:
+            r = dyn.inverse_dynamics(motion.pose[k], motion.twist[k], motion.acc[k],
+                                     motion.s[k], motion.sd[k], motion.sdd[k])
+        except KinematicsError as e:
+            raise InputFileError(str(e), path=str(args.motion), row=k + 1) from e
+        kin = r.kin
+        out_rows.append(list(motion.rows[k]) + [float(v) for v in (*kin.theta, *kin.beta,
+                                                                   *r.tau, *r.f)])
+    atomic_write_text(args.output, csv_text(motion.header + torque_columns(), out_rows))
+    print(f"wrote {args.output} ({n} rows)")
+    return 0
+
+
+def build_parser() -> argparse.ArgumentParser:
+    """The ``rrr-pin`` argument parser."""
+    parser = argparse.ArgumentParser(
+        prog="rrr-pin",
+        description="3-RRR planar parallel manipulator with internal redundancy (Pinocchio).")
+    parser.add_argument("--version", action="version", version=f"rrr-pin {__version__}")
+    parser.add_argument("--debug", action="store_true", help="show tracebacks on errors")
+    sub = parser.add_subparsers(dest="command", metavar="COMMAND")
+    sub.required = True
+
+    p = sub.add_parser("torques", help="inverse dynamics of a motion CSV",
+                       description="Base torques and slider forces for a platform and "
+                                   "slider motion given as CSV (columns x..phidd, "
+                                   "s1..sdd3, t optional).")
+    p.add_argument("motion", type=Path, help="motion CSV")
+    p.add_argument("--config", type=Path, help="TOML configuration (robot table used)")
+    p.add_argument("-o", "--output", type=Path, required=True, help="output CSV")
+    p.set_defaults(func=cmd_torques)
+    return parser
+
+
+def main(argv: Optional[Sequence[str]] = None) -> int:
+    """Entry point of the ``rrr-pin`` console script; returns the exit status."""
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    try:
+        return int(args.func(args) or 0)
+    except RRRError as e:
+        if args.debug:
+            traceback.print_exc()
+        print(f"rrr-pin {args.command}: error: {e}", file=sys.stderr)
+        return e.exit_code
+    except KeyboardInterrupt:
+        print(f"rrr-pin {args.command}: interrupted", file=sys.stderr)
+        return 130
+
+
+if __name__ == "__main__":  # pragma: no cover
+    sys.exit(main())

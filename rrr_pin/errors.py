@@ -1,0 +1,166 @@
+"""Exception hierarchy of rrr_pin.
+
+Every error the package raises on purpose derives from :class:`RRRError`, so a
+caller can catch one type. Subclasses carry the context needed to locate the
+problem (configuration key, file and row, time, leg). Errors from backends
+(Pinocchio, qpsolvers, the TOML parser, CSV parsing) are wrapped with
+``raise ... from e`` so no backend exception type leaks through the API.
+"""
+
+from __future__ import annotations
+
+from typing import Any, Optional
+
+
+class RRRError(Exception):
+    """Root of all rrr_pin errors."""
+
+    #: Exit status used by the command line for this kind of error.
+    exit_code: int = 1
+
+
+class ConfigError(RRRError):
+    """Invalid configuration: unknown key, wrong type or out-of-range value.
+
+    Attributes:
+        key: Dotted name of the offending key (e.g. ``robot.l1``), if known.
+        source: File the configuration came from, if any.
+    """
+
+    exit_code = 2
+
+    def __init__(self, message: str, key: Optional[str] = None, source: Optional[str] = None):
+        self.key = key
+        self.source = source
+        where = ""
+        if source is not None:
+            where += f"{source}: "
+        if key is not None:
+            where += f"{key}: "
+        super().__init__(where + message)
+
+
+class KinematicsError(RRRError):
+    """Base of pose-related failures of the inverse kinematics.
+
+    Attributes:
+        leg: Index of the leg (1-based) concerned, if one.
+        pose: Platform pose (x, y, phi) [m, m, rad] at which it happened.
+        time: Time [s] along a trajectory, when known.
+    """
+
+    exit_code = 3
+
+    def __init__(
+        self,
+        message: str,
+        leg: Optional[int] = None,
+        pose: Optional[Any] = None,
+        time: Optional[float] = None,
+    ):
+        self.leg = leg
+        self.pose = None if pose is None else tuple(float(p) for p in pose)
+        self.time = time
+        self._message = message
+        super().__init__(self._format())
+
+    def _format(self) -> str:
+        parts = []
+        if self.time is not None:
+            parts.append(f"t = {self.time:.6g} s")
+        if self.leg is not None:
+            parts.append(f"leg {self.leg}")
+        if self.pose is not None:
+            x, y, phi = self.pose
+            parts.append(f"pose (x={x:.6g} m, y={y:.6g} m, phi={phi:.6g} rad)")
+        prefix = ", ".join(parts)
+        return f"{prefix}: {self._message}" if prefix else self._message
+
+    def at_time(self, time: float) -> "KinematicsError":
+        """Return a copy of this error that also names the time [s]."""
+        err = type(self)(self._message, leg=self.leg, pose=self.pose, time=time)
+        return err
+
+
+class UnreachablePoseError(KinematicsError):
+    """A platform vertex lies out of reach of its leg (|G_i A_i| > l1 + l2 or < |l1 - l2|)."""
+
+
+class SingularityError(KinematicsError):
+    """Base of singular-configuration errors."""
+
+
+class SerialSingularityError(SingularityError):
+    """A leg is stretched or folded (sin(beta_i - theta_i) close to zero)."""
+
+
+class ParallelSingularityError(SingularityError):
+    """The platform Jacobian is ill conditioned (parallel / type-II singularity)."""
+
+
+class InfeasibleLimitsError(RRRError):
+    """The slider limits cannot be met (e.g. the mass cannot brake before the track end)."""
+
+    exit_code = 4
+
+
+class SolverError(RRRError):
+    """A numerical solver failed.
+
+    Attributes:
+        problem: The problem handed to the solver (e.g. a ``qpsolvers.Problem``), for inspection.
+        solver: Name of the solver.
+        time: Time [s] along the trajectory, when known.
+    """
+
+    exit_code = 5
+
+    def __init__(self, message: str, problem: Any = None, solver: Optional[str] = None,
+                 time: Optional[float] = None):
+        self.problem = problem
+        self.solver = solver
+        self.time = time
+        prefix = []
+        if time is not None:
+            prefix.append(f"t = {time:.6g} s")
+        if solver is not None:
+            prefix.append(f"solver {solver!r}")
+        super().__init__((", ".join(prefix) + ": " if prefix else "") + message)
+
+
+class InputFileError(RRRError):
+    """A malformed input file (motion CSV, ...).
+
+    Attributes:
+        path: The file.
+        row: 1-based data row (header excluded), if the problem is in one row.
+        column: Column name, if one.
+    """
+
+    exit_code = 6
+
+    def __init__(self, message: str, path: Optional[str] = None, row: Optional[int] = None,
+                 column: Optional[str] = None):
+        self.path = path
+        self.row = row
+        self.column = column
+        where = []
+        if path is not None:
+            where.append(str(path))
+        if row is not None:
+            where.append(f"row {row}")
+        if column is not None:
+            where.append(f"column {column!r}")
+        super().__init__((", ".join(where) + ": " if where else "") + message)
+
+
+class OutputError(RRRError):
+    """An output location cannot be written."""
+
+    exit_code = 7
+
+
+class ModelError(RRRError):
+    """The URDF model is malformed or inconsistent (e.g. a bad loop-closure element)."""
+
+    exit_code = 8

@@ -1,0 +1,200 @@
+"""Analytic inverse kinematics of the 3-RRR manipulator, with first and second derivatives.
+
+Conventions (DESIGN.md): theta_i is the angle of G_i -> B_i from +x, beta_i the angle
+of B_i -> A_i from +x, both absolute. A leg's working mode is +1 when the z component of
+(B_i - G_i) x (A_i - G_i) is positive, i.e. the elbow B_i lies to the right of the line
+G_i -> A_i, so ``theta_i = psi_i - w_i * gamma_i`` with psi_i the direction of G_i A_i and
+gamma_i the angle at G_i of the triangle G_i B_i A_i.
+
+Velocities come from differentiating A_i = G_i + l1 e(theta_i) + l2 e(beta_i) once and
+twice and solving the 2x2 system per leg, whose determinant is l1 l2 sin(beta_i - theta_i).
+
+Singularities:
+
+* serial (a leg stretched or folded): ``|sin(beta_i - theta_i)| < SERIAL_TOL``;
+* parallel (type II): the platform Jacobian ``A`` in ``A twist = D thetadot``, with rows
+  ``[u_i^T, u_i x (R a_i)]`` (u_i the unit vector along B_i A_i), loses rank. Its third
+  column is scaled by 1 / platform_radius to make A dimensionless, and the pose is rejected
+  when ``cond(A) > PARALLEL_COND_MAX``.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import NamedTuple, Optional, Sequence
+
+import numpy as np
+
+from .errors import ParallelSingularityError, SerialSingularityError, UnreachablePoseError
+from .params import RobotParams
+
+#: Smallest accepted |sin(beta_i - theta_i)| (about 0.06 degrees from stretched/folded).
+SERIAL_TOL = 1e-3
+#: Largest accepted condition number of the dimensionless platform Jacobian.
+PARALLEL_COND_MAX = 1e4
+
+
+class LegKinematics(NamedTuple):
+    """Inverse kinematics of the three legs at one instant.
+
+    Attributes:
+        theta: Actuated angles theta_i [rad], shape (3,).
+        beta: Distal link angles beta_i [rad], shape (3,).
+        thetad: d theta_i / dt [rad/s].
+        betad: d beta_i / dt [rad/s].
+        thetadd: d^2 theta_i / dt^2 [rad/s^2].
+        betadd: d^2 beta_i / dt^2 [rad/s^2].
+        A: Platform vertices A_i in {O} [m], shape (3, 2).
+        B: Elbows B_i in {O} [m], shape (3, 2).
+    """
+
+    theta: np.ndarray
+    beta: np.ndarray
+    thetad: np.ndarray
+    betad: np.ndarray
+    thetadd: np.ndarray
+    betadd: np.ndarray
+    A: np.ndarray
+    B: np.ndarray
+
+
+def _as3(v: Optional[Sequence[float]], name: str) -> np.ndarray:
+    if v is None:
+        return np.zeros(3)
+    a = np.asarray(v, dtype=float).reshape(-1)
+    if a.shape != (3,):
+        raise ValueError(f"{name} must have 3 components, got shape {a.shape}")
+    return a
+
+
+def platform_vertices(robot: RobotParams, pose: Sequence[float]) -> np.ndarray:
+    """Platform vertices A_i in {O} [m], shape (3, 2), for pose (x, y, phi) [m, m, rad]."""
+    x, y, phi = pose
+    c, s = math.cos(phi), math.sin(phi)
+    a = robot.platform_points
+    return np.column_stack([x + c * a[:, 0] - s * a[:, 1], y + s * a[:, 0] + c * a[:, 1]])
+
+
+def inverse_kinematics(
+    robot: RobotParams,
+    pose: Sequence[float],
+    twist: Optional[Sequence[float]] = None,
+    acc: Optional[Sequence[float]] = None,
+    check_singularity: bool = True,
+) -> LegKinematics:
+    """Joint angles and their rates for a platform pose, twist and acceleration.
+
+    Args:
+        robot: Robot parameters (geometry and working modes).
+        pose: Platform pose (x, y, phi) of the centroid P [m, m, rad].
+        twist: Platform velocity (xd, yd, phid) [m/s, m/s, rad/s]; zero if omitted.
+        acc: Platform acceleration (xdd, ydd, phidd) [m/s^2, m/s^2, rad/s^2]; zero if omitted.
+        check_singularity: Also reject poses near a parallel singularity.
+
+    Returns:
+        The legs' angles, rates and accelerations, and the points A_i, B_i.
+
+    Raises:
+        UnreachablePoseError: |G_i A_i| outside [|l1 - l2|, l1 + l2].
+        SerialSingularityError: a leg stretched or folded (see :data:`SERIAL_TOL`).
+        ParallelSingularityError: platform Jacobian ill conditioned
+            (see :data:`PARALLEL_COND_MAX`).
+    """
+    pose = _as3(pose, "pose")
+    twist = _as3(twist, "twist")
+    acc = _as3(acc, "acc")
+    if not (np.all(np.isfinite(pose)) and np.all(np.isfinite(twist)) and np.all(np.isfinite(acc))):
+        raise UnreachablePoseError("pose, twist or acceleration is not finite", pose=pose)
+    l1, l2 = robot.l1, robot.l2
+    G = robot.base_points
+    phi = pose[2]
+    c, s = math.cos(phi), math.sin(phi)
+    a = robot.platform_points
+    ra = np.column_stack([c * a[:, 0] - s * a[:, 1], s * a[:, 0] + c * a[:, 1]])  # R a_i
+    A = pose[:2] + ra
+    v = A - G
+    d2 = np.einsum("ij,ij->i", v, v)
+    d = np.sqrt(d2)
+    cos_gamma = (l1 * l1 + d2 - l2 * l2) / (2.0 * l1 * np.maximum(d, 1e-300))
+    bad = np.nonzero((np.abs(cos_gamma) > 1.0) | (d == 0.0))[0]
+    if bad.size:
+        i = int(bad[0])
+        raise UnreachablePoseError(
+            f"vertex A{i + 1} is {d[i]:.6g} m from G{i + 1}, outside the reach "
+            f"[{abs(l1 - l2):.6g}, {l1 + l2:.6g}] m", leg=i + 1, pose=pose)
+    wm = np.asarray(robot.working_mode, dtype=float)
+    psi = np.arctan2(v[:, 1], v[:, 0])
+    theta = psi - wm * np.arccos(cos_gamma)
+    B = G + l1 * np.column_stack([np.cos(theta), np.sin(theta)])
+    w = A - B
+    beta = np.arctan2(w[:, 1], w[:, 0])
+    sin_bt = np.sin(beta - theta)
+    sing = np.nonzero(np.abs(sin_bt) < SERIAL_TOL)[0]
+    if sing.size:
+        i = int(sing[0])
+        kind = "stretched" if math.cos(beta[i] - theta[i]) > 0 else "folded"
+        raise SerialSingularityError(
+            f"leg is {kind} (|sin(beta - theta)| = {abs(sin_bt[i]):.3g} < {SERIAL_TOL:g}): "
+            "serial singularity", leg=i + 1, pose=pose)
+    ct, st = np.cos(theta), np.sin(theta)
+    cb, sb = np.cos(beta), np.sin(beta)
+    u = np.column_stack([cb, sb])
+    if check_singularity:
+        Ap = np.column_stack([u, (u[:, 0] * ra[:, 1] - u[:, 1] * ra[:, 0]) / robot.platform_radius])
+        cond = np.linalg.cond(Ap)
+        if not cond <= PARALLEL_COND_MAX:
+            # The leg whose row is closest to the span of the other two names the singularity.
+            res = []
+            for i in range(3):
+                others = np.delete(Ap, i, axis=0)
+                q, _ = np.linalg.qr(others.T)
+                r = Ap[i] - q @ (q.T @ Ap[i])
+                res.append(np.linalg.norm(r) / np.linalg.norm(Ap[i]))
+            i = int(np.argmin(res))
+            raise ParallelSingularityError(
+                f"platform Jacobian condition number {cond:.3g} > {PARALLEL_COND_MAX:g}: "
+                "parallel singularity", leg=i + 1, pose=pose)
+    # Velocity of A_i: pd + phid E R a_i  (E = rotation by +90 deg).
+    Ad = twist[:2] + twist[2] * np.column_stack([-ra[:, 1], ra[:, 0]])
+    # l1 thetad e_perp(theta) + l2 betad e_perp(beta) = Ad; det = l1 l2 sin(beta - theta).
+    det = l1 * l2 * sin_bt
+    thetad = l2 * (cb * Ad[:, 0] + sb * Ad[:, 1]) / det
+    betad = -l1 * (ct * Ad[:, 0] + st * Ad[:, 1]) / det
+    # Acceleration of A_i: pdd + phidd E R a_i - phid^2 R a_i.
+    Add = acc[:2] + acc[2] * np.column_stack([-ra[:, 1], ra[:, 0]]) - twist[2] ** 2 * ra
+    # Move the centripetal terms to the right-hand side.
+    rhs = Add + l1 * (thetad**2)[:, None] * np.column_stack([ct, st]) \
+        + l2 * (betad**2)[:, None] * u
+    thetadd = l2 * (cb * rhs[:, 0] + sb * rhs[:, 1]) / det
+    betadd = -l1 * (ct * rhs[:, 0] + st * rhs[:, 1]) / det
+    return LegKinematics(theta, beta, thetad, betad, thetadd, betadd, A, B)
+
+
+def platform_jacobians(robot: RobotParams, pose: Sequence[float], kin: LegKinematics):
+    """Parallel and serial Jacobians ``A`` and ``D`` with ``A twist = D thetadot``.
+
+    Args:
+        robot: Robot parameters.
+        pose: Platform pose (x, y, phi) [m, m, rad].
+        kin: Inverse kinematics at that pose.
+
+    Returns:
+        ``(A, D)``: A is (3, 3) with rows [u_i^T, u_i x R a_i] [1, 1, m]; D is the diagonal
+        (3, 3) matrix of l1 sin(beta_i - theta_i) [m].
+    """
+    phi = pose[2]
+    c, s = math.cos(phi), math.sin(phi)
+    a = robot.platform_points
+    ra = np.column_stack([c * a[:, 0] - s * a[:, 1], s * a[:, 0] + c * a[:, 1]])
+    u = np.column_stack([np.cos(kin.beta), np.sin(kin.beta)])
+    Amat = np.column_stack([u, u[:, 0] * ra[:, 1] - u[:, 1] * ra[:, 0]])
+    D = np.diag(robot.l1 * np.sin(kin.beta - kin.theta))
+    return Amat, D
+
+
+def jacobian(robot: RobotParams, pose: Sequence[float], kin: Optional[LegKinematics] = None):
+    """Manipulator Jacobian J (3, 3) with thetadot = J twist [rad/m, rad/m, 1]."""
+    if kin is None:
+        kin = inverse_kinematics(robot, pose)
+    Amat, D = platform_jacobians(robot, pose, kin)
+    return np.linalg.solve(D, Amat)

@@ -1,0 +1,327 @@
+"""Parameters: frozen dataclasses with the defaults of DESIGN.md, and TOML loading.
+
+Three tables, ``[robot]``, ``[trajectory]`` and ``[redundancy]``; every key is
+optional. Unknown keys, wrong types and out-of-range values raise
+:class:`~rrr_pin.errors.ConfigError` naming the dotted key.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+import sys
+from dataclasses import dataclass, field, fields
+from pathlib import Path
+from typing import Any, Dict, Mapping, Optional, Tuple, Union
+
+import numpy as np
+
+from .errors import ConfigError
+
+if sys.version_info >= (3, 11):
+    import tomllib
+else:  # pragma: no cover - exercised on Python 3.10 only
+    import tomli as tomllib
+
+#: Directions (deg) of the platform vertices A_i from P at phi = 0, and of G_i from
+#: the base centroid (DESIGN.md).
+VERTEX_ANGLES_DEG = (210.0, -30.0, 90.0)
+
+
+def _positive(key: str, value: float) -> None:
+    if not (isinstance(value, (int, float)) and math.isfinite(value) and value > 0):
+        raise ConfigError(f"must be a finite number > 0, got {value!r}", key=key)
+
+
+def _nonnegative(key: str, value: float) -> None:
+    if not (isinstance(value, (int, float)) and math.isfinite(value) and value >= 0):
+        raise ConfigError(f"must be a finite number >= 0, got {value!r}", key=key)
+
+
+@dataclass(frozen=True)
+class RobotParams:
+    """Geometry and inertia of the 3-RRR manipulator with sliding masses.
+
+    Attributes:
+        base_radius: Radius of the circle through G_1, G_2, G_3 [m].
+        platform_radius: Radius of the circle through A_1, A_2, A_3 [m].
+        l1: Proximal link length |G_i B_i| [m].
+        l2: Distal link length |B_i A_i| [m]; the track spans s in [-l2, l2].
+        m1: Proximal link mass [kg].
+        m2: Distal track mass [kg] (centre of mass at B_i).
+        ms: Sliding point mass [kg]; 0 gives the bare manipulator.
+        me: Platform mass [kg].
+        I1: Proximal link inertia about its centre of mass [kg m^2]; default m1 l1^2 / 12.
+        I2: Distal track inertia about its centre of mass B_i [kg m^2]; default m2 (2 l2)^2 / 12.
+        Ie: Platform inertia about P [kg m^2]; default me platform_radius^2 / 4.
+        working_mode: Per-leg branch sign, +1 when z of (B_i - G_i) x (A_i - G_i) > 0.
+    """
+
+    base_radius: float = 1.0
+    platform_radius: float = 0.25
+    l1: float = 1.0
+    l2: float = 1.0
+    m1: float = 1.0
+    m2: float = 2.0
+    ms: float = 3.0
+    me: float = 0.5
+    I1: Optional[float] = None
+    I2: Optional[float] = None
+    Ie: Optional[float] = None
+    working_mode: Tuple[int, int, int] = (1, 1, 1)
+
+    def __post_init__(self) -> None:
+        for key in ("base_radius", "platform_radius", "l1", "l2", "m1", "m2", "me"):
+            _positive(f"robot.{key}", getattr(self, key))
+        _nonnegative("robot.ms", self.ms)
+        defaults = {
+            "I1": self.m1 * self.l1**2 / 12.0,
+            "I2": self.m2 * (2.0 * self.l2) ** 2 / 12.0,
+            "Ie": self.me * self.platform_radius**2 / 4.0,
+        }
+        for key, default in defaults.items():
+            value = getattr(self, key)
+            if value is None:
+                object.__setattr__(self, key, float(default))
+            else:
+                _positive(f"robot.{key}", value)
+                object.__setattr__(self, key, float(value))
+        wm = self.working_mode
+        if (
+            not isinstance(wm, (tuple, list))
+            or len(wm) != 3
+            or any(isinstance(w, bool) or w not in (1, -1) for w in wm)
+        ):
+            raise ConfigError(f"must be three values each +1 or -1, got {wm!r}",
+                              key="robot.working_mode")
+        object.__setattr__(self, "working_mode", tuple(int(w) for w in wm))
+        if self.platform_radius >= self.base_radius:
+            raise ConfigError(
+                f"must be smaller than robot.base_radius = {self.base_radius}, "
+                f"got {self.platform_radius}", key="robot.platform_radius")
+
+    @property
+    def base_points(self) -> np.ndarray:
+        """G_i in {O} as a (3, 2) array [m]: G1 at the origin, x along G1 G2."""
+        R = self.base_radius
+        h = math.sqrt(3.0) / 2.0
+        return np.array([[0.0, 0.0], [2.0 * h * R, 0.0], [h * R, 1.5 * R]])
+
+    @property
+    def platform_points(self) -> np.ndarray:
+        """A_i in the platform frame {N} as a (3, 2) array [m]."""
+        ang = np.radians(VERTEX_ANGLES_DEG)
+        return self.platform_radius * np.stack([np.cos(ang), np.sin(ang)], axis=1)
+
+    def with_(self, **changes: Any) -> "RobotParams":
+        """Return a copy with some fields replaced (inertias re-defaulted unless given)."""
+        data = {f.name: getattr(self, f.name) for f in fields(self)}
+        for key in ("I1", "I2", "Ie"):
+            if key not in changes and any(k in changes for k in ("m1", "m2", "l1", "l2", "me",
+                                                                   "platform_radius")):
+                data[key] = None
+        data.update(changes)
+        return RobotParams(**data)
+
+
+@dataclass(frozen=True)
+class TrajectoryParams:
+    """The rounded-square reference trajectory of the paper (DESIGN.md).
+
+    Attributes:
+        start: Start and stop point p1 (x, y) [m].
+        side: Square side [m].
+        corner_radius: Corner radius [m].
+        speed: Cruise speed [m/s].
+        ramp_time: Time to reach the cruise speed from rest, and to stop [s].
+        ramp: Speed ramp shape, ``"linear"`` or ``"quintic"``.
+        direction: ``"ccw"`` (corners turned to the left) or ``"cw"``.
+        dt: Time step [s].
+    """
+
+    start: Tuple[float, float] = (1.0, 0.4)
+    side: float = 0.17
+    corner_radius: float = 0.025
+    speed: float = 0.2
+    ramp_time: float = 0.2
+    ramp: str = "linear"
+    direction: str = "ccw"
+    dt: float = 0.005
+
+    def __post_init__(self) -> None:
+        st = self.start
+        if (
+            not isinstance(st, (tuple, list))
+            or len(st) != 2
+            or not all(isinstance(v, (int, float)) and not isinstance(v, bool)
+                       and math.isfinite(v) for v in st)
+        ):
+            raise ConfigError(f"must be two finite numbers [x, y], got {st!r}",
+                              key="trajectory.start")
+        object.__setattr__(self, "start", (float(st[0]), float(st[1])))
+        for key in ("side", "speed", "ramp_time", "dt"):
+            _positive(f"trajectory.{key}", getattr(self, key))
+        _positive("trajectory.corner_radius", self.corner_radius)
+        if self.ramp not in ("linear", "quintic"):
+            raise ConfigError(f"must be 'linear' or 'quintic', got {self.ramp!r}",
+                              key="trajectory.ramp")
+        if self.direction not in ("ccw", "cw"):
+            raise ConfigError(f"must be 'ccw' or 'cw', got {self.direction!r}",
+                              key="trajectory.direction")
+        if 2.0 * self.corner_radius > self.side:
+            raise ConfigError(
+                f"{self.corner_radius} m does not fit a side of {self.side} m "
+                f"(needs 2 r <= side)", key="trajectory.corner_radius")
+
+
+@dataclass(frozen=True)
+class RedundancyParams:
+    """Redundancy resolution settings (DESIGN.md, paper equations 21-24).
+
+    Attributes:
+        lambda_: Torque ratio target lambda in [0, 1] (TOML key ``lambda``).
+        sdot_max: Slider speed limit [m/s].
+        sddot_max: Slider acceleration limit [m/s^2].
+        baseline: ``"none"`` (no sliding mass) or ``"locked"`` (mass held at s = 0).
+        method: ``"qp"`` (default), ``"slsqp"`` (the paper's) or ``"global"``.
+        solver: qpsolvers solver name.
+        force_weight: Weight of the squared slider forces [(N m)^2 / N^2].
+    """
+
+    lambda_: float = 0.5
+    sdot_max: float = 1.0
+    sddot_max: float = 8.0
+    baseline: str = "none"
+    method: str = "qp"
+    solver: str = "daqp"
+    force_weight: float = 0.0
+
+    def __post_init__(self) -> None:
+        lam = self.lambda_
+        if not (isinstance(lam, (int, float)) and not isinstance(lam, bool)
+                and math.isfinite(lam) and 0.0 <= lam <= 1.0):
+            raise ConfigError(f"must be a number in [0, 1], got {lam!r}", key="redundancy.lambda")
+        _positive("redundancy.sdot_max", self.sdot_max)
+        _positive("redundancy.sddot_max", self.sddot_max)
+        _nonnegative("redundancy.force_weight", self.force_weight)
+        if self.baseline not in ("none", "locked"):
+            raise ConfigError(f"must be 'none' or 'locked', got {self.baseline!r}",
+                              key="redundancy.baseline")
+        if self.method not in ("qp", "slsqp", "global"):
+            raise ConfigError(f"must be 'qp', 'slsqp' or 'global', got {self.method!r}",
+                              key="redundancy.method")
+        if not isinstance(self.solver, str) or not self.solver:
+            raise ConfigError(f"must be a solver name, got {self.solver!r}",
+                              key="redundancy.solver")
+
+
+@dataclass(frozen=True)
+class Config:
+    """A whole configuration: robot, trajectory and redundancy settings."""
+
+    robot: RobotParams = field(default_factory=RobotParams)
+    trajectory: TrajectoryParams = field(default_factory=TrajectoryParams)
+    redundancy: RedundancyParams = field(default_factory=RedundancyParams)
+
+    def to_dict(self) -> Dict[str, Dict[str, Any]]:
+        """Plain dictionary with the TOML key names (``lambda``, not ``lambda_``)."""
+        out: Dict[str, Dict[str, Any]] = {}
+        for name in ("robot", "trajectory", "redundancy"):
+            table = dataclasses.asdict(getattr(self, name))
+            if name == "redundancy":
+                table["lambda"] = table.pop("lambda_")
+            out[name] = {k: list(v) if isinstance(v, tuple) else v for k, v in table.items()}
+        return out
+
+
+_TABLES = {"robot": RobotParams, "trajectory": TrajectoryParams, "redundancy": RedundancyParams}
+_RENAMES = {("redundancy", "lambda"): "lambda_"}
+
+# Expected TOML type per key: numbers accept int or float; tuples accept arrays.
+_NUMBER = (int, float)
+
+
+def _expected_type(cls: type, name: str) -> Any:
+    default = cls.__dataclass_fields__[name].default
+    if isinstance(default, str):
+        return str
+    if isinstance(default, tuple):
+        return list
+    return _NUMBER
+
+
+def config_from_dict(data: Mapping[str, Any], source: Optional[str] = None) -> Config:
+    """Build a :class:`Config` from a mapping shaped like the TOML file.
+
+    Args:
+        data: ``{"robot": {...}, "trajectory": {...}, "redundancy": {...}}``; all optional.
+        source: File name to mention in errors.
+
+    Raises:
+        ConfigError: Unknown table or key, wrong type, out-of-range value.
+    """
+    if not isinstance(data, Mapping):
+        raise ConfigError("configuration must be a table", source=source)
+    parts: Dict[str, Any] = {}
+    for table, value in data.items():
+        if table not in _TABLES:
+            raise ConfigError(f"unknown table (expected one of {sorted(_TABLES)})",
+                              key=str(table), source=source)
+        if not isinstance(value, Mapping):
+            raise ConfigError("must be a table", key=table, source=source)
+        cls = _TABLES[table]
+        kwargs: Dict[str, Any] = {}
+        for key, v in value.items():
+            name = _RENAMES.get((table, key), key)
+            if name not in cls.__dataclass_fields__ or name.endswith("_") and key == name:
+                known = sorted({_RENAMES.get((table, f), f) for f in cls.__dataclass_fields__}
+                               | ({"lambda"} if table == "redundancy" else set()))
+                known = [k for k in known if k != "lambda_"]
+                raise ConfigError(f"unknown key (known: {', '.join(known)})",
+                                  key=f"{table}.{key}", source=source)
+            expected = _expected_type(cls, name)
+            if expected is _NUMBER:
+                if v is not None and (isinstance(v, bool) or not isinstance(v, _NUMBER)):
+                    raise ConfigError(f"must be a number, got {type(v).__name__} {v!r}",
+                                      key=f"{table}.{key}", source=source)
+            elif expected is str:
+                if not isinstance(v, str):
+                    raise ConfigError(f"must be a string, got {type(v).__name__} {v!r}",
+                                      key=f"{table}.{key}", source=source)
+            elif expected is list:
+                if not isinstance(v, (list, tuple)):
+                    raise ConfigError(f"must be an array, got {type(v).__name__} {v!r}",
+                                      key=f"{table}.{key}", source=source)
+                v = tuple(v)
+            kwargs[name] = v
+        try:
+            parts[table] = cls(**kwargs)
+        except ConfigError as e:
+            raise ConfigError(str(e).split(": ", 1)[-1] if e.key else str(e),
+                              key=e.key, source=source) from None
+    return Config(**parts)
+
+
+def load_config(path: Optional[Union[str, Path]] = None) -> Config:
+    """Load a configuration TOML file; ``None`` gives the defaults.
+
+    Args:
+        path: Path of the TOML file.
+
+    Raises:
+        ConfigError: Missing or unreadable file, malformed TOML, bad key or value.
+    """
+    if path is None:
+        return Config()
+    p = Path(path)
+    try:
+        text = p.read_text(encoding="utf-8")
+    except FileNotFoundError as e:
+        raise ConfigError("configuration file not found", source=str(p)) from e
+    except (OSError, UnicodeDecodeError) as e:
+        raise ConfigError(f"cannot read configuration file ({e})", source=str(p)) from e
+    try:
+        data = tomllib.loads(text)
+    except tomllib.TOMLDecodeError as e:
+        raise ConfigError(f"malformed TOML: {e}", source=str(p)) from e
+    return config_from_dict(data, source=str(p))

@@ -1,0 +1,921 @@
+"""Reference trajectories of the platform: paths, speed profiles and phases.
+
+Three layers, all numpy and all exact (closed-form, no numerical differentiation):
+
+* **Path** -- a planar curve parametrised by its arc length ``u`` [m]. It is a chain of
+  :class:`Segment` (straight line) and :class:`Arc` (circular arc) pieces; for arc-length
+  parametrisation ``p'(u)`` is the unit tangent and ``p''(u)`` the curvature vector
+  (pointing to the centre of curvature, magnitude 1 / radius).
+* **Speed profile** -- :class:`SpeedProfile` gives ``u(t)``, ``udot(t)``, ``uddot(t)``:
+  a ramp from rest to the cruise speed over ``ramp_time``, cruise, and a symmetric ramp
+  to rest that ends exactly at ``u = L``. The ramp is ``"linear"`` (constant
+  acceleration) or ``"quintic"`` (speed on a 3-4-5 "smootherstep" polynomial in time,
+  zero acceleration at both ends of the ramp).
+* **Trajectory** -- :class:`Trajectory` combines both by the chain rule
+  (``v = p' udot``, ``a = p'' udot^2 + p' uddot``), keeps the orientation constant
+  (``phi`` = 0 by default) and labels each instant with a phase (see :data:`PHASES`).
+
+The paper's reference trajectory (DESIGN.md, "The paper's reference trajectory") is
+:func:`rounded_square`; :func:`from_params` builds the whole :class:`Trajectory` from
+:class:`~rrr_pin.params.TrajectoryParams`.
+
+Rounded-square layout (``direction = "ccw"``, default numbers in parentheses): with
+``p1 = start`` (1, 0.4), ``r = corner_radius`` (0.025), ``d = speed * ramp_time / 2``
+(0.02, the ramp distance) and ``a = side`` (0.17), the sharp-cornered square is
+``[x1 - a, x1] x [y1 - d - r, y1 - d - r + a]`` ((0.83, 1.0) x (0.355, 0.525)), i.e. p1
+lies on its right side, ``d`` above the exit of the bottom-right corner arc. The path
+runs: up the right side from p1 to the top-right corner (``a - 2r - d``), the top side
+right to left, the left side downwards, the bottom side left to right (each ``a - 2r``),
+with the four corner arcs turned to the left in between (top-right, top-left,
+bottom-left, bottom-right), then the last ``d`` up the right side back to p1. So the
+speed ramp-down starts exactly at the exit of the last corner and ends at p1.
+``direction = "cw"`` is the mirror image about the vertical line ``x = x1`` (first
+motion still along +y, corners turned to the right). Length ``4 (a - 2r) + 2 pi r``
+(0.48 + 0.05 pi = 0.6371 m), duration ``L / speed + ramp_time`` (3.3854 s).
+
+Errors: invalid geometry or parameters raise :class:`~rrr_pin.errors.ConfigError`;
+evaluating a path outside ``[0, L]`` or at a non-finite time raises ``ValueError``
+(a programming error of the caller, not a user error).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from typing import ClassVar, List, NamedTuple, Optional, Sequence, Tuple, Union
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from .errors import ConfigError
+from .params import TrajectoryParams
+
+__all__ = [
+    "PHASES",
+    "RAMP_SHAPES",
+    "Segment",
+    "Arc",
+    "Piece",
+    "PathPoint",
+    "Path",
+    "rounded_square",
+    "polygon",
+    "circle",
+    "ProfilePoint",
+    "SpeedProfile",
+    "TrajectoryPoint",
+    "TrajectorySamples",
+    "Trajectory",
+    "from_params",
+]
+
+FloatArray = NDArray[np.float64]
+
+#: Phase labels of :meth:`Trajectory.phase`: ``"ramp"`` while the speed ramps up or down,
+#: ``"corner"`` on an arc outside the ramps, ``"cruise"`` on a straight at constant speed,
+#: ``"rest"`` before t = 0 and after the end of the motion.
+PHASES: Tuple[str, ...] = ("ramp", "corner", "cruise", "rest")
+
+#: Speed ramp shapes accepted by :class:`SpeedProfile`.
+RAMP_SHAPES: Tuple[str, ...] = ("linear", "quintic")
+
+#: Default tolerance on the gap between consecutive path pieces [m].
+JOIN_TOL = 1e-9
+
+
+def _vec2(value: ArrayLike, name: str) -> Tuple[float, float]:
+    """Convert a 2-vector to a tuple of finite floats, raising ConfigError otherwise."""
+    arr = np.asarray(value, dtype=float)
+    if arr.shape != (2,) or not np.all(np.isfinite(arr)):
+        raise ConfigError(f"{name} must be two finite numbers (x, y), got {value!r}")
+    return (float(arr[0]), float(arr[1]))
+
+
+def _local_u(u: ArrayLike, length: float, tol: float) -> FloatArray:
+    """Check that arc lengths lie in [0, length] (to ``tol``) and clip them into it."""
+    arr = np.asarray(u, dtype=float)
+    if not np.all(np.isfinite(arr)):
+        raise ValueError("arc length u must be finite")
+    if arr.size and (arr.min() < -tol or arr.max() > length + tol):
+        raise ValueError(
+            f"arc length u outside [0, {length!r}] m: range [{arr.min()!r}, {arr.max()!r}]")
+    return np.clip(arr, 0.0, length)
+
+
+# --------------------------------------------------------------------------- path pieces
+
+
+@dataclass(frozen=True)
+class Segment:
+    """Straight line from ``start`` to ``end``, parametrised by arc length.
+
+    Attributes:
+        start: First point (x, y) [m].
+        end: Last point (x, y) [m]; must differ from ``start``.
+    """
+
+    start: Tuple[float, float]
+    end: Tuple[float, float]
+
+    kind: ClassVar[str] = "segment"
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "start", _vec2(self.start, "Segment.start"))
+        object.__setattr__(self, "end", _vec2(self.end, "Segment.end"))
+        if self.length <= 0.0:
+            raise ConfigError(f"Segment has zero length (start = end = {self.start})")
+
+    @property
+    def length(self) -> float:
+        """Length of the segment [m]."""
+        return math.hypot(self.end[0] - self.start[0], self.end[1] - self.start[1])
+
+    @property
+    def tangent(self) -> FloatArray:
+        """Constant unit tangent (2,) [-]."""
+        return (np.asarray(self.end) - np.asarray(self.start)) / self.length
+
+    def evaluate(self, u: ArrayLike) -> Tuple[FloatArray, FloatArray, FloatArray]:
+        """Position, unit tangent and curvature vector at arc length ``u``.
+
+        Args:
+            u: Arc length from ``start``, scalar or array, in [0, length] [m].
+
+        Returns:
+            ``(p, dp/du, d2p/du2)``, each of shape ``u.shape + (2,)`` [m, -, 1/m].
+        """
+        s = _local_u(u, self.length, JOIN_TOL)[..., None] / self.length
+        a = np.asarray(self.start)
+        b = np.asarray(self.end)
+        p = (1.0 - s) * a + s * b  # exact at both ends
+        dp = np.broadcast_to(self.tangent, p.shape).copy()
+        return p, dp, np.zeros_like(p)
+
+    def point(self, u: float) -> FloatArray:
+        """Position (2,) at arc length ``u`` [m]."""
+        return self.evaluate(u)[0]
+
+
+@dataclass(frozen=True)
+class Arc:
+    """Circular arc, parametrised by arc length.
+
+    The point at arc length ``u`` is ``center + radius (cos a, sin a)`` with
+    ``a = start_angle + sign(sweep) u / radius``.
+
+    Attributes:
+        center: Centre (x, y) [m].
+        radius: Radius, > 0 [m].
+        start_angle: Polar angle of the first point seen from the centre [rad].
+        sweep: Signed swept angle [rad], > 0 counter-clockwise (turning left), < 0
+            clockwise; 0 < |sweep| <= 2 pi.
+    """
+
+    center: Tuple[float, float]
+    radius: float
+    start_angle: float
+    sweep: float
+
+    kind: ClassVar[str] = "arc"
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "center", _vec2(self.center, "Arc.center"))
+        for name in ("radius", "start_angle", "sweep"):
+            value = getattr(self, name)
+            if not (isinstance(value, (int, float, np.floating)) and math.isfinite(value)):
+                raise ConfigError(f"Arc.{name} must be a finite number, got {value!r}")
+            object.__setattr__(self, name, float(value))
+        if self.radius <= 0.0:
+            raise ConfigError(f"Arc.radius must be > 0, got {self.radius!r}")
+        if not 0.0 < abs(self.sweep) <= 2.0 * math.pi * (1.0 + 1e-12):
+            raise ConfigError(f"Arc.sweep must satisfy 0 < |sweep| <= 2 pi, got {self.sweep!r}")
+
+    @property
+    def length(self) -> float:
+        """Arc length radius |sweep| [m]."""
+        return self.radius * abs(self.sweep)
+
+    @property
+    def direction(self) -> float:
+        """+1 for a counter-clockwise (left-turning) arc, -1 for a clockwise one."""
+        return 1.0 if self.sweep > 0 else -1.0
+
+    @property
+    def start(self) -> Tuple[float, float]:
+        """First point (x, y) [m]."""
+        p = self.point(0.0)
+        return (float(p[0]), float(p[1]))
+
+    @property
+    def end(self) -> Tuple[float, float]:
+        """Last point (x, y) [m]."""
+        p = self.point(self.length)
+        return (float(p[0]), float(p[1]))
+
+    def evaluate(self, u: ArrayLike) -> Tuple[FloatArray, FloatArray, FloatArray]:
+        """Position, unit tangent and curvature vector at arc length ``u``.
+
+        Args:
+            u: Arc length from the first point, scalar or array, in [0, length] [m].
+
+        Returns:
+            ``(p, dp/du, d2p/du2)``, each of shape ``u.shape + (2,)`` [m, -, 1/m];
+            ``d2p/du2`` points to the centre with magnitude 1 / radius.
+        """
+        uu = _local_u(u, self.length, JOIN_TOL)
+        ang = self.start_angle + self.direction * uu / self.radius
+        radial = np.stack([np.cos(ang), np.sin(ang)], axis=-1)
+        tangent = self.direction * np.stack([-np.sin(ang), np.cos(ang)], axis=-1)
+        p = np.asarray(self.center) + self.radius * radial
+        return p, tangent, -radial / self.radius
+
+    def point(self, u: float) -> FloatArray:
+        """Position (2,) at arc length ``u`` [m]."""
+        return self.evaluate(u)[0]
+
+
+Piece = Union[Segment, Arc]
+
+
+class PathPoint(NamedTuple):
+    """Path derivatives with respect to arc length.
+
+    Attributes:
+        p: Position [m], shape ``(..., 2)``.
+        dp: dp/du, the unit tangent [-], shape ``(..., 2)``.
+        ddp: d2p/du2, the curvature vector [1/m], shape ``(..., 2)``.
+    """
+
+    p: FloatArray
+    dp: FloatArray
+    ddp: FloatArray
+
+
+@dataclass(frozen=True)
+class Path:
+    """Consecutive path pieces parametrised by the total arc length u in [0, length].
+
+    Piece ``i`` covers ``[breaks[i], breaks[i+1])`` (the last one also its end point
+    ``u = length``), so at a join the derivatives are those of the following piece.
+
+    Attributes:
+        pieces: The pieces in order; each one must start where the previous one ends.
+        tol: Largest accepted gap at a join [m].
+
+    Raises:
+        ConfigError: No pieces, or a gap larger than ``tol`` between consecutive pieces.
+    """
+
+    pieces: Tuple[Piece, ...]
+    tol: float = JOIN_TOL
+    breaks: FloatArray = field(init=False, repr=False, compare=False)
+
+    def __post_init__(self) -> None:
+        pieces = tuple(self.pieces)
+        if not pieces:
+            raise ConfigError("a path needs at least one piece")
+        for i, piece in enumerate(pieces):
+            if not isinstance(piece, (Segment, Arc)):
+                raise ConfigError(f"path piece {i} is not a Segment or an Arc: {piece!r}")
+        for i in range(len(pieces) - 1):
+            gap = math.dist(pieces[i].end, pieces[i + 1].start)
+            if gap > self.tol:
+                raise ConfigError(
+                    f"path is discontinuous between pieces {i} and {i + 1}: "
+                    f"{pieces[i].kind} ends at {pieces[i].end}, {pieces[i + 1].kind} starts "
+                    f"at {pieces[i + 1].start} (gap {gap:.3g} m > {self.tol:.3g} m)")
+        object.__setattr__(self, "pieces", pieces)
+        breaks = np.concatenate([[0.0], np.cumsum([pc.length for pc in pieces])])
+        breaks.setflags(write=False)
+        object.__setattr__(self, "breaks", breaks)
+
+    @property
+    def length(self) -> float:
+        """Total arc length L [m]."""
+        return float(self.breaks[-1])
+
+    @property
+    def start(self) -> Tuple[float, float]:
+        """First point (x, y) [m]."""
+        return self.pieces[0].start
+
+    @property
+    def end(self) -> Tuple[float, float]:
+        """Last point (x, y) [m]."""
+        return self.pieces[-1].end
+
+    @property
+    def is_closed(self) -> bool:
+        """Whether the last point coincides with the first one (to ``tol``)."""
+        return math.dist(self.start, self.end) <= self.tol
+
+    @property
+    def kinds(self) -> Tuple[str, ...]:
+        """Kind of every piece, ``"segment"`` or ``"arc"``."""
+        return tuple(pc.kind for pc in self.pieces)
+
+    def piece_index(self, u: ArrayLike) -> NDArray[np.int_]:
+        """Index of the piece that owns arc length ``u`` (vectorised).
+
+        Args:
+            u: Arc length in [0, length] [m].
+
+        Returns:
+            Integer array of the shape of ``u``.
+        """
+        uu = _local_u(u, self.length, self.tol)
+        idx = np.searchsorted(self.breaks, uu, side="right") - 1
+        return np.clip(idx, 0, len(self.pieces) - 1)
+
+    def kind_at(self, u: float) -> str:
+        """Kind, ``"segment"`` or ``"arc"``, of the piece at arc length ``u`` [m]."""
+        return self.pieces[int(self.piece_index(u))].kind
+
+    def is_arc(self, u: ArrayLike) -> NDArray[np.bool_]:
+        """Boolean array, True where ``u`` [m] lies on an arc (vectorised)."""
+        arcs = np.array([pc.kind == "arc" for pc in self.pieces])
+        return arcs[self.piece_index(u)]
+
+    def evaluate(self, u: ArrayLike) -> PathPoint:
+        """Position and its first two arc-length derivatives (vectorised).
+
+        Args:
+            u: Arc length, scalar or array, in [0, length] [m] (tolerance ``tol``).
+
+        Returns:
+            :class:`PathPoint` ``(p, dp/du, d2p/du2)``, each of shape ``u.shape + (2,)``
+            [m, -, 1/m].
+
+        Raises:
+            ValueError: ``u`` is not finite or outside [0, length].
+        """
+        uu = _local_u(u, self.length, self.tol)
+        flat = uu.ravel()
+        idx = self.piece_index(flat)
+        p = np.empty((flat.size, 2))
+        dp = np.empty((flat.size, 2))
+        ddp = np.empty((flat.size, 2))
+        for i in np.unique(idx):
+            mask = idx == i
+            piece = self.pieces[int(i)]
+            local = np.clip(flat[mask] - self.breaks[i], 0.0, piece.length)
+            p[mask], dp[mask], ddp[mask] = piece.evaluate(local)
+        shape = uu.shape + (2,)
+        return PathPoint(p.reshape(shape), dp.reshape(shape), ddp.reshape(shape))
+
+
+# ------------------------------------------------------------------------ constructors
+
+
+def _unit(v: FloatArray) -> FloatArray:
+    return v / np.linalg.norm(v)
+
+
+def _cross(a: FloatArray, b: FloatArray) -> float:
+    return float(a[0] * b[1] - a[1] * b[0])
+
+
+def polygon(corners: ArrayLike, corner_radius: float, start_offset: float = 0.0,
+            tol: float = JOIN_TOL) -> Path:
+    """Closed polygon whose corners are rounded with circular arcs.
+
+    Corner ``i`` is the sharp vertex ``corners[i]``; its arc is tangent to both sides
+    that meet there. The path starts on the first side (from ``corners[0]`` to
+    ``corners[1]``), ``start_offset`` after the exit of the arc of corner 0, runs through
+    the corners 1, 2, ..., n-1, 0 in order and ends at its start point (a closed path;
+    the first and last pieces are the two parts of the first side). With
+    ``start_offset = 0`` the path starts exactly at the exit of corner 0's arc.
+    Collinear corners (no turn) get no arc.
+
+    Args:
+        corners: Sharp vertices, shape (n, 2) with n >= 3 [m].
+        corner_radius: Radius of every corner arc, > 0 [m].
+        start_offset: Distance of the start point from the exit of corner 0's arc along
+            the first side, in [0, straight length of the first side] [m].
+        tol: Join tolerance of the returned :class:`Path` [m].
+
+    Returns:
+        The closed :class:`Path`.
+
+    Raises:
+        ConfigError: Fewer than 3 corners, repeated consecutive corners, a U-turn, arcs
+            that do not fit on a side, or ``start_offset`` out of range.
+    """
+    pts = np.asarray(corners, dtype=float)
+    if pts.ndim != 2 or pts.shape[1] != 2 or pts.shape[0] < 3 or not np.all(np.isfinite(pts)):
+        raise ConfigError(f"polygon needs an (n, 2) array of n >= 3 finite corners, "
+                          f"got shape {pts.shape}")
+    r = float(corner_radius)
+    if not (math.isfinite(r) and r > 0.0):
+        raise ConfigError(f"polygon corner radius must be > 0, got {corner_radius!r}")
+    n = len(pts)
+    sides = np.roll(pts, -1, axis=0) - pts  # side i: corner i -> corner i+1
+    side_len = np.linalg.norm(sides, axis=1)
+    if np.any(side_len <= 0.0):
+        raise ConfigError("polygon has two consecutive equal corners")
+    e = sides / side_len[:, None]
+    # Corner i turns from side i-1 into side i.
+    turn = np.empty(n)
+    for i in range(n):
+        e_in, e_out = e[i - 1], e[i]
+        turn[i] = math.atan2(_cross(e_in, e_out), float(np.dot(e_in, e_out)))
+        if abs(abs(turn[i]) - math.pi) < 1e-12:
+            raise ConfigError(f"polygon reverses direction at corner {i}")
+    trim = r * np.tan(np.abs(turn) / 2.0)  # tangent length of each corner arc
+    straight = side_len - trim - np.roll(trim, -1)  # straight part of side i
+    for i in range(n):
+        if straight[i] < -tol:
+            raise ConfigError(
+                f"corner radius {r} m does not fit on polygon side {i} "
+                f"(length {side_len[i]:.6g} m, needs {trim[i] + trim[(i + 1) % n]:.6g} m)")
+    straight = np.maximum(straight, 0.0)
+    off = float(start_offset)
+    if not (math.isfinite(off) and 0.0 <= off <= straight[0] + tol):
+        raise ConfigError(f"polygon start_offset must lie in [0, {straight[0]:.6g}] m, "
+                          f"got {start_offset!r}")
+    off = min(off, straight[0])
+
+    def entry(i: int) -> FloatArray:
+        return pts[i] - e[i - 1] * trim[i]
+
+    def exit_(i: int) -> FloatArray:
+        return pts[i] + e[i] * trim[i]
+
+    def corner_arc(i: int) -> Optional[Arc]:
+        if trim[i] == 0.0 or turn[i] == 0.0:
+            return None
+        left = np.array([-e[i - 1][1], e[i - 1][0]])
+        center = entry(i) + math.copysign(r, turn[i]) * left
+        rel = entry(i) - center
+        a0 = math.atan2(float(rel[1]), float(rel[0]))
+        return Arc(tuple(center), r, a0, float(turn[i]))
+
+    start = exit_(0) + e[0] * off
+    start_t = (float(start[0]), float(start[1]))
+    pieces: List[Piece] = []
+
+    def add_segment(a: Sequence[float], b: Sequence[float]) -> None:
+        if math.dist(a, b) > tol:
+            pieces.append(Segment(tuple(a), tuple(b)))
+
+    add_segment(start_t, entry(1))
+    for k in range(1, n + 1):
+        i = k % n
+        arc = corner_arc(i)
+        if arc is not None:
+            pieces.append(arc)
+        if i != 0:
+            add_segment(exit_(i), entry((i + 1) % n))
+    add_segment(exit_(0), start_t)
+    return Path(tuple(pieces), tol=tol)
+
+
+def rounded_square(params: TrajectoryParams) -> Path:
+    """The paper's reference path: a square with rounded corners through p1.
+
+    Layout (module docstring): p1 = ``params.start`` lies on the first side, the ramp
+    distance ``d = speed ramp_time / 2`` after the exit of the last corner arc; first
+    motion along +y; corners turned left for ``direction = "ccw"``, right for ``"cw"``
+    (the mirror image about the vertical through p1). The side is ``params.side``
+    (the sharp-cornered square), each straight part ``side - 2 corner_radius`` long.
+    Both ramp shapes cover the same distance d (average speed half the cruise speed).
+
+    Args:
+        params: Trajectory parameters (start, side, corner_radius, speed, ramp_time,
+            direction are used).
+
+    Returns:
+        The closed :class:`Path`, of length ``4 (side - 2 r) + 2 pi r`` [m].
+
+    Raises:
+        ConfigError: The ramp distance does not fit on the straight part of a side
+            (``d > side - 2 r``), naming ``trajectory.side``.
+    """
+    x1, y1 = params.start
+    a = params.side
+    r = params.corner_radius
+    d = params.speed * params.ramp_time / 2.0
+    straight = a - 2.0 * r
+    if d > straight + JOIN_TOL:
+        raise ConfigError(
+            f"{a} m leaves a straight part of {straight:.6g} m per side (side - 2 "
+            f"corner_radius), shorter than the ramp distance speed * ramp_time / 2 = "
+            f"{d:.6g} m; increase trajectory.side or reduce trajectory.corner_radius, "
+            f"trajectory.speed or trajectory.ramp_time", key="trajectory.side")
+    s = 1.0 if params.direction == "ccw" else -1.0  # -1 mirrors x about x = x1
+    y0 = y1 - d - r  # bottom side
+    corners = np.array([
+        [x1, y0],              # corner 0: the last one, before p1
+        [x1, y0 + a],          # first corner
+        [x1 - s * a, y0 + a],
+        [x1 - s * a, y0],
+    ])
+    return polygon(corners, r, start_offset=min(d, max(straight, 0.0)))
+
+
+def circle(center: ArrayLike, radius: float, start_angle: float = 0.0,
+           direction: str = "ccw") -> Path:
+    """A full circle as a one-arc path.
+
+    Args:
+        center: Centre (x, y) [m].
+        radius: Radius, > 0 [m].
+        start_angle: Polar angle of the start (and end) point seen from the centre [rad].
+        direction: ``"ccw"`` (counter-clockwise) or ``"cw"``.
+
+    Returns:
+        The closed :class:`Path`, of length 2 pi radius [m].
+
+    Raises:
+        ConfigError: Bad radius or direction.
+    """
+    if direction not in ("ccw", "cw"):
+        raise ConfigError(f"circle direction must be 'ccw' or 'cw', got {direction!r}")
+    sweep = 2.0 * math.pi if direction == "ccw" else -2.0 * math.pi
+    return Path((Arc(_vec2(center, "circle center"), radius, start_angle, sweep),))
+
+
+# ----------------------------------------------------------------------- speed profile
+
+
+def _ramp_shape(shape: str, x: FloatArray) -> Tuple[FloatArray, FloatArray, FloatArray]:
+    """Normalised ramp: integral I(x), speed S(x), slope S'(x) for x in [0, 1].
+
+    S(0) = 0, S(1) = 1 and I(1) = 1/2 for both shapes.
+    """
+    if shape == "linear":
+        return 0.5 * x**2, x, np.ones_like(x)
+    # quintic 3-4-5 smootherstep S = 10 x^3 - 15 x^4 + 6 x^5
+    x2 = x * x
+    integral = x2 * x2 * (2.5 - 3.0 * x + x2)
+    speed = x2 * x * (10.0 - 15.0 * x + 6.0 * x2)
+    slope = 30.0 * x2 * (1.0 - x) ** 2
+    return integral, speed, slope
+
+
+class ProfilePoint(NamedTuple):
+    """Arc length along the path and its time derivatives.
+
+    Attributes:
+        u: Arc length [m].
+        udot: Path speed [m/s].
+        uddot: Path (tangential) acceleration [m/s^2].
+    """
+
+    u: FloatArray
+    udot: FloatArray
+    uddot: FloatArray
+
+
+@dataclass(frozen=True)
+class SpeedProfile:
+    """Rest -> ramp up -> cruise -> ramp down -> rest along a path of length L.
+
+    Over ``[0, ramp_time]`` the speed rises from 0 to ``speed``; it stays there until
+    ``T - ramp_time`` and falls back to 0 at ``T = L / speed + ramp_time``, where
+    ``u = L`` exactly. Each ramp covers the distance ``speed ramp_time / 2``. For
+    ``t < 0`` the profile rests at ``u = 0``, for ``t > T`` at ``u = L``.
+
+    Intervals (used for derivatives and phases): ramp up ``[0, ramp_time)``, cruise
+    ``[ramp_time, T - ramp_time)``, ramp down ``[T - ramp_time, T]``, rest otherwise.
+
+    Attributes:
+        length: Path length L [m].
+        speed: Cruise speed v [m/s].
+        ramp_time: Ramp duration [s].
+        shape: ``"linear"`` (constant acceleration v / ramp_time) or ``"quintic"``
+            (speed = v S(t / ramp_time), S the 3-4-5 smootherstep polynomial).
+        key: Configuration key named when L is too short for the two ramps.
+
+    Raises:
+        ConfigError: Non-positive values, unknown shape, or ``L < speed ramp_time``.
+    """
+
+    length: float
+    speed: float
+    ramp_time: float
+    shape: str = "linear"
+    key: str = field(default="trajectory.side", compare=False, repr=False)
+
+    def __post_init__(self) -> None:
+        for name in ("length", "speed", "ramp_time"):
+            value = getattr(self, name)
+            if not (isinstance(value, (int, float, np.floating)) and math.isfinite(value)
+                    and value > 0):
+                raise ConfigError(f"speed profile {name} must be a finite number > 0, "
+                                  f"got {value!r}")
+            object.__setattr__(self, name, float(value))
+        if self.shape not in RAMP_SHAPES:
+            raise ConfigError(f"must be 'linear' or 'quintic', got {self.shape!r}",
+                              key="trajectory.ramp")
+        if self.length < 2.0 * self.ramp_distance * (1.0 - 1e-12):
+            raise ConfigError(
+                f"path length {self.length:.6g} m is shorter than the two speed ramps "
+                f"(2 * speed * ramp_time / 2 = {2.0 * self.ramp_distance:.6g} m)", key=self.key)
+
+    @property
+    def ramp_distance(self) -> float:
+        """Distance covered by one ramp, speed ramp_time / 2 [m]."""
+        return 0.5 * self.speed * self.ramp_time
+
+    @property
+    def duration(self) -> float:
+        """End of the motion T = L / speed + ramp_time [s]."""
+        return self.length / self.speed + self.ramp_time
+
+    @property
+    def cruise_end(self) -> float:
+        """Start of the ramp down T - ramp_time [s]."""
+        return self.duration - self.ramp_time
+
+    @property
+    def peak_acceleration(self) -> float:
+        """Largest |uddot| [m/s^2]: v / ramp_time (linear) or 15/8 v / ramp_time (quintic)."""
+        return self.speed / self.ramp_time * (1.0 if self.shape == "linear" else 1.875)
+
+    def evaluate(self, t: ArrayLike) -> ProfilePoint:
+        """Exact ``u``, ``udot``, ``uddot`` at time ``t`` (vectorised).
+
+        Args:
+            t: Time [s], scalar or array.
+
+        Returns:
+            :class:`ProfilePoint` of arrays of the shape of ``t`` [m, m/s, m/s^2].
+
+        Raises:
+            ValueError: ``t`` is not finite.
+        """
+        tt = np.asarray(t, dtype=float)
+        if not np.all(np.isfinite(tt)):
+            raise ValueError("time t must be finite")
+        v, tr, L, T = self.speed, self.ramp_time, self.length, self.duration
+        t_down = self.cruise_end
+        u = np.zeros_like(tt)
+        ud = np.zeros_like(tt)
+        udd = np.zeros_like(tt)
+        up = (tt >= 0.0) & (tt < tr)
+        cruise = (tt >= tr) & (tt < t_down)
+        down = (tt >= t_down) & (tt <= T)
+        after = tt > T
+        if np.any(up):
+            i, s, ds = _ramp_shape(self.shape, tt[up] / tr)
+            u[up], ud[up], udd[up] = v * tr * i, v * s, v / tr * ds
+        u[cruise] = self.ramp_distance + v * (tt[cruise] - tr)
+        ud[cruise] = v
+        if np.any(down):
+            i, s, ds = _ramp_shape(self.shape, np.clip((T - tt[down]) / tr, 0.0, 1.0))
+            u[down], ud[down], udd[down] = L - v * tr * i, v * s, -v / tr * ds
+        u[after] = L
+        return ProfilePoint(u, ud, udd)
+
+    def in_ramp(self, t: ArrayLike) -> NDArray[np.bool_]:
+        """True where ``t`` [s] lies in a ramp, ``[0, ramp_time)`` or ``[T - ramp_time, T]``."""
+        tt = np.asarray(t, dtype=float)
+        return ((tt >= 0.0) & (tt < self.ramp_time)) | (
+            (tt >= self.cruise_end) & (tt <= self.duration))
+
+    def time_at(self, u: float) -> float:
+        """Time [s] at which the arc length reaches ``u`` [m] (inverse of u(t)).
+
+        Args:
+            u: Arc length in [0, L] [m].
+
+        Returns:
+            The unique t in [0, T] with u(t) = u (bisection to machine precision in the
+            ramps, closed form in the cruise).
+
+        Raises:
+            ValueError: ``u`` outside [0, L].
+        """
+        uu = float(_local_u(u, self.length, JOIN_TOL))
+        d = self.ramp_distance
+        if d <= uu <= self.length - d:
+            return self.ramp_time + (uu - d) / self.speed
+        lo, hi = (0.0, self.ramp_time) if uu < d else (self.cruise_end, self.duration)
+        for _ in range(200):
+            mid = 0.5 * (lo + hi)
+            if mid <= lo or mid >= hi:
+                break
+            if float(self.evaluate(mid).u) < uu:
+                lo = mid
+            else:
+                hi = mid
+        return 0.5 * (lo + hi)
+
+
+# -------------------------------------------------------------------------- trajectory
+
+
+class TrajectoryPoint(NamedTuple):
+    """Platform state at one instant.
+
+    Attributes:
+        t: Time [s].
+        pose: (x, y, phi) [m, m, rad].
+        twist: (xd, yd, phid) [m/s, m/s, rad/s].
+        acc: (xdd, ydd, phidd) [m/s^2, m/s^2, rad/s^2].
+        phase: One of :data:`PHASES`.
+    """
+
+    t: float
+    pose: FloatArray
+    twist: FloatArray
+    acc: FloatArray
+    phase: str
+
+
+class TrajectorySamples(NamedTuple):
+    """Platform states at N instants.
+
+    Attributes:
+        t: Times (N,) [s].
+        pose: (x, y, phi) per row, (N, 3) [m, m, rad].
+        twist: (xd, yd, phid) per row, (N, 3) [m/s, m/s, rad/s].
+        acc: (xdd, ydd, phidd) per row, (N, 3) [m/s^2, m/s^2, rad/s^2].
+        phase: Phase label per row, (N,) array of str (see :data:`PHASES`).
+    """
+
+    t: FloatArray
+    pose: FloatArray
+    twist: FloatArray
+    acc: FloatArray
+    phase: NDArray[np.str_]
+
+
+@dataclass(frozen=True)
+class Trajectory:
+    """A path travelled with a speed profile, at constant platform orientation.
+
+    Phases per instant: ``"ramp"`` while the speed ramps (see
+    :meth:`SpeedProfile.in_ramp`), else ``"corner"`` while on an arc, else ``"cruise"``
+    during the motion (a straight at constant speed), ``"rest"`` for ``t < 0`` and
+    ``t > T``. At rest the platform sits at the path's start (t < 0) or end (t > T) with
+    zero velocity and acceleration.
+
+    Attributes:
+        path: The geometric path.
+        profile: Speed profile; its ``length`` must equal ``path.length``.
+        dt: Default time step of :meth:`time_grid` [s].
+        phi: Constant platform orientation [rad].
+
+    Raises:
+        ConfigError: Path and profile lengths differ, or bad ``dt`` / ``phi``.
+    """
+
+    path: Path
+    profile: SpeedProfile
+    dt: float = 0.005
+    phi: float = 0.0
+
+    def __post_init__(self) -> None:
+        if abs(self.profile.length - self.path.length) > 1e-12 * max(1.0, self.path.length):
+            raise ConfigError(f"speed profile length {self.profile.length!r} m differs from "
+                              f"the path length {self.path.length!r} m")
+        if not (math.isfinite(self.dt) and self.dt > 0):
+            raise ConfigError(f"must be a finite number > 0, got {self.dt!r}",
+                              key="trajectory.dt")
+        if not math.isfinite(self.phi):
+            raise ConfigError(f"trajectory orientation phi must be finite, got {self.phi!r}")
+
+    @classmethod
+    def build(cls, path: Path, speed: float, ramp_time: float, ramp: str = "linear",
+              dt: float = 0.005, phi: float = 0.0) -> "Trajectory":
+        """Trajectory along ``path`` with a speed profile fitted to its length.
+
+        Args:
+            path: The path.
+            speed: Cruise speed [m/s].
+            ramp_time: Ramp duration [s].
+            ramp: ``"linear"`` or ``"quintic"``.
+            dt: Default time step [s].
+            phi: Constant orientation [rad].
+        """
+        return cls(path, SpeedProfile(path.length, speed, ramp_time, ramp), dt=dt, phi=phi)
+
+    @classmethod
+    def from_params(cls, params: TrajectoryParams) -> "Trajectory":
+        """The paper's reference trajectory (:func:`rounded_square`) from parameters."""
+        path = rounded_square(params)
+        return cls.build(path, params.speed, params.ramp_time, params.ramp, dt=params.dt)
+
+    @property
+    def duration(self) -> float:
+        """End of the motion T [s]."""
+        return self.profile.duration
+
+    @property
+    def start(self) -> Tuple[float, float]:
+        """Start point of the path (p1 for the rounded square) [m]."""
+        return self.path.start
+
+    @property
+    def breakpoints(self) -> FloatArray:
+        """Sorted times [s] where the path piece or the profile interval changes.
+
+        Includes 0, ramp_time, T - ramp_time, T and the time of every interior path join;
+        the acceleration may jump there (curvature or linear-ramp discontinuities).
+        """
+        times = [0.0, self.profile.ramp_time, self.profile.cruise_end, self.duration]
+        times += [self.profile.time_at(float(u)) for u in self.path.breaks[1:-1]]
+        return np.unique(np.asarray(times))
+
+    def time_grid(self, dt: Optional[float] = None) -> FloatArray:
+        """Times t_k = k dt for k = 0 .. K, K the first index with K dt >= T.
+
+        Computed as integer times dt (not accumulated sums), so grids are reproducible.
+
+        Args:
+            dt: Time step [s]; default ``self.dt``.
+
+        Returns:
+            Array (K + 1,) [s]; the last row may lie past T (platform at rest).
+        """
+        step = self.dt if dt is None else float(dt)
+        if not (math.isfinite(step) and step > 0):
+            raise ConfigError(f"must be a finite number > 0, got {dt!r}", key="trajectory.dt")
+        T = self.duration
+        k = max(int(math.ceil(T / step)), 0)
+        while k > 0 and (k - 1) * step >= T:
+            k -= 1
+        while k * step < T:
+            k += 1
+        return np.arange(k + 1, dtype=float) * step
+
+    def phase(self, t: ArrayLike) -> NDArray[np.str_]:
+        """Phase label per time (vectorised), see the class docstring.
+
+        Args:
+            t: Time [s], scalar or array.
+
+        Returns:
+            Array of str of the shape of ``t``.
+        """
+        tt = np.asarray(t, dtype=float)
+        u = self.profile.evaluate(tt).u
+        moving = (tt >= 0.0) & (tt <= self.duration)
+        out = np.where(self.path.is_arc(u), "corner", "cruise").astype("<U6")
+        out[self.profile.in_ramp(tt)] = "ramp"
+        out[~moving] = "rest"
+        return out
+
+    def sample_many(self, t: ArrayLike) -> TrajectorySamples:
+        """Exact platform pose, twist and acceleration at the times ``t`` (vectorised).
+
+        Args:
+            t: Times [s], 1-D array (a scalar is treated as one row).
+
+        Returns:
+            :class:`TrajectorySamples` with N = len(t) rows.
+
+        Raises:
+            ValueError: A time is not finite.
+        """
+        tt = np.atleast_1d(np.asarray(t, dtype=float)).ravel()
+        prof = self.profile.evaluate(tt)
+        pp = self.path.evaluate(prof.u)
+        n = tt.shape[0]
+        ud = prof.udot[:, None]
+        udd = prof.uddot[:, None]
+        pos = pp.p.copy()
+        vel = pp.dp * ud
+        acc = pp.ddp * ud**2 + pp.dp * udd
+        after = tt > self.duration
+        before = tt < 0.0
+        pos[after] = self.path.end
+        pos[before] = self.path.start
+        vel[after | before] = 0.0
+        acc[after | before] = 0.0
+        pose = np.column_stack([pos, np.full(n, self.phi)])
+        twist = np.column_stack([vel, np.zeros(n)])
+        accel = np.column_stack([acc, np.zeros(n)])
+        return TrajectorySamples(tt, pose, twist, accel, self.phase(tt))
+
+    def sample(self, t: float) -> TrajectoryPoint:
+        """Exact platform state at one time ``t`` [s].
+
+        Returns:
+            :class:`TrajectoryPoint` with (3,) arrays ``pose``, ``twist``, ``acc``
+            [m, m, rad], [m/s, m/s, rad/s], [m/s^2, m/s^2, rad/s^2] and the phase.
+        """
+        s = self.sample_many([float(t)])
+        return TrajectoryPoint(float(s.t[0]), s.pose[0], s.twist[0], s.acc[0], str(s.phase[0]))
+
+    def sample_grid(self, dt: Optional[float] = None) -> TrajectorySamples:
+        """:meth:`sample_many` on :meth:`time_grid` (``dt`` [s], default ``self.dt``)."""
+        return self.sample_many(self.time_grid(dt))
+
+
+def from_params(params: TrajectoryParams) -> Trajectory:
+    """The paper's reference trajectory from ``[trajectory]`` parameters.
+
+    Args:
+        params: Trajectory parameters (DESIGN.md defaults).
+
+    Returns:
+        :class:`Trajectory` along :func:`rounded_square` with the configured speed
+        profile and time step, phi = 0.
+
+    Raises:
+        ConfigError: The ramps do not fit the geometry (names ``trajectory.side``).
+    """
+    return Trajectory.from_params(params)
