@@ -140,7 +140,7 @@ def inverse_kinematics(
     cb, sb = np.cos(beta), np.sin(beta)
     u = np.column_stack([cb, sb])
     if check_singularity:
-        Ap = np.column_stack([u, (u[:, 0] * ra[:, 1] - u[:, 1] * ra[:, 0]) / robot.platform_radius])
+        Ap = np.column_stack([u, (ra[:, 0] * u[:, 1] - ra[:, 1] * u[:, 0]) / robot.platform_radius])
         cond = np.linalg.cond(Ap)
         if not cond <= PARALLEL_COND_MAX:
             # The leg whose row is closest to the span of the other two names the singularity.
@@ -179,7 +179,7 @@ def platform_jacobians(robot: RobotParams, pose: Sequence[float], kin: LegKinema
         kin: Inverse kinematics at that pose.
 
     Returns:
-        ``(A, D)``: A is (3, 3) with rows [u_i^T, u_i x R a_i] [1, 1, m]; D is the diagonal
+        ``(A, D)``: A is (3, 3) with rows [u_i^T, (R a_i) x u_i] [1, 1, m]; D is the diagonal
         (3, 3) matrix of l1 sin(beta_i - theta_i) [m].
     """
     phi = pose[2]
@@ -187,7 +187,7 @@ def platform_jacobians(robot: RobotParams, pose: Sequence[float], kin: LegKinema
     a = robot.platform_points
     ra = np.column_stack([c * a[:, 0] - s * a[:, 1], s * a[:, 0] + c * a[:, 1]])
     u = np.column_stack([np.cos(kin.beta), np.sin(kin.beta)])
-    Amat = np.column_stack([u, u[:, 0] * ra[:, 1] - u[:, 1] * ra[:, 0]])
+    Amat = np.column_stack([u, ra[:, 0] * u[:, 1] - ra[:, 1] * u[:, 0]])
     D = np.diag(robot.l1 * np.sin(kin.beta - kin.theta))
     return Amat, D
 

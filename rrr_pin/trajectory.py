@@ -367,10 +367,6 @@ class Path:
 # ------------------------------------------------------------------------ constructors
 
 
-def _unit(v: FloatArray) -> FloatArray:
-    return v / np.linalg.norm(v)
-
-
 def _cross(a: FloatArray, b: FloatArray) -> float:
     return float(a[0] * b[1] - a[1] * b[0])
 
@@ -385,7 +381,8 @@ def polygon(corners: ArrayLike, corner_radius: float, start_offset: float = 0.0,
     the corners 1, 2, ..., n-1, 0 in order and ends at its start point (a closed path;
     the first and last pieces are the two parts of the first side). With
     ``start_offset = 0`` the path starts exactly at the exit of corner 0's arc.
-    Collinear corners (no turn) get no arc.
+    Collinear corners (no turn) get no arc; straight parts shorter than
+    1e-12 max(1, max |corner coordinate|) [m] are left out.
 
     Args:
         corners: Sharp vertices, shape (n, 2) with n >= 3 [m].
@@ -454,8 +451,12 @@ def polygon(corners: ArrayLike, corner_radius: float, start_offset: float = 0.0,
     start_t = (float(start[0]), float(start[1]))
     pieces: List[Piece] = []
 
+    # Straight parts shorter than round-off (e.g. a start_offset equal to the whole
+    # straight part) are dropped rather than given an ill-defined tangent.
+    min_len = 1e-12 * max(1.0, float(np.max(np.abs(pts))))
+
     def add_segment(a: Sequence[float], b: Sequence[float]) -> None:
-        if math.dist(a, b) > tol:
+        if math.dist(a, b) > min_len:
             pieces.append(Segment(tuple(a), tuple(b)))
 
     add_segment(start_t, entry(1))

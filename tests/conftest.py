@@ -1,0 +1,55 @@
+"""Shared fixtures and hypothesis strategies."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from hypothesis import strategies as st
+
+from rrr_pin.dynamics import RRRDynamics
+from rrr_pin.errors import KinematicsError
+from rrr_pin.kinematics import inverse_kinematics
+from rrr_pin.params import RobotParams
+
+#: A robot unlike the paper's: other lengths, masses, explicit inertias, mixed modes.
+OTHER_ROBOT = RobotParams(base_radius=1.2, platform_radius=0.3, l1=0.8, l2=1.1, m1=1.7,
+                          m2=0.9, ms=2.2, me=1.3, I1=0.11, I2=0.27, Ie=0.05,
+                          working_mode=(1, -1, 1))
+
+
+@pytest.fixture(scope="session")
+def paper_dynamics() -> RRRDynamics:
+    return RRRDynamics()
+
+
+@pytest.fixture(scope="session")
+def other_dynamics() -> RRRDynamics:
+    return RRRDynamics(OTHER_ROBOT)
+
+
+def _finite(lo: float, hi: float):
+    return st.floats(lo, hi, allow_nan=False, allow_infinity=False)
+
+
+def vec3(lo: float, hi: float):
+    return st.tuples(_finite(lo, hi), _finite(lo, hi), _finite(lo, hi)).map(np.array)
+
+
+@st.composite
+def motion_states(draw, robot: RobotParams, centre=(1.0, 0.6)):
+    """Random reachable, non-singular state: pose, twist, acc, s, sd, sdd."""
+    pose = np.array([draw(_finite(centre[0] - 0.3, centre[0] + 0.3)),
+                     draw(_finite(centre[1] - 0.3, centre[1] + 0.3)),
+                     draw(_finite(-0.5, 0.5))])
+    try:
+        inverse_kinematics(robot, pose)
+    except KinematicsError:
+        from hypothesis import reject
+
+        reject()
+    twist = draw(vec3(-0.5, 0.5))
+    acc = draw(vec3(-5.0, 5.0))
+    s = draw(vec3(-robot.l2, robot.l2))
+    sd = draw(vec3(-1.5, 1.5))
+    sdd = draw(vec3(-10.0, 10.0))
+    return pose, twist, acc, s, sd, sdd
