@@ -52,6 +52,62 @@ def cmd_torques(args: argparse.Namespace) -> int:
     return 0
 
 
+def cmd_run(args: argparse.Namespace) -> int:
+    """The paper's experiment (or the configured one): trajectory.csv, summary.json, figures."""
+    import dataclasses
+
+    from .params import load_config
+    from .results import write_run
+    from .run import CSV_COLUMNS, run
+
+    cfg = load_config(args.config)
+    overrides = {name: getattr(args, dest) for dest, name in _RUN_OVERRIDES
+                 if getattr(args, dest) is not None}
+    if overrides:
+        cfg = dataclasses.replace(cfg, redundancy=_replace_redundancy(cfg.redundancy, overrides))
+    result = run(cfg, progress=lambda it, n: _progress(it, n, "run"))
+
+    figures = None
+    if not args.no_figures:
+        from .figures import write_figures
+
+        red = cfg.redundancy
+
+        def figures(folder: Path):
+            return write_figures(result.columns, folder, baseline=red.baseline,
+                                 lam=red.lambda_,
+                                 title=f"method {red.method}, lambda {red.lambda_:g}, "
+                                       f"baseline {red.baseline}")
+
+    written = write_run(args.out, result.columns, result.summary, CSV_COLUMNS, figures)
+    sm = result.summary
+    print(f"wrote {len(written)} files to {args.out}/ ({sm['steps']} steps, "
+          f"{sm['wall_time_s']:.3f} s)")
+    print("actuator   peak|tau|  peak|taubar|   rms|tau|  rms|taubar|  [N m]")
+    for i in range(3):
+        print(f"   {i + 1}     {sm['peak_tau'][i]:9.4f}  {sm['peak_taubar'][i]:11.4f}  "
+              f"{sm['rms_tau'][i]:9.4f}  {sm['rms_taubar'][i]:11.4f}")
+    return 0
+
+
+#: (argparse dest, RedundancyParams field) of the ``run`` overrides.
+_RUN_OVERRIDES = (("lam", "lambda_"), ("sdot_max", "sdot_max"), ("sddot_max", "sddot_max"),
+                  ("baseline", "baseline"), ("method", "method"), ("solver", "solver"),
+                  ("force_weight", "force_weight"))
+
+
+def _replace_redundancy(red, overrides):
+    import dataclasses
+
+    from .errors import ConfigError
+
+    try:
+        return dataclasses.replace(red, **overrides)
+    except ConfigError as e:
+        flag = "--" + (e.key or "").split(".")[-1].replace("_", "-")
+        raise ConfigError(str(e).split(": ", 1)[-1], key=f"{e.key} ({flag})") from None
+
+
 def build_parser() -> argparse.ArgumentParser:
     """The ``rrr-pin`` argument parser."""
     parser = argparse.ArgumentParser(
@@ -70,6 +126,23 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--config", type=Path, help="TOML configuration (robot table used)")
     p.add_argument("-o", "--output", type=Path, required=True, help="output CSV")
     p.set_defaults(func=cmd_torques)
+
+    p = sub.add_parser("run", help="run the paper's experiment (or a configured one)",
+                       description="Plan the sliding masses along the trajectory and write "
+                                   "trajectory.csv, summary.json and figures. With no "
+                                   "arguments: the paper's experiment (lambda 0.5) into "
+                                   "results/.")
+    p.add_argument("--config", type=Path, help="TOML configuration")
+    p.add_argument("--out", type=Path, default=Path("results"), help="output folder")
+    p.add_argument("--lambda", dest="lam", type=float, help="torque ratio target in [0, 1]")
+    p.add_argument("--sdot-max", type=float, help="slider speed limit [m/s]")
+    p.add_argument("--sddot-max", type=float, help="slider acceleration limit [m/s^2]")
+    p.add_argument("--baseline", choices=["none", "locked"], help="baseline for taubar")
+    p.add_argument("--method", choices=["qp", "slsqp"], help="redundancy resolution")
+    p.add_argument("--solver", help="qpsolvers solver for method qp (e.g. daqp, osqp)")
+    p.add_argument("--force-weight", type=float, help="weight of slider forces")
+    p.add_argument("--no-figures", action="store_true", help="skip the PNG figures")
+    p.set_defaults(func=cmd_run)
     return parser
 
 

@@ -8,11 +8,13 @@ from __future__ import annotations
 
 import csv
 import io
+import json
 import math
 import os
+import shutil
 import tempfile
 from pathlib import Path
-from typing import Dict, Iterable, List, NamedTuple, Optional, Sequence, Union
+from typing import Any, Callable, Iterable, List, Mapping, NamedTuple, Optional, Sequence, Union
 
 import numpy as np
 
@@ -119,6 +121,12 @@ def format_float(x: float) -> str:
     return repr(float(x))
 
 
+def _umask() -> int:
+    mask = os.umask(0)
+    os.umask(mask)
+    return mask
+
+
 def atomic_write_text(path: Union[str, Path], text: str) -> None:
     """Write ``text`` to ``path`` through a temporary file and an atomic rename.
 
@@ -134,6 +142,7 @@ def atomic_write_text(path: Union[str, Path], text: str) -> None:
     try:
         with os.fdopen(fd, "w", encoding="utf-8", newline="") as fh:
             fh.write(text)
+        os.chmod(tmp, 0o666 & ~_umask())  # mkstemp makes 0600; give the usual mode
         os.replace(tmp, p)
     except OSError as e:
         try:
@@ -156,3 +165,76 @@ def csv_text(header: Sequence[str], rows: Iterable[Sequence[object]]) -> str:
 def torque_columns() -> List[str]:
     """Columns that ``rrr-pin torques`` adds to a motion file."""
     return [f"{p}{i}" for p in ("theta", "beta", "tau", "f") for i in (1, 2, 3)]
+
+
+def trajectory_csv_text(columns: Mapping[str, np.ndarray], order: Sequence[str]) -> str:
+    """trajectory.csv text: the columns in ``order``, floats in round-trip form."""
+    n = len(columns[order[0]])
+    cols = [columns[c] for c in order]
+    rows = ([c[k] if isinstance(c[k], str) else float(c[k]) for c in cols] for k in range(n))
+    return csv_text(order, rows)
+
+
+def _json_default(o: Any) -> Any:
+    if isinstance(o, np.generic):
+        return o.item()
+    if isinstance(o, np.ndarray):
+        return o.tolist()
+    raise TypeError(f"not JSON serialisable: {type(o).__name__}")
+
+
+def write_run(out_dir: Union[str, Path], columns: Mapping[str, np.ndarray],
+              summary: Mapping[str, Any], order: Sequence[str],
+              figures: Optional[Callable[[Path], List[Path]]] = None) -> List[Path]:
+    """Write trajectory.csv, summary.json and the figures of a run, all or nothing.
+
+    Everything is first written into a temporary folder beside (or inside) ``out_dir``
+    and moved into place at the end; on failure the temporary folder is removed, and so
+    is ``out_dir`` if this call created it.
+
+    Args:
+        out_dir: Result folder (created if missing).
+        columns: Column name -> values.
+        summary: summary.json content.
+        order: CSV column order.
+        figures: Optional ``figures(folder) -> written paths`` rendering into ``folder``.
+
+    Returns:
+        The written files.
+
+    Raises:
+        OutputError: The folder or a file cannot be written.
+    """
+    out = Path(out_dir)
+    created = False
+    try:
+        if out.exists() and not out.is_dir():
+            raise OutputError(f"{out} exists and is not a directory")
+        if not out.exists():
+            out.mkdir(parents=True)
+            created = True
+        tmp = Path(tempfile.mkdtemp(prefix=".rrr-pin-", dir=out))
+    except OSError as e:
+        raise OutputError(f"cannot create {out}: {e.strerror or e}") from e
+    try:
+        (tmp / "trajectory.csv").write_text(trajectory_csv_text(columns, order),
+                                             encoding="utf-8")
+        (tmp / "summary.json").write_text(
+            json.dumps(summary, indent=2, default=_json_default) + "\n", encoding="utf-8")
+        if figures is not None:
+            figures(tmp)
+        written = []
+        for f in sorted(tmp.iterdir()):
+            if f.name.startswith("."):
+                continue
+            os.replace(f, out / f.name)
+            written.append(out / f.name)
+        shutil.rmtree(tmp, ignore_errors=True)
+        return written
+    except BaseException as e:
+        shutil.rmtree(tmp, ignore_errors=True)
+        if created:
+            shutil.rmtree(out, ignore_errors=True)
+        if isinstance(e, OSError):
+            raise OutputError(f"cannot write into {out}: {e.strerror or e}") from e
+        raise

@@ -1,0 +1,459 @@
+"""Figures of a trajectory run, in the manner of the paper's Figs. 2-5.
+
+The figures are drawn on :class:`matplotlib.figure.Figure` objects with the Agg canvas
+directly: pyplot is never imported, no global matplotlib state (backend, open figures)
+is touched and no display is needed. PNGs are written without the ``Software`` metadata
+entry, so two runs on the same machine give byte-identical files, and each is written
+atomically (temporary file in the output directory, then :func:`os.replace`).
+
+The module also reads a result CSV (DESIGN.md, "Result contract") back into the column
+mapping the figures take, so figures can be redrawn from a stored run.
+"""
+
+from __future__ import annotations
+
+import csv
+import io
+import os
+import secrets
+from pathlib import Path
+from typing import Dict, List, Mapping, Optional, Sequence, Tuple, Union
+
+import numpy as np
+
+from .errors import InputFileError, OutputError
+
+#: Numeric columns of the result contract, in file order.
+NUMERIC_COLUMNS: Tuple[str, ...] = (
+    ("t", "x", "y", "phi", "xd", "yd", "phid", "xdd", "ydd", "phidd")
+    + tuple(f"{p}{i}" for p in ("theta", "beta", "s", "sd", "sdd", "tau", "taubar", "f")
+            for i in (1, 2, 3))
+)
+#: All columns of the result contract, in file order (``phase`` last).
+RESULT_COLUMNS: Tuple[str, ...] = NUMERIC_COLUMNS + ("phase",)
+#: The phases a result row may be in.
+PHASES: Tuple[str, ...] = ("ramp", "corner", "return", "hold")
+#: Light shading colour of each phase.
+PHASE_COLOURS: Dict[str, str] = {
+    "ramp": "#cfe2f3",    # light blue
+    "corner": "#fde2c0",  # light orange
+    "return": "#d5ecd0",  # light green
+    "hold": "#e6e6e6",    # light grey
+}
+#: Shading colours for phase names outside :data:`PHASES` (used in order of appearance).
+_EXTRA_COLOURS = ("#eadcf3", "#f6d5da", "#fbf3c4", "#d3eef0")
+#: Legend text of each baseline of the torques taubar.
+BASELINE_LABELS: Dict[str, str] = {
+    "none": "without sliding mass",
+    "locked": "sliding mass locked at s = 0",
+}
+#: File names written by :func:`write_figures`, in order.
+FIGURE_FILES: Tuple[str, ...] = ("fig2_position.png", "fig3_speed.png", "fig4_torques.png",
+                                 "fig5_sliders.png")
+
+_DPI = 120
+#: PNG metadata: no ``Software`` entry (it names the matplotlib version), so the bytes
+#: depend on the drawing alone.
+_PNG_METADATA: Dict[str, Optional[str]] = {"Software": None}
+_SLIDER_COLOURS = ("tab:blue", "tab:orange", "tab:green")
+
+
+# --------------------------------------------------------------------------- phases
+
+
+def phase_spans(t: Sequence[float], phase: Sequence[str]) -> List[Tuple[str, float, float]]:
+    """Time spans of the contiguous runs of equal phase.
+
+    A run of samples ``k0..k1`` covers ``[t[k0] - h0, t[k1] + h1]`` where ``h0`` is half
+    the step before ``t[k0]`` and ``h1`` half the step after ``t[k1]``, so neighbouring
+    spans meet midway between their samples; the result is clipped to ``[t[0], t[-1]]``
+    (the first span starts at ``t[0]``, the last ends at ``t[-1]``).
+
+    Args:
+        t: Sample times [s], increasing, shape (N,).
+        phase: Phase name of each sample, shape (N,).
+
+    Returns:
+        ``(phase, start [s], end [s])`` for each run, in time order; empty for N = 0.
+
+    Raises:
+        ValueError: ``t`` and ``phase`` differ in length, or ``t`` is not 1-D.
+    """
+    tt = np.asarray(t, dtype=float)
+    ph = [str(p) for p in np.asarray(phase).ravel()]
+    if tt.ndim != 1:
+        raise ValueError(f"t must be 1-D, got shape {tt.shape}")
+    if len(ph) != tt.size:
+        raise ValueError(f"t has {tt.size} samples, phase has {len(ph)}")
+    n = tt.size
+    if n == 0:
+        return []
+    spans: List[Tuple[str, float, float]] = []
+    start = 0
+    for k in range(1, n + 1):
+        if k < n and ph[k] == ph[start]:
+            continue
+        end = k - 1
+        lo = float(tt[0]) if start == 0 else 0.5 * float(tt[start - 1] + tt[start])
+        hi = float(tt[-1]) if end == n - 1 else 0.5 * float(tt[end] + tt[end + 1])
+        spans.append((ph[start], lo, hi))
+        start = k
+    return spans
+
+
+def _phase_colours(names: Sequence[str]) -> Dict[str, str]:
+    """Shading colour of each phase name (known phases fixed, others in turn)."""
+    colours: Dict[str, str] = {}
+    extra = 0
+    for name in names:
+        if name in colours:
+            continue
+        if name in PHASE_COLOURS:
+            colours[name] = PHASE_COLOURS[name]
+        else:
+            colours[name] = _EXTRA_COLOURS[extra % len(_EXTRA_COLOURS)]
+            extra += 1
+    return colours
+
+
+def _shade(ax, spans: Sequence[Tuple[str, float, float]], colours: Mapping[str, str]) -> None:
+    """Shade the phase spans behind the data of one axes."""
+    for name, lo, hi in spans:
+        ax.axvspan(lo, hi, facecolor=colours[name], edgecolor="none", linewidth=0,
+                   antialiased=False, zorder=0)
+
+
+def _phase_handles(spans: Sequence[Tuple[str, float, float]], colours: Mapping[str, str]):
+    """Legend patches naming the phases present, in contract order then appearance."""
+    from matplotlib.patches import Patch
+
+    present = list(dict.fromkeys(name for name, _, _ in spans))
+    ordered = [p for p in PHASES if p in present] + [p for p in present if p not in PHASES]
+    return [Patch(facecolor=colours[p], edgecolor="0.6", label=f"phase: {p}") for p in ordered]
+
+
+# --------------------------------------------------------------------------- figures
+
+
+def _new_figure(width: float, height: float):
+    """A figure with constrained layout on its own Agg canvas (no pyplot)."""
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+    from matplotlib.figure import Figure
+
+    fig = Figure(figsize=(width, height), dpi=_DPI, layout="constrained")
+    FigureCanvasAgg(fig)
+    return fig
+
+
+def _heading(title: str, what: str, lam: Optional[float] = None, baseline: str = "") -> str:
+    parts = [what]
+    if lam is not None:
+        parts.append(f"λ = {lam:g}")
+    if baseline:
+        parts.append(f"baseline: {baseline}")
+    text = ", ".join(parts)
+    return f"{title}\n{text}" if title else text
+
+
+def _save_png(fig, path: Path) -> None:
+    """Write ``fig`` to ``path`` atomically (temporary file beside it, then rename).
+
+    Raises:
+        OutputError: The file cannot be written.
+    """
+    tmp = path.parent / f".{path.name}.{os.getpid()}.{secrets.token_hex(6)}.tmp"
+    try:
+        fd = os.open(tmp, os.O_WRONLY | os.O_CREAT | os.O_EXCL, 0o666)
+    except OSError as e:
+        raise OutputError(f"cannot write to {path.parent}: {e.strerror or e}") from e
+    try:
+        with os.fdopen(fd, "wb") as fh:
+            fig.savefig(fh, format="png", dpi=_DPI, metadata=_PNG_METADATA)
+        os.replace(tmp, path)
+    except BaseException as e:
+        try:
+            os.unlink(tmp)
+        except OSError:
+            pass
+        if isinstance(e, OSError):
+            raise OutputError(f"cannot write {path}: {e.strerror or e}") from e
+        raise
+
+
+def _fig2_position(c: Mapping[str, np.ndarray], title: str):
+    """x and y against t; the path y against x with equal axes."""
+    t, x, y = c["t"], c["x"], c["y"]
+    fig = _new_figure(10.0, 4.5)
+    ax_t, ax_p = fig.subplots(1, 2, width_ratios=[1.4, 1.0])
+    ax_t.plot(t, x, color="tab:blue", label="x")
+    ax_t.plot(t, y, color="tab:red", label="y")
+    ax_t.set_xlabel("t [s]")
+    ax_t.set_ylabel("position [m]")
+    ax_t.set_title("platform centre against time")
+    ax_t.grid(True, alpha=0.3)
+    ax_t.legend(loc="best")
+    ax_p.plot(x, y, color="k", lw=1.5, label="path")
+    if x.size:
+        ax_p.plot(x[:1], y[:1], "o", color="tab:green", label="start")
+        ax_p.plot(x[-1:], y[-1:], "x", color="tab:red", ms=8, label="end")
+    ax_p.set_aspect("equal", adjustable="datalim")
+    ax_p.set_xlabel("x [m]")
+    ax_p.set_ylabel("y [m]")
+    ax_p.set_title("path in the plane")
+    ax_p.grid(True, alpha=0.3)
+    ax_p.legend(loc="best")
+    fig.suptitle(_heading(title, "Fig. 2: displacement of the end effector"))
+    return fig
+
+
+def _fig3_speed(c: Mapping[str, np.ndarray], title: str, spans, colours):
+    """Norms of the platform centre's velocity and acceleration against t."""
+    t = c["t"]
+    v = np.hypot(c["xd"], c["yd"])
+    a = np.hypot(c["xdd"], c["ydd"])
+    fig = _new_figure(8.0, 6.0)
+    ax_v, ax_a = fig.subplots(2, 1, sharex=True)
+    for ax, val, label in ((ax_v, v, "|v| [m/s]"), (ax_a, a, "|a| [m/s²]")):
+        _shade(ax, spans, colours)
+        ax.plot(t, val, color="k", lw=1.3)
+        ax.set_ylabel(label)
+        ax.grid(True, alpha=0.3)
+    ax_v.set_title("norm of the velocity of the platform centre")
+    ax_a.set_title("norm of the acceleration of the platform centre")
+    ax_a.set_xlabel("t [s]")
+    handles = _phase_handles(spans, colours)
+    if handles:
+        fig.legend(handles=handles, loc="outside lower center", ncols=len(handles))
+    fig.suptitle(_heading(title, "Fig. 3: reference trajectory"))
+    return fig
+
+
+def _fig4_torques(c: Mapping[str, np.ndarray], title: str, baseline: str,
+                  lam: Optional[float], spans, colours):
+    """One panel per base actuator: tau_i and taubar_i against t."""
+    t = c["t"]
+    base = BASELINE_LABELS[baseline]
+    fig = _new_figure(8.0, 9.0)
+    axes = fig.subplots(3, 1, sharex=True)
+    for i, ax in enumerate(axes, start=1):
+        _shade(ax, spans, colours)
+        ax.plot(t, c[f"tau{i}"], color="tab:blue", lw=1.4,
+                label=f"τ{i}, with internal redundancy")
+        ax.plot(t, c[f"taubar{i}"], color="tab:red", lw=1.2, ls="--",
+                label=f"τ̄{i}, {base}")
+        ax.axhline(0.0, color="0.5", lw=0.6, zorder=1)
+        ax.set_ylabel(f"actuator {i} torque [N m]")
+        ax.grid(True, alpha=0.3)
+        ax.legend(loc="upper right", fontsize="small")
+    axes[-1].set_xlabel("t [s]")
+    handles = _phase_handles(spans, colours)
+    if handles:
+        fig.legend(handles=handles, loc="outside lower center", ncols=len(handles))
+    fig.suptitle(_heading(title, "Fig. 4: torques of the ground actuators", lam, baseline))
+    return fig
+
+
+def _fig5_sliders(c: Mapping[str, np.ndarray], title: str, lam: Optional[float],
+                  spans, colours):
+    """Stacked panels: sdd_i, sd_i and s_i of the three sliders against t."""
+    t = c["t"]
+    fig = _new_figure(8.0, 9.0)
+    axes = fig.subplots(3, 1, sharex=True)
+    rows = (("sdd", "slider acceleration s̈ [m/s²]"),
+            ("sd", "slider velocity ṡ [m/s]"),
+            ("s", "slider position s [m]"))
+    for ax, (key, label) in zip(axes, rows):
+        _shade(ax, spans, colours)
+        for i in (1, 2, 3):
+            ax.plot(t, c[f"{key}{i}"], color=_SLIDER_COLOURS[i - 1], lw=1.3,
+                    label=f"slider {i}")
+        ax.axhline(0.0, color="0.5", lw=0.6, zorder=1)
+        ax.set_ylabel(label)
+        ax.grid(True, alpha=0.3)
+    axes[0].legend(loc="upper right", fontsize="small", ncols=3)
+    axes[-1].set_xlabel("t [s]")
+    handles = _phase_handles(spans, colours)
+    if handles:
+        fig.legend(handles=handles, loc="outside lower center", ncols=len(handles))
+    fig.suptitle(_heading(title, "Fig. 5: motion of the sliding masses", lam))
+    return fig
+
+
+def _checked_columns(columns: Mapping[str, np.ndarray]) -> Dict[str, np.ndarray]:
+    """The contract's columns as 1-D arrays of one length (floats, phase as str)."""
+    missing = [c for c in RESULT_COLUMNS if c not in columns]
+    if missing:
+        raise ValueError(f"missing column(s) {', '.join(missing)}")
+    out: Dict[str, np.ndarray] = {}
+    for name in NUMERIC_COLUMNS:
+        arr = np.asarray(columns[name], dtype=float)
+        if arr.ndim != 1:
+            raise ValueError(f"column {name!r} must be 1-D, got shape {arr.shape}")
+        out[name] = arr
+    out["phase"] = np.asarray([str(p) for p in np.asarray(columns["phase"]).ravel()],
+                              dtype=object)
+    lengths = {name: arr.shape[0] for name, arr in out.items()}
+    n = lengths["t"]
+    bad = [name for name, m in lengths.items() if m != n]
+    if bad:
+        raise ValueError(f"columns differ in length: t has {n} rows, "
+                         + ", ".join(f"{b} has {lengths[b]}" for b in bad))
+    if n == 0:
+        raise ValueError("no rows to plot")
+    return out
+
+
+def write_figures(columns: Mapping[str, np.ndarray], out_dir: Union[str, Path],
+                  title: str = "", baseline: str = "none",
+                  lam: Optional[float] = None) -> List[Path]:
+    """Draw the paper-style figures of one run and write them as PNGs.
+
+    Writes, in ``out_dir`` (created if missing):
+
+    - ``fig2_position.png``: x and y [m] against t [s], and the path y against x [m]
+      with equal axes (paper Fig. 2).
+    - ``fig3_speed.png``: norms of the velocity [m/s] and acceleration [m/s^2] of the
+      platform centre P (translation only, ``hypot(xd, yd)`` and ``hypot(xdd, ydd)``)
+      against t, phases shaded (paper Fig. 3).
+    - ``fig4_torques.png``: one panel per base actuator, tau_i and taubar_i [N m]
+      against t, phases shaded (paper Fig. 4).
+    - ``fig5_sliders.png``: stacked panels sdd_i [m/s^2], sd_i [m/s] and s_i [m] of the
+      three sliders against t, phases shaded (paper Fig. 5).
+
+    Each file is written atomically and without a ``Software`` metadata entry, so the
+    same input gives the same bytes (same matplotlib, fonts and rcParams).
+
+    Args:
+        columns: Every column of the result contract (``t, x, ..., f3`` as float
+            arrays [SI units], ``phase`` as str array), all of one length N >= 1;
+            extra entries are ignored.
+        out_dir: Directory to write into.
+        title: Optional first line of every figure's heading (e.g. the run's name).
+        baseline: Which baseline taubar is: ``"none"`` (manipulator without sliding
+            mass) or ``"locked"`` (sliding mass held at s = 0).
+        lam: The objective's lambda [-], shown in the headings of Figs. 4 and 5 when
+            given.
+
+    Returns:
+        The paths written, in the order of :data:`FIGURE_FILES`.
+
+    Raises:
+        ValueError: A column is missing, columns differ in length or are empty, or
+            ``baseline`` is unknown.
+        OutputError: ``out_dir`` cannot be created or written.
+    """
+    if baseline not in BASELINE_LABELS:
+        raise ValueError(f"unknown baseline {baseline!r} (expected one of "
+                         f"{', '.join(map(repr, BASELINE_LABELS))})")
+    c = _checked_columns(columns)
+    out = Path(out_dir)
+    try:
+        out.mkdir(parents=True, exist_ok=True)
+    except OSError as e:
+        raise OutputError(f"cannot create output directory {out}: {e.strerror or e}") from e
+
+    spans = phase_spans(c["t"], c["phase"])
+    colours = _phase_colours([name for name, _, _ in spans])
+    lam_f = None if lam is None else float(lam)
+    makers = (
+        lambda: _fig2_position(c, title),
+        lambda: _fig3_speed(c, title, spans, colours),
+        lambda: _fig4_torques(c, title, baseline, lam_f, spans, colours),
+        lambda: _fig5_sliders(c, title, lam_f, spans, colours),
+    )
+    written: List[Path] = []
+    for name, make in zip(FIGURE_FILES, makers):
+        path = out / name
+        _save_png(make(), path)
+        written.append(path)
+    return written
+
+
+# --------------------------------------------------------------------------- reading
+
+
+def read_trajectory_csv(path: Union[str, Path]) -> Dict[str, np.ndarray]:
+    """Read a result CSV (DESIGN.md, "Result contract") into a column mapping.
+
+    Blank lines are skipped. Cells may be ``nan`` or ``inf`` (anything :func:`float`
+    reads), since a result may hold non-finite values; an empty cell is an error.
+
+    Args:
+        path: The CSV file.
+
+    Returns:
+        One array per column of the file: float arrays [SI units] for every contract
+        column but ``phase``, a str array for ``phase``. Extra columns are kept, as
+        floats when all their cells are numbers and as str otherwise.
+
+    Raises:
+        InputFileError: Missing or unreadable file, no header or no data rows, duplicate
+            or missing contract columns, a row with the wrong number of cells, a
+            non-numeric cell in a numeric column or an unknown phase (naming the 1-based
+            data row and the column).
+    """
+    p = Path(path)
+    try:
+        text = p.read_text(encoding="utf-8")
+    except FileNotFoundError as e:
+        raise InputFileError("trajectory file not found", path=str(p)) from e
+    except (OSError, UnicodeDecodeError) as e:
+        raise InputFileError(f"cannot read trajectory file ({e})", path=str(p)) from e
+    try:
+        table = list(csv.reader(io.StringIO(text)))
+    except csv.Error as e:
+        raise InputFileError(f"malformed CSV: {e}", path=str(p)) from e
+    table = [r for r in table if any(cell.strip() for cell in r)]
+    if not table:
+        raise InputFileError("empty file (no header)", path=str(p))
+    header = [cell.strip() for cell in table[0]]
+    dup = sorted({h for h in header if header.count(h) > 1})
+    if dup:
+        raise InputFileError(f"duplicate column(s) {', '.join(dup)}", path=str(p))
+    missing = [col for col in RESULT_COLUMNS if col not in header]
+    if missing:
+        raise InputFileError(f"missing column(s) {', '.join(missing)}", path=str(p),
+                             column=missing[0] if len(missing) == 1 else None)
+    rows = table[1:]
+    if not rows:
+        raise InputFileError("no data rows", path=str(p))
+    for r, row in enumerate(rows, start=1):
+        if len(row) != len(header):
+            raise InputFileError(f"has {len(row)} cells, header has {len(header)}",
+                                 path=str(p), row=r)
+
+    out: Dict[str, np.ndarray] = {}
+    numeric = set(NUMERIC_COLUMNS)
+    for k, name in enumerate(header):
+        cells = [row[k].strip() for row in rows]
+        if name == "phase":
+            for r, cell in enumerate(cells, start=1):
+                if cell not in PHASES:
+                    raise InputFileError(
+                        f"unknown phase {cell!r} (expected one of {', '.join(PHASES)})",
+                        path=str(p), row=r, column=name)
+            out[name] = np.array(cells, dtype=str)
+            continue
+        values = np.empty(len(cells))
+        for r, cell in enumerate(cells, start=1):
+            try:
+                values[r - 1] = float(cell)
+            except ValueError:
+                if name in numeric:
+                    raise InputFileError(f"not a number: {cell!r}", path=str(p), row=r,
+                                         column=name) from None
+                values = None
+                break
+        out[name] = values if values is not None else np.array(cells, dtype=str)
+    return out
+
+
+__all__ = [
+    "FIGURE_FILES",
+    "NUMERIC_COLUMNS",
+    "PHASES",
+    "RESULT_COLUMNS",
+    "phase_spans",
+    "read_trajectory_csv",
+    "write_figures",
+]

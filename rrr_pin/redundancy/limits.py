@@ -1,0 +1,134 @@
+"""Slider limits as bounds on the next slider acceleration.
+
+The sliders move with piecewise-constant acceleration ``u`` over each step of length
+``dt`` (exact integration: ``s' = s + sd dt + u dt^2 / 2``, ``sd' = sd + u dt``). Three
+limits apply: ``|u| <= a`` (a = sddot_max), ``|sd'| <= v`` (v = sdot_max) and the track
+``|s| <= l2`` *with room to brake*: from the next state the mass must be able to stop
+before the track end with ``|u| <= a``. With the braking policy "full deceleration, and
+in the last step the exact deceleration that stops at the step's end", the distance
+covered from speed ``w >= 0`` is the discrete stopping distance
+
+    D(w) = dt [ (n + 1/2) w - a dt n (n + 1) / 2 ],   n = floor(w / (a dt)),
+
+which is convex, piecewise linear, and satisfies ``D(w) = s' - s + D(w')`` along that
+policy exactly. So the set ``s + D(max(sd, 0)) <= l2`` (and its mirror image) is
+invariant: whenever a state is inside it, the braking action keeps it inside, and the
+three limits define a non-empty interval ``lb <= u <= ub`` at every step.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import NamedTuple
+
+import numpy as np
+
+#: Names of the limits, in the order used by :class:`StepBounds`.
+LIMIT_NAMES = ("sddot_max", "sdot_max", "position")
+
+
+def stopping_distance(w: float, a: float, dt: float) -> float:
+    """Discrete stopping distance D(w) [m] from speed ``w`` >= 0 [m/s] (module docstring)."""
+    if w <= 0.0:
+        return 0.0
+    n = math.floor(w / (a * dt))
+    return dt * ((n + 0.5) * w - a * dt * n * (n + 1) / 2.0)
+
+
+def stopping_distances(w: np.ndarray, a: float, dt: float) -> np.ndarray:
+    """Vectorised :func:`stopping_distance` (0 for w <= 0)."""
+    w = np.maximum(np.asarray(w, float), 0.0)
+    n = np.floor(w / (a * dt))
+    return dt * ((n + 0.5) * w - a * dt * n * (n + 1) / 2.0)
+
+
+def room_to_brake(s: np.ndarray, sd: np.ndarray, l2: float, a: float, dt: float) -> np.ndarray:
+    """Signed margin [m] of the invariant set: ``l2 - max(s + D(sd+), -s + D(sd-))``.
+
+    Non-negative exactly when the masses can still stop inside the track.
+    """
+    s = np.asarray(s, float)
+    sd = np.asarray(sd, float)
+    up = s + stopping_distances(sd, a, dt)
+    down = -s + stopping_distances(-sd, a, dt)
+    return l2 - np.maximum(up, down)
+
+
+def _upper_position_bound(s: float, sd: float, l2: float, a: float, dt: float) -> float:
+    """Largest u with s' + D(max(sd', 0)) <= l2."""
+    # In terms of w = sd': g(w) = s + (sd + w) dt / 2 + D(max(w, 0)), increasing in w.
+    room = l2 - s - sd * dt / 2.0
+    if room < 0.0:
+        w = 2.0 * (l2 - s) / dt - sd  # the mass must move back: g linear for w <= 0
+    else:
+        # g at w = n a dt is s + sd dt / 2 + a dt^2 n (n + 1) / 2: the last n below l2.
+        R = 2.0 * room / (a * dt * dt)
+        n = math.floor((-1.0 + math.sqrt(1.0 + 4.0 * R)) / 2.0)
+        while n * (n + 1) > R:  # guard the float floor
+            n -= 1
+        while (n + 1) * (n + 2) <= R:
+            n += 1
+        w = (room + a * dt * dt * n * (n + 1) / 2.0) / (dt * (n + 1))
+    return (w - sd) / dt
+
+
+class StepBounds(NamedTuple):
+    """Bounds on the slider accelerations of one step.
+
+    Attributes:
+        lb: Lower bounds [m/s^2] (3,).
+        ub: Upper bounds [m/s^2] (3,).
+        lb_kind: Index into :data:`LIMIT_NAMES` of the limit giving each lower bound.
+        ub_kind: Same for the upper bounds.
+    """
+
+    lb: np.ndarray
+    ub: np.ndarray
+    lb_kind: np.ndarray
+    ub_kind: np.ndarray
+
+
+def step_bounds(s: np.ndarray, sd: np.ndarray, l2: float, sdot_max: float, sddot_max: float,
+                dt: float) -> StepBounds:
+    """Interval of slider accelerations that keeps every limit at the next step.
+
+    Args:
+        s: Slider positions [m] (3,).
+        sd: Slider velocities [m/s] (3,).
+        l2: Track half-length [m].
+        sdot_max: Speed limit [m/s].
+        sddot_max: Acceleration limit [m/s^2].
+        dt: Time step [s].
+
+    Returns:
+        Bounds and which limit sets each. ``lb > ub`` only for a state outside the
+        invariant set (see module docstring); callers treat that as infeasible.
+    """
+    a, v = sddot_max, sdot_max
+    lb = np.empty(3)
+    ub = np.empty(3)
+    lbk = np.zeros(3, dtype=int)
+    ubk = np.zeros(3, dtype=int)
+    for i in range(3):
+        si, vi = float(s[i]), float(sd[i])
+        hi = [a, (v - vi) / dt, _upper_position_bound(si, vi, l2, a, dt)]
+        lo = [-a, (-v - vi) / dt, -_upper_position_bound(-si, -vi, l2, a, dt)]
+        k_hi = int(np.argmin(hi))
+        k_lo = int(np.argmax(lo))
+        ub[i], ubk[i] = hi[k_hi], k_hi
+        lb[i], lbk[i] = lo[k_lo], k_lo
+    return StepBounds(lb, ub, lbk, ubk)
+
+
+def integrate(s: np.ndarray, sd: np.ndarray, u: np.ndarray, dt: float):
+    """Exact state after one step of constant acceleration ``u``: ``(s', sd')``."""
+    return s + sd * dt + 0.5 * u * dt * dt, sd + u * dt
+
+
+def braking_action(s: np.ndarray, sd: np.ndarray, sddot_max: float, dt: float) -> np.ndarray:
+    """The braking policy of the module docstring (used as the documented fallback)."""
+    u = np.empty(3)
+    for i in range(3):
+        vi = float(sd[i])
+        u[i] = -math.copysign(min(sddot_max, abs(vi) / dt), vi) if vi != 0.0 else 0.0
+    return u

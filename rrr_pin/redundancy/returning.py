@@ -1,0 +1,97 @@
+"""Return of the sliding masses to s = 0 on a quintic (3-4-5 family) between corners.
+
+The paper steers the masses back to their initial position with a 3-4-5 polynomial once
+the end effector stops accelerating. Here the quintic starts from whatever (s, sd, sdd)
+the masses have and ends at rest at s = 0 with zero acceleration; its duration is the
+shortest multiple of dt for which the limits hold along it (checked on a fine grid and,
+at the step times, with the room to brake of :mod:`rrr_pin.redundancy.limits`).
+"""
+
+from __future__ import annotations
+
+from typing import NamedTuple
+
+import numpy as np
+
+from ..errors import InfeasibleLimitsError
+from .limits import room_to_brake
+
+#: Sub-samples per step at which the limits are checked along a candidate quintic.
+CHECK_SUBSAMPLES = 8
+#: Longest return considered [s] before the limits are declared infeasible.
+MAX_RETURN_TIME = 30.0
+
+
+class ReturnPlan(NamedTuple):
+    """A quintic per slider from (s0, v0, a0) at t0 to rest at 0 at t0 + duration.
+
+    Attributes:
+        t0: Start time [s].
+        duration: Duration [s].
+        coeffs: (3, 6) polynomial coefficients in tau = t - t0, lowest order first.
+    """
+
+    t0: float
+    duration: float
+    coeffs: np.ndarray
+
+    def evaluate(self, t: float):
+        """(s, sd, sdd) of the three sliders at time t [s]; at rest at 0 after the end."""
+        tau = min(max(t - self.t0, 0.0), self.duration)
+        if t - self.t0 >= self.duration:
+            z = np.zeros(3)
+            return z, z.copy(), z.copy()
+        c = self.coeffs
+        p = np.array([1.0, tau, tau**2, tau**3, tau**4, tau**5])
+        dp = np.array([0.0, 1.0, 2 * tau, 3 * tau**2, 4 * tau**3, 5 * tau**4])
+        ddp = np.array([0.0, 0.0, 2.0, 6 * tau, 12 * tau**2, 20 * tau**3])
+        return c @ p, c @ dp, c @ ddp
+
+    def done(self, t: float) -> bool:
+        """Whether the masses are back at rest at time t [s]."""
+        return t - self.t0 >= self.duration
+
+
+def quintic_coeffs(s0: np.ndarray, v0: np.ndarray, a0: np.ndarray, T: float) -> np.ndarray:
+    """Coefficients (3, 6) of the quintic from (s0, v0, a0) to (0, 0, 0) in time T [s]."""
+    s0, v0, a0 = (np.asarray(x, float) for x in (s0, v0, a0))
+    c3 = (-20 * s0 - 12 * v0 * T - 3 * a0 * T**2) / (2 * T**3)
+    c4 = (30 * s0 + 16 * v0 * T + 3 * a0 * T**2) / (2 * T**4)
+    c5 = (-12 * s0 - 6 * v0 * T - a0 * T**2) / (2 * T**5)
+    return np.stack([s0, v0, a0 / 2, c3, c4, c5], axis=1)
+
+
+def plan_return(t0: float, s0: np.ndarray, v0: np.ndarray, a0: np.ndarray, l2: float,
+                sdot_max: float, sddot_max: float, dt: float) -> ReturnPlan:
+    """Shortest quintic return (a multiple of dt) that respects every limit.
+
+    Raises:
+        InfeasibleLimitsError: No duration up to :data:`MAX_RETURN_TIME` works.
+    """
+    tol = 1e-12
+    m_max = int(np.ceil(MAX_RETURN_TIME / dt))
+    for m in range(1, m_max + 1):
+        T = m * dt
+        c = quintic_coeffs(s0, v0, a0, T)
+        tau = np.linspace(0.0, T, m * CHECK_SUBSAMPLES + 1)
+        P = np.vander(tau, 6, increasing=True)
+        s = P @ c.T
+        if np.max(np.abs(s)) > l2 + tol:
+            continue
+        dP = np.column_stack([np.zeros_like(tau), np.ones_like(tau), 2 * tau, 3 * tau**2,
+                              4 * tau**3, 5 * tau**4])
+        if np.max(np.abs(dP @ c.T)) > sdot_max + tol:
+            continue
+        ddP = np.column_stack([np.zeros_like(tau), np.zeros_like(tau), 2 * np.ones_like(tau),
+                               6 * tau, 12 * tau**2, 20 * tau**3])
+        if np.max(np.abs(ddP @ c.T)) > sddot_max + tol:
+            continue
+        # at the step times: room to brake, so an interruption by the next corner is safe
+        grid = slice(0, None, CHECK_SUBSAMPLES)
+        ok = bool(np.all(room_to_brake(s[grid], (dP @ c.T)[grid], l2, sddot_max, dt) >= -tol))
+        if ok:
+            return ReturnPlan(t0, T, c)
+    raise InfeasibleLimitsError(
+        f"t = {t0:.6g} s: the sliding masses cannot return to s = 0 within "
+        f"{MAX_RETURN_TIME:g} s under sdot_max = {sdot_max:g} m/s, "
+        f"sddot_max = {sddot_max:g} m/s^2 and |s| <= {l2:g} m")
