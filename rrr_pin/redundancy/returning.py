@@ -18,8 +18,10 @@ from .limits import room_to_brake
 
 #: Sub-samples per step at which the limits are checked along a candidate quintic.
 CHECK_SUBSAMPLES = 8
+#: Points of the coarse first check of a candidate duration.
+COARSE_POINTS = 33
 #: Longest return considered [s] before the limits are declared infeasible.
-MAX_RETURN_TIME = 30.0
+MAX_RETURN_TIME = 10.0
 
 
 class ReturnPlan(NamedTuple):
@@ -52,6 +54,21 @@ class ReturnPlan(NamedTuple):
         return t - self.t0 >= self.duration
 
 
+def _eval(c: np.ndarray, tau: np.ndarray):
+    """Positions, velocities, accelerations (len(tau), 3) of quintics c (3, 6) at tau."""
+    one, zero = np.ones_like(tau), np.zeros_like(tau)
+    P = np.column_stack([one, tau, tau**2, tau**3, tau**4, tau**5])
+    dP = np.column_stack([zero, one, 2 * tau, 3 * tau**2, 4 * tau**3, 5 * tau**4])
+    ddP = np.column_stack([zero, zero, 2 * one, 6 * tau, 12 * tau**2, 20 * tau**3])
+    return P @ c.T, dP @ c.T, ddP @ c.T
+
+
+def _within_limits(c, tau, l2, sdot_max, sddot_max, tol) -> bool:
+    s, sd, sdd = _eval(c, tau)
+    return bool(np.max(np.abs(s)) <= l2 + tol and np.max(np.abs(sd)) <= sdot_max + tol
+                and np.max(np.abs(sdd)) <= sddot_max + tol)
+
+
 def quintic_coeffs(s0: np.ndarray, v0: np.ndarray, a0: np.ndarray, T: float) -> np.ndarray:
     """Coefficients (3, 6) of the quintic from (s0, v0, a0) to (0, 0, 0) in time T [s]."""
     s0, v0, a0 = (np.asarray(x, float) for x in (s0, v0, a0))
@@ -65,31 +82,42 @@ def plan_return(t0: float, s0: np.ndarray, v0: np.ndarray, a0: np.ndarray, l2: f
                 sdot_max: float, sddot_max: float, dt: float) -> ReturnPlan:
     """Shortest quintic return (a multiple of dt) that respects every limit.
 
+    The quintic starts with acceleration ``a0`` (continuous with the previous step). When
+    no such quintic exists (a mass at its speed limit and still accelerating outward
+    cannot continue with a0 without exceeding it), it starts with zero acceleration
+    instead: the step before held a constant acceleration over [t0 - dt, t0), so the
+    acceleration at t0 is a free choice either way.
+
     Raises:
         InfeasibleLimitsError: No duration up to :data:`MAX_RETURN_TIME` works.
     """
+    try:
+        return _plan_return(t0, s0, v0, a0, l2, sdot_max, sddot_max, dt)
+    except InfeasibleLimitsError:
+        if not np.any(np.asarray(a0) != 0.0):
+            raise
+        return _plan_return(t0, s0, v0, np.zeros(3), l2, sdot_max, sddot_max, dt)
+
+
+def _plan_return(t0: float, s0: np.ndarray, v0: np.ndarray, a0: np.ndarray, l2: float,
+                 sdot_max: float, sddot_max: float, dt: float) -> ReturnPlan:
     tol = 1e-12
     m_max = int(np.ceil(MAX_RETURN_TIME / dt))
+    coarse = np.linspace(0.0, 1.0, COARSE_POINTS)
     for m in range(1, m_max + 1):
         T = m * dt
         c = quintic_coeffs(s0, v0, a0, T)
+        # a cheap rejection on a fixed coarse grid first (a violation there is final) ...
+        if not _within_limits(c, coarse * T, l2, sdot_max, sddot_max, tol):
+            continue
+        # ... then the full check on CHECK_SUBSAMPLES points per step
         tau = np.linspace(0.0, T, m * CHECK_SUBSAMPLES + 1)
-        P = np.vander(tau, 6, increasing=True)
-        s = P @ c.T
-        if np.max(np.abs(s)) > l2 + tol:
-            continue
-        dP = np.column_stack([np.zeros_like(tau), np.ones_like(tau), 2 * tau, 3 * tau**2,
-                              4 * tau**3, 5 * tau**4])
-        if np.max(np.abs(dP @ c.T)) > sdot_max + tol:
-            continue
-        ddP = np.column_stack([np.zeros_like(tau), np.zeros_like(tau), 2 * np.ones_like(tau),
-                               6 * tau, 12 * tau**2, 20 * tau**3])
-        if np.max(np.abs(ddP @ c.T)) > sddot_max + tol:
+        if not _within_limits(c, tau, l2, sdot_max, sddot_max, tol):
             continue
         # at the step times: room to brake, so an interruption by the next corner is safe
-        grid = slice(0, None, CHECK_SUBSAMPLES)
-        ok = bool(np.all(room_to_brake(s[grid], (dP @ c.T)[grid], l2, sddot_max, dt) >= -tol))
-        if ok:
+        tg = tau[::CHECK_SUBSAMPLES]
+        s, sd, _ = _eval(c, tg)
+        if np.all(room_to_brake(s, sd, l2, sddot_max, dt) >= -tol):
             return ReturnPlan(t0, T, c)
     raise InfeasibleLimitsError(
         f"t = {t0:.6g} s: the sliding masses cannot return to s = 0 within "
