@@ -20,6 +20,8 @@ from .limits import room_to_brake
 CHECK_SUBSAMPLES = 8
 #: Points of the coarse first check of a candidate duration.
 COARSE_POINTS = 33
+#: Candidate durations checked together on the coarse grid.
+CHUNK = 256
 #: Longest return considered [s] before the limits are declared infeasible.
 MAX_RETURN_TIME = 10.0
 
@@ -69,6 +71,24 @@ def _within_limits(c, tau, l2, sdot_max, sddot_max, tol) -> bool:
                 and np.max(np.abs(sdd)) <= sddot_max + tol)
 
 
+def _coarse_ok(s0, v0, a0, T: np.ndarray, x: np.ndarray, l2, sdot_max, sddot_max,
+               tol) -> np.ndarray:
+    """For each duration T (M,), whether the limits hold at the points x T (x in [0, 1])."""
+    s0, v0, a0 = (np.asarray(v, float)[None, None, :] for v in (s0, v0, a0))
+    T = T[:, None, None]
+    x = x[None, :, None]
+    # normalised quintic: s(x) = s0 + v0 T x + a0 T^2 x^2 / 2 + c3 T^3 x^3 + ...
+    k3 = (-20 * s0 - 12 * v0 * T - 3 * a0 * T**2) / 2
+    k4 = (30 * s0 + 16 * v0 * T + 3 * a0 * T**2) / 2
+    k5 = (-12 * s0 - 6 * v0 * T - a0 * T**2) / 2
+    s = s0 + v0 * T * x + a0 * T**2 * x**2 / 2 + k3 * x**3 + k4 * x**4 + k5 * x**5
+    sd = (v0 * T + a0 * T**2 * x + 3 * k3 * x**2 + 4 * k4 * x**3 + 5 * k5 * x**4) / T
+    sdd = (a0 * T**2 + 6 * k3 * x + 12 * k4 * x**2 + 20 * k5 * x**3) / T**2
+    return ((np.abs(s).max(axis=(1, 2)) <= l2 + tol)
+            & (np.abs(sd).max(axis=(1, 2)) <= sdot_max + tol)
+            & (np.abs(sdd).max(axis=(1, 2)) <= sddot_max + tol))
+
+
 def quintic_coeffs(s0: np.ndarray, v0: np.ndarray, a0: np.ndarray, T: float) -> np.ndarray:
     """Coefficients (3, 6) of the quintic from (s0, v0, a0) to (0, 0, 0) in time T [s]."""
     s0, v0, a0 = (np.asarray(x, float) for x in (s0, v0, a0))
@@ -104,21 +124,22 @@ def _plan_return(t0: float, s0: np.ndarray, v0: np.ndarray, a0: np.ndarray, l2: 
     tol = 1e-12
     m_max = int(np.ceil(MAX_RETURN_TIME / dt))
     coarse = np.linspace(0.0, 1.0, COARSE_POINTS)
-    for m in range(1, m_max + 1):
-        T = m * dt
-        c = quintic_coeffs(s0, v0, a0, T)
-        # a cheap rejection on a fixed coarse grid first (a violation there is final) ...
-        if not _within_limits(c, coarse * T, l2, sdot_max, sddot_max, tol):
-            continue
-        # ... then the full check on CHECK_SUBSAMPLES points per step
-        tau = np.linspace(0.0, T, m * CHECK_SUBSAMPLES + 1)
-        if not _within_limits(c, tau, l2, sdot_max, sddot_max, tol):
-            continue
-        # at the step times: room to brake, so an interruption by the next corner is safe
-        tg = tau[::CHECK_SUBSAMPLES]
-        s, sd, _ = _eval(c, tg)
-        if np.all(room_to_brake(s, sd, l2, sddot_max, dt) >= -tol):
-            return ReturnPlan(t0, T, c)
+    for first in range(1, m_max + 1, CHUNK):
+        ms = np.arange(first, min(first + CHUNK, m_max + 1))
+        # a cheap rejection of a whole chunk of durations on a coarse grid first (a
+        # violation there is final) ...
+        for m in ms[_coarse_ok(s0, v0, a0, ms * dt, coarse, l2, sdot_max, sddot_max, tol)]:
+            T = float(m) * dt
+            c = quintic_coeffs(s0, v0, a0, T)
+            # ... then the full check on CHECK_SUBSAMPLES points per step
+            tau = np.linspace(0.0, T, int(m) * CHECK_SUBSAMPLES + 1)
+            if not _within_limits(c, tau, l2, sdot_max, sddot_max, tol):
+                continue
+            # at the step times: room to brake, so an interruption by the next corner
+            # is safe
+            s, sd, _ = _eval(c, tau[::CHECK_SUBSAMPLES])
+            if np.all(room_to_brake(s, sd, l2, sddot_max, dt) >= -tol):
+                return ReturnPlan(t0, T, c)
     raise InfeasibleLimitsError(
         f"t = {t0:.6g} s: the sliding masses cannot return to s = 0 within "
         f"{MAX_RETURN_TIME:g} s under sdot_max = {sdot_max:g} m/s, "
