@@ -137,6 +137,14 @@ class TrajectoryParams:
         ramp: Speed ramp shape, ``"linear"`` or ``"quintic"``.
         direction: ``"ccw"`` (corners turned to the left) or ``"cw"``.
         dt: Time step [s].
+        path: ``"square"`` (the paper's rounded square, default), ``"polygon"`` (a closed
+            polygon of ``corners`` rounded with ``corner_radius``; it starts the ramp
+            distance after the exit of the arc at ``corners[0]``, on the side towards
+            ``corners[1]``, and ``start``, ``side`` and ``direction`` are not used) or
+            ``"circle"`` (radius ``radius`` through ``start``, first motion along +y,
+            turning as ``direction`` says).
+        corners: Polygon corners [[x, y], ...] [m] (``path = "polygon"``).
+        radius: Circle radius [m] (``path = "circle"``).
     """
 
     start: Tuple[float, float] = (1.0, 0.4)
@@ -147,6 +155,9 @@ class TrajectoryParams:
     ramp: str = "linear"
     direction: str = "ccw"
     dt: float = 0.005
+    path: str = "square"
+    corners: Tuple[Tuple[float, float], ...] = ()
+    radius: float = 0.1
 
     def __post_init__(self) -> None:
         st = self.start
@@ -168,7 +179,23 @@ class TrajectoryParams:
         if self.direction not in ("ccw", "cw"):
             raise ConfigError(f"must be 'ccw' or 'cw', got {self.direction!r}",
                               key="trajectory.direction")
-        if 2.0 * self.corner_radius > self.side:
+        if self.path not in ("square", "polygon", "circle"):
+            raise ConfigError(f"must be 'square', 'polygon' or 'circle', got {self.path!r}",
+                              key="trajectory.path")
+        _positive("trajectory.radius", self.radius)
+        corners = self.corners
+        ok = isinstance(corners, (tuple, list)) and all(
+            isinstance(c, (tuple, list)) and len(c) == 2 and all(
+                isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(v)
+                for v in c) for c in corners)
+        if not ok:
+            raise ConfigError(f"must be a list of [x, y] pairs of finite numbers, got {corners!r}",
+                              key="trajectory.corners")
+        object.__setattr__(self, "corners", tuple((float(c[0]), float(c[1])) for c in corners))
+        if self.path == "polygon" and len(self.corners) < 3:
+            raise ConfigError(f"path = 'polygon' needs at least 3 corners, got "
+                              f"{len(self.corners)}", key="trajectory.corners")
+        if self.path == "square" and 2.0 * self.corner_radius > self.side:
             raise ConfigError(
                 f"{self.corner_radius} m does not fit a side of {self.side} m "
                 f"(needs 2 r <= side)", key="trajectory.corner_radius")

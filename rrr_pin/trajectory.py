@@ -795,9 +795,9 @@ class Trajectory:
 
     @classmethod
     def from_params(cls, params: TrajectoryParams) -> "Trajectory":
-        """The paper's reference trajectory (:func:`rounded_square`) from parameters."""
-        path = rounded_square(params)
-        return cls.build(path, params.speed, params.ramp_time, params.ramp, dt=params.dt)
+        """The configured trajectory (``params.path``: square, polygon or circle)."""
+        return cls.build(path_from_params(params), params.speed, params.ramp_time,
+                         params.ramp, dt=params.dt)
 
     @property
     def duration(self) -> float:
@@ -904,6 +904,27 @@ class Trajectory:
     def sample_grid(self, dt: Optional[float] = None) -> TrajectorySamples:
         """:meth:`sample_many` on :meth:`time_grid` (``dt`` [s], default ``self.dt``)."""
         return self.sample_many(self.time_grid(dt))
+
+
+def path_from_params(params: TrajectoryParams) -> Path:
+    """The path the ``[trajectory]`` table describes (see :class:`TrajectoryParams`).
+
+    Raises:
+        ConfigError: The geometry does not fit (naming the key).
+    """
+    if params.path == "square":
+        return rounded_square(params)
+    if params.path == "polygon":
+        d = params.speed * params.ramp_time / 2.0
+        try:
+            return polygon(params.corners, params.corner_radius, start_offset=d)
+        except ConfigError as e:
+            raise ConfigError(str(e), key="trajectory.corners") from None
+    x, y = params.start
+    r = params.radius
+    if params.direction == "ccw":  # start at the rightmost point, moving along +y
+        return circle((x - r, y), r, 0.0, "ccw")
+    return circle((x + r, y), r, math.pi, "cw")
 
 
 def from_params(params: TrajectoryParams) -> Trajectory:

@@ -208,3 +208,35 @@ def test_quintic_ramp_and_cw_direction():
     r = run(cfg)
     _check_limits(r, cfg)
     assert r.columns["x"].max() > 1.0 + 0.1  # cw square lies to the right of p1
+
+
+def test_polygon_and_circle_paths():
+    poly = TrajectoryParams(path="polygon", corners=((1.0, 0.45), (1.1, 0.6), (0.9, 0.65)),
+                            corner_radius=0.02)
+    cfg = Config(trajectory=poly)
+    r = run(cfg)
+    _check_limits(r, cfg)
+    c = r.columns
+    np.testing.assert_allclose([c["x"][0], c["y"][0]], [c["x"][-1], c["y"][-1]], atol=1e-12)
+    assert (c["phase"] == "corner").sum() > 0
+    circ = TrajectoryParams(path="circle", radius=0.05)
+    r = run(Config(trajectory=circ))
+    c = r.columns
+    # on the circle through p1 with centre p1 - (r, 0), to round-off
+    np.testing.assert_allclose(np.hypot(c["x"] - 0.95, c["y"] - 0.4), 0.05, atol=1e-12)
+    assert c["yd"][1] > 0 and abs(c["xd"][1]) < 1e-3  # first motion along +y
+
+
+@pytest.mark.parametrize("table, key", [
+    ({"path": "spiral"}, "trajectory.path"),
+    ({"path": "polygon", "corners": [[1.0, 0.5], [1.1, 0.5]]}, "trajectory.corners"),
+    ({"path": "polygon", "corners": [[1.0, 0.5], [1.1, "a"], [1.0, 0.6]]}, "trajectory.corners"),
+    ({"path": "circle", "radius": -0.1}, "trajectory.radius"),
+])
+def test_bad_path_configs(table, key):
+    from rrr_pin.errors import ConfigError
+    from rrr_pin.params import config_from_dict
+
+    with pytest.raises(ConfigError) as ei:
+        config_from_dict({"trajectory": table})
+    assert ei.value.key == key
