@@ -11,10 +11,11 @@ $(BIN)/python:
 	$(PYTHON) -m venv $(VENV)
 	$(BIN)/python -m pip install --quiet --upgrade pip
 
-# The main job: install the package and compute the torques of the shipped example motion.
+# The main job: install the package and run the paper's experiment (lambda 0.5) into
+# $(OUT)/, then the inverse dynamics of the shipped example motion.
 demo: $(BIN)/python
 	$(BIN)/python -m pip install --quiet .
-	mkdir -p $(OUT)
+	$(BIN)/rrr-pin run --out $(OUT)
 	$(BIN)/rrr-pin torques examples/motion.csv -o $(OUT)/torques.csv
 
 # Install (non-editable, so packaging mistakes fail) with the test extras and run the tests.
