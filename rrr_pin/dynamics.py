@@ -15,16 +15,30 @@ any Pinocchio model (with no closures and every joint actuated it is ``pin.rnea`
 through :mod:`rrr_pin.kinematics` and returns the base torques ``tau`` and slider forces
 ``f``. Because the elbow and platform accelerations do not depend on the slider
 accelerations ``sdd``, the efforts are affine in ``sdd``:
-``tau = tau0 + B sdd`` and ``f = f0 + C sdd`` (:meth:`RRRDynamics.affine`).
+``tau = tau0 + B sdd`` and ``f = f0 + C sdd`` (:meth:`RRRDynamics.affine`;
+:meth:`RRRDynamics.affine_and_efforts` gives the form and the efforts at one sdd together).
+
+Hot path (a few microseconds per call matter: one call per time step and actuator set).
+:class:`RRRDynamics` does the same algebra as :class:`ConstrainedInverseDynamics` with the
+index work done once at construction: the state is gathered as Python floats and scattered
+by precomputed maps (from the model's ``idx_q`` / ``idx_v``) into a work buffer; the closure
+Jacobians come from one batched Pinocchio call, on copies of the closures made at
+construction (checked there against the closures' own ``calc`` + ``jacobian``); the affine
+form reads the joint Jacobians left by ``crba`` in the WORLD convention (also checked at
+construction); ``J_p^T lam = rhs`` is one LAPACK ``dgesv`` (LU). Nothing is cached between
+calls, so changes to ``model`` (e.g. its gravity) apply at once; the closures themselves are
+read at construction.
 """
 
 from __future__ import annotations
 
 import math
-from typing import List, NamedTuple, Optional, Sequence
+from operator import itemgetter
+from typing import List, NamedTuple, Optional, Sequence, Tuple
 
 import numpy as np
 import pinocchio as pin
+from scipy.linalg.lapack import dgesv
 
 from .errors import ModelError, SingularityError
 from .kinematics import LegKinematics, inverse_kinematics
@@ -33,6 +47,95 @@ from .params import RobotParams
 
 #: Rows of a 3-D point constraint kept in a planar mechanism (x and y; z is identically 0).
 PLANAR_ROWS = (0, 1)
+
+_F64 = np.dtype(np.float64)
+_REAL = frozenset((float, int, np.float64))
+_IDX3 = np.arange(3)
+
+
+#: Screening margin of the LU pivots (see :func:`_lu_suspect`).
+PIVOT_SCREEN_MARGIN = 1e3
+
+
+def _lu_suspect(lu: np.ndarray, info: int, cond_max: float) -> bool:
+    """Whether an LU factorization (LAPACK ``dgesv``) may be of a matrix with condition
+    number ``>= cond_max``, so that the exact one (an SVD) must be computed.
+
+    A cheap screen: the ratio of the largest to the smallest pivot ``|u_ii|`` tracks the
+    condition number of these small, well-scaled matrices closely (a near-singular J_p shows
+    one pivot ~ sigma_min); it is compared with ``cond_max`` with a margin of
+    :data:`PIVOT_SCREEN_MARGIN`. Exact zero pivots (``info > 0``) and NaN are suspect.
+    """
+    if info != 0:
+        return True
+    d = [abs(x) for x in lu.diagonal().tolist()]
+    return not (max(d) * PIVOT_SCREEN_MARGIN < cond_max * min(d) and math.isfinite(sum(d)))
+
+
+def _refuse_singular(A: np.ndarray, info: int, cond_max: float) -> None:
+    """Raise for a suspect LU of A (see :func:`_lu_suspect`) if A is indeed singular."""
+    if info < 0:  # an argument error, not a property of A
+        raise ValueError(f"LAPACK dgesv: illegal argument {-info}")
+    cond = np.linalg.cond(A)
+    if info > 0 or not cond < cond_max:
+        raise SingularityError(
+            f"closure Jacobian of the unactuated joints is singular (cond {cond:.3g})")
+
+
+def _lu_solve(A: np.ndarray, rhs: np.ndarray, cond_max: float) -> np.ndarray:
+    """Solve ``A x = rhs`` by LU (LAPACK dgesv), refusing a singular ``A``.
+
+    The condition number is computed (by SVD) only when the pivots make it suspect
+    (:func:`_lu_suspect`); then ``cond(A) >= cond_max`` is refused as before.
+
+    Raises:
+        SingularityError: A is singular or ill conditioned.
+    """
+    lu, _, x, info = dgesv(A, rhs)
+    if _lu_suspect(lu, info, cond_max):
+        _refuse_singular(A, info, cond_max)
+    return x
+
+
+def _floats3(v) -> list:
+    """Three components as Python floats, with numpy's assignment rules (``q[idx] = v``)."""
+    tv = type(v)
+    if tv is np.ndarray:
+        if v.dtype is _F64 and v.shape == (3,):
+            return v.tolist()
+    elif (tv is tuple or tv is list) and len(v) == 3:
+        a, b, c = v
+        if type(a) in _REAL and type(b) in _REAL and type(c) in _REAL:
+            return [float(a), float(b), float(c)]
+    out = np.zeros(3)
+    out[_IDX3] = v  # as the original ``q[idx] = v``: same broadcasting, same errors
+    return out.tolist()
+
+
+def _kin18(kin: LegKinematics) -> list:
+    """theta, beta, thetad, betad, thetadd, betadd of the legs as 18 Python floats."""
+    th, be, thd, bed, thdd, bedd = (kin.theta, kin.beta, kin.thetad, kin.betad, kin.thetadd,
+                                    kin.betadd)
+    nd, f64, s3 = np.ndarray, _F64, (3,)
+    if (type(th) is nd and type(be) is nd and type(thd) is nd and type(bed) is nd
+            and type(thdd) is nd and type(bedd) is nd
+            and th.dtype is f64 and be.dtype is f64 and thd.dtype is f64 and bed.dtype is f64
+            and thdd.dtype is f64 and bedd.dtype is f64
+            and th.shape == s3 and be.shape == s3 and thd.shape == s3 and bed.shape == s3
+            and thdd.shape == s3 and bedd.shape == s3):
+        return [*th.tolist(), *be.tolist(), *thd.tolist(), *bed.tolist(), *thdd.tolist(),
+                *bedd.tolist()]
+    return [*_floats3(th), *_floats3(be), *_floats3(thd), *_floats3(bed), *_floats3(thdd),
+            *_floats3(bedd)]
+
+
+def _pose3(v) -> list:
+    """``[float(c) for c in v]``, exactly three of them (fast paths for the usual types)."""
+    tv = type(v)
+    if tv is np.ndarray and v.dtype is _F64 and v.shape == (3,):
+        return v.tolist()
+    x, y, z = (float(c) for c in v)
+    return [x, y, z]
 
 
 class ClosedLoopResult(NamedTuple):
@@ -73,7 +176,9 @@ class ConstrainedInverseDynamics:
             order of the returned efforts).
         rows: Rows kept in each 3-row constraint; ``(0, 1, 2)`` for spatial mechanisms,
             :data:`PLANAR_ROWS` for planar ones.
-        cond_max: Largest accepted condition number of the unactuated block ``J_p``.
+        cond_max: Largest accepted condition number of the unactuated block ``J_p``. The
+            exact (SVD) condition number is only computed when the LU pivots make it
+            suspect (see :func:`_lu_suspect`).
 
     Raises:
         ModelError: The number of kept constraint rows differs from the number of
@@ -145,11 +250,8 @@ class ConstrainedInverseDynamics:
         Jp_T = Jc[:, self.passive].T
         if Jp_T.size == 0:
             return np.zeros((0,) + rhs_p.shape[1:])
-        lu = np.linalg.cond(Jp_T)
-        if not lu < self.cond_max:
-            raise SingularityError(
-                f"closure Jacobian of the unactuated joints is singular (cond {lu:.3g})")
-        return np.linalg.solve(Jp_T, rhs_p)
+        # LU solve; singular or (by the pivots' bound) ill-conditioned J_p is refused.
+        return _lu_solve(Jp_T, np.asarray(rhs_p, dtype=float), self.cond_max)
 
     def solve(self, q: np.ndarray, v: np.ndarray, a: np.ndarray) -> ClosedLoopResult:
         """Actuated efforts and closure forces that produce the tree motion (q, v, a).
@@ -261,6 +363,223 @@ class RRRDynamics:
         self.cid = ConstrainedInverseDynamics(model, self.loaded.constraint_models, actuated,
                                               rows=PLANAR_ROWS)
         self.data = self.cid.data
+        self._setup_fast_path()
+
+    # -- hot path: precomputed layout ------------------------------------------------------
+    # The state is gathered as a flat list of Python floats in a fixed "canonical" order
+    # (:meth:`_canonical`), then scattered to (q, v, a) by index maps built here from the
+    # model's idx_q / idx_v, so any joint ordering of the URDF works.
+    _ZERO = 34  # canonical slot holding 0.0 (coordinates the 3-RRR does not set)
+    _SDD = 35   # first of the three slider accelerations, appended for the full state
+
+    def _setup_fast_path(self) -> None:
+        model, cid = self.model, self.cid
+        nq, nv = model.nq, model.nv
+        Z = self._ZERO
+        qmap, vmap, amap, amap0 = [Z] * nq, [Z] * nv, [Z] * nv, [Z] * nv
+        # Same order of assignment as a vectorised construction would use.
+        for idx, first in ((self.q_theta, 0), (self.q_elbow, 3), (self.q_slider, 6)):
+            for i in range(3):
+                qmap[int(idx[i])] = first + i
+        for k in range(4):
+            qmap[self.q_platform + k] = 9 + k
+        for idx, first in ((self.v_theta, 13), (self.v_elbow, 16), (self.v_slider, 19)):
+            for i in range(3):
+                vmap[int(idx[i])] = first + i
+        for k in range(3):
+            vmap[self.v_platform + k] = 22 + k
+        for amp, first_sdd in ((amap, self._SDD), (amap0, None)):
+            for idx, first in ((self.v_theta, 25), (self.v_elbow, 28),
+                               (self.v_slider, first_sdd)):
+                for i in range(3):
+                    amp[int(idx[i])] = Z if first is None else first + i
+            for k in range(3):
+                amp[self.v_platform + k] = 31 + k
+        self._nq, self._nv = nq, nv
+        self._gather_state = itemgetter(*(qmap + vmap + amap))
+        self._gather_state0 = itemgetter(*(qmap + vmap + amap0))
+        # Work buffer of the internal state (q, v, a); never handed out.
+        self._buf = np.zeros(nq + 2 * nv)
+        self._bq, self._bv, self._ba = (self._buf[:nq], self._buf[nq:nq + nv],
+                                        self._buf[nq + nv:])
+
+        # Passive rows: J_p^T lam = rhs_p; actuated rows: u = rhs_a - J_a^T lam. From the
+        # stacked closure Jacobians J (all rows), J_p = J[sel][:, passive] is gathered in
+        # C order, so that J_p^T is in Fortran order for LAPACK; J_a likewise.
+        sel = cid._sel
+        self._np = cid.passive.size
+        self._passive, self._actuated = cid.passive, cid.actuated
+        self._idx_Jp = sel[:, None] * nv + cid.passive[None, :]
+        self._idx_Ja = sel[:, None] * nv + cid.actuated[None, :]
+        # Right-hand sides of the affine form, [rnea(q, v, a0) | M[:, sliders]] on the
+        # passive and actuated rows, kept transposed (C order) for the same reason; only
+        # M's upper triangle is read (crba's contract).
+        self._idx_MT = []
+        for rows in (cid.passive, cid.actuated):
+            idx = np.empty((3, rows.size), dtype=np.intp)
+            for r, i in enumerate(rows):
+                for k, j in enumerate(self.v_slider):
+                    lo, hi = min(int(i), int(j)), max(int(i), int(j))
+                    idx[k, r] = lo * nv + hi
+            self._idx_MT.append(idx)
+        self._rhsT_p = np.zeros((4, cid.passive.size))
+        self._rhsT_a = np.zeros((4, cid.actuated.size))
+        # U = [tau0 B; f0 C] (6, 4) (rows: thetas then sliders) is computed as U^T (4, 6)
+        # and read as tau0 (3), B (9), f0 (3), C (9): U[i, j] = U^T.flat[6 j + i].
+        n_a = cid.actuated.size
+        self._idx_form = np.array([j * n_a + i for i, j in [(i, 0) for i in range(3)]
+                                   + [(i, 1 + k) for i in range(3) for k in range(3)]
+                                   + [(3 + i, 0) for i in range(3)]
+                                   + [(3 + i, 1 + k) for i in range(3) for k in range(3)]])
+        self._setup_constraints()
+        self._crba_world = self._crba_world_gives_jacobians()
+
+    def _setup_constraints(self) -> None:
+        """Constraint Jacobians of the hot path: Pinocchio's batched ``getConstraintsJacobian``
+        on generic ``ConstraintModel`` copies of the closures, when it reproduces the closures'
+        own ``calc`` + ``jacobian`` exactly on this model; else those, one by one."""
+        model, cid = self.model, self.cid
+        self._constraints = list(zip(cid.constraint_models, cid.constraint_datas))
+        self._batched = None
+        try:
+            vm, vd = pin.StdVec_ConstraintModel(), pin.StdVec_ConstraintData()
+            for cm in cid.constraint_models:
+                vm.append(pin.ConstraintModel(cm))
+            for cm in vm:
+                vd.append(cm.createData())
+            elements = tuple(zip(list(vm), list(vd)))
+            data = model.createData()
+            q = pin.integrate(model, pin.neutral(model),
+                              np.random.default_rng(20240612).uniform(-1.0, 1.0, model.nv))
+            pin.computeJointJacobians(model, data, q)
+            ref = []
+            for cm in cid.constraint_models:
+                cd = cm.createData()
+                cm.calc(model, data, cd)
+                ref.append(np.array(cm.jacobian(model, data, cd)))
+            for cm, cd in elements:
+                cm.calc(model, data, cd)
+            J = np.array(pin.getConstraintsJacobian(model, data, vm, vd))
+        except Exception:  # a Pinocchio without the generic constraint API
+            return
+        if len(elements) == 3 and J.shape == (3 * len(ref), model.nv) \
+                and np.array_equal(J, np.concatenate(ref)):
+            self._batched = (vm, vd, elements)
+
+    def _crba_world_gives_jacobians(self) -> bool:
+        """Whether ``crba`` in the WORLD convention also leaves the joint Jacobians that the
+        constraints need (then the affine form skips ``computeJointJacobians``).
+
+        Checked once on this model, against ``computeJointJacobians`` and the default crba.
+        """
+        model = self.model
+        try:
+            world = pin.Convention.WORLD
+            q = pin.integrate(model, pin.neutral(model),
+                              np.random.default_rng(20240611).uniform(-1.0, 1.0, model.nv))
+            out = []
+            for use_world in (False, True):
+                data = model.createData()
+                if use_world:
+                    M = pin.crba(model, data, q, world)
+                else:
+                    M = pin.crba(model, data, q)
+                    pin.computeJointJacobians(model, data, q)
+                J = []
+                for cm in self.cid.constraint_models:
+                    cd = cm.createData()
+                    cm.calc(model, data, cd)
+                    J.append(np.array(cm.jacobian(model, data, cd)))
+                out.append((np.triu(np.array(M)), np.concatenate(J)))
+        except Exception:  # an older or newer Pinocchio without this behaviour
+            return False
+        (M0, J0), (M1, J1) = out
+        if not np.any(J0):
+            return False
+        self._world = world
+        return (np.allclose(M0, M1, rtol=0, atol=1e-12 * max(1.0, float(np.max(np.abs(M0)))))
+                and np.array_equal(J0, J1))
+
+    def _canonical(self, pose, twist, acc, s, sd, kin: Optional[LegKinematics]):
+        """The tree state without the slider accelerations, as a flat list of floats."""
+        if kin is None:
+            kin = inverse_kinematics(self.robot, pose, twist, acc)
+        x, y, phi = _pose3(pose)
+        xd, yd, phid = _pose3(twist)
+        xdd, ydd, phidd = _pose3(acc)
+        (t0, t1, t2, b0, b1, b2, td0, td1, td2, bd0, bd1, bd2,
+         tdd0, tdd1, tdd2, bdd0, bdd1, bdd2) = _kin18(kin)
+        s0, s1, s2 = _floats3(s)
+        sd0, sd1, sd2 = _floats3(sd)
+        c, sn = math.cos(phi), math.sin(phi)
+        # Planar joint: body-frame velocity vb = R^T pd; its derivative
+        # ab = R^T pdd - phid E vb (E: +90 deg rotation).
+        vbx, vby = c * xd + sn * yd, -sn * xd + c * yd
+        return [t0, t1, t2, b0 - t0, b1 - t1, b2 - t2, s0, s1, s2, x, y, c, sn,
+                td0, td1, td2, bd0 - td0, bd1 - td1, bd2 - td2, sd0, sd1, sd2, vbx, vby, phid,
+                tdd0, tdd1, tdd2, bdd0 - tdd0, bdd1 - tdd1, bdd2 - tdd2,
+                c * xdd + sn * ydd + phid * vby, -sn * xdd + c * ydd - phid * vbx, phidd,
+                0.0], kin
+
+    def _closure_jacobian(self, q: np.ndarray) -> np.ndarray:
+        """The closures' Jacobians (all 3 rows of each) at q, stacked, (9, nv).
+
+        The joint Jacobians at q must be in ``self.data`` already.
+        """
+        model, data = self.model, self.data
+        if self._batched is not None:
+            vm, vd, ((c1, d1), (c2, d2), (c3, d3)) = self._batched
+            c1.calc(model, data, d1)
+            c2.calc(model, data, d2)
+            c3.calc(model, data, d3)
+            return pin.getConstraintsJacobian(model, data, vm, vd)
+        jac = []
+        for cm, cd in self._constraints:
+            cm.calc(model, data, cd)
+            jac.append(cm.jacobian(model, data, cd))
+        return np.concatenate(jac)
+
+    def _solve(self, J: np.ndarray, rhs_p: np.ndarray, rhs_aT: np.ndarray):
+        """Closure forces and actuated efforts from the stacked closure Jacobian J.
+
+        ``rhs_p`` (n_p,) or (n_p, k), Fortran order, is overwritten; ``rhs_aT`` is the
+        transpose of the actuated rows' right-hand side. Returns ``lam`` (as ``rhs_p``) and
+        ``u^T = rhs_aT - lam^T J_a`` ((n_a,) or (k, n_a)).
+        """
+        lu, _, lam, info = dgesv(J.take(self._idx_Jp).T, rhs_p, 1, 1)
+        if _lu_suspect(lu, info, self.cid.cond_max):
+            _refuse_singular(J.take(self._idx_Jp).T, info, self.cid.cond_max)
+        return lam, rhs_aT - np.dot(lam.T, J.take(self._idx_Ja))
+
+    def _affine_core(self, canon: list):
+        """``(Lam, U^T)``, (6, 4) and (4, 6): closure forces ``Lam @ [1, sdd]``, efforts
+        ``[1, sdd] @ U^T``.
+
+        One ``rnea`` at sdd = 0, one ``crba`` (the slider columns of M), the closure Jacobian
+        and one LU solve with 4 right-hand sides. Nothing is cached between calls; ``Lam``
+        lives in a work buffer (overwritten by the next call), ``U^T`` is a new array.
+        """
+        model, data = self.model, self.data
+        self._buf[:] = self._gather_state0(canon)
+        q = self._bq
+        rp, ra = self._rhsT_p, self._rhsT_a
+        r = pin.rnea(model, data, q, self._bv, self._ba)
+        r.take(self._passive, out=rp[0], mode="clip")
+        r.take(self._actuated, out=ra[0], mode="clip")
+        if self._crba_world:
+            M = pin.crba(model, data, q, self._world)
+        else:
+            M = pin.crba(model, data, q)
+            pin.computeJointJacobians(model, data, q)
+        idx_p, idx_a = self._idx_MT
+        M.take(idx_p, out=rp[1:], mode="clip")
+        M.take(idx_a, out=ra[1:], mode="clip")
+        return self._solve(self._closure_jacobian(q), rp.T, ra)
+
+    def _form(self, UT: np.ndarray, kin: LegKinematics) -> AffineForm:
+        out = UT.take(self._idx_form)
+        return AffineForm(out[0:3], out[3:12].reshape(3, 3), out[12:15],
+                          out[15:24].reshape(3, 3), kin)
 
     # -- state ----------------------------------------------------------------------------
     def state(self, pose: Sequence[float], twist: Sequence[float], acc: Sequence[float],
@@ -277,33 +596,10 @@ class RRRDynamics:
             sdd: Slider accelerations [m/s^2].
             kin: Inverse kinematics, if already computed.
         """
-        if kin is None:
-            kin = inverse_kinematics(self.robot, pose, twist, acc)
-        x, y, phi = (float(c) for c in pose)
-        xd, yd, phid = (float(c) for c in twist)
-        xdd, ydd, phidd = (float(c) for c in acc)
-        q = np.zeros(self.model.nq)
-        v = np.zeros(self.model.nv)
-        a = np.zeros(self.model.nv)
-        q[self.q_theta] = kin.theta
-        q[self.q_elbow] = kin.beta - kin.theta
-        q[self.q_slider] = s
-        c, sn = math.cos(phi), math.sin(phi)
-        q[self.q_platform:self.q_platform + 4] = (x, y, c, sn)
-        v[self.v_theta] = kin.thetad
-        v[self.v_elbow] = kin.betad - kin.thetad
-        v[self.v_slider] = sd
-        # Planar joint: body-frame velocity vb = R^T pd; its derivative
-        # ab = R^T pdd - phid E vb (E: +90 deg rotation).
-        vbx, vby = c * xd + sn * yd, -sn * xd + c * yd
-        v[self.v_platform:self.v_platform + 3] = (vbx, vby, phid)
-        a[self.v_theta] = kin.thetadd
-        a[self.v_elbow] = kin.betadd - kin.thetadd
-        a[self.v_slider] = sdd
-        abx = c * xdd + sn * ydd + phid * vby
-        aby = -sn * xdd + c * ydd - phid * vbx
-        a[self.v_platform:self.v_platform + 3] = (abx, aby, phidd)
-        return RRRState(q, v, a, kin)
+        canon, kin = self._canonical(pose, twist, acc, s, sd, kin)
+        buf = np.array(self._gather_state(canon + _floats3(sdd)))
+        nq, nv = self._nq, self._nv
+        return RRRState(buf[:nq], buf[nq:nq + nv], buf[nq + nv:], kin)
 
     # -- dynamics -------------------------------------------------------------------------
     def inverse_dynamics(self, pose, twist, acc, s, sd, sdd,
@@ -319,9 +615,15 @@ class RRRDynamics:
             UnreachablePoseError, SerialSingularityError, ParallelSingularityError:
                 from the inverse kinematics.
         """
-        st = self.state(pose, twist, acc, s, sd, sdd, kin)
-        res = self.cid.solve(st.q, st.v, st.a)
-        return InverseDynamicsResult(res.u[:3].copy(), res.u[3:].copy(), st.kin, res.lam)
+        canon, kin = self._canonical(pose, twist, acc, s, sd, kin)
+        model, data = self.model, self.data
+        self._buf[:] = self._gather_state(canon + _floats3(sdd))
+        q = self._bq
+        r = pin.rnea(model, data, q, self._bv, self._ba)
+        rhs_p, rhs_a = r.take(self._passive), r.take(self._actuated)
+        pin.computeJointJacobians(model, data, q)
+        lam, u = self._solve(self._closure_jacobian(q), rhs_p, rhs_a)
+        return InverseDynamicsResult(u[0:3], u[3:6], kin, lam)
 
     def affine(self, pose, twist, acc, s, sd, kin: Optional[LegKinematics] = None) -> AffineForm:
         """Affine form of the efforts in the slider accelerations.
@@ -331,19 +633,25 @@ class RRRDynamics:
         Returns:
             ``tau0, B, f0, C`` with ``tau = tau0 + B sdd`` and ``f = f0 + C sdd``.
         """
-        st = self.state(pose, twist, acc, s, sd, np.zeros(3), kin)
-        model, data = self.model, self.data
-        rhs = np.empty((model.nv, 4))
-        rhs[:, 0] = pin.rnea(model, data, st.q, st.v, st.a)
-        pin.crba(model, data, st.q)
-        M = data.M
-        # crba fills the upper triangle; the slider columns are read from the rows.
-        rhs[:, 1:] = np.triu(M)[:, self.v_slider] + np.triu(M, 1).T[:, self.v_slider]
-        Jc = self.cid.constraint_jacobian(st.q)
-        lam = self.cid._passive_solve(Jc, rhs[self.cid.passive])
-        U = rhs[self.cid.actuated] - Jc[:, self.cid.actuated].T @ lam
-        return AffineForm(U[:3, 0].copy(), U[:3, 1:].copy(), U[3:, 0].copy(), U[3:, 1:].copy(),
-                          st.kin)
+        canon, kin = self._canonical(pose, twist, acc, s, sd, kin)
+        return self._form(self._affine_core(canon)[1], kin)
+
+    def affine_and_efforts(self, pose, twist, acc, s, sd, sdd,
+                           kin: Optional[LegKinematics] = None
+                           ) -> Tuple[AffineForm, InverseDynamicsResult]:
+        """:meth:`affine` and :meth:`inverse_dynamics` at the same state, in one call.
+
+        Args: as :meth:`state`.
+
+        Returns:
+            ``(form, result)``, equal to ``(affine(...), inverse_dynamics(...))`` up to
+            round-off (the efforts are evaluated from the form, ``tau0 + B sdd``).
+        """
+        canon, kin = self._canonical(pose, twist, acc, s, sd, kin)
+        Lam, UT = self._affine_core(canon)
+        e = np.array([1.0] + _floats3(sdd))
+        u = np.dot(e, UT)
+        return (self._form(UT, kin), InverseDynamicsResult(u[0:3], u[3:6], kin, np.dot(Lam, e)))
 
     def residuals(self, pose, twist, acc, s, sd, sdd) -> ClosureResiduals:
         """Loop-closure residuals of the tree state built for this motion."""

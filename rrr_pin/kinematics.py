@@ -16,11 +16,19 @@ Singularities:
   ``[u_i^T, u_i x (R a_i)]`` (u_i the unit vector along B_i A_i), loses rank. Its third
   column is scaled by 1 / platform_radius to make A dimensionless, and the pose is rejected
   when ``cond(A) > PARALLEL_COND_MAX``.
+
+Implementation: :func:`inverse_kinematics` is scalar code (Python floats and ``math``, the
+legs in a loop), about ten times faster than numpy on 3-vectors; the condition number is
+computed (by SVD) only when the cheap bound ``||A||_F^3 / |det A|`` exceeds the threshold.
+Whenever that fast path meets a problem it hands the call to the vectorised reference
+implementation, so every error is raised by the reference code, with its messages.
 """
 
 from __future__ import annotations
 
 import math
+from math import acos, atan2, cos, isfinite, sin, sqrt
+from operator import itemgetter
 from typing import NamedTuple, Optional, Sequence
 
 import numpy as np
@@ -75,6 +83,55 @@ def platform_vertices(robot: RobotParams, pose: Sequence[float]) -> np.ndarray:
     return np.column_stack([x + c * a[:, 0] - s * a[:, 1], y + s * a[:, 0] + c * a[:, 1]])
 
 
+# -- fast path ------------------------------------------------------------------------
+# Scalar code per leg: for three legs, Python floats and ``math`` beat numpy 3-vectors by
+# an order of magnitude. Same formulas and operation order as the reference below.
+
+_GEOMETRY: dict = {}
+_GEOMETRY_MAX = 64
+_F64 = np.dtype(np.float64)
+_REAL = frozenset((float, int, np.float64))
+# Per leg the fast path appends (theta, beta, thetad, betad, thetadd, betadd, Ax, Ay, Bx,
+# By); the fields want theta of the three legs first, and so on.
+_FIELD_ORDER = itemgetter(*([10 * i + k for k in range(6) for i in range(3)]
+                            + [10 * i + k for i in range(3) for k in (6, 7)]
+                            + [10 * i + k for i in range(3) for k in (8, 9)]))
+
+
+def _geometry(robot: RobotParams) -> tuple:
+    """Per-robot constants of the inverse kinematics as Python floats (cached)."""
+    entry = _GEOMETRY.get(id(robot))
+    if entry is not None and entry[0] is robot:
+        return entry[1]
+    G = np.asarray(robot.base_points, dtype=float).tolist()
+    a = np.asarray(robot.platform_points, dtype=float).tolist()
+    legs = tuple((float(G[i][0]), float(G[i][1]), float(a[i][0]), float(a[i][1]),
+                  float(robot.working_mode[i])) for i in range(3))
+    l1, l2 = float(robot.l1), float(robot.l2)
+    geo = (l1, l2, float(robot.platform_radius), legs, l1 * l2)
+    if len(_GEOMETRY) >= _GEOMETRY_MAX:
+        _GEOMETRY.clear()
+    # RobotParams is frozen. The robot itself is kept in the entry, so that its id cannot
+    # be reused by another object while the entry exists.
+    _GEOMETRY[id(robot)] = (robot, geo)
+    return geo
+
+
+def _floats3(v, name: str) -> list:
+    """The 3 components of v as Python floats (zeros if None), as :func:`_as3` reads them."""
+    if v is None:
+        return [0.0, 0.0, 0.0]
+    tv = type(v)
+    if tv is np.ndarray:
+        if v.dtype is _F64 and v.shape == (3,):
+            return v.tolist()
+    elif (tv is tuple or tv is list) and len(v) == 3:
+        a, b, c = v
+        if type(a) in _REAL and type(b) in _REAL and type(c) in _REAL:
+            return [float(a), float(b), float(c)]
+    return _as3(v, name).tolist()
+
+
 def inverse_kinematics(
     robot: RobotParams,
     pose: Sequence[float],
@@ -99,6 +156,93 @@ def inverse_kinematics(
         SerialSingularityError: a leg stretched or folded (see :data:`SERIAL_TOL`).
         ParallelSingularityError: platform Jacobian ill conditioned
             (see :data:`PARALLEL_COND_MAX`).
+    """
+    x, y, phi = _floats3(pose, "pose")
+    xd, yd, phid = _floats3(twist, "twist")
+    xdd, ydd, phidd = _floats3(acc, "acc")
+    # Any problem below (non-finite input, reach, serial or parallel singularity) hands the
+    # call to the reference implementation, which raises the error (with its message).
+    if not isfinite(x + y + phi + xd + yd + phid + xdd + ydd + phidd):
+        return _inverse_kinematics_reference(robot, pose, twist, acc, check_singularity)
+    l1, l2, rp, legs, l1l2 = _geometry(robot)
+    c, s = cos(phi), sin(phi)
+    # One loop over the legs. The first problem met (reach, serial singularity) hands the
+    # call to the reference, which checks all legs in its own order and raises its error.
+    out = []
+    Ap = []
+    p2 = phid * phid
+    for gx, gy, ax, ay, wm in legs:
+        rax = c * ax - s * ay  # R a_i
+        ray = s * ax + c * ay
+        Ax = x + rax
+        Ay = y + ray
+        vx = Ax - gx
+        vy = Ay - gy
+        d2 = vx * vx + vy * vy
+        d = sqrt(d2)
+        cos_gamma = (l1 * l1 + d2 - l2 * l2) / (2.0 * l1 * max(d, 1e-300))
+        if abs(cos_gamma) > 1.0 or d == 0.0:
+            return _inverse_kinematics_reference(robot, pose, twist, acc, check_singularity)
+        theta = atan2(vy, vx) - wm * acos(cos_gamma)
+        ct = cos(theta)
+        st = sin(theta)
+        Bx = gx + l1 * ct
+        By = gy + l1 * st
+        beta = atan2(Ay - By, Ax - Bx)
+        sin_bt = sin(beta - theta)
+        if abs(sin_bt) < SERIAL_TOL:
+            return _inverse_kinematics_reference(robot, pose, twist, acc, check_singularity)
+        cb = cos(beta)
+        sb = sin(beta)
+        # Row of the dimensionless platform Jacobian: [u_i^T, (R a_i x u_i) / rp].
+        Ap.append((cb, sb, (rax * sb - ray * cb) / rp))
+        # Velocity of A_i: pd + phid E R a_i  (E = rotation by +90 deg).
+        Adx = xd - phid * ray
+        Ady = yd + phid * rax
+        # l1 thetad e_perp(theta) + l2 betad e_perp(beta) = Ad; det = l1 l2 sin(beta - theta).
+        det = l1l2 * sin_bt
+        thetad = l2 * (cb * Adx + sb * Ady) / det
+        betad = -l1 * (ct * Adx + st * Ady) / det
+        # Acceleration of A_i: pdd + phidd E R a_i - phid^2 R a_i, with the centripetal
+        # terms moved to the right-hand side.
+        t2 = l1 * (thetad * thetad)
+        b2 = l2 * (betad * betad)
+        rx = xdd - phidd * ray - p2 * rax + t2 * ct + b2 * cb
+        ry = ydd + phidd * rax - p2 * ray + t2 * st + b2 * sb
+        out += (theta, beta, thetad, betad, l2 * (cb * rx + sb * ry) / det,
+                -l1 * (ct * rx + st * ry) / det, Ax, Ay, Bx, By)
+    if check_singularity:
+        # sigma_max <= ||Ap||_F and |det| = s1 s2 s3 <= sigma_max^2 sigma_min, so
+        # cond = s1 / s3 <= ||Ap||_F^3 / |det|. The exact (SVD) condition number is needed
+        # only when that cheap bound exceeds the threshold, so the decisions are the
+        # reference's. (The bound is >= 2.6 cond: round-off in it cannot matter either.)
+        (a0, a1, a2), (b0, b1, b2), (c0, c1, c2) = Ap
+        det = a0 * (b1 * c2 - b2 * c1) - a1 * (b0 * c2 - b2 * c0) + a2 * (b0 * c1 - b1 * c0)
+        fro2 = (a0 * a0 + a1 * a1 + a2 * a2 + b0 * b0 + b1 * b1 + b2 * b2
+                + c0 * c0 + c1 * c1 + c2 * c2)
+        if not fro2 * sqrt(fro2) <= PARALLEL_COND_MAX * abs(det):
+            if not np.linalg.cond(np.array(Ap)) <= PARALLEL_COND_MAX:
+                return _inverse_kinematics_reference(robot, pose, twist, acc,
+                                                     check_singularity)
+    # One buffer in field order, viewed as the eight (non-overlapping) fields.
+    buf = np.array(_FIELD_ORDER(out))
+    return LegKinematics(buf[0:3], buf[3:6], buf[6:9], buf[9:12], buf[12:15], buf[15:18],
+                         buf[18:24].reshape(3, 2), buf[24:30].reshape(3, 2))
+
+
+# -- reference -------------------------------------------------------------------------
+
+def _inverse_kinematics_reference(
+    robot: RobotParams,
+    pose: Sequence[float],
+    twist: Optional[Sequence[float]] = None,
+    acc: Optional[Sequence[float]] = None,
+    check_singularity: bool = True,
+) -> LegKinematics:
+    """The vectorised implementation of :func:`inverse_kinematics` (numpy, 3-vectors).
+
+    Kept as the reference: :func:`inverse_kinematics` calls it whenever its scalar fast
+    path finds a problem, so errors (their type, leg and message) are produced by this code.
     """
     pose = _as3(pose, "pose")
     twist = _as3(twist, "twist")

@@ -1,9 +1,13 @@
-"""Median time per call [us] of the kinematics and dynamics layers, side by side.
+"""Median (and minimum) time per call [us] of the kinematics and dynamics layers, side by side.
 
 Measures, on the same random reachable states of the paper's robot: the inverse
-kinematics, the Pinocchio closed-loop inverse dynamics, its affine form in the slider
-accelerations, the paper's virtual-work model, and one full step (inverse kinematics +
-inverse dynamics + affine form, the work of one QP step). Goal: a full step under 25 us.
+kinematics (the scalar fast path, and the vectorised reference it falls back to on
+errors), the Pinocchio closed-loop inverse dynamics, its affine form in the slider
+accelerations, both in one call, the paper's virtual-work model, and one full step
+(inverse kinematics + inverse dynamics + affine form). Goal: a full step under 25 us.
+
+The machine is shared and timings vary by tens of percent from run to run: compare rows
+of one run rather than runs.
 """
 
 from __future__ import annotations
@@ -14,20 +18,30 @@ import time
 
 import numpy as np
 
-from rrr_pin import analytic
-from rrr_pin.dynamics import RRRDynamics
+from rrr_pin import analytic, kinematics
+from rrr_pin.dynamics import Baseline, RRRDynamics
 from rrr_pin.kinematics import inverse_kinematics
 
 
-def median_us(fn, states, repeat: int) -> float:
-    """Median over ``repeat`` passes of the mean time per call over ``states`` [us]."""
-    samples = []
+def pass_us(fn, states) -> float:
+    """Mean time per call over one pass through ``states`` [us]."""
+    t0 = time.perf_counter()
+    for st in states:
+        fn(*st)
+    return (time.perf_counter() - t0) / len(states) * 1e6
+
+
+def timings(cases, repeat: int):
+    """Median and minimum over ``repeat`` passes of each case's time per call [us].
+
+    The passes go round-robin over the cases, so that load from elsewhere on the machine
+    spreads over all rows instead of inflating one of them.
+    """
+    samples = [[] for _ in cases]
     for _ in range(repeat):
-        t0 = time.perf_counter()
-        for st in states:
-            fn(*st)
-        samples.append((time.perf_counter() - t0) / len(states) * 1e6)
-    return statistics.median(samples)
+        for k, (_, fn, states) in enumerate(cases):
+            samples[k].append(pass_us(fn, states))
+    return [(name, statistics.median(s), min(s)) for (name, _, _), s in zip(cases, samples)]
 
 
 def main() -> None:
@@ -38,6 +52,7 @@ def main() -> None:
     rng = np.random.default_rng(0)
     dyn = RRRDynamics()
     robot = dyn.robot
+    base = Baseline(robot, "none")
     states = []
     for _ in range(args.states):
         pose = np.array([1.0, 0.55, 0.0]) + rng.uniform(-0.15, 0.15, 3)
@@ -48,11 +63,17 @@ def main() -> None:
     def ik(p, tw, ac, s, sd, sdd):
         inverse_kinematics(robot, p, tw, ac)
 
+    def ik_reference(p, tw, ac, s, sd, sdd):
+        kinematics._inverse_kinematics_reference(robot, p, tw, ac)
+
     def idyn(p, tw, ac, s, sd, sdd, kin):
         dyn.inverse_dynamics(p, tw, ac, s, sd, sdd, kin=kin)
 
     def aff(p, tw, ac, s, sd, sdd, kin):
         dyn.affine(p, tw, ac, s, sd, kin=kin)
+
+    def both(p, tw, ac, s, sd, sdd, kin):
+        dyn.affine_and_efforts(p, tw, ac, s, sd, sdd, kin=kin)
 
     def vw(p, tw, ac, s, sd, sdd, kin):
         analytic.inverse_dynamics(robot, p, tw, ac, kin.theta, kin.thetad, kin.thetadd,
@@ -69,20 +90,38 @@ def main() -> None:
         form.tau0 + form.B @ sdd  # torques at the chosen sdd from the affine form
         form.f0 + form.C @ sdd
 
+    def step_combined(p, tw, ac, s, sd, sdd):
+        kin = inverse_kinematics(robot, p, tw, ac)
+        dyn.affine_and_efforts(p, tw, ac, s, sd, sdd, kin=kin)
+
+    def qp_step_work(p, tw, ac, s, sd, sdd):
+        # What rrr_pin.run does per optimised row, QP solve excluded: IK, the baseline's
+        # torques, the affine form, the efforts at the chosen sdd.
+        kin = inverse_kinematics(robot, p, tw, ac)
+        base.torques(p, tw, ac, kin=kin)
+        form = dyn.affine(p, tw, ac, s, sd, kin=kin)
+        form.tau0 + form.B @ sdd
+        form.f0 + form.C @ sdd
+
     with_kin = [st + (k,) for st, k in zip(states, kins)]
-    rows = [
-        ("inverse kinematics", median_us(ik, states, args.repeat)),
-        ("Pinocchio closed-loop inverse dynamics", median_us(idyn, with_kin, args.repeat)),
-        ("Pinocchio affine form (tau0, B, f0, C)", median_us(aff, with_kin, args.repeat)),
-        ("virtual-work model (paper eqs 6-20)", median_us(vw, with_kin, args.repeat)),
-        ("full step: IK + inverse dynamics + affine", median_us(step, states, args.repeat)),
-        ("full step: IK + affine, efforts from it", median_us(step_affine_only, states,
-                                                              args.repeat)),
+    cases = [
+        ("inverse kinematics", ik, states),
+        ("  (vectorised reference, used on errors)", ik_reference, states),
+        ("Pinocchio closed-loop inverse dynamics", idyn, with_kin),
+        ("Pinocchio affine form (tau0, B, f0, C)", aff, with_kin),
+        ("affine form + efforts at sdd, one call", both, with_kin),
+        ("virtual-work model (paper eqs 6-20)", vw, with_kin),
+        ("full step: IK + inverse dynamics + affine", step, states),
+        ("full step: IK + affine, efforts from it", step_affine_only, states),
+        ("full step: IK + affine_and_efforts", step_combined, states),
+        ("QP step work: IK + baseline + affine", qp_step_work, states),
     ]
-    print(f"median us per call over {args.states} states x {args.repeat} passes "
+    rows = timings(cases, args.repeat)
+    print(f"us per call over {args.states} states x {args.repeat} passes "
           "(goal: full step < 25 us)")
-    for name, us in rows:
-        print(f"  {name:<45s} {us:9.2f}")
+    print(f"  {'':<45s} {'median':>9s} {'min':>9s}")
+    for name, med, best in rows:
+        print(f"  {name:<45s} {med:9.2f} {best:9.2f}")
 
 
 if __name__ == "__main__":
