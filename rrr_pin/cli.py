@@ -108,6 +108,21 @@ def _replace_redundancy(red, overrides):
         raise ConfigError(str(e).split(": ", 1)[-1], key=f"{e.key} ({flag})") from None
 
 
+def cmd_validate(args: argparse.Namespace) -> int:
+    """Replay a run folder in Pinocchio and MuJoCo; validation.json; status 9 on failure."""
+    from .validation import (format_table, load_run, raise_if_failed, validate_run,
+                             write_report)
+
+    cfg, columns = load_run(args.run_dir, args.config)
+    engines = ("pinocchio", "mujoco") if args.engine == "both" else (args.engine,)
+    report = validate_run(args.run_dir, cfg, columns, engines=engines, substeps=args.substeps)
+    print(format_table(report))
+    path = write_report(report)
+    print(f"wrote {path}")
+    raise_if_failed(report)
+    return 0
+
+
 def build_parser() -> argparse.ArgumentParser:
     """The ``rrr-pin`` argument parser."""
     parser = argparse.ArgumentParser(
@@ -143,6 +158,21 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--force-weight", type=float, help="weight of slider forces")
     p.add_argument("--no-figures", action="store_true", help="skip the PNG figures")
     p.set_defaults(func=cmd_run)
+
+    p = sub.add_parser("validate", help="replay a run in Pinocchio and MuJoCo forward dynamics",
+                       description="Drive the closed-loop model with the run's efforts "
+                                   "(forward dynamics in Pinocchio and MuJoCo), compare with "
+                                   "the planned motion and write RUN_DIR/validation.json. "
+                                   "Exit status 9 when an error is past its tolerance.")
+    p.add_argument("run_dir", type=Path, help="folder written by rrr-pin run "
+                                              "(trajectory.csv, summary.json)")
+    p.add_argument("--config", type=Path,
+                   help="TOML configuration (default: summary.json's parameters)")
+    p.add_argument("--engine", choices=["both", "pinocchio", "mujoco"], default="both",
+                   help="engine(s) to run (default both; mujoco needs rrr-pin[validate])")
+    p.add_argument("--substeps", type=int, default=8,
+                   help="integration steps per dt (default 8)")
+    p.set_defaults(func=cmd_validate)
     return parser
 
 

@@ -37,7 +37,9 @@ CSV_COLUMNS = (
 OPTIMISED_PHASES = ("ramp", "corner")
 #: What a fallback step does, per method (named in summary.json when one happened).
 FALLBACK_RULES = {
-    "qp": "state outside the room-to-brake set: the braking action replaced the QP",
+    "qp": ("a slider outside the room-to-brake set: its acceleration is fixed to the "
+           "braking action for that step (the other sliders stay optimised); counted per "
+           "slider-step"),
     "slsqp": "the finite-difference limits left no admissible s: the nearest s was taken",
 }
 
@@ -106,6 +108,7 @@ def run(config: Config, progress: Optional[Callable[[Iterable, int], Iterable]] 
     steps: Iterable[int] = range(n)
     if progress is not None:
         steps = progress(steps, n)
+    optimise_time = 0.0
     t_start = time.perf_counter()
     for k in steps:
         t = float(samples.t[k])
@@ -119,7 +122,9 @@ def run(config: Config, progress: Optional[Callable[[Iterable, int], Iterable]] 
         if tphase in OPTIMISED_PHASES:
             plan = None
             label = tphase
+            t_opt = time.perf_counter()
             s, sd, u, tau, f = stepper.optimise(t, pose, twist, acc, kin, taubar)
+            optimise_time += time.perf_counter() - t_opt
         else:
             if plan is None:
                 t0, s0, v0, a0 = stepper.return_start(t)
@@ -189,6 +194,7 @@ def run(config: Config, progress: Optional[Callable[[Iterable, int], Iterable]] 
         "solver_failures": stepper.stats.failures,
         "fallbacks": stepper.stats.fallbacks,
         "wall_time_s": wall,
+        "optimise_time_s": optimise_time,
     }
     if stepper.stats.fallbacks:
         summary["fallback_rule"] = FALLBACK_RULES[red.method]

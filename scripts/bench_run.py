@@ -2,7 +2,8 @@
 
 Runs the paper's experiment (lambda 0.5 unless --lambda) with ``method = "qp"`` and
 ``method = "slsqp"``, prints the median wall time of the trajectory loop over --repeat
-runs, microseconds per step, each method's summed step objective (the paper's eq. 21
+runs, microseconds per step (all steps, and the optimised steps alone: the return and
+hold rows cost the same for both methods), each method's summed step objective (the paper's eq. 21
 over the optimised steps: lower is better) and the speed-up. Goal: qp >= 50 x faster at
 no worse objective.
 """
@@ -29,20 +30,25 @@ def main() -> None:
         red = dataclasses.replace(base.redundancy, method=method, lambda_=args.lam,
                                   solver=args.solver)
         cfg = dataclasses.replace(base, redundancy=red)
-        times, summary = [], None
+        times, opt_times, summary = [], [], None
         for _ in range(args.repeat):
             summary = run(cfg).summary
             times.append(summary["wall_time_s"])
-        med = statistics.median(times)
-        rows.append((method, med, med / summary["steps"] * 1e6, summary["objective"],
-                     summary["optimised_phases"]["steps"]))
-    print(f"paper run, lambda {args.lam:g}: median of {args.repeat} runs")
-    print(f"{'method':<8s} {'run [s]':>9s} {'us/step':>9s} {'objective [(N m)^2]':>20s}")
-    for method, med, us, obj, _ in rows:
-        print(f"{method:<8s} {med:9.4f} {us:9.1f} {obj:20.6f}")
-    (_, tq, _, oq, _), (_, ts, _, os_, _) = rows
-    print(f"speed-up qp vs slsqp: {ts / tq:.1f} x (goal >= 50 x); "
-          f"objective qp / slsqp: {oq / os_:.4f} (goal <= 1)")
+            opt_times.append(summary["optimise_time_s"])
+        med, med_opt = statistics.median(times), statistics.median(opt_times)
+        n_opt = summary["optimised_phases"]["steps"]
+        rows.append((method, med, med / summary["steps"] * 1e6, med_opt / n_opt * 1e6,
+                     summary["objective"]))
+    print(f"paper run, lambda {args.lam:g}: median of {args.repeat} runs "
+          f"({summary['steps']} steps, {n_opt} optimised)")
+    print(f"{'method':<8s} {'run [s]':>9s} {'us/step':>9s} {'us/optimised step':>18s} "
+          f"{'objective [(N m)^2]':>20s}")
+    for method, med, us, us_opt, obj in rows:
+        print(f"{method:<8s} {med:9.4f} {us:9.1f} {us_opt:18.1f} {obj:20.6f}")
+    (_, tq, _, oq_t, oq), (_, ts, _, os_t, os_) = rows
+    print(f"speed-up qp vs slsqp: whole run {ts / tq:.1f} x, optimised steps "
+          f"{os_t / oq_t:.1f} x (goal >= 50 x); objective qp / slsqp: {oq / os_:.4f} "
+          "(goal <= 1)")
 
 
 if __name__ == "__main__":

@@ -102,22 +102,47 @@ def step_bounds(s: np.ndarray, sd: np.ndarray, l2: float, sdot_max: float, sddot
 
     Returns:
         Bounds and which limit sets each. ``lb > ub`` only for a state outside the
-        invariant set (see module docstring); callers treat that as infeasible.
+        invariant set (see module docstring), or by round-off on its boundary, where the
+        braking action is the one admissible acceleration; see :func:`admissible`.
     """
     a, v = sddot_max, sdot_max
-    lb = np.empty(3)
-    ub = np.empty(3)
-    lbk = np.zeros(3, dtype=int)
-    ubk = np.zeros(3, dtype=int)
-    for i in range(3):
-        si, vi = float(s[i]), float(sd[i])
-        hi = [a, (v - vi) / dt, _upper_position_bound(si, vi, l2, a, dt)]
-        lo = [-a, (-v - vi) / dt, -_upper_position_bound(-si, -vi, l2, a, dt)]
-        k_hi = int(np.argmin(hi))
-        k_lo = int(np.argmax(lo))
-        ub[i], ubk[i] = hi[k_hi], k_hi
-        lb[i], lbk[i] = lo[k_lo], k_lo
-    return StepBounds(lb, ub, lbk, ubk)
+    lb, ub, lbk, ubk = [], [], [], []
+    for si, vi in zip(np.asarray(s, float).tolist(), np.asarray(sd, float).tolist()):
+        hi = (a, (v - vi) / dt, _upper_position_bound(si, vi, l2, a, dt))
+        lo = (-a, (-v - vi) / dt, -_upper_position_bound(-si, -vi, l2, a, dt))
+        k_hi = min(range(3), key=hi.__getitem__)
+        k_lo = max(range(3), key=lo.__getitem__)
+        ub.append(hi[k_hi])
+        ubk.append(k_hi)
+        lb.append(lo[k_lo])
+        lbk.append(k_lo)
+    return StepBounds(np.array(lb), np.array(ub), np.array(lbk), np.array(ubk))
+
+
+#: Gap [relative to sddot_max] below which lb > ub is round-off on the boundary of the
+#: room-to-brake set rather than a state outside it.
+ROUND_OFF_GAP = 1e-9
+
+
+def admissible(bounds: StepBounds, s: np.ndarray, sd: np.ndarray, sddot_max: float,
+               dt: float):
+    """Per-slider repair of empty intervals: ``(lb, ub, fallback mask)``.
+
+    A slider whose interval is empty gets ``lb = ub =`` its braking action (the action
+    that keeps the room-to-brake set invariant). ``fallback`` marks the sliders whose gap
+    was more than round-off (a state outside the set: the documented fallback); a gap of
+    at most :data:`ROUND_OFF_GAP` sddot_max is the boundary of the set itself, where
+    braking is the one admissible action, and is not a fallback.
+    """
+    lb, ub = bounds.lb.copy(), bounds.ub.copy()
+    gap = lb - ub
+    empty = gap > 0.0
+    fallback = gap > ROUND_OFF_GAP * sddot_max
+    if np.any(empty):
+        brake = braking_action(s, sd, sddot_max, dt)
+        lb[empty] = brake[empty]
+        ub[empty] = brake[empty]
+    return lb, ub, fallback
 
 
 def integrate(s: np.ndarray, sd: np.ndarray, u: np.ndarray, dt: float):
@@ -127,8 +152,5 @@ def integrate(s: np.ndarray, sd: np.ndarray, u: np.ndarray, dt: float):
 
 def braking_action(s: np.ndarray, sd: np.ndarray, sddot_max: float, dt: float) -> np.ndarray:
     """The braking policy of the module docstring (used as the documented fallback)."""
-    u = np.empty(3)
-    for i in range(3):
-        vi = float(sd[i])
-        u[i] = -math.copysign(min(sddot_max, abs(vi) / dt), vi) if vi != 0.0 else 0.0
-    return u
+    return np.array([-math.copysign(min(sddot_max, abs(v) / dt), v) if v != 0.0 else 0.0
+                     for v in np.asarray(sd, float).tolist()])

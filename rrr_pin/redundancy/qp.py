@@ -20,7 +20,7 @@ import qpsolvers
 
 from ..dynamics import AffineForm
 from ..errors import ConfigError, SolverError
-from .limits import LIMIT_NAMES, braking_action, integrate, step_bounds
+from .limits import LIMIT_NAMES, admissible, integrate, step_bounds
 
 #: Regularisation eps [(N m)^2 / (m/s^2)^2]: ~1e-10 of ||B||^2 for the paper's robot,
 #: small enough not to move the optimum measurably, large enough to make P definite.
@@ -111,12 +111,14 @@ def solve_step(problem: qpsolvers.Problem, solver: str, time: Optional[float] = 
     if not sol.found or x is None or not np.all(np.isfinite(x)):
         raise SolverError("QP solver found no solution", problem=problem, solver=solver,
                           time=time)
-    viol = max(float(np.max(problem.lb - x)), float(np.max(x - problem.ub)), 0.0)
-    if viol > tol * max(1.0, float(np.max(np.abs(problem.ub))), float(np.max(np.abs(problem.lb)))):
+    lb, ub = problem.lb, problem.ub
+    viol = float(np.maximum(lb - x, x - ub).max())
+    scale = max(1.0, float(np.abs(ub).max()), float(np.abs(lb).max()))
+    if viol > tol * scale:
         raise SolverError(f"QP solution violates its bounds by {viol:.3g} m/s^2 "
                           "(solver tolerance too loose?)", problem=problem, solver=solver,
                           time=time)
-    return np.clip(x, problem.lb, problem.ub)
+    return np.minimum(np.maximum(x, lb), ub)
 
 
 class StepResult(NamedTuple):
@@ -180,18 +182,14 @@ class QPStepper:
         s, sd = self.s, self.sd
         form = self.dyn.affine(pose, twist, acc, s, sd, kin=kin)
         bounds = step_bounds(s, sd, self.l2, red.sdot_max, red.sddot_max, self.dt)
-        if np.any(bounds.lb > bounds.ub):
-            u = braking_action(s, sd, red.sddot_max, self.dt)
-            st.fallbacks += 1
-        else:
-            problem = build_step_problem(form, taubar, red.lambda_, bounds.lb, bounds.ub,
-                                         red.force_weight)
-            u = solve_step(problem, red.solver, time=t, **self.solver_options)
-            for i in range(3):
-                for bnd, kind in ((bounds.lb[i], bounds.lb_kind[i]),
-                                  (bounds.ub[i], bounds.ub_kind[i])):
-                    if abs(u[i] - bnd) <= ACTIVE_TOL * max(1.0, abs(bnd)):
-                        st.active[LIMIT_NAMES[kind]] += 1
+        lb, ub, fallback = admissible(bounds, s, sd, red.sddot_max, self.dt)
+        st.fallbacks += int(np.count_nonzero(fallback))
+        problem = build_step_problem(form, taubar, red.lambda_, lb, ub, red.force_weight)
+        u = solve_step(problem, red.solver, time=t, **self.solver_options)
+        for i in range(3):
+            for bnd, kind in ((lb[i], bounds.lb_kind[i]), (ub[i], bounds.ub_kind[i])):
+                if abs(u[i] - bnd) <= ACTIVE_TOL * max(1.0, abs(bnd)):
+                    st.active[LIMIT_NAMES[kind]] += 1
         st.slider_steps += 3
         st.objective += step_objective(form, taubar, red.lambda_, u, red.force_weight)
         res = StepResult(s.copy(), sd.copy(), u, form.tau0 + form.B @ u, form.f0 + form.C @ u)

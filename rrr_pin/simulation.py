@@ -1,0 +1,821 @@
+"""Forward simulation of a planned run on Pinocchio: does the plan reproduce itself?
+
+A run (:func:`rrr_pin.run.run`) plans the platform motion and the sliding masses and
+computes, by closed-loop *inverse* dynamics, the base torques ``tau`` and slider forces
+``f``. This module closes the loop the other way: it drives the closed-loop tree with
+those efforts through *forward* dynamics, integrates, and compares the motion it gets
+with the planned one.
+
+Planned motion at any time (:class:`PlannedMotion`)
+    The platform follows the configured trajectory exactly
+    (:func:`rrr_pin.trajectory.from_params` ``.sample(t)``). The masses follow, over each
+    step ``[t_k, t_k + dt)``, the law of row k: in optimised rows (phases ``ramp`` and
+    ``corner``) and ``hold`` rows a constant acceleration, ``s = s_k + sd_k tau +
+    sdd_k tau^2 / 2``; in ``return`` rows the quintic of
+    :func:`rrr_pin.redundancy.returning.plan_return`, re-planned from the first return
+    row of each return run (the same deterministic function the run called, on the same
+    numbers). Both laws are written as polynomials in ``tau = t - t0``
+    (:class:`SliderLaw`). The rebuilt plan is checked against every row of the CSV.
+
+Inputs (``inputs="planned"``, the default)
+    The consistent input at any time is the inverse-dynamics effort of the planned motion
+    at that time: within an optimised step the slider acceleration is constant but the
+    torques vary with the state, so a piecewise-constant (or linearly interpolated)
+    ``tau`` is *not* what produced the planned motion. The efforts are therefore
+    recomputed with :meth:`rrr_pin.dynamics.RRRDynamics.inverse_dynamics` at every RK4
+    stage time. They are open-loop (a function of time only), exactly what a
+    feed-forward controller would send. ``inputs="linear"`` interpolates the CSV's
+    ``tau``/``f`` linearly between rows instead; it is kept to measure how much that
+    costs. It is not O(dt^2) here but O(dt), mostly because a row holds the efforts
+    *after* the step's slider-acceleration jump (the QP picks a new sdd every step, so f
+    jumps by about ms * delta-sdd at every row time): the interpolation leads the true
+    input by about half a step, and the open-loop mechanism integrates that twice (paper
+    run: 1.8e-2 m platform error, 3.5e-2 m on the sliders, against 6.9e-13 m with the
+    planned efforts).
+
+Time grid (:func:`build_schedule`)
+    The efforts jump where the slider acceleration jumps (row times) and where the
+    platform acceleration jumps (the trajectory's breakpoints: ramp ends, path joins),
+    which may fall inside a step. Each step is split at the breakpoints inside it, and
+    each piece is covered by equal RK4 substeps of at most ``dt / substeps``, so that no
+    RK4 step straddles a discontinuity (RK4 drops to first order across one: on the
+    paper run, whose 8 breakpoints inside steps are the corner entries and exits, not
+    splitting gives 2e-4 m platform error at 8 substeps, against 7e-13 m). The efforts
+    at the two ends of a piece are the one-sided limits from inside it (evaluated
+    ``NUDGE * dt`` inside).
+
+Dynamics (:class:`ForwardDynamics`)
+    The tree equations ``M a + h = S^T u + J^T lam`` with the closures' acceleration
+    condition ``J a + gamma = 0`` form the KKT system ``[M J^T; J 0] [a; -lam] =
+    [S^T u - h; -gamma]``: ``M`` from ``pin.crba`` (upper triangle, symmetrised), ``h``
+    from ``pin.nonLinearEffects``, ``J`` the kept x, y rows of the three point
+    closures, ``gamma`` their acceleration error at zero joint acceleration (the
+    ``Jdot v`` drift term). Actuated: ``leg{i}_theta`` (``tau_i``) and ``leg{i}_slider``
+    (``f_i``); everything else is passive.
+
+Integration
+    Fixed-step classical RK4 in *minimal* coordinates: the nine revolute/prismatic joint
+    coordinates and the platform's ``(x, y, phi)`` with their time derivatives
+    (Pinocchio's planar joint stores ``cos, sin`` and a body-frame velocity; mapping to
+    ``(x, y, phi)`` makes the state a plain vector, so RK4 keeps its fourth order). The
+    work of the inputs, ``W' = tau . thetad + f . sd``, is integrated with the state by
+    the same RK4.
+
+Constraint drift (``stabilisation``)
+    ``"projection"`` (default): at every row time the state is projected back onto the
+    constraint manifold, positions by Gauss-Newton and then velocities, both as the
+    minimum-kinetic-energy-metric correction ``dx = -M^-1 J^T (J M^-1 J^T)^-1 r``. The
+    correction has the size of the integration error, so it does not change the order
+    of accuracy, and nothing needs tuning. ``"baumgarte"`` adds ``2 alpha J v + beta^2
+    phi`` to the acceleration condition instead (gains :data:`BAUMGARTE_GAINS`);
+    ``"none"`` leaves the index-1 formulation to drift (useful to measure the drift).
+    The reported constraint violation is the largest closure residual at the end of any
+    substep, *before* a projection, i.e. what the integration itself produces.
+
+:func:`pointwise_check` is the instantaneous version: at every row the forward-dynamics
+accelerations under the row's efforts must equal the planned tree accelerations to
+round-off.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from typing import Any, Dict, List, Mapping, NamedTuple, Optional, Sequence, Tuple
+
+import numpy as np
+import pinocchio as pin
+from scipy.linalg.lapack import dgesv
+
+from .dynamics import PLANAR_ROWS, RRRDynamics
+from .errors import RRRError
+from .params import Config
+from .redundancy.returning import plan_return
+from .trajectory import Trajectory, TrajectorySamples, from_params
+
+__all__ = [
+    "ValidationError",
+    "Tolerances",
+    "PINOCCHIO_TOLERANCES",
+    "SliderLaw",
+    "PlannedMotion",
+    "Schedule",
+    "build_schedule",
+    "ForwardDynamics",
+    "SimulationResult",
+    "simulate_pinocchio",
+    "PointwiseCheck",
+    "pointwise_check",
+    "INPUT_MODES",
+    "STABILISATIONS",
+]
+
+#: Input interpolation modes of :func:`build_schedule`.
+INPUT_MODES = ("planned", "linear")
+#: Constraint stabilisation methods of :func:`simulate_pinocchio`.
+STABILISATIONS = ("projection", "baumgarte", "none")
+#: Baumgarte gains (alpha, beta) [1/s, 1/s] of ``stabilisation="baumgarte"``.
+BAUMGARTE_GAINS = (20.0, 20.0)
+#: Default RK4 substeps per row step dt.
+DEFAULT_SUBSTEPS = 8
+#: The ends of a piece of a step are evaluated this fraction of dt inside the piece
+#: (one-sided limits of the efforts at a discontinuity; 1e-10 s at dt = 5 ms).
+NUDGE = 2e-8
+#: Breakpoints closer than this fraction of dt to a row time do not split the step.
+SNAP = 1e-8
+#: Tolerance (absolute [m, m/s, m/s^2, rad ...]) of the checks that trajectory.csv is the
+#: plan of the configuration (same arithmetic, so only round-off separates them).
+CONSISTENCY_TOL = 1e-9
+#: Gauss-Newton iterations of the position projection, and its target residual [m].
+PROJECTION_ITERATIONS = 5
+PROJECTION_TARGET = 1e-14
+
+
+class ValidationError(RRRError):
+    """A simulation disagrees with the plan beyond its tolerance, or the run's files do
+    not describe the plan of the configuration."""
+
+    exit_code = 9
+
+
+class Tolerances(NamedTuple):
+    """Largest accepted errors of a forward simulation against the plan.
+
+    Attributes:
+        position_m: Platform position error [m].
+        orientation_rad: Platform orientation error [rad].
+        constraint_m: Loop-closure violation [m].
+    """
+
+    position_m: float
+    orientation_rad: float
+    constraint_m: float
+
+
+#: Pinocchio tolerances. Measured on the paper run (8 substeps, planned inputs,
+#: projection): position 6.9e-13 m, orientation 1.0e-12 rad, closure 1.1e-14 m; the
+#: tolerances keep the issue's 1e-6 m goal for the position and leave several decades of
+#: margin for round-off growth and coarser substeps (4th order: 4 substeps 3.9e-12 m).
+PINOCCHIO_TOLERANCES = Tolerances(position_m=1e-6, orientation_rad=1e-6, constraint_m=1e-9)
+
+
+# ---------------------------------------------------------------------------------------
+# planned motion
+
+
+class SliderLaw(NamedTuple):
+    """Slider motion over one step as polynomials in ``tau = t - t0``.
+
+    Attributes:
+        kind: ``"constant-acceleration"`` or ``"quintic"``.
+        t0: Origin of tau [s].
+        coeffs: (3, 6) coefficients per slider, lowest order first [m, m/s, m/s^2, ...].
+    """
+
+    kind: str
+    t0: float
+    coeffs: np.ndarray
+
+    def evaluate(self, t: float) -> Tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """(s, sd, sdd) of the three sliders at time t [s] ([m], [m/s], [m/s^2])."""
+        x = float(t) - self.t0
+        c = self.coeffs
+        p = np.array([1.0, x, x * x, x**3, x**4, x**5])
+        dp = np.array([0.0, 1.0, 2.0 * x, 3.0 * x * x, 4.0 * x**3, 5.0 * x**4])
+        ddp = np.array([0.0, 0.0, 2.0, 6.0 * x, 12.0 * x * x, 20.0 * x**3])
+        return c @ p, c @ dp, c @ ddp
+
+
+def _column3(columns: Mapping[str, np.ndarray], prefix: str) -> np.ndarray:
+    return np.column_stack([np.asarray(columns[f"{prefix}{i}"], float) for i in (1, 2, 3)])
+
+
+class PlannedMotion:
+    """The planned motion of a run at any time, rebuilt from its columns and configuration.
+
+    Args:
+        config: The configuration the run was made with.
+        columns: The run's columns (``RunResult.columns`` or
+            :func:`rrr_pin.figures.read_trajectory_csv`), DESIGN.md's result contract.
+        dynamics: Inverse dynamics of ``config.robot`` (built if omitted).
+
+    Raises:
+        ValidationError: The columns are not the plan of this configuration (other row
+            times, platform motion, slider motion, or return quintics), naming the row.
+    """
+
+    def __init__(self, config: Config, columns: Mapping[str, np.ndarray],
+                 dynamics: Optional[RRRDynamics] = None):
+        self.config = config
+        self.dt = float(config.trajectory.dt)
+        self.trajectory: Trajectory = from_params(config.trajectory)
+        self.dyn = dynamics if dynamics is not None else RRRDynamics(config.robot)
+        self.t = np.asarray(columns["t"], float)
+        self.phase = np.asarray(columns["phase"]).astype(str)
+        self.pose = np.column_stack([np.asarray(columns[c], float) for c in ("x", "y", "phi")])
+        self.twist = np.column_stack([np.asarray(columns[c], float) for c in ("xd", "yd", "phid")])
+        self.acc = np.column_stack([np.asarray(columns[c], float)
+                                    for c in ("xdd", "ydd", "phidd")])
+        self.s, self.sd, self.sdd = (_column3(columns, p) for p in ("s", "sd", "sdd"))
+        self.tau, self.f = _column3(columns, "tau"), _column3(columns, "f")
+        self._breaks = np.asarray(self.trajectory.breakpoints, float)
+        self._check_platform()
+        self.laws: List[SliderLaw] = self._slider_laws()
+        self._check_sliders()
+
+    # -- construction and checks ---------------------------------------------------------
+    @property
+    def n_rows(self) -> int:
+        """Number of rows N (N - 1 steps)."""
+        return int(self.t.shape[0])
+
+    def _check_platform(self) -> None:
+        grid = self.trajectory.time_grid()
+        n = self.n_rows
+        if n < 2:
+            raise ValidationError(f"trajectory.csv has {n} row(s); a simulation needs two")
+        if grid.shape[0] != n or np.max(np.abs(grid - self.t)) > CONSISTENCY_TOL * self.dt:
+            raise ValidationError(
+                f"trajectory.csv has {n} rows from t = {self.t[0]:.6g} s to "
+                f"{self.t[-1]:.6g} s; the configured trajectory has {grid.shape[0]} rows "
+                f"(dt = {self.dt:g} s, to t = {grid[-1]:.6g} s): wrong configuration?")
+        ref = self.trajectory.sample_many(self.t)
+        for name, mine, theirs in (("pose", self.pose, ref.pose), ("twist", self.twist, ref.twist),
+                                   ("acceleration", self.acc, ref.acc)):
+            err = np.max(np.abs(mine - theirs), axis=1)
+            k = int(np.argmax(err))
+            if err[k] > CONSISTENCY_TOL:
+                raise ValidationError(
+                    f"row {k + 1} (t = {self.t[k]:.6g} s): platform {name} differs from the "
+                    f"configured trajectory by {err[k]:.3g}: wrong configuration?")
+
+    def _slider_laws(self) -> List[SliderLaw]:
+        red, l2, dt = self.config.redundancy, self.config.robot.l2, self.dt
+        laws: List[SliderLaw] = []
+        plan = None
+        for k in range(self.n_rows):
+            if self.phase[k] == "return":
+                if plan is None:  # first row of a return run
+                    try:
+                        plan = plan_return(float(self.t[k]), self.s[k], self.sd[k], self.sdd[k],
+                                           l2, red.sdot_max, red.sddot_max, dt)
+                    except RRRError as e:
+                        raise ValidationError(
+                            f"row {k + 1} (t = {self.t[k]:.6g} s): the return quintic cannot "
+                            f"be re-planned ({e})") from e
+                # each slider's current piece (quintic, or a braking step), re-expanded
+                # about this row's time
+                laws.append(SliderLaw("quintic", float(self.t[k]),
+                                      plan.local_coeffs(float(self.t[k]))))
+            else:
+                plan = None
+                c = np.zeros((3, 6))
+                c[:, 0], c[:, 1], c[:, 2] = self.s[k], self.sd[k], 0.5 * self.sdd[k]
+                laws.append(SliderLaw("constant-acceleration", float(self.t[k]), c))
+        return laws
+
+    def _check_sliders(self) -> None:
+        for k in range(self.n_rows):
+            law = self.laws[k]
+            s, sd, sdd = law.evaluate(self.t[k])
+            err = max(np.max(np.abs(s - self.s[k])), np.max(np.abs(sd - self.sd[k])),
+                      np.max(np.abs(sdd - self.sdd[k])))
+            if err > CONSISTENCY_TOL:
+                raise ValidationError(
+                    f"row {k + 1} (t = {self.t[k]:.6g} s, {self.phase[k]}): the slider law "
+                    f"({law.kind}) does not reproduce the row (error {err:.3g}): "
+                    f"wrong configuration?")
+            if k + 1 < self.n_rows:
+                s, sd, _ = law.evaluate(self.t[k + 1])
+                err = max(np.max(np.abs(s - self.s[k + 1])), np.max(np.abs(sd - self.sd[k + 1])))
+                if err > CONSISTENCY_TOL:
+                    raise ValidationError(
+                        f"row {k + 2} (t = {self.t[k + 1]:.6g} s): the slider law of the "
+                        f"previous row ({law.kind}) does not reach its s, sd (error "
+                        f"{err:.3g}): wrong configuration?")
+
+    # -- evaluation ----------------------------------------------------------------------
+    def breakpoints(self, k: int) -> np.ndarray:
+        """Trajectory breakpoints [s] strictly inside step k, ``(t_k, t_{k+1})``, at least
+        ``SNAP * dt`` away from both ends."""
+        a, b = self.t[k], self.t[k + 1]
+        bp = self._breaks
+        gap = SNAP * self.dt
+        return bp[(bp > a + gap) & (bp < b - gap)]
+
+    def platform(self, t: Sequence[float]) -> TrajectorySamples:
+        """Exact platform states at the times t [s] (see :meth:`Trajectory.sample_many`)."""
+        return self.trajectory.sample_many(np.asarray(t, float))
+
+    def sliders(self, k: int, t: float) -> Tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """(s, sd, sdd) [m, m/s, m/s^2] at time t [s] by the law of step k."""
+        return self.laws[k].evaluate(t)
+
+    def efforts(self, rows: Sequence[int], t: Sequence[float]) -> np.ndarray:
+        """Inverse-dynamics efforts of the planned motion, (n, 6): tau1..3 [N m], f1..3 [N].
+
+        Args:
+            rows: Step index k of each time (its slider law).
+            t: Times [s], inside (or at the ends of) their steps; the platform is sampled
+                there, so a time at a platform discontinuity takes the later piece.
+        """
+        t = np.asarray(t, float)
+        plat = self.platform(t)
+        out = np.empty((t.shape[0], 6))
+        dyn = self.dyn
+        for j, (k, tj) in enumerate(zip(rows, t)):
+            s, sd, sdd = self.laws[int(k)].evaluate(tj)
+            r = dyn.inverse_dynamics(plat.pose[j], plat.twist[j], plat.acc[j], s, sd, sdd)
+            out[j, :3], out[j, 3:] = r.tau, r.f
+        return out
+
+    def state(self, k: int, t: float):
+        """Planned tree state (q, v, a, kin) at time t [s] of step k (see RRRDynamics.state)."""
+        p = self.platform([t])
+        s, sd, sdd = self.laws[k].evaluate(t)
+        return self.dyn.state(p.pose[0], p.twist[0], p.acc[0], s, sd, sdd)
+
+    def row_efforts(self) -> np.ndarray:
+        """The CSV's efforts per row, (N, 6): tau1..3 [N m], f1..3 [N]."""
+        return np.column_stack([self.tau, self.f])
+
+
+# ---------------------------------------------------------------------------------------
+# time grid and inputs
+
+
+class Schedule(NamedTuple):
+    """Substeps of a simulation and the inputs at their RK4 stage times.
+
+    Attributes:
+        t: Substep boundaries (M + 1,) [s], from the first row time to the last.
+        row: Step (row index k) of each substep (M,).
+        row_end: Whether each substep ends at a row time (M,) (bool).
+        u_start, u_mid, u_end: Efforts (M, 6) (tau1..3 [N m], f1..3 [N]) at each
+            substep's start (right limit), midpoint and end (left limit).
+        pose: Planned platform pose (M + 1, 3) at the boundaries [m, m, rad].
+        s: Planned slider positions (M + 1, 3) at the boundaries [m].
+        inputs: The input mode (:data:`INPUT_MODES`).
+        substeps: Substeps per dt asked for.
+        build_time_s: Wall time spent building it (mostly the inverse dynamics) [s].
+    """
+
+    t: np.ndarray
+    row: np.ndarray
+    row_end: np.ndarray
+    u_start: np.ndarray
+    u_mid: np.ndarray
+    u_end: np.ndarray
+    pose: np.ndarray
+    s: np.ndarray
+    inputs: str
+    substeps: int
+    build_time_s: float
+
+    def u_average(self) -> np.ndarray:
+        """Simpson average of the efforts over each substep (M, 6) (zero-order-hold input)."""
+        return (self.u_start + 4.0 * self.u_mid + self.u_end) / 6.0
+
+
+def build_schedule(plan: PlannedMotion, substeps: int = DEFAULT_SUBSTEPS,
+                   inputs: str = "planned") -> Schedule:
+    """Split every step at the trajectory's breakpoints into equal substeps, and compute
+    the inputs at the RK4 stage times.
+
+    Args:
+        plan: The planned motion.
+        substeps: Substeps per dt (a piece of a step gets ``ceil(length / (dt /
+            substeps))`` of them).
+        inputs: ``"planned"`` (inverse dynamics of the planned motion at each time) or
+            ``"linear"`` (the CSV's efforts interpolated linearly between rows).
+
+    Raises:
+        ValueError: Bad ``substeps`` or ``inputs``.
+    """
+    if inputs not in INPUT_MODES:
+        raise ValueError(f"inputs must be one of {INPUT_MODES}, got {inputs!r}")
+    if not (isinstance(substeps, (int, np.integer)) and substeps >= 1):
+        raise ValueError(f"substeps must be an integer >= 1, got {substeps!r}")
+    t_start = time.perf_counter()
+    dt = plan.dt
+    hmax = dt / substeps
+    nudge = NUDGE * dt
+    bounds: List[float] = [float(plan.t[0])]
+    rows: List[int] = []
+    row_end: List[bool] = []
+    # per substep: times (start, mid, end) at which the inputs are evaluated
+    ev: List[Tuple[float, float, float]] = []
+    for k in range(plan.n_rows - 1):
+        cuts = [float(plan.t[k]), *plan.breakpoints(k).tolist(), float(plan.t[k + 1])]
+        for p, (a, b) in enumerate(zip(cuts[:-1], cuts[1:])):
+            n = max(1, int(math.ceil((b - a) / hmax - 1e-9)))
+            h = (b - a) / n
+            for j in range(n):
+                t0 = a + j * h
+                t1 = b if j == n - 1 else a + (j + 1) * h
+                ev.append((t0 + nudge if j == 0 else t0, 0.5 * (t0 + t1),
+                           t1 - nudge if j == n - 1 else t1))
+                bounds.append(t1)
+                rows.append(k)
+                row_end.append(j == n - 1 and p == len(cuts) - 2)
+    ev_arr = np.asarray(ev)
+    rows_arr = np.asarray(rows, dtype=int)
+    m = rows_arr.shape[0]
+    if inputs == "planned":
+        # A substep's end equals the next one's start unless a discontinuity separates them.
+        flat_t = ev_arr.reshape(-1)
+        flat_rows = np.repeat(rows_arr, 3)
+        same = np.zeros(3 * m, bool)
+        same[3::3] = np.abs(ev_arr[1:, 0] - ev_arr[:-1, 2]) == 0.0
+        need = ~same
+        u = np.empty((3 * m, 6))
+        u[need] = plan.efforts(flat_rows[need], flat_t[need])
+        for i in np.nonzero(same)[0]:
+            u[i] = u[i - 1]
+        u = u.reshape(m, 3, 6)
+    else:
+        ue = plan.row_efforts()
+        u = np.stack([np.column_stack([np.interp(ev_arr[:, c], plan.t, ue[:, j])
+                                       for j in range(6)]) for c in range(3)], axis=1)
+    tb = np.asarray(bounds)
+    pose = plan.platform(tb).pose
+    srow = np.concatenate([rows_arr, [plan.n_rows - 2]])
+    s = np.array([plan.sliders(int(k), float(tj))[0] for k, tj in zip(srow, tb)])
+    return Schedule(tb, rows_arr, np.asarray(row_end, bool), u[:, 0].copy(), u[:, 1].copy(),
+                    u[:, 2].copy(), pose, s, inputs, int(substeps),
+                    time.perf_counter() - t_start)
+
+
+# ---------------------------------------------------------------------------------------
+# forward dynamics
+
+
+class ForwardDynamics:
+    """Constrained forward dynamics of the 3-RRR closed-loop tree (KKT), in minimal
+    coordinates.
+
+    Minimal coordinates ``x`` (nv,) follow Pinocchio's velocity ordering: the joint
+    coordinate of each revolute / prismatic joint, and ``(x, y, phi)`` of the platform in
+    place of the planar joint's ``(x, y, cos phi, sin phi)``; ``xd`` are their time
+    derivatives (world-frame platform velocity, where Pinocchio's is body-frame).
+
+    Args:
+        dynamics: The closed-loop model (its Pinocchio model and closures are used; the
+            state of its own ``data`` is not touched).
+        baumgarte: Gains (alpha, beta) [1/s] added to the acceleration condition, or None.
+
+    Raises:
+        ValidationError: ``ms = 0`` (the slider coordinates have no inertia, so the
+            forward dynamics is singular).
+    """
+
+    def __init__(self, dynamics: RRRDynamics, baumgarte: Optional[Tuple[float, float]] = None):
+        self.dyn = dynamics
+        model = dynamics.model
+        if not dynamics.robot.ms > 0.0:
+            raise ValidationError("forward simulation needs a sliding mass ms > 0 (with "
+                                  "ms = 0 the slider coordinates carry no inertia)")
+        self.model = model
+        self.data_kin = model.createData()
+        self.data_dyn = model.createData()
+        self.cmodels = list(dynamics.cid.constraint_models)
+        self.cdatas = [cm.createData() for cm in self.cmodels]
+        self.rows = list(PLANAR_ROWS)
+        # a slice when the kept rows are contiguous (cheaper than fancy indexing)
+        contiguous = self.rows == list(range(self.rows[0], self.rows[-1] + 1))
+        self._rows = slice(self.rows[0], self.rows[-1] + 1) if contiguous else self.rows
+        self.nq, self.nv = model.nq, model.nv
+        self.m = len(self.rows) * len(self.cmodels)
+        self.actuated = np.concatenate([dynamics.v_theta, dynamics.v_slider]).astype(int)
+        self.qp, self.vp = int(dynamics.q_platform), int(dynamics.v_platform)
+        one_q = np.concatenate([dynamics.q_theta, dynamics.q_elbow, dynamics.q_slider])
+        one_v = np.concatenate([dynamics.v_theta, dynamics.v_elbow, dynamics.v_slider])
+        self.one_q, self.one_v = one_q.astype(int), one_v.astype(int)
+        self.baumgarte = baumgarte
+        self._zero = np.zeros(self.nv)
+        self._lower = np.tril_indices(self.nv, -1)
+        self._K = np.zeros((self.nv + self.m, self.nv + self.m))
+
+    # -- coordinates ---------------------------------------------------------------------
+    def to_tree(self, x: np.ndarray, xd: np.ndarray) -> Tuple[np.ndarray, np.ndarray]:
+        """Pinocchio (q, v) of minimal coordinates and rates."""
+        q = np.empty(self.nq)
+        q[self.one_q] = x[self.one_v]
+        vp, qp = self.vp, self.qp
+        c, s = math.cos(x[vp + 2]), math.sin(x[vp + 2])
+        q[qp:qp + 4] = (x[vp], x[vp + 1], c, s)
+        v = np.array(xd, float)
+        v[vp], v[vp + 1] = c * xd[vp] + s * xd[vp + 1], -s * xd[vp] + c * xd[vp + 1]
+        return q, v
+
+    def from_tree(self, q: np.ndarray, v: np.ndarray) -> Tuple[np.ndarray, np.ndarray]:
+        """Minimal coordinates and rates of a Pinocchio (q, v)."""
+        x = np.empty(self.nv)
+        x[self.one_v] = q[self.one_q]
+        vp, qp = self.vp, self.qp
+        c, s = q[qp + 2], q[qp + 3]
+        x[vp:vp + 3] = (q[qp], q[qp + 1], math.atan2(s, c))
+        xd = np.array(v, float)
+        xd[vp], xd[vp + 1] = c * v[vp] - s * v[vp + 1], s * v[vp] + c * v[vp + 1]
+        return x, xd
+
+    def rates_acceleration(self, x: np.ndarray, v: np.ndarray, a: np.ndarray) -> np.ndarray:
+        """Second derivative of the minimal coordinates from the tree acceleration a."""
+        vp = self.vp
+        phi, phid = x[vp + 2], v[vp + 2]
+        c, s = math.cos(phi), math.sin(phi)
+        # planar joint: body-frame a_b = R^T pdd - phid E v_b  ->  pdd = R (a_b + phid E v_b)
+        bx = a[vp] - phid * v[vp + 1]
+        by = a[vp + 1] + phid * v[vp]
+        xdd = np.array(a, float)
+        xdd[vp], xdd[vp + 1] = c * bx - s * by, s * bx + c * by
+        return xdd
+
+    def _rate_map(self, x: np.ndarray) -> np.ndarray:
+        """T (nv, nv) with v = T xd."""
+        T = np.eye(self.nv)
+        vp = self.vp
+        c, s = math.cos(x[vp + 2]), math.sin(x[vp + 2])
+        T[vp:vp + 2, vp:vp + 2] = [[c, s], [-s, c]]
+        return T
+
+    # -- kinematics and dynamics -----------------------------------------------------------
+    def closure(self, q: np.ndarray, v: Optional[np.ndarray] = None
+                ) -> Tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+        """Kept rows of the closures at (q, v): position error phi [m], Jacobian J (m, nv),
+        velocity error J v [m/s], and gamma = Jdot v [m/s^2] (zero joint acceleration)."""
+        model, data = self.model, self.data_kin
+        if v is None:
+            v = self._zero
+        pin.computeJointJacobians(model, data, q)
+        pin.forwardKinematics(model, data, q, v, self._zero)
+        rows, nr = self._rows, len(self.rows)
+        phi, vel, gam = np.empty(self.m), np.empty(self.m), np.empty(self.m)
+        J = np.empty((self.m, self.nv))
+        for k, (cm, cd) in enumerate(zip(self.cmodels, self.cdatas)):
+            cm.calc(model, data, cd)
+            r = slice(nr * k, nr * (k + 1))
+            phi[r] = cd.constraint_position_error[rows]
+            vel[r] = cd.constraint_velocity_error[rows]
+            gam[r] = cd.constraint_acceleration_error[rows]
+            J[r] = cm.jacobian(model, data, cd)[rows]
+        return phi, J, vel, gam
+
+    def mass_matrix(self, q: np.ndarray) -> np.ndarray:
+        """Joint-space mass matrix M(q) (nv, nv), symmetrised from crba's upper triangle."""
+        M = np.array(pin.crba(self.model, self.data_dyn, q))
+        il = self._lower
+        M[il] = M.T[il]
+        return M
+
+    def tree_acceleration(self, q: np.ndarray, v: np.ndarray, u: np.ndarray
+                          ) -> Tuple[np.ndarray, np.ndarray]:
+        """Tree acceleration a (nv,) and closure forces lam (m,) under actuator efforts u.
+
+        Args:
+            q, v: Tree configuration and velocity.
+            u: Efforts (6,): tau1..3 [N m], f1..3 [N].
+        """
+        nv, m = self.nv, self.m
+        phi, J, vel, gam = self.closure(q, v)
+        M = self.mass_matrix(q)
+        h = pin.nonLinearEffects(self.model, self.data_dyn, q, v)
+        K = self._K
+        K[:nv, :nv] = M
+        K[:nv, nv:] = J.T
+        K[nv:, :nv] = J
+        rhs = np.empty(nv + m)
+        rhs[:nv] = -h
+        rhs[self.actuated] += u
+        if self.baumgarte is not None:
+            alpha, beta = self.baumgarte
+            gam = gam + 2.0 * alpha * vel + beta * beta * phi
+        rhs[nv:] = -gam
+        _, _, sol, info = dgesv(K, rhs)
+        if info != 0:
+            raise ValidationError("the KKT matrix of the forward dynamics is singular "
+                                  "(closure Jacobian rank-deficient: a singular pose?)")
+        return sol[:nv], -sol[nv:]
+
+    def rhs(self, x: np.ndarray, xd: np.ndarray, u: np.ndarray) -> np.ndarray:
+        """Second derivative of the minimal coordinates under efforts u (6,)."""
+        q, v = self.to_tree(x, xd)
+        a, _ = self.tree_acceleration(q, v, u)
+        return self.rates_acceleration(x, v, a)
+
+    def project(self, x: np.ndarray, xd: np.ndarray) -> Tuple[np.ndarray, np.ndarray]:
+        """Project (x, xd) onto the closures' position and velocity manifolds in the
+        kinetic-energy metric (Gauss-Newton on the positions, then one linear step)."""
+        x = np.array(x, float)
+        for _ in range(PROJECTION_ITERATIONS):
+            q, _v = self.to_tree(x, xd)
+            phi, J, _, _ = self.closure(q)
+            if np.max(np.abs(phi)) <= PROJECTION_TARGET:
+                break
+            x = x - self._metric_step(x, q, J, phi)
+        q, v = self.to_tree(x, xd)
+        _, J, vel, _ = self.closure(q, v)
+        return x, xd - self._metric_step(x, q, J, vel)
+
+    def _metric_step(self, x, q, J, r) -> np.ndarray:
+        T = self._rate_map(x)
+        Jm = J @ T
+        Mm = T.T @ self.mass_matrix(q) @ T
+        W = np.linalg.solve(Mm, Jm.T)
+        return W @ np.linalg.solve(Jm @ W, r)
+
+    def kinetic_energy(self, x: np.ndarray, xd: np.ndarray) -> float:
+        """Kinetic energy [J] of the tree at (x, xd)."""
+        q, v = self.to_tree(x, xd)
+        return float(pin.computeKineticEnergy(self.model, self.data_dyn, q, v))
+
+    def closure_violation(self, x: np.ndarray) -> float:
+        """Largest |position error| of the kept closure rows [m] at x (the closures' own
+        residual, :meth:`ConstrainedInverseDynamics.residuals`)."""
+        q, _ = self.to_tree(x, self._zero)
+        return self.dyn.cid.residuals(q, self._zero, self._zero).position
+
+
+# ---------------------------------------------------------------------------------------
+# simulation
+
+
+class SimulationResult(NamedTuple):
+    """A forward simulation compared with the plan, at every substep boundary.
+
+    Attributes:
+        engine: ``"pinocchio"`` or ``"mujoco"``.
+        t: Times (M + 1,) [s].
+        pose: Simulated platform pose (M + 1, 3) [m, m, rad].
+        pose_planned: Planned platform pose (M + 1, 3) [m, m, rad].
+        s: Simulated slider positions (M + 1, 3) [m].
+        s_planned: Planned slider positions (M + 1, 3) [m].
+        position_error: |p - p_planned| (M + 1,) [m].
+        orientation_error: |phi - phi_planned| (M + 1,) [rad].
+        constraint_violation: Largest loop-closure gap (M + 1,) [m] (Pinocchio: before
+            the projection).
+        work: Work done by the inputs since t[0] (M + 1,) [J], or None.
+        kinetic_energy: Kinetic energy (M + 1,) [J], or None.
+        wall_time_s: Wall time [s]: building the schedule (the inputs) plus the
+            integration; model building excluded. A schedule shared by two engines counts
+            in both.
+        settings: What was simulated how (engine-specific; JSON-serialisable).
+    """
+
+    engine: str
+    t: np.ndarray
+    pose: np.ndarray
+    pose_planned: np.ndarray
+    s: np.ndarray
+    s_planned: np.ndarray
+    position_error: np.ndarray
+    orientation_error: np.ndarray
+    constraint_violation: np.ndarray
+    work: Optional[np.ndarray]
+    kinetic_energy: Optional[np.ndarray]
+    wall_time_s: float
+    settings: Dict[str, Any]
+
+    def metrics(self) -> Dict[str, float]:
+        """The maxima over the simulation (JSON-serialisable floats)."""
+        out = {
+            "max_position_error_m": float(np.max(self.position_error)),
+            "max_orientation_error_rad": float(np.max(self.orientation_error)),
+            "max_constraint_violation_m": float(np.max(self.constraint_violation)),
+            "max_slider_error_m": float(np.max(np.abs(self.s - self.s_planned))),
+            "final_position_error_m": float(self.position_error[-1]),
+        }
+        if self.work is not None and self.kinetic_energy is not None:
+            de = self.kinetic_energy - self.kinetic_energy[0]
+            out["max_energy_balance_error_J"] = float(np.max(np.abs(self.work - de)))
+        return out
+
+
+def compare(engine: str, sched: Schedule, pose: np.ndarray, s: np.ndarray,
+            violation: np.ndarray, work: Optional[np.ndarray], ke: Optional[np.ndarray],
+            wall: float, settings: Dict[str, Any]) -> SimulationResult:
+    """Build a :class:`SimulationResult` from simulated trajectories on ``sched.t``."""
+    dp = pose[:, :2] - sched.pose[:, :2]
+    dphi = np.abs(np.angle(np.exp(1j * (pose[:, 2] - sched.pose[:, 2]))))
+    return SimulationResult(engine, sched.t, pose, sched.pose, s, sched.s,
+                            np.hypot(dp[:, 0], dp[:, 1]), dphi, violation, work, ke, wall,
+                            settings)
+
+
+def simulate_pinocchio(plan: PlannedMotion, substeps: int = DEFAULT_SUBSTEPS,
+                       inputs: str = "planned", stabilisation: str = "projection",
+                       schedule: Optional[Schedule] = None) -> SimulationResult:
+    """Forward-simulate the run on Pinocchio from its planned initial state.
+
+    Args:
+        plan: The planned motion (and its efforts).
+        substeps: RK4 substeps per dt (see :func:`build_schedule`).
+        inputs: ``"planned"`` or ``"linear"`` (see :func:`build_schedule`).
+        stabilisation: ``"projection"``, ``"baumgarte"`` or ``"none"`` (module docstring).
+        schedule: A schedule already built (then ``substeps`` and ``inputs`` are its own).
+
+    Returns:
+        The simulated motion compared with the plan at every substep boundary.
+
+    Raises:
+        ValidationError: ``ms = 0``.
+        ValueError: Bad ``stabilisation``, ``substeps`` or ``inputs``.
+    """
+    if stabilisation not in STABILISATIONS:
+        raise ValueError(f"stabilisation must be one of {STABILISATIONS}, got {stabilisation!r}")
+    fd = ForwardDynamics(plan.dyn, BAUMGARTE_GAINS if stabilisation == "baumgarte" else None)
+    sched = schedule if schedule is not None else build_schedule(plan, substeps, inputs)
+    t_start = time.perf_counter()
+    st = plan.state(0, float(sched.t[0]))
+    x, xd = fd.from_tree(st.q, st.v)
+    n = sched.t.shape[0]
+    nv = fd.nv
+    act = fd.actuated
+    X = np.empty((n, nv))
+    XD = np.empty((n, nv))
+    work = np.zeros(n)
+    ke = np.empty(n)
+    viol = np.empty(n)
+    X[0], XD[0], ke[0], viol[0] = x, xd, fd.kinetic_energy(x, xd), fd.closure_violation(x)
+    W = 0.0
+
+    def f(x_, xd_, u_):
+        return fd.rhs(x_, xd_, u_), float(u_ @ xd_[act])
+
+    for j in range(n - 1):
+        h = float(sched.t[j + 1] - sched.t[j])
+        u0, um, u1 = sched.u_start[j], sched.u_mid[j], sched.u_end[j]
+        a1, p1 = f(x, xd, u0)
+        x2, v2 = x + 0.5 * h * xd, xd + 0.5 * h * a1
+        a2, p2 = f(x2, v2, um)
+        x3, v3 = x + 0.5 * h * v2, xd + 0.5 * h * a2
+        a3, p3 = f(x3, v3, um)
+        x4, v4 = x + h * v3, xd + h * a3
+        a4, p4 = f(x4, v4, u1)
+        x = x + h / 6.0 * (xd + 2.0 * v2 + 2.0 * v3 + v4)
+        xd = xd + h / 6.0 * (a1 + 2.0 * a2 + 2.0 * a3 + a4)
+        W += h / 6.0 * (p1 + 2.0 * p2 + 2.0 * p3 + p4)
+        viol[j + 1] = fd.closure_violation(x)
+        if stabilisation == "projection" and sched.row_end[j]:
+            x, xd = fd.project(x, xd)
+        X[j + 1], XD[j + 1], work[j + 1] = x, xd, W
+        ke[j + 1] = fd.kinetic_energy(x, xd)
+    t_run = time.perf_counter() - t_start
+    vp = fd.vp
+    settings = {
+        "integrator": "RK4 (classical, fixed step) in minimal coordinates",
+        "substeps_per_dt": sched.substeps,
+        "substeps": int(n - 1),
+        "max_substep_s": float(np.max(np.diff(sched.t))),
+        "inputs": sched.inputs,
+        "stabilisation": stabilisation,
+        "input_time_s": sched.build_time_s,
+        "integration_time_s": t_run,
+    }
+    if stabilisation == "baumgarte":
+        settings["baumgarte_alpha_beta"] = list(BAUMGARTE_GAINS)
+    return compare("pinocchio", sched, X[:, vp:vp + 3], X[:, fd.dyn.v_slider], viol, work, ke,
+                   sched.build_time_s + t_run, settings)
+
+
+# ---------------------------------------------------------------------------------------
+# pointwise check
+
+
+class PointwiseCheck(NamedTuple):
+    """Forward-dynamics accelerations under the row efforts vs the planned ones.
+
+    Attributes:
+        error: Per row, max |a_fd - a_planned| over the tree coordinates (N,)
+            [m/s^2 or rad/s^2].
+        scale: Per row, max |a_planned| (N,) (same units).
+        max_error: Largest error.
+        closure: Per row, the largest closure position residual of the planned state [m].
+    """
+
+    error: np.ndarray
+    scale: np.ndarray
+    max_error: float
+    closure: np.ndarray
+
+
+def pointwise_check(plan: PlannedMotion) -> PointwiseCheck:
+    """At every row, the KKT forward dynamics driven by the row's tau and f must give the
+    planned tree accelerations (DESIGN's result contract read back through the model).
+
+    Returns:
+        Per-row errors; they are round-off (the KKT system's condition number, about
+        1e3-1e4, times the accelerations' size times machine epsilon).
+    """
+    fd = ForwardDynamics(plan.dyn)
+    n = plan.n_rows
+    err, scale, clo = np.empty(n), np.empty(n), np.empty(n)
+    u = plan.row_efforts()
+    for k in range(n):
+        st = plan.dyn.state(plan.pose[k], plan.twist[k], plan.acc[k], plan.s[k], plan.sd[k],
+                            plan.sdd[k])
+        a, _ = fd.tree_acceleration(st.q, st.v, u[k])
+        err[k] = float(np.max(np.abs(a - st.a)))
+        scale[k] = float(np.max(np.abs(st.a)))
+        clo[k] = plan.dyn.cid.residuals(st.q, st.v, st.a).position
+    return PointwiseCheck(err, scale, float(np.max(err)), clo)
