@@ -287,14 +287,7 @@ def _inverse_kinematics_reference(
         Ap = np.column_stack([u, (ra[:, 0] * u[:, 1] - ra[:, 1] * u[:, 0]) / robot.platform_radius])
         cond = np.linalg.cond(Ap)
         if not cond <= PARALLEL_COND_MAX:
-            # The leg whose row is closest to the span of the other two names the singularity.
-            res = []
-            for i in range(3):
-                others = np.delete(Ap, i, axis=0)
-                q, _ = np.linalg.qr(others.T)
-                r = Ap[i] - q @ (q.T @ Ap[i])
-                res.append(np.linalg.norm(r) / np.linalg.norm(Ap[i]))
-            i = int(np.argmin(res))
+            i = singular_leg(Ap) - 1
             raise ParallelSingularityError(
                 f"platform Jacobian condition number {cond:.3g} > {PARALLEL_COND_MAX:g}: "
                 "parallel singularity", leg=i + 1, pose=pose)
@@ -312,6 +305,18 @@ def _inverse_kinematics_reference(
     thetadd = l2 * (cb * rhs[:, 0] + sb * rhs[:, 1]) / det
     betadd = -l1 * (ct * rhs[:, 0] + st * rhs[:, 1]) / det
     return LegKinematics(theta, beta, thetad, betad, thetadd, betadd, A, B)
+
+
+def singular_leg(Ap: np.ndarray) -> int:
+    """The leg (1-based) whose row of the platform Jacobian is closest to the span of the
+    other two: the one that names a parallel singularity."""
+    res = []
+    for i in range(3):
+        others = np.delete(Ap, i, axis=0)
+        q, _ = np.linalg.qr(others.T)
+        r = Ap[i] - q @ (q.T @ Ap[i])
+        res.append(np.linalg.norm(r) / np.linalg.norm(Ap[i]))
+    return int(np.argmin(res)) + 1
 
 
 def platform_jacobians(robot: RobotParams, pose: Sequence[float], kin: LegKinematics):

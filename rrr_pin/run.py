@@ -18,8 +18,8 @@ from typing import Any, Callable, Dict, Iterable, List, NamedTuple, Optional
 import numpy as np
 
 from .dynamics import Baseline, RRRDynamics
-from .errors import ConfigError, KinematicsError
-from .kinematics import inverse_kinematics
+from .errors import ConfigError, KinematicsError, ParallelSingularityError
+from .kinematics import inverse_kinematics, platform_jacobians, singular_leg
 from .params import Config
 from .redundancy.qp import QPStepper
 from .redundancy.returning import ReturnPlan, plan_return
@@ -109,6 +109,7 @@ def run(config: Config, progress: Optional[Callable[[Iterable, int], Iterable]] 
     if progress is not None:
         steps = progress(steps, n)
     optimise_time = 0.0
+    prev_det_sign = 0.0
     t_start = time.perf_counter()
     for k in steps:
         t = float(samples.t[k])
@@ -118,6 +119,16 @@ def run(config: Config, progress: Optional[Callable[[Iterable, int], Iterable]] 
             kin = inverse_kinematics(robot, pose, twist, acc)
         except KinematicsError as e:
             raise e.at_time(t) from e
+        # A parallel singularity is a thin set that the time grid can step over: the sign
+        # of det(A) (platform Jacobian) flips across it.
+        A_plat = platform_jacobians(robot, pose, kin)[0]
+        det_sign = np.sign(np.linalg.det(A_plat))
+        if k > 0 and det_sign != prev_det_sign:
+            raise ParallelSingularityError(
+                f"the path crosses a parallel singularity between t = {t - dt:.6g} s and "
+                f"t = {t:.6g} s (det of the platform Jacobian changes sign)",
+                leg=singular_leg(A_plat), pose=pose, time=t)
+        prev_det_sign = det_sign
         taubar = base.torques(pose, twist, acc, kin=kin)
         if tphase in OPTIMISED_PHASES:
             plan = None

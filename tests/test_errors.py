@@ -1,0 +1,144 @@
+"""Bad input through the real console script: one clear line, an exit status per kind of
+error, no traceback and nothing written. Plus property tests that valid random inputs
+never crash nor break a limit."""
+
+from __future__ import annotations
+
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+from hypothesis import HealthCheck, given, settings
+from hypothesis import strategies as st
+
+from rrr_pin.errors import KinematicsError
+from rrr_pin.params import Config, RedundancyParams, RobotParams, TrajectoryParams
+from rrr_pin.run import run
+
+
+def rrr_pin(*args: str, cwd=None) -> subprocess.CompletedProcess:
+    exe = Path(sys.executable).with_name("rrr-pin")
+    return subprocess.run([str(exe), *args], capture_output=True, text=True, cwd=cwd,
+                          timeout=300)
+
+
+# (config file text or None, extra flags, exit status, text the message must contain)
+RUN_CASES = {
+    "unknown key": ("[robot]\nlenght = 1.0\n", [], 2, "robot.lenght: unknown key"),
+    "unknown table": ("[solver]\nname = 'daqp'\n", [], 2, "solver: unknown table"),
+    "wrong type": ("[robot]\nl1 = 'one'\n", [], 2, "robot.l1: must be a number"),
+    "malformed toml": ("[robot\nl1 = 1\n", [], 2, "malformed TOML"),
+    "negative mass": ("[robot]\nm2 = -2.0\n", [], 2, "robot.m2: must be a finite number > 0"),
+    "zero length": ("[robot]\nl2 = 0.0\n", [], 2, "robot.l2: must be a finite number > 0"),
+    "nan length": ("[robot]\nl1 = nan\n", [], 2, "robot.l1"),
+    "bad working mode": ("[robot]\nworking_mode = [1, 0, 1]\n", [], 2, "robot.working_mode"),
+    "lambda out of range": ("[redundancy]\nlambda = -0.1\n", [], 2, "redundancy.lambda"),
+    "lambda flag": (None, ["--lambda", "2"], 2, "--lambda"),
+    "sdot_max zero": ("[redundancy]\nsdot_max = 0.0\n", [], 2, "redundancy.sdot_max"),
+    "sddot_max flag": (None, ["--sddot-max", "-1"], 2, "--sddot-max"),
+    "corner radius": ("[trajectory]\ncorner_radius = 0.1\n", [], 2,
+                      "trajectory.corner_radius: 0.1 m does not fit"),
+    "start outside workspace": ("[trajectory]\nstart = [3.0, 0.4]\n", [], 3,
+                                "t = 0 s, leg 1"),
+    "path through a singularity": ("[trajectory]\nstart = [1.4, 0.05]\n", [], 3,
+                                   "crosses a parallel singularity between t = "),
+    "unknown solver": (None, ["--solver", "nosuch"], 2, "unknown QP solver 'nosuch'"),
+    "bad method": ("[redundancy]\nmethod = 'magic'\n", [], 2, "redundancy.method"),
+}
+
+
+@pytest.mark.parametrize("case", sorted(RUN_CASES), ids=sorted(RUN_CASES))
+def test_run_bad_input(tmp_path, case):
+    text, flags, code, message = RUN_CASES[case]
+    args = ["run", "--out", str(tmp_path / "out")]
+    if text is not None:
+        cfg = tmp_path / "cfg.toml"
+        cfg.write_text(text)
+        args += ["--config", str(cfg)]
+    r = rrr_pin(*args, *flags)
+    assert r.returncode == code, r.stderr
+    assert message in r.stderr, r.stderr
+    assert "Traceback" not in r.stderr
+    assert len(r.stderr.strip().splitlines()) <= 3
+    assert not (tmp_path / "out").exists()  # nothing half-written, no folder created
+
+
+def test_uninstalled_solver_says_what_to_install(tmp_path):
+    import qpsolvers
+
+    if "quadprog" in qpsolvers.available_solvers:
+        pytest.skip("quadprog is installed here")
+    r = rrr_pin("run", "--out", str(tmp_path / "out"), "--solver", "quadprog")
+    assert r.returncode == 2 and "pip install quadprog" in r.stderr
+    assert not (tmp_path / "out").exists()
+
+
+def test_missing_config_file(tmp_path):
+    r = rrr_pin("run", "--config", str(tmp_path / "none.toml"), "--out", str(tmp_path / "o"))
+    assert r.returncode == 2 and "configuration file not found" in r.stderr
+    assert not (tmp_path / "o").exists()
+
+
+def test_output_directory_cannot_be_written(tmp_path):
+    blocker = tmp_path / "file"
+    blocker.write_text("not a directory")
+    r = rrr_pin("run", "--out", str(blocker / "res"), "--no-figures")
+    assert r.returncode == 7 and "cannot create" in r.stderr and "Traceback" not in r.stderr
+    r = rrr_pin("run", "--out", str(blocker), "--no-figures")
+    assert r.returncode == 7 and "not a directory" in r.stderr
+    assert blocker.read_text() == "not a directory"
+
+
+def test_existing_results_are_kept_when_a_run_fails(tmp_path):
+    out = tmp_path / "res"
+    assert rrr_pin("run", "--out", str(out), "--no-figures").returncode == 0
+    before = (out / "trajectory.csv").read_bytes()
+    cfg = tmp_path / "far.toml"
+    cfg.write_text("[trajectory]\nstart = [3.0, 0.4]\n")
+    r = rrr_pin("run", "--out", str(out), "--config", str(cfg))
+    assert r.returncode == 3
+    assert (out / "trajectory.csv").read_bytes() == before
+    assert sorted(p.name for p in out.iterdir()) == ["summary.json", "trajectory.csv"]
+
+
+def test_debug_shows_the_traceback(tmp_path):
+    r = rrr_pin("--debug", "run", "--out", str(tmp_path / "o"), "--lambda", "3")
+    assert r.returncode == 2 and "Traceback" in r.stderr
+
+
+# -------------------------------------------------------------------- property tests
+
+@st.composite
+def robots_and_paths(draw):
+    f = lambda lo, hi: draw(st.floats(lo, hi, allow_nan=False, allow_infinity=False))  # noqa
+    robot = RobotParams(l1=f(0.8, 1.2), l2=f(0.8, 1.2), m1=f(0.5, 2.0), m2=f(0.5, 3.0),
+                        ms=f(0.0, 4.0), me=f(0.2, 1.0), platform_radius=f(0.15, 0.35),
+                        working_mode=tuple(draw(st.sampled_from([1, -1])) for _ in range(3)))
+    side = f(0.08, 0.2)
+    traj = TrajectoryParams(start=(f(0.9, 1.1), f(0.45, 0.65)), side=side,
+                            corner_radius=f(0.01, side / 2 - 0.03), speed=f(0.1, 0.3),
+                            ramp_time=0.1, dt=0.01, ramp=draw(st.sampled_from(["linear",
+                                                                                "quintic"])),
+                            direction=draw(st.sampled_from(["ccw", "cw"])))
+    red = RedundancyParams(lambda_=f(0.0, 1.0), sdot_max=f(0.3, 1.5), sddot_max=f(2.0, 12.0),
+                           baseline=draw(st.sampled_from(["none", "locked"])))
+    return Config(robot, traj, red)
+
+
+# With this seed 23 of the 25 examples run to the end (2 cross a parallel singularity).
+@settings(max_examples=25, derandomize=True, deadline=None,
+          suppress_health_check=[HealthCheck.too_slow])
+@given(robots_and_paths())
+def test_random_valid_inputs_never_crash_nor_break_a_limit(cfg):
+    try:
+        r = run(cfg)
+    except KinematicsError:
+        return  # a random path may leave the workspace: a clean, named error is fine
+    c = r.columns
+    red = cfg.redundancy
+    for name, lim in (("s", cfg.robot.l2), ("sd", red.sdot_max), ("sdd", red.sddot_max)):
+        vals = np.column_stack([c[f"{name}{i}"] for i in (1, 2, 3)])
+        assert np.max(np.abs(vals)) <= lim + 1e-9  # exact bounds and integration: round-off
+    assert np.all(np.isfinite(np.column_stack([c[f"tau{i}"] for i in (1, 2, 3)])))
