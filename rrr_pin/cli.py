@@ -123,6 +123,37 @@ def cmd_validate(args: argparse.Namespace) -> int:
     return 0
 
 
+def cmd_viz(args: argparse.Namespace) -> int:
+    """Meshcat animation of a run folder: a live server until Ctrl-C, or a static page."""
+    from .visualization import serve, write_static_html
+
+    scene = {"torque_markers": not args.no_markers}
+    if args.html is not None:
+        path = write_static_html(args.run_dir, args.html, **scene)
+        print(f"wrote {path} (self-contained page, plays offline)")
+        return 0
+    serve(args.run_dir, open_browser=args.open, **scene)
+    return 0
+
+
+def cmd_sweep(args: argparse.Namespace) -> int:
+    """Design study: every case of a parameter grid on Dask; sweep.csv and heatmap.png."""
+    from .sweep import sweep
+
+    heat = None if args.heatmap is None else args.heatmap.split(",")
+    rep = sweep(args.spec, args.out, scheduler=args.scheduler, workers=args.workers,
+                save_runs=args.save_runs, heatmap=heat,
+                progress=lambda it, n: _progress(it, n, "sweep"))
+    oc = rep.outcome
+    print(f"wrote {oc.csv_path} ({len(oc.rows)} cases: {oc.ran} run, {oc.skipped} kept from "
+          f"an earlier sweep, {oc.failed} failed; {oc.wall_time_s:.2f} s)")
+    if rep.heatmap is not None:
+        print(f"wrote {rep.heatmap} ({rep.heatmap_keys[0]} x {rep.heatmap_keys[1]})")
+    else:
+        print("no heat map (fewer than two grid keys with more than one value)")
+    return 0
+
+
 def build_parser() -> argparse.ArgumentParser:
     """The ``rrr-pin`` argument parser."""
     parser = argparse.ArgumentParser(
@@ -173,6 +204,38 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--substeps", type=int, default=8,
                    help="integration steps per dt (default 8)")
     p.set_defaults(func=cmd_validate)
+
+    p = sub.add_parser("viz", help="meshcat animation of a run (live server or static page)",
+                       description="Animate a run folder in meshcat at real speed: the "
+                                   "robot from its URDF visuals, the planned path and "
+                                   "torque markers at G_i. Serves until Ctrl-C and prints "
+                                   "the URL; with --html writes a self-contained page "
+                                   "instead. Needs rrr-pin[viz].")
+    p.add_argument("run_dir", type=Path, help="folder written by rrr-pin run "
+                                              "(trajectory.csv, summary.json)")
+    p.add_argument("--html", type=Path, metavar="FILE",
+                   help="write a static page that plays offline, then exit")
+    p.add_argument("--no-markers", action="store_true", help="no torque markers")
+    p.add_argument("--open", action="store_true", help="open the URL in a web browser")
+    p.set_defaults(func=cmd_viz)
+
+    p = sub.add_parser("sweep", help="design study over a parameter grid (on Dask)",
+                       description="Run every case of the grid in SPEC (a [base] "
+                                   "configuration and a [grid] of dotted keys to lists) on "
+                                   "Dask; write DIR/sweep.csv (resumable: cases with status "
+                                   "ok are kept) and DIR/heatmap.png. Needs rrr-pin[sweep].")
+    p.add_argument("spec", type=Path, help="sweep specification TOML")
+    p.add_argument("--out", type=Path, required=True, help="output folder")
+    p.add_argument("--scheduler", metavar="ADDRESS",
+                   help="address of a running Dask scheduler (default: a local cluster)")
+    p.add_argument("--workers", type=int,
+                   help="local cluster worker processes (default: os.cpu_count())")
+    p.add_argument("--save-runs", action="store_true",
+                   help="also write each case's run folder DIR/runs/<case>/")
+    p.add_argument("--heatmap", metavar="KEY1,KEY2",
+                   help="grid keys of the heat map of the peak-torque ratio (default: "
+                        "the first two with more than one value; other axes averaged)")
+    p.set_defaults(func=cmd_sweep)
     return parser
 
 

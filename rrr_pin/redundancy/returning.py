@@ -5,7 +5,8 @@ the end effector stops accelerating. Here each slider gets its own plan:
 
 1. a quintic from whatever (s, sd, sdd) it has to rest at s = 0 with zero acceleration,
    of the shortest duration (a multiple of dt) for which every limit holds along it
-   (checked on a fine grid and, at the step times, with the room to brake of
+   (checked exactly, at every extremum of s, sd and sdd, and, at the step times, with the
+   room to brake of
    :mod:`rrr_pin.redundancy.limits`); if none exists with the current acceleration, one
    starting with zero acceleration (the previous step held a constant acceleration over
    [t0 - dt, t0), so the acceleration at t0 is a free choice either way);
@@ -29,8 +30,6 @@ import numpy as np
 from ..errors import InfeasibleLimitsError
 from .limits import integrate, room_to_brake
 
-#: Sub-samples per step at which the limits are checked along a candidate quintic.
-CHECK_SUBSAMPLES = 8
 #: Points of the coarse first check of a candidate duration.
 COARSE_POINTS = 33
 #: Candidate durations checked together on the coarse grid.
@@ -130,10 +129,27 @@ def _eval(c: np.ndarray, tau: np.ndarray):
     return P @ c.T, dP @ c.T, ddP @ c.T
 
 
-def _within_limits(c, tau, l2, sdot_max, sddot_max, tol) -> bool:
-    s, sd, sdd = _eval(c, tau)
-    return bool(np.max(np.abs(s)) <= l2 + tol and np.max(np.abs(sd)) <= sdot_max + tol
-                and np.max(np.abs(sdd)) <= sddot_max + tol)
+def _max_abs_on(c: np.ndarray, T: float) -> float:
+    """Exact max |p(tau)| over [0, T] of the polynomial with coefficients c (lowest first):
+    at the ends and at the real roots of p' inside the interval."""
+    cands = [0.0, T]
+    d = np.polynomial.polynomial.polyder(c)
+    if np.any(d != 0.0):
+        d = np.trim_zeros(d, "b")
+        if d.size > 1:
+            r = np.polynomial.polynomial.polyroots(d)
+            cands += [float(x.real) for x in r if abs(x.imag) <= 1e-9 * max(1.0, T)
+                      and 0.0 <= x.real <= T]
+    return float(np.max(np.abs(np.polynomial.polynomial.polyval(np.array(cands), c))))
+
+
+def _exact_within_limits(c: np.ndarray, T: float, l2: float, sdot_max: float,
+                         sddot_max: float, tol: float) -> bool:
+    """Whether |s| <= l2, |sd| <= sdot_max, |sdd| <= sddot_max on all of [0, T]."""
+    dc = np.polynomial.polynomial.polyder(c)
+    ddc = np.polynomial.polynomial.polyder(dc)
+    return (_max_abs_on(c, T) <= l2 + tol and _max_abs_on(dc, T) <= sdot_max + tol
+            and _max_abs_on(ddc, T) <= sddot_max + tol)
 
 
 def _coarse_ok(s0, v0, a0, T: np.ndarray, x: np.ndarray, l2, sdot_max, sddot_max,
@@ -174,13 +190,12 @@ def _shortest_quintic(s0: float, v0: float, a0: float, l2: float, sdot_max: floa
         for m in ms[_coarse_ok(s0, v0, a0, ms * dt, coarse, l2, sdot_max, sddot_max, tol)]:
             T = float(m) * dt
             c = quintic_coeffs(s0, v0, a0, T)[None, :]
-            # ... then the full check on CHECK_SUBSAMPLES points per step
-            tau = np.linspace(0.0, T, int(m) * CHECK_SUBSAMPLES + 1)
-            if not _within_limits(c, tau, l2, sdot_max, sddot_max, tol):
+            # ... then the exact check: every extremum of s, sd and sdd on [0, T]
+            if not _exact_within_limits(c[0], T, l2, sdot_max, sddot_max, tol):
                 continue
             # at the step times: room to brake, so an interruption by the next corner
             # is safe
-            s, sd, _ = _eval(c, tau[::CHECK_SUBSAMPLES])
+            s, sd, _ = _eval(c, np.linspace(0.0, T, int(m) + 1))
             if np.all(room_to_brake(s, sd, l2, sddot_max, dt) >= -tol):
                 return T, c[0]
     return None

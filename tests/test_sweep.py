@@ -1,0 +1,307 @@
+"""Parameter sweeps on Dask (``rrr_pin.sweep`` and ``rrr-pin sweep``)."""
+
+from __future__ import annotations
+
+import csv
+import re
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+distributed = pytest.importorskip("distributed")
+
+from rrr_pin import sweep as sw  # noqa: E402
+from rrr_pin.errors import ConfigError  # noqa: E402
+from rrr_pin.params import Config, config_from_dict  # noqa: E402
+
+#: A short trajectory (76 steps of 0.02 s) keeps each case at about 0.1 s.
+SHORT = {"trajectory": {"dt": 0.02, "side": 0.08, "ramp_time": 0.1}}
+
+
+def make_spec(grid, base=None) -> sw.SweepSpec:
+    return sw.spec_from_dict({"base": SHORT if base is None else base, "grid": grid})
+
+
+def write_toml(path: Path, text: str) -> Path:
+    path.write_text(text, encoding="utf-8")
+    return path
+
+
+SPEC_TEXT = """
+[base.trajectory]
+dt = 0.02
+side = 0.08
+ramp_time = 0.1
+
+[grid]
+"robot.ms" = [1.5, 3.0]
+"redundancy.sdot_max" = [1.0, 1.2]
+"""
+
+
+@pytest.fixture(scope="module")
+def client():
+    """An in-process cluster: two single-threaded workers."""
+    with distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=False,
+                                  dashboard_address=None) as cluster, \
+            distributed.Client(cluster) as c:
+        yield c
+
+
+def read_rows(path: Path):
+    with path.open(newline="") as fh:
+        return list(csv.DictReader(fh))
+
+
+# ------------------------------------------------------------------ specification
+
+
+def test_cases_are_the_cartesian_product_in_order():
+    spec = make_spec({"robot.ms": [1.5, 3.0], "redundancy.sdot_max": [1.0, 1.2, 1.4]})
+    cases = spec.cases()
+    assert [c.values for c in cases] == [(1.5, 1.0), (1.5, 1.2), (1.5, 1.4),
+                                         (3.0, 1.0), (3.0, 1.2), (3.0, 1.4)]
+    assert [c.index for c in cases] == list(range(1, 7))
+    assert all(re.fullmatch(r"[0-9a-f]{12}", c.case_id) for c in cases)
+    assert len({c.case_id for c in cases}) == 6
+    assert [c.case_id for c in cases] == [c.case_id for c in spec.cases()]  # deterministic
+    # the id is the hash of the full configuration, ints and floats alike
+    cfg = config_from_dict(cases[3].config)
+    assert cfg.robot.ms == 3.0 and cfg.redundancy.sdot_max == 1.0
+    assert sw.case_hash(cfg.to_dict()) == cases[3].case_id
+    assert sw.case_hash(config_from_dict({"robot": {"ms": 3}}).to_dict()) == \
+        sw.case_hash(Config().to_dict())
+
+
+def test_base_config_file_is_relative_to_the_spec(tmp_path):
+    sub = tmp_path / "conf"
+    sub.mkdir()
+    write_toml(sub / "base.toml", "[robot]\nm1 = 1.25\n[trajectory]\ndt = 0.02\n")
+    spec_path = write_toml(sub / "spec.toml", """
+[base]
+config = "base.toml"
+[base.trajectory]
+side = 0.08
+[grid]
+"robot.ms" = [2.0]
+""")
+    case, = sw.load_spec(spec_path).cases()
+    assert case.config["robot"]["m1"] == 1.25
+    assert case.config["trajectory"]["dt"] == 0.02
+    assert case.config["trajectory"]["side"] == 0.08
+    assert case.config["robot"]["ms"] == 2.0
+
+
+@pytest.mark.parametrize("grid, key, pattern", [
+    ({"robot.ms": [1.0, -2.0]}, "robot.ms", r"case 2 of 2 \(robot.ms=-2.0\): robot.ms: must"),
+    ({"robot.mass": [1.0]}, "robot.mass", r"case 1 of 1 \(robot.mass=1.0\): robot.mass: unkn"),
+    ({"redundancy.method": ["qp", "newton"]}, "redundancy.method", r"case 2 .*: must be"),
+    ({"redundancy.lambda": [0.5, "high"]}, "redundancy.lambda", r"case 2 .*: must be a numb"),
+])
+def test_bad_case_is_reported_with_case_and_key(grid, key, pattern):
+    with pytest.raises(ConfigError, match=pattern) as info:
+        make_spec(grid).cases()
+    assert info.value.key == key
+    assert info.value.exit_code == 2
+
+
+@pytest.mark.parametrize("data, pattern", [
+    ({"grid": {"ms": [1.0]}}, r"grid.ms: grid key must be TABLE.KEY"),
+    ({"grid": {"robot.ms": []}}, r"grid.robot.ms: must be a non-empty list"),
+    ({"grid": {"robot.ms": 3.0}}, r"grid.robot.ms: must be a non-empty list"),
+    ({"grid": {"robot": {"ms": [1.0]}}}, r"grid.robot: grid keys must be quoted"),
+    ({"cases": {}}, r"cases: unknown table"),
+    ({"base": {"robot": {"l1": -1}}}, r"base: robot.l1: must be"),
+    ({"base": {"robots": {}}}, r"base.robots: unknown key"),
+    ({"base": {"config": "missing.toml"}}, r"base configuration file not found"),
+])
+def test_bad_spec(data, pattern):
+    with pytest.raises(ConfigError, match=pattern):
+        sw.spec_from_dict(data).cases()
+
+
+def test_spec_error_is_reported_before_anything_runs(tmp_path, monkeypatch):
+    spec = write_toml(tmp_path / "spec.toml", SPEC_TEXT.replace("[1.0, 1.2]", "[1.0, -1.2]"))
+
+    def no_engine(*a, **k):
+        raise AssertionError("the engine must not start")
+
+    monkeypatch.setattr(sw, "dask_client", no_engine)
+    monkeypatch.setattr(sw, "run_case", no_engine)
+    out = tmp_path / "out"
+    with pytest.raises(ConfigError, match=r"case 2 of 4 .*redundancy.sdot_max: must be"):
+        sw.sweep(spec, out)
+    with pytest.raises(ConfigError, match=r"--heatmap: 'robot.l1' is not a grid key"):
+        sw.sweep(write_toml(tmp_path / "ok.toml", SPEC_TEXT), out,
+                 heatmap=["robot.l1", "robot.ms"])
+    assert not out.exists()
+
+
+def test_missing_dask_names_the_extra(monkeypatch):
+    monkeypatch.setitem(sys.modules, "distributed", None)
+    with pytest.raises(sw.SweepDependencyError, match=r"pip install 'rrr-pin\[sweep\]'"):
+        with sw.dask_client(workers=1):
+            pass
+
+
+# ------------------------------------------------------------------ engine
+
+
+def test_dask_sweep_equals_serial_cases(tmp_path, client):
+    spec = sw.load_spec(write_toml(tmp_path / "spec.toml", SPEC_TEXT))
+    cases = spec.cases()
+    outcome = sw.run_sweep(spec, tmp_path / "out", client)
+    assert (outcome.ran, outcome.skipped, outcome.failed) == (4, 0, 0)
+    rows = read_rows(tmp_path / "out" / "sweep.csv")
+    assert list(rows[0]) == ["case", "robot.ms", "redundancy.sdot_max", "status",
+                             *sw.METRIC_COLUMNS]
+    assert rows == outcome.rows
+    assert [r["case"] for r in rows] == [c.case_id for c in cases]
+    for case, row in zip(cases, rows):
+        serial = sw.case_row(spec, case, sw.run_case(case.config).row)
+        assert row["status"] == "ok"
+        assert float(row["robot.ms"]) == case.values[0]
+        # the same floats (round-trip text), except the wall time
+        assert {k: v for k, v in row.items() if k != "wall_time_s"} == \
+            {k: v for k, v in serial.items() if k != "wall_time_s"}
+        assert float(row["wall_time_s"]) > 0
+    # more slider speed lowers (or keeps) the peak torques; the mass matters
+    assert rows[0]["peak_tau1"] != rows[2]["peak_tau1"]
+
+
+def test_failing_cases_are_recorded_not_raised(tmp_path, client):
+    spec = make_spec({"trajectory.start": [[1.0, 0.4], [3.0, 3.0]],
+                      "redundancy.method": ["qp", "global"]})
+    outcome = sw.run_sweep(spec, tmp_path, client, save_runs=True)
+    rows = read_rows(tmp_path / "sweep.csv")
+    assert [r["status"] == "ok" for r in rows] == [True, False, False, False]
+    assert outcome.failed == 3
+    assert rows[0]["trajectory.start"] == "[1.0, 0.4]"
+    assert rows[1]["status"] == ("redundancy.method: method 'global' is not available "
+                                 "in this version")
+    assert rows[2]["status"].startswith("t = 0 s, leg 1, pose (x=3 m, y=3 m")
+    assert "outside the reach" in rows[2]["status"]
+    assert all(r[c] == "" for r in rows[1:] for c in sw.METRIC_COLUMNS)
+    # --save-runs: a run folder per successful case
+    ok = rows[0]["case"]
+    assert (tmp_path / "runs" / ok / "trajectory.csv").is_file()
+    assert (tmp_path / "runs" / ok / "summary.json").is_file()
+    assert sorted(p.name for p in (tmp_path / "runs").iterdir()) == [ok]
+
+
+def test_resume_skips_finished_cases(tmp_path, client, monkeypatch):
+    spec = sw.load_spec(write_toml(tmp_path / "spec.toml", SPEC_TEXT))
+    cases = spec.cases()
+    sw.run_sweep(spec, tmp_path, client)
+    path = tmp_path / "sweep.csv"
+    rows = read_rows(path)
+    # a distinctive finished row; a failed row; a missing row (as if killed)
+    rows[0]["peak_tau1"] = "123.0"
+    rows[1]["status"] = "SolverError: something"
+    for c in sw.METRIC_COLUMNS:
+        rows[1][c] = ""
+    del rows[3]
+    with path.open("w", newline="") as fh:
+        w = csv.DictWriter(fh, fieldnames=list(rows[0]), lineterminator="\n")
+        w.writeheader()
+        w.writerows(rows)
+    kept = dict(rows[0])
+
+    log = tmp_path / "ran.txt"  # the task is pickled on its way to a worker: log to a file
+    real = sw.run_case
+
+    def counting(config, keep_run=False):
+        with open(log, "a") as fh:
+            fh.write(sw.case_hash(config) + "\n")
+        return real(config, keep_run)
+
+    monkeypatch.setattr(sw, "run_case", counting)
+    outcome = sw.run_sweep(spec, tmp_path, client)
+    assert sorted(log.read_text().split()) == sorted([cases[1].case_id, cases[3].case_id])
+    assert (outcome.ran, outcome.skipped) == (2, 2)
+    new = read_rows(path)
+    assert [r["case"] for r in new] == [c.case_id for c in cases]
+    assert new[0] == kept  # kept verbatim
+    assert all(r["status"] == "ok" for r in new)
+
+
+def test_existing_scheduler_is_used_and_left_running(tmp_path, client):
+    spec = write_toml(tmp_path / "spec.toml", SPEC_TEXT.replace("[1.0, 1.2]", "[1.0]"))
+    address = client.scheduler.address
+    report = sw.sweep(spec, tmp_path / "out", scheduler=address)
+    assert report.outcome.ran == 2 and report.outcome.failed == 0
+    assert report.heatmap is None  # one axis with more than one value
+    assert client.submit(abs, -3, pure=False).result() == 3  # the cluster still runs
+
+
+# ------------------------------------------------------------------ heat map
+
+
+def test_heatmap_axes_table_and_png(tmp_path, client):
+    spec = make_spec({"redundancy.lambda": [0.5], "robot.ms": [1.5, 3.0],
+                      "redundancy.method": ["qp", "global"],
+                      "redundancy.sdot_max": [1.0, 1.2]})
+    assert sw.heatmap_keys(spec) == ("robot.ms", "redundancy.method")
+    assert sw.heatmap_keys(spec, ["redundancy.sdot_max", "robot.ms"]) == \
+        ("redundancy.sdot_max", "robot.ms")
+    with pytest.raises(ConfigError, match="--heatmap"):
+        sw.heatmap_keys(spec, ["robot.ms", "robot.ms"])
+    assert sw.heatmap_keys(make_spec({"robot.ms": [1.5, 3.0]})) is None
+    cases = spec.cases()
+    outcome = sw.run_sweep(spec, tmp_path, client)
+    keys = ("robot.ms", "redundancy.method")
+    table = sw.heatmap_table(spec, cases, outcome.rows, keys)
+    assert table.shape == (2, 2)
+    # column "global": every case failed; column "qp": mean over sdot_max
+    assert all(v != v for v in table[:, 1])
+    for a, ms in enumerate((1.5, 3.0)):
+        ratios = [sw.torque_ratio(r) for c, r in zip(cases, outcome.rows)
+                  if c.values[1] == ms and c.values[2] == "qp"]
+        assert len(ratios) == 2
+        assert table[a, 0] == pytest.approx(sum(ratios) / 2)
+        assert 0 < table[a, 0] < 3
+    png = sw.write_heatmap(spec, cases, outcome.rows, tmp_path / "heatmap.png", keys)
+    assert png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+
+
+def test_torque_ratio():
+    row = {"status": "ok", "peak_tau1": "2.0", "peak_tau2": "6.0", "peak_tau3": "1.0",
+           "peak_taubar1": "4.0", "peak_taubar2": "8.0", "peak_taubar3": "3.0"}
+    assert sw.torque_ratio(row) == 0.75
+    assert sw.torque_ratio({**row, "status": "failed"}) != sw.torque_ratio(row)
+
+
+# ------------------------------------------------------------------ command line
+
+
+def rrr_pin(*args: str, cwd=None) -> subprocess.CompletedProcess:
+    exe = Path(sys.executable).with_name("rrr-pin")
+    return subprocess.run([str(exe), *args], capture_output=True, text=True, cwd=cwd,
+                          timeout=300)
+
+
+def test_cli_end_to_end(tmp_path):
+    spec = write_toml(tmp_path / "spec.toml", SPEC_TEXT.replace("[1.0, 1.2]", "[1.0]"))
+    out = tmp_path / "out"
+    r = rrr_pin("sweep", str(spec), "--out", str(out), "--workers", "1",
+                "--heatmap", "robot.ms,redundancy.sdot_max")
+    assert r.returncode == 0, r.stderr
+    assert "2 cases: 2 run, 0 kept" in r.stdout
+    rows = read_rows(out / "sweep.csv")
+    assert [r_["robot.ms"] for r_ in rows] == ["1.5", "3.0"]
+    assert all(r_["status"] == "ok" for r_ in rows)
+    assert (out / "heatmap.png").is_file()
+    # rerun: nothing to do
+    r = rrr_pin("sweep", str(spec), "--out", str(out), "--workers", "1")
+    assert r.returncode == 0, r.stderr
+    assert "0 run, 2 kept" in r.stdout
+    assert read_rows(out / "sweep.csv") == rows
+    # a spec error: exit status 2, one line, nothing written
+    bad = write_toml(tmp_path / "bad.toml", SPEC_TEXT.replace("robot.ms", "robot.mss"))
+    r = rrr_pin("sweep", str(bad), "--out", str(tmp_path / "none"), "--workers", "1")
+    assert r.returncode == 2
+    assert r.stderr.strip().count("\n") == 0
+    assert "case 1 of 4" in r.stderr and "robot.mss: unknown key" in r.stderr
+    assert not (tmp_path / "none").exists()
