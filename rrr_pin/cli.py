@@ -1,9 +1,10 @@
 """Command line: ``rrr-pin torques`` (and later ``run``, ``validate``, ``viz``).
 
 Argument parsing, mapping errors to exit statuses, progress bars; nothing else.
-Exit statuses: 0 success; 1 other rrr_pin error; 2 configuration (and usage);
-3 kinematics (unreachable pose, singularity); 4 infeasible limits; 5 solver failure;
-6 input file; 7 output cannot be written; 8 model (URDF); 130 interrupted.
+Exit statuses: 0 success; 1 other rrr_pin error (missing optional extra, sweep engine);
+2 configuration (and usage); 3 kinematics (unreachable pose, singularity); 4 infeasible
+limits; 5 solver failure; 6 input file; 7 output cannot be written; 8 model (URDF);
+9 validation past its tolerance; 130 interrupted.
 """
 
 from __future__ import annotations

@@ -90,3 +90,24 @@ def test_torques_missing_config_and_unwritable_output(tmp_path):
     assert r.returncode == 2 and "not found" in r.stderr
     r = rrr_pin("torques", str(EXAMPLE), "-o", str(tmp_path / "nodir" / "o.csv"))
     assert r.returncode == 7 and "cannot write" in r.stderr and "Traceback" not in r.stderr
+
+
+def test_exit_statuses_documented():
+    """Every error class's exit status is in the CLI's documented list (no drift)."""
+    import importlib
+    import re
+
+    import rrr_pin.cli as cli
+    from rrr_pin.errors import RRRError
+
+    for mod in ("simulation", "sweep", "visualization", "mujoco_model", "validation"):
+        importlib.import_module(f"rrr_pin.{mod}")
+
+    def subclasses(c):
+        for s in c.__subclasses__():
+            yield s
+            yield from subclasses(s)
+
+    documented = {int(n) for n in re.findall(r"(\d+) [a-z]", cli.__doc__.split("Exit statuses:")[1])}
+    for cls in [RRRError, *subclasses(RRRError)]:
+        assert cls.exit_code in documented, cls
