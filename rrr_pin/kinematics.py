@@ -307,6 +307,22 @@ def _inverse_kinematics_reference(
     return LegKinematics(theta, beta, thetad, betad, thetadd, betadd, A, B)
 
 
+def platform_det(robot: RobotParams, pose: Sequence[float], kin: LegKinematics) -> float:
+    """det of the platform Jacobian A of :func:`platform_jacobians` [m], in scalar code.
+
+    Its sign flips across a parallel singularity.
+    """
+    phi = float(pose[2])
+    c, s = math.cos(phi), math.sin(phi)
+    rows = []
+    for (ax, ay), b in zip(robot.platform_points.tolist(), kin.beta.tolist()):
+        rx, ry = c * ax - s * ay, s * ax + c * ay
+        ux, uy = math.cos(b), math.sin(b)
+        rows.append((ux, uy, rx * uy - ry * ux))
+    (a, b_, c_), (d, e, f), (g, h, i) = rows
+    return a * (e * i - f * h) - b_ * (d * i - f * g) + c_ * (d * h - e * g)
+
+
 def singular_leg(Ap: np.ndarray) -> int:
     """The leg (1-based) whose row of the platform Jacobian is closest to the span of the
     other two: the one that names a parallel singularity."""

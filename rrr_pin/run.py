@@ -12,6 +12,7 @@ quintic (``return``) and then stay there (``hold``). The row past the end of the
 
 from __future__ import annotations
 
+import math
 import time
 from typing import Any, Callable, Dict, Iterable, List, NamedTuple, Optional
 
@@ -19,7 +20,7 @@ import numpy as np
 
 from .dynamics import Baseline, RRRDynamics
 from .errors import ConfigError, KinematicsError, ParallelSingularityError
-from .kinematics import inverse_kinematics, platform_jacobians, singular_leg
+from .kinematics import inverse_kinematics, platform_det, platform_jacobians, singular_leg
 from .params import Config
 from .redundancy.qp import QPStepper
 from .redundancy.returning import ReturnPlan, plan_return
@@ -121,13 +122,13 @@ def run(config: Config, progress: Optional[Callable[[Iterable, int], Iterable]] 
             raise e.at_time(t) from e
         # A parallel singularity is a thin set that the time grid can step over: the sign
         # of det(A) (platform Jacobian) flips across it.
-        A_plat = platform_jacobians(robot, pose, kin)[0]
-        det_sign = np.sign(np.linalg.det(A_plat))
+        det_sign = math.copysign(1.0, platform_det(robot, pose, kin))
         if k > 0 and det_sign != prev_det_sign:
             raise ParallelSingularityError(
                 f"the path crosses a parallel singularity between t = {t - dt:.6g} s and "
                 f"t = {t:.6g} s (det of the platform Jacobian changes sign)",
-                leg=singular_leg(A_plat), pose=pose, time=t)
+                leg=singular_leg(platform_jacobians(robot, pose, kin)[0]), pose=pose,
+                time=t)
         prev_det_sign = det_sign
         taubar = base.torques(pose, twist, acc, kin=kin)
         if tphase in OPTIMISED_PHASES:

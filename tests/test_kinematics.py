@@ -116,3 +116,16 @@ def test_parallel_singularity_detected():
 def test_non_finite_input_rejected():
     with pytest.raises(UnreachablePoseError):
         inverse_kinematics(PAPER, (np.nan, 0.5, 0.0))
+
+
+def test_platform_det_equals_numpy_det():
+    from rrr_pin.kinematics import platform_det, platform_jacobians
+
+    rng = np.random.default_rng(5)
+    for _ in range(20):
+        pose = np.array([1.0, 0.55, 0.0]) + rng.uniform(-0.2, 0.2, 3)
+        k = inverse_kinematics(PAPER, pose, check_singularity=False)
+        # two evaluations of the same 3x3 determinant: round-off of O(1) entries
+        np.testing.assert_allclose(platform_det(PAPER, pose, k),
+                                   np.linalg.det(platform_jacobians(PAPER, pose, k)[0]),
+                                   rtol=0, atol=1e-13)
