@@ -12,8 +12,6 @@ mapping the figures take, so figures can be redrawn from a stored run.
 
 from __future__ import annotations
 
-import csv
-import io
 import os
 import secrets
 from pathlib import Path
@@ -22,6 +20,7 @@ from typing import Dict, List, Mapping, Optional, Sequence, Tuple, Union
 import numpy as np
 
 from .errors import InputFileError, OutputError
+from .results import read_csv_table
 
 #: Numeric columns of the result contract, in file order.
 NUMERIC_COLUMNS: Tuple[str, ...] = (
@@ -393,20 +392,7 @@ def read_trajectory_csv(path: Union[str, Path]) -> Dict[str, np.ndarray]:
             data row and the column).
     """
     p = Path(path)
-    try:
-        text = p.read_text(encoding="utf-8")
-    except FileNotFoundError as e:
-        raise InputFileError("trajectory file not found", path=str(p)) from e
-    except (OSError, UnicodeDecodeError) as e:
-        raise InputFileError(f"cannot read trajectory file ({e})", path=str(p)) from e
-    try:
-        table = list(csv.reader(io.StringIO(text)))
-    except csv.Error as e:
-        raise InputFileError(f"malformed CSV: {e}", path=str(p)) from e
-    table = [r for r in table if any(cell.strip() for cell in r)]
-    if not table:
-        raise InputFileError("empty file (no header)", path=str(p))
-    header = [cell.strip() for cell in table[0]]
+    header, table = read_csv_table(p, "trajectory")
     dup = sorted({h for h in header if header.count(h) > 1})
     if dup:
         raise InputFileError(f"duplicate column(s) {', '.join(dup)}", path=str(p))

@@ -54,6 +54,36 @@ class Motion(NamedTuple):
     sdd: np.ndarray
 
 
+def read_csv_table(path: Union[str, Path], what: str):
+    """Header and non-blank rows of a CSV file (cells as text).
+
+    Args:
+        path: The file.
+        what: What the file is, for messages (``"motion"``, ``"trajectory"``).
+
+    Returns:
+        ``(header, table)``: stripped column names and all non-blank rows, header first.
+
+    Raises:
+        InputFileError: Missing, unreadable, malformed or empty file.
+    """
+    p = Path(path)
+    try:
+        text = p.read_text(encoding="utf-8")
+    except FileNotFoundError as e:
+        raise InputFileError(f"{what} file not found", path=str(p)) from e
+    except (OSError, UnicodeDecodeError) as e:
+        raise InputFileError(f"cannot read {what} file ({e})", path=str(p)) from e
+    try:
+        table = list(csv.reader(io.StringIO(text)))
+    except csv.Error as e:
+        raise InputFileError(f"malformed CSV: {e}", path=str(p)) from e
+    table = [r for r in table if any(c.strip() for c in r)]
+    if not table:
+        raise InputFileError("empty file (no header)", path=str(p))
+    return [c.strip() for c in table[0]], table
+
+
 def read_motion_csv(path: Union[str, Path]) -> Motion:
     """Read and validate a motion CSV (columns ``x..phidd``, ``s1..sdd3``, optional ``t``).
 
@@ -62,20 +92,7 @@ def read_motion_csv(path: Union[str, Path]) -> Motion:
             finite number (naming row and column), or non-increasing ``t``.
     """
     p = Path(path)
-    try:
-        text = p.read_text(encoding="utf-8")
-    except FileNotFoundError as e:
-        raise InputFileError("motion file not found", path=str(p)) from e
-    except (OSError, UnicodeDecodeError) as e:
-        raise InputFileError(f"cannot read motion file ({e})", path=str(p)) from e
-    try:
-        table = list(csv.reader(io.StringIO(text)))
-    except csv.Error as e:
-        raise InputFileError(f"malformed CSV: {e}", path=str(p)) from e
-    table = [r for r in table if any(c.strip() for c in r)]
-    if not table:
-        raise InputFileError("empty file (no header)", path=str(p))
-    header = [c.strip() for c in table[0]]
+    header, table = read_csv_table(p, "motion")
     missing = [c for c in MOTION_COLUMNS if c not in header]
     if missing:
         raise InputFileError(f"missing column(s) {', '.join(missing)}", path=str(p))
