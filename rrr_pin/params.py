@@ -341,14 +341,27 @@ def load_config(path: Optional[Union[str, Path]] = None) -> Config:
     if path is None:
         return Config()
     p = Path(path)
+    return config_from_dict(read_toml(p, "configuration file"), source=str(p))
+
+
+def read_toml(path: Union[str, Path], what: str) -> Dict[str, Any]:
+    """Parse a TOML file.
+
+    Args:
+        path: The file.
+        what: What it is, for messages (e.g. ``"configuration file"``).
+
+    Raises:
+        ConfigError: Missing or unreadable file, or malformed TOML (naming the file).
+    """
+    p = Path(path)
     try:
         text = p.read_text(encoding="utf-8")
     except FileNotFoundError as e:
-        raise ConfigError("configuration file not found", source=str(p)) from e
+        raise ConfigError(f"{what} not found", source=str(p)) from e
     except (OSError, UnicodeDecodeError) as e:
-        raise ConfigError(f"cannot read configuration file ({e})", source=str(p)) from e
+        raise ConfigError(f"cannot read {what} ({e})", source=str(p)) from e
     try:
-        data = tomllib.loads(text)
+        return tomllib.loads(text)
     except tomllib.TOMLDecodeError as e:
         raise ConfigError(f"malformed TOML: {e}", source=str(p)) from e
-    return config_from_dict(data, source=str(p))

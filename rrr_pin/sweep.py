@@ -39,7 +39,6 @@ import itertools
 import json
 import math
 import os
-import sys
 import time
 from dataclasses import dataclass
 from pathlib import Path
@@ -49,12 +48,8 @@ from typing import (Any, Callable, Dict, Iterable, Iterator, List, Mapping, Name
 import numpy as np
 
 from .errors import ConfigError, InputFileError, OutputError, RRRError
+from .params import read_toml
 from .results import atomic_write_text, csv_text, format_float
-
-if sys.version_info >= (3, 11):
-    import tomllib
-else:  # pragma: no cover - exercised on Python 3.10 only
-    import tomli as tomllib
 
 #: Result columns of sweep.csv after ``case``, the grid keys and ``status``.
 METRIC_COLUMNS: Tuple[str, ...] = (
@@ -193,19 +188,6 @@ def _merge(base: Dict[str, Any], over: Mapping[str, Any]) -> Dict[str, Any]:
     return out
 
 
-def _read_toml(path: Path, what: str) -> Dict[str, Any]:
-    try:
-        text = path.read_text(encoding="utf-8")
-    except FileNotFoundError as e:
-        raise ConfigError(f"{what} not found", source=str(path)) from e
-    except (OSError, UnicodeDecodeError) as e:
-        raise ConfigError(f"cannot read {what} ({e})", source=str(path)) from e
-    try:
-        return tomllib.loads(text)
-    except tomllib.TOMLDecodeError as e:
-        raise ConfigError(f"malformed TOML: {e}", source=str(path)) from e
-
-
 def spec_from_dict(data: Mapping[str, Any], source: Optional[str] = None,
                    base_dir: Optional[Union[str, Path]] = None) -> SweepSpec:
     """Build and check a :class:`SweepSpec` from a TOML-shaped dictionary.
@@ -238,7 +220,7 @@ def spec_from_dict(data: Mapping[str, Any], source: Optional[str] = None,
         path = Path(ref)
         if not path.is_absolute() and base_dir is not None:
             path = Path(base_dir) / path
-        base = _read_toml(path, "base configuration file")
+        base = read_toml(path, "base configuration file")
         from .params import config_from_dict
 
         config_from_dict(base, source=str(path))
@@ -281,7 +263,7 @@ def load_spec(path: Union[str, Path]) -> SweepSpec:
         ConfigError: Missing or malformed file, bad specification.
     """
     p = Path(path)
-    data = _read_toml(p, "sweep specification")
+    data = read_toml(p, "sweep specification")
     return spec_from_dict(data, source=str(p), base_dir=p.parent)
 
 
