@@ -13,7 +13,7 @@ import argparse
 import sys
 import traceback
 from pathlib import Path
-from typing import List, Optional, Sequence
+from typing import Optional, Sequence
 
 from . import __version__
 from .errors import InputFileError, KinematicsError, RRRError

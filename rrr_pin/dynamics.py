@@ -34,7 +34,7 @@ from __future__ import annotations
 
 import math
 from operator import itemgetter
-from typing import List, NamedTuple, Optional, Sequence, Tuple
+from typing import NamedTuple, Optional, Sequence, Tuple
 
 import numpy as np
 import pinocchio as pin
