@@ -871,6 +871,24 @@ def test_plan_return_from_braking_state_on_boundary():
     _check_plan(plan, 0.0, s1, sd1, u, l2, v, a, dt)
 
 
+def test_plan_return_keeps_room_to_brake_at_step_times():
+    # Paper limits with dt = 20 ms. A slider 1.5 mm from the track end decelerating at
+    # 4.6 m/s^2: the shortest quintic within |s|, |sd|, |sdd| limits (1.92 s) passes a step
+    # time with room_to_brake = -1.1e-4 m (an interruption by the next corner there would
+    # find the QP infeasible); the planner must reject it and return a plan whose step
+    # times are all inside the set (checked by _check_plan, 1e-9).
+    l2, v, a, dt = 1.0, 1.0, 8.0, 0.02
+    s0 = np.array([0.9985517190138508, 0.0, 0.0])
+    v0 = np.array([0.11226735244229873, 0.0, 0.0])
+    a0 = np.array([-4.612622457372428, 0.0, 0.0])
+    assert room_to_brake(s0, v0, l2, a, dt)[0] >= 0.0
+    c = quintic_coeffs(s0[0], v0[0], a0[0], 1.92)
+    viol = _piece_violations(c, 1.92, l2, v, a, dt)
+    assert viol[:3].max() <= 1e-9 < viol[3]  # the trap: limits hold, room does not
+    plan = plan_return(0.0, s0, v0, a0, l2, v, a, dt)
+    _check_plan(plan, 0.0, s0, v0, a0, l2, v, a, dt)
+
+
 def test_plan_return_acceleration_between_samples():
     # Paper limits; a0 = +8 m/s^2 (the last QP step at the acceleration limit). With the
     # planner that checked 8 points per step (commit ad7c012) the plan was one quintic of
@@ -1068,10 +1086,12 @@ def test_slsqp_several_steps_respect_finite_difference_limits(paper_dynamics):
     pose, twist, acc = CORNER
     kin = inverse_kinematics(PAPER, pose, twist, acc)
     taubar = Baseline(PAPER, "none").torques(pose, twist, acc, kin=kin)
-    red = RedundancyParams(lambda_=0.0, method="slsqp", sdot_max=0.5, sddot_max=8.0)
+    # sdot_max = 0.1 m/s is reached after 3 steps at 8 m/s^2: the speed limit is tested
+    red = RedundancyParams(lambda_=0.0, method="slsqp", sdot_max=0.1, sddot_max=8.0)
     dt = 0.005
     sl = SLSQPStepper(paper_dynamics, red, PAPER.l2, dt)
     prev2, prev1 = np.zeros(3), np.zeros(3)
+    peak_speed = 0.0
     for k in range(8):
         res = sl.optimise(k * dt, pose, twist, acc, kin, taubar)
         # the paper's limits on the finite-difference rates (1e-9 as above)
@@ -1082,7 +1102,11 @@ def test_slsqp_several_steps_respect_finite_difference_limits(paper_dynamics):
         assert np.all(np.abs(res.sd) <= red.sdot_max + 1e-9)
         assert np.all(np.abs(res.sdd) <= red.sddot_max + 1e-9)
         prev2, prev1 = prev1, res.s
+        peak_speed = max(peak_speed, float(np.abs(res.sd).max()))
     assert sl.stats.fallbacks == 0
+    # the optimiser did push a slider to the speed limit (not vacuous)
+    assert peak_speed >= red.sdot_max * (1 - 1e-6)
+    assert sl.stats.active["sdot_max"] > 0
     t0, s0, v0, a0 = sl.return_start(99.0)
     assert t0 == 7 * dt
     np.testing.assert_array_equal(s0, res.s)
