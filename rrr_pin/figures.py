@@ -12,15 +12,13 @@ mapping the figures take, so figures can be redrawn from a stored run.
 
 from __future__ import annotations
 
-import os
-import secrets
 from pathlib import Path
 from typing import Dict, List, Mapping, Optional, Sequence, Tuple, Union
 
 import numpy as np
 
 from .errors import InputFileError, OutputError
-from .results import read_csv_table
+from .results import atomic_write, read_csv_table
 
 #: Numeric columns of the result contract, in file order.
 NUMERIC_COLUMNS: Tuple[str, ...] = (
@@ -155,28 +153,13 @@ def _heading(title: str, what: str, lam: Optional[float] = None, baseline: str =
 
 
 def _save_png(fig, path: Path) -> None:
-    """Write ``fig`` to ``path`` atomically (temporary file beside it, then rename).
+    """Write ``fig`` to ``path`` atomically (:func:`rrr_pin.results.atomic_write`).
 
     Raises:
         OutputError: The file cannot be written.
     """
-    tmp = path.parent / f".{path.name}.{os.getpid()}.{secrets.token_hex(6)}.tmp"
-    try:
-        fd = os.open(tmp, os.O_WRONLY | os.O_CREAT | os.O_EXCL, 0o666)
-    except OSError as e:
-        raise OutputError(f"cannot write to {path.parent}: {e.strerror or e}") from e
-    try:
-        with os.fdopen(fd, "wb") as fh:
-            fig.savefig(fh, format="png", dpi=_DPI, metadata=_PNG_METADATA)
-        os.replace(tmp, path)
-    except BaseException as e:
-        try:
-            os.unlink(tmp)
-        except OSError:
-            pass
-        if isinstance(e, OSError):
-            raise OutputError(f"cannot write {path}: {e.strerror or e}") from e
-        raise
+    atomic_write(path, lambda fh: fig.savefig(fh, format="png", dpi=_DPI,
+                                              metadata=_PNG_METADATA), binary=True)
 
 
 def _fig2_position(c: Mapping[str, np.ndarray], title: str):

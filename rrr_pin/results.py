@@ -11,6 +11,7 @@ import io
 import json
 import math
 import os
+import secrets
 import shutil
 import tempfile
 from pathlib import Path
@@ -138,35 +139,51 @@ def format_float(x: float) -> str:
     return repr(float(x))
 
 
-def _umask() -> int:
-    mask = os.umask(0)
-    os.umask(mask)
-    return mask
+def atomic_write(path: Union[str, Path], write: Callable[[Any], None],
+                 binary: bool = False) -> None:
+    """Write a file through a temporary file beside it and an atomic rename.
 
-
-def atomic_write_text(path: Union[str, Path], text: str) -> None:
-    """Write ``text`` to ``path`` through a temporary file and an atomic rename.
+    Args:
+        path: Target file.
+        write: Called with the open temporary file; writes the content.
+        binary: Open the file in binary mode (else UTF-8 text, no newline translation).
 
     Raises:
-        OutputError: The directory cannot be written.
+        OutputError: The directory or the file cannot be written.
     """
     p = Path(path)
     parent = p.parent if str(p.parent) else Path(".")
+    tmp = parent / f".{p.name}.{os.getpid()}.{secrets.token_hex(6)}.tmp"
     try:
-        fd, tmp = tempfile.mkstemp(prefix=f".{p.name}.", suffix=".tmp", dir=parent)
+        # O_EXCL: never another's file; 0o666 under the umask: the usual file mode
+        fd = os.open(tmp, os.O_WRONLY | os.O_CREAT | os.O_EXCL, 0o666)
     except OSError as e:
         raise OutputError(f"cannot write to {parent}: {e.strerror or e}") from e
     try:
-        with os.fdopen(fd, "w", encoding="utf-8", newline="") as fh:
-            fh.write(text)
-        os.chmod(tmp, 0o666 & ~_umask())  # mkstemp makes 0600; give the usual mode
+        if binary:
+            with os.fdopen(fd, "wb") as fh:
+                write(fh)
+        else:
+            with os.fdopen(fd, "w", encoding="utf-8", newline="") as fh:
+                write(fh)
         os.replace(tmp, p)
-    except OSError as e:
+    except BaseException as e:
         try:
             os.unlink(tmp)
         except OSError:
             pass
-        raise OutputError(f"cannot write {p}: {e.strerror or e}") from e
+        if isinstance(e, OSError):
+            raise OutputError(f"cannot write {p}: {e.strerror or e}") from e
+        raise
+
+
+def atomic_write_text(path: Union[str, Path], text: str) -> None:
+    """Write ``text`` to ``path`` atomically (see :func:`atomic_write`).
+
+    Raises:
+        OutputError: The directory cannot be written.
+    """
+    atomic_write(path, lambda fh: fh.write(text))
 
 
 def csv_text(header: Sequence[str], rows: Iterable[Sequence[object]]) -> str:
