@@ -111,3 +111,20 @@ def test_exit_statuses_documented():
     documented = {int(n) for n in re.findall(r"(\d+) [a-z]", cli.__doc__.split("Exit statuses:")[1])}
     for cls in [RRRError, *subclasses(RRRError)]:
         assert cls.exit_code in documented, cls
+
+
+def test_unexpected_exception_is_one_line(monkeypatch, capsys, tmp_path):
+    """A bug inside a command still reaches the user as one line and status 1."""
+    import rrr_pin.dynamics as dynamics
+    from rrr_pin.cli import main
+
+    def broken(*args, **kwargs):
+        raise RuntimeError("boom")
+
+    monkeypatch.setattr(dynamics.RRRDynamics, "inverse_dynamics", broken)
+    code = main(["torques", str(EXAMPLE), "-o", str(tmp_path / "o.csv")])
+    err = capsys.readouterr().err
+    assert code == 1
+    assert err.strip() == ("rrr-pin torques: internal error: RuntimeError: boom "
+                           "(rerun with --debug for the traceback)")
+    assert not (tmp_path / "o.csv").exists()
