@@ -19,13 +19,13 @@ from . import __version__
 from .errors import InputFileError, KinematicsError, RRRError
 
 
-def _progress(iterable, total: int, desc: str):
+def _progress(iterable, total: int, desc: str, unit: str = "step"):
     """A tqdm progress bar on a terminal, the bare iterable otherwise."""
     if not sys.stderr.isatty():
         return iterable
     from tqdm import tqdm
 
-    return tqdm(iterable, total=total, desc=desc, unit="step", leave=False)
+    return tqdm(iterable, total=total, desc=desc, unit=unit, leave=False)
 
 
 def cmd_torques(args: argparse.Namespace) -> int:
@@ -66,18 +66,23 @@ def cmd_run(args: argparse.Namespace) -> int:
                  if getattr(args, dest) is not None}
     if overrides:
         cfg = dataclasses.replace(cfg, redundancy=_replace_redundancy(cfg.redundancy, overrides))
-    result = run(cfg, progress=lambda it, n: _progress(it, n, "run"))
+    red = cfg.redundancy
+    if red.method == "global":
+        desc, unit = f"global {red.objective} (SCP, stops when converged)", "iteration"
+    else:
+        desc, unit = "run", "step"
+    result = run(cfg, progress=lambda it, n: _progress(it, n, desc, unit))
 
     figures = None
     if not args.no_figures:
         from .figures import write_figures
 
-        red = cfg.redundancy
+        method = red.method if red.method != "global" else f"global ({red.objective})"
 
         def figures(folder: Path):
             return write_figures(result.columns, folder, baseline=red.baseline,
                                  lam=red.lambda_,
-                                 title=f"method {red.method}, lambda {red.lambda_:g}, "
+                                 title=f"method {method}, lambda {red.lambda_:g}, "
                                        f"baseline {red.baseline}")
 
     written = write_run(args.out, result.columns, result.summary, CSV_COLUMNS, figures)
@@ -88,13 +93,21 @@ def cmd_run(args: argparse.Namespace) -> int:
     for i in range(3):
         print(f"   {i + 1}     {sm['peak_tau'][i]:9.4f}  {sm['peak_taubar'][i]:11.4f}  "
               f"{sm['rms_tau'][i]:9.4f}  {sm['rms_taubar'][i]:11.4f}")
+    if red.method == "global":
+        print(f"global {red.objective}: objective {sm['objective']:.6g}, "
+              f"{sm['iterations']} iterations, "
+              f"{'converged' if sm['converged'] else 'NOT converged'} "
+              f"({sm['global']['stop_reason']}), worst violation {sm['max_violation']:.2e}, "
+              f"optimisation {sm['optimise_time_s']:.3f} s")
     return 0
 
 
 #: (argparse dest, RedundancyParams field) of the ``run`` overrides.
 _RUN_OVERRIDES = (("lam", "lambda_"), ("sdot_max", "sdot_max"), ("sddot_max", "sddot_max"),
                   ("baseline", "baseline"), ("method", "method"), ("solver", "solver"),
-                  ("force_weight", "force_weight"))
+                  ("force_weight", "force_weight"), ("objective", "objective"),
+                  ("terminal", "terminal"), ("global_solver", "global_solver"),
+                  ("max_iterations", "max_iterations"))
 
 
 def _replace_redundancy(red, overrides):
@@ -185,9 +198,18 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--sdot-max", type=float, help="slider speed limit [m/s]")
     p.add_argument("--sddot-max", type=float, help="slider acceleration limit [m/s^2]")
     p.add_argument("--baseline", choices=["none", "locked"], help="baseline for taubar")
-    p.add_argument("--method", choices=["qp", "slsqp"], help="redundancy resolution")
+    p.add_argument("--method", choices=["qp", "slsqp", "global"],
+                   help="redundancy resolution: per-step QP (default), the paper's "
+                        "per-step SLSQP, or the whole trajectory at once (SCP)")
     p.add_argument("--solver", help="qpsolvers solver for method qp (e.g. daqp, osqp)")
     p.add_argument("--force-weight", type=float, help="weight of slider forces")
+    p.add_argument("--objective", choices=["tracking", "peak", "effort"],
+                   help="objective of method global (default tracking)")
+    p.add_argument("--terminal", choices=["rest", "free"],
+                   help="method global: masses at rest at s = 0 at the end (default) or free")
+    p.add_argument("--global-solver", help="sparse QP solver of method global "
+                                           "(clarabel, osqp, proxqp; default clarabel)")
+    p.add_argument("--max-iterations", type=int, help="iteration cap of method global")
     p.add_argument("--no-figures", action="store_true", help="skip the PNG figures")
     p.set_defaults(func=cmd_run)
 

@@ -324,6 +324,28 @@ class AffineForm(NamedTuple):
     kin: LegKinematics
 
 
+class Linearisation(NamedTuple):
+    """Efforts and their first derivatives in the slider state (s, sd, sdd).
+
+    ``tau + dtau @ [ds; dsd; dsdd]`` is the first-order model of the base torques around
+    the state it was taken at (and ``f + df @ ...`` of the slider forces). The last three
+    columns are the affine form's ``B`` and ``C`` (the efforts are affine in sdd).
+
+    Attributes:
+        tau: Base torques [N m] (3,).
+        f: Slider forces [N] (3,).
+        dtau: d tau / d(s, sd, sdd) (3, 9) [N m/m, N m/(m/s), N m/(m/s^2)].
+        df: d f / d(s, sd, sdd) (3, 9) [N/m, N/(m/s), N/(m/s^2)].
+        kin: Inverse kinematics of the legs at that instant.
+    """
+
+    tau: np.ndarray
+    f: np.ndarray
+    dtau: np.ndarray
+    df: np.ndarray
+    kin: LegKinematics
+
+
 class RRRDynamics:
     """Closed-loop inverse dynamics of the 3-RRR with sliding masses, on Pinocchio.
 
@@ -652,6 +674,34 @@ class RRRDynamics:
         e = np.array([1.0] + _floats3(sdd))
         u = np.dot(e, UT)
         return (self._form(UT, kin), InverseDynamicsResult(u[0:3], u[3:6], kin, np.dot(Lam, e)))
+
+    def linearise(self, pose, twist, acc, s, sd, sdd,
+                  kin: Optional[LegKinematics] = None) -> Linearisation:
+        """Efforts and their derivatives in the slider positions, velocities, accelerations.
+
+        The closure Jacobians do not depend on the slider coordinates (the closures sit on
+        the distal links, which carry the sliders), so the effort map ``u = P(q) rnea`` has
+        ``dP/ds = 0`` and the derivatives are ``P`` applied to the slider columns of
+        Pinocchio's analytical RNEA derivatives (``computeRNEADerivatives``).
+
+        Args: as :meth:`state`.
+
+        Returns:
+            The efforts and their (3, 9) Jacobians (columns s1..s3, sd1..sd3, sdd1..sdd3).
+        """
+        canon, kin = self._canonical(pose, twist, acc, s, sd, kin)
+        model, data = self.model, self.data
+        self._buf[:] = self._gather_state(canon + _floats3(sdd))
+        q = self._bq
+        dq, dv, M = pin.computeRNEADerivatives(model, data, q, self._bv, self._ba)
+        vs = self.v_slider
+        rhs = np.column_stack([data.tau, dq[:, vs], dv[:, vs], M[:, vs]])
+        pin.computeJointJacobians(model, data, q)
+        _, UT = self._solve(self._closure_jacobian(q), np.asfortranarray(rhs[self._passive]),
+                            rhs[self._actuated].T)
+        E = UT.T  # (6, 10): rows tau1..3, f1..3; columns value, d/ds, d/dsd, d/dsdd
+        return Linearisation(E[0:3, 0].copy(), E[3:6, 0].copy(), E[0:3, 1:].copy(),
+                             E[3:6, 1:].copy(), kin)
 
     def residuals(self, pose, twist, acc, s, sd, sdd) -> ClosureResiduals:
         """Loop-closure residuals of the tree state built for this motion."""

@@ -210,9 +210,18 @@ class RedundancyParams:
         sdot_max: Slider speed limit [m/s].
         sddot_max: Slider acceleration limit [m/s^2].
         baseline: ``"none"`` (no sliding mass) or ``"locked"`` (mass held at s = 0).
-        method: ``"qp"`` (default), ``"slsqp"`` (the paper's) or ``"global"``.
-        solver: qpsolvers solver name.
+        method: ``"qp"`` (default), ``"slsqp"`` (the paper's) or ``"global"``
+            (whole-trajectory SCP, :mod:`rrr_pin.redundancy.scp`).
+        solver: qpsolvers solver name of the per-step QP.
         force_weight: Weight of the squared slider forces [(N m)^2 / N^2].
+        objective: Objective of the global method: ``"tracking"`` (the paper's, summed
+            over all rows), ``"peak"`` (largest |tau_i| over the run) or ``"effort"``.
+        terminal: Global method's end condition: ``"rest"`` (masses at rest at s = 0 on
+            the last row) or ``"free"``.
+        global_solver: Sparse qpsolvers solver of the global method (clarabel, osqp,
+            proxqp).
+        max_iterations: Iteration cap of the global method.
+        tolerance: Relative objective decrease at which the global method stops [-].
     """
 
     lambda_: float = 0.5
@@ -222,6 +231,11 @@ class RedundancyParams:
     method: str = "qp"
     solver: str = "daqp"
     force_weight: float = 0.0
+    objective: str = "tracking"
+    terminal: str = "rest"
+    global_solver: str = "clarabel"
+    max_iterations: int = 50
+    tolerance: float = 1e-5
 
     def __post_init__(self) -> None:
         lam = self.lambda_
@@ -240,6 +254,23 @@ class RedundancyParams:
         if not isinstance(self.solver, str) or not self.solver:
             raise ConfigError(f"must be a solver name, got {self.solver!r}",
                               key="redundancy.solver")
+        for key, allowed in (("objective", ("tracking", "peak", "effort")),
+                             ("terminal", ("rest", "free"))):
+            if getattr(self, key) not in allowed:
+                raise ConfigError(f"must be one of {', '.join(map(repr, allowed))}, got "
+                                  f"{getattr(self, key)!r}", key=f"redundancy.{key}")
+        if not isinstance(self.global_solver, str) or not self.global_solver:
+            raise ConfigError(f"must be a solver name, got {self.global_solver!r}",
+                              key="redundancy.global_solver")
+        it = self.max_iterations
+        if not (isinstance(it, int) and not isinstance(it, bool) and it >= 1):
+            raise ConfigError(f"must be an integer >= 1, got {it!r}",
+                              key="redundancy.max_iterations")
+        tol = self.tolerance
+        if not (isinstance(tol, (int, float)) and not isinstance(tol, bool)
+                and math.isfinite(tol) and 0.0 < tol < 1.0):
+            raise ConfigError(f"must be a number in (0, 1), got {tol!r}",
+                              key="redundancy.tolerance")
 
 
 @dataclass(frozen=True)

@@ -19,10 +19,10 @@ from typing import Any, Callable, Dict, Iterable, List, NamedTuple, Optional
 import numpy as np
 
 from .dynamics import Baseline, RRRDynamics
-from .errors import ConfigError, KinematicsError, ParallelSingularityError
+from .errors import KinematicsError, ParallelSingularityError
 from .kinematics import inverse_kinematics, platform_det, platform_jacobians, singular_leg
 from .params import Config
-from .redundancy.qp import QPStepper
+from .redundancy.qp import QPStepper, check_solver
 from .redundancy.returning import ReturnPlan, plan_return
 from .trajectory import from_params
 
@@ -65,57 +65,16 @@ def _stats(tau: np.ndarray, mask: Optional[np.ndarray] = None) -> Dict[str, List
             "rms": [float(v) for v in np.sqrt(np.mean(x**2, axis=0))]}
 
 
-def run(config: Config, progress: Optional[Callable[[Iterable, int], Iterable]] = None
-        ) -> RunResult:
-    """Run the configured trajectory with the configured redundancy resolution.
-
-    Args:
-        config: The whole configuration.
-        progress: Optional wrapper ``progress(iterable, total)`` (e.g. a progress bar).
-
-    Returns:
-        The columns and the summary (``wall_time_s`` covers the trajectory loop only).
-
-    Raises:
-        ConfigError: Unknown or uninstalled QP solver, bad trajectory geometry.
-        KinematicsError: A pose on the path is unreachable or singular (with its time).
-        InfeasibleLimitsError: The slider limits cannot be met.
-        SolverError: A QP solve failed (the problem attached).
-    """
-    red = config.redundancy
-    robot = config.robot
-    dt = config.trajectory.dt
-    traj = from_params(config.trajectory)
-    dyn = RRRDynamics(robot)
-    if red.method == "qp":
-        stepper = QPStepper(dyn, red, robot.l2, dt)
-    elif red.method == "slsqp":
-        from .redundancy.slsqp import SLSQPStepper
-
-        stepper = SLSQPStepper(dyn, red, robot.l2, dt)
-    else:
-        raise ConfigError(f"method {red.method!r} is not available in this version",
-                          key="redundancy.method")
-    samples = traj.sample_grid()
-    base = Baseline(robot, red.baseline)
-    n = samples.t.shape[0]
-    l2, vmax, amax, lam = robot.l2, red.sdot_max, red.sddot_max, red.lambda_
-
-    out = {c: np.zeros(n) for c in CSV_COLUMNS if c != "phase"}
-    phase_out = np.empty(n, dtype=object)
-    plan: Optional[ReturnPlan] = None
-    zero = np.zeros(3)
-
-    steps: Iterable[int] = range(n)
-    if progress is not None:
-        steps = progress(steps, n)
-    optimise_time = 0.0
+def _platform_rows(config: Config, samples, base: Baseline):
+    """Inverse kinematics and baseline torques of every grid row, with the singularity
+    checks (a pose that is unreachable or singular, a parallel singularity crossed
+    between two rows); raises the :class:`KinematicsError` with its time."""
+    robot, dt = config.robot, config.trajectory.dt
+    kins, taubar = [], np.zeros((samples.t.shape[0], 3))
     prev_det_sign = 0.0
-    t_start = time.perf_counter()
-    for k in steps:
+    for k in range(samples.t.shape[0]):
         t = float(samples.t[k])
         pose, twist, acc = samples.pose[k], samples.twist[k], samples.acc[k]
-        tphase = str(samples.phase[k])
         try:
             kin = inverse_kinematics(robot, pose, twist, acc)
         except KinematicsError as e:
@@ -130,7 +89,35 @@ def run(config: Config, progress: Optional[Callable[[Iterable, int], Iterable]] 
                 leg=singular_leg(platform_jacobians(robot, pose, kin)[0]), pose=pose,
                 time=t)
         prev_det_sign = det_sign
-        taubar = base.torques(pose, twist, acc, kin=kin)
+        kins.append(kin)
+        taubar[k] = base.torques(pose, twist, acc, kin=kin)
+    return kins, taubar
+
+
+def _per_step(config: Config, dyn: RRRDynamics, samples, kins, taubar_rows, progress):
+    """The per-step methods (qp, slsqp): rows (s, sd, sdd, tau, f, phase) and stats."""
+    red, robot, dt = config.redundancy, config.robot, config.trajectory.dt
+    if red.method == "qp":
+        stepper = QPStepper(dyn, red, robot.l2, dt)
+    else:
+        from .redundancy.slsqp import SLSQPStepper
+
+        stepper = SLSQPStepper(dyn, red, robot.l2, dt)
+    n = samples.t.shape[0]
+    l2, vmax, amax = robot.l2, red.sdot_max, red.sddot_max
+    rows = {c: np.zeros((n, 3)) for c in ("s", "sd", "sdd", "tau", "f")}
+    labels = np.empty(n, dtype=object)
+    plan: Optional[ReturnPlan] = None
+    zero = np.zeros(3)
+    steps: Iterable[int] = range(n)
+    if progress is not None:
+        steps = progress(steps, n)
+    optimise_time = 0.0
+    for k in steps:
+        t = float(samples.t[k])
+        pose, twist, acc = samples.pose[k], samples.twist[k], samples.acc[k]
+        kin, taubar = kins[k], taubar_rows[k]
+        tphase = str(samples.phase[k])
         if tphase in OPTIMISED_PHASES:
             plan = None
             label = tphase
@@ -153,42 +140,156 @@ def run(config: Config, progress: Optional[Callable[[Iterable, int], Iterable]] 
             r = dyn.inverse_dynamics(pose, twist, acc, s, sd, u, kin=kin)
             tau, f = r.tau, r.f
             stepper.follow(s, sd, u, s_next, sd_next)
-        # record row k
-        out["t"][k] = t
-        for j, c in enumerate(("x", "y", "phi")):
-            out[c][k] = pose[j]
-        for j, c in enumerate(("xd", "yd", "phid")):
-            out[c][k] = twist[j]
-        for j, c in enumerate(("xdd", "ydd", "phidd")):
-            out[c][k] = acc[j]
-        for i in range(3):
-            out[f"theta{i + 1}"][k] = kin.theta[i]
-            out[f"beta{i + 1}"][k] = kin.beta[i]
-            out[f"s{i + 1}"][k] = s[i]
-            out[f"sd{i + 1}"][k] = sd[i]
-            out[f"sdd{i + 1}"][k] = u[i]
-            out[f"tau{i + 1}"][k] = tau[i]
-            out[f"taubar{i + 1}"][k] = taubar[i]
-            out[f"f{i + 1}"][k] = f[i]
-        phase_out[k] = label
+        for name, value in (("s", s), ("sd", sd), ("sdd", u), ("tau", tau), ("f", f)):
+            rows[name][k] = value
+        labels[k] = label
+    st = stepper.stats
+    summary: Dict[str, Any] = {
+        "solver": red.solver if red.method == "qp" else "scipy-slsqp",
+        "limit_active": dict(st.active),
+        "limit_active_fraction": st.active_fraction(),
+        "objective_name": "tracking",
+        "objective_rows": "optimised",
+        "objective": st.objective,
+        "solver_failures": st.failures,
+        "fallbacks": st.fallbacks,
+        "optimise_time_s": optimise_time,
+    }
+    if st.fallbacks:
+        summary["fallback_rule"] = FALLBACK_RULES[red.method]
+    return rows, labels, summary
+
+
+#: Slider state counted as at rest at s = 0 in the global method's labels [m, m/s, m/s^2].
+REST_TOL = 1e-9
+
+
+def _global(config: Config, dyn: RRRDynamics, samples, kins, taubar_rows, progress):
+    """The whole-trajectory method: rows (s, sd, sdd, tau, f, phase) and its report."""
+    from .redundancy import scp
+
+    red, robot = config.redundancy, config.robot
+    settings = scp.GlobalSettings(
+        objective=red.objective, lambda_=red.lambda_, force_weight=red.force_weight,
+        l2=robot.l2, sdot_max=red.sdot_max, sddot_max=red.sddot_max,
+        dt=config.trajectory.dt, terminal=red.terminal, solver=red.global_solver,
+        max_iterations=red.max_iterations, tolerance=red.tolerance)
+    motion = scp.PlatformMotion(np.asarray(samples.pose), np.asarray(samples.twist),
+                                np.asarray(samples.acc), kins, taubar_rows)
+    t0 = time.perf_counter()
+    res = scp.optimise(dyn, motion, settings, progress=progress)
+    optimise_time = time.perf_counter() - t0
+    plan = res.plan
+    rows = {"s": plan.s, "sd": plan.sd, "sdd": plan.u, "tau": res.lin.tau, "f": res.lin.f}
+    phase = np.asarray(samples.phase).astype(str)
+    at_rest = np.all((np.abs(plan.s) <= REST_TOL) & (np.abs(plan.sd) <= REST_TOL)
+                     & (np.abs(plan.u) <= REST_TOL), axis=1)
+    labels = np.where(np.isin(phase, OPTIMISED_PHASES), phase,
+                      np.where(at_rest, "hold", "return")).astype(object)
+    tol = scp.ACTIVE_TOL
+    active = {
+        "sddot_max": np.abs(plan.u) >= red.sddot_max * (1.0 - tol),
+        "sdot_max": np.abs(plan.sd) >= red.sdot_max * (1.0 - tol),
+        "position": np.abs(plan.s) >= robot.l2 * (1.0 - tol),
+    }
+    any_active = active["sddot_max"] | active["sdot_max"] | active["position"]
+    viol = scp.violations(plan, settings)
+    summary: Dict[str, Any] = {
+        "solver": red.global_solver,
+        "limit_active": {k: int(np.count_nonzero(v)) for k, v in active.items()},
+        "limit_active_fraction": float(np.count_nonzero(any_active)) / any_active.size,
+        "objective_name": red.objective,
+        "objective_rows": "all",
+        "objective": res.objective,
+        "iterations": len(res.iterations),
+        "converged": res.converged,
+        "max_violation": res.max_violation,
+        "solver_failures": 0,
+        "fallbacks": 0,
+        "optimise_time_s": optimise_time,
+        "global": {
+            "objective": red.objective,
+            "terminal": red.terminal,
+            "tolerance": red.tolerance,
+            "max_iterations": red.max_iterations,
+            "stop_reason": res.reason,
+            "violations": viol,
+            "qp_time_s": float(sum(it.qp_time_s for it in res.iterations)),
+            "history": [it._asdict() for it in res.iterations],
+        },
+    }
+    return rows, labels, summary
+
+
+def run(config: Config, progress: Optional[Callable[[Iterable, int], Iterable]] = None
+        ) -> RunResult:
+    """Run the configured trajectory with the configured redundancy resolution.
+
+    Args:
+        config: The whole configuration.
+        progress: Optional wrapper ``progress(iterable, total)`` (e.g. a progress bar)
+            over the rows (per-step methods) or the iterations (global method).
+
+    Returns:
+        The columns and the summary (``wall_time_s`` covers the trajectory computation
+        only: kinematics, baseline, redundancy resolution).
+
+    Raises:
+        ConfigError: Unknown or uninstalled QP solver, bad trajectory geometry.
+        KinematicsError: A pose on the path is unreachable or singular (with its time).
+        InfeasibleLimitsError: The slider limits cannot be met.
+        SolverError: A QP solve failed (the problem attached).
+    """
+    red = config.redundancy
+    traj = from_params(config.trajectory)
+    dyn = RRRDynamics(config.robot)
+    if red.method == "qp":
+        check_solver(red.solver)
+    elif red.method == "global":
+        from .redundancy.scp import check_solver as check_global_solver
+
+        check_global_solver(red.global_solver)
+    samples = traj.sample_grid()
+    base = Baseline(config.robot, red.baseline)
+    n = samples.t.shape[0]
+
+    t_start = time.perf_counter()
+    kins, taubar = _platform_rows(config, samples, base)
+    method = _global if red.method == "global" else _per_step
+    rows, labels, report = method(config, dyn, samples, kins, taubar, progress)
     wall = time.perf_counter() - t_start
 
-    columns: Dict[str, np.ndarray] = dict(out)
-    columns["phase"] = phase_out.astype(str)
+    out: Dict[str, np.ndarray] = {"t": np.asarray(samples.t, float).copy()}
+    for j, c in enumerate(("x", "y", "phi")):
+        out[c] = np.asarray(samples.pose, float)[:, j].copy()
+    for j, c in enumerate(("xd", "yd", "phid")):
+        out[c] = np.asarray(samples.twist, float)[:, j].copy()
+    for j, c in enumerate(("xdd", "ydd", "phidd")):
+        out[c] = np.asarray(samples.acc, float)[:, j].copy()
+    theta = np.array([k.theta for k in kins], float)
+    beta = np.array([k.beta for k in kins], float)
+    for i in range(3):
+        out[f"theta{i + 1}"] = theta[:, i].copy()
+        out[f"beta{i + 1}"] = beta[:, i].copy()
+        for name in ("s", "sd", "sdd", "tau"):
+            out[f"{name}{i + 1}"] = np.asarray(rows[name][:, i], float).copy()
+        out[f"taubar{i + 1}"] = taubar[:, i].copy()
+        out[f"f{i + 1}"] = np.asarray(rows["f"][:, i], float).copy()
+    columns: Dict[str, np.ndarray] = {c: out[c] for c in CSV_COLUMNS if c != "phase"}
+    columns["phase"] = labels.astype(str)
     tau = np.column_stack([out[f"tau{i}"] for i in (1, 2, 3)])
-    taubar = np.column_stack([out[f"taubar{i}"] for i in (1, 2, 3)])
     opt_mask = np.isin(columns["phase"], OPTIMISED_PHASES)
     st_tau, st_bar = _stats(tau), _stats(taubar)
     so_tau, so_bar = _stats(tau, opt_mask), _stats(taubar, opt_mask)
     phases, counts = np.unique(columns["phase"], return_counts=True)
     summary: Dict[str, Any] = {
         "parameters": config.to_dict(),
-        "lambda": lam,
+        "lambda": red.lambda_,
         "baseline": red.baseline,
         "method": red.method,
-        "solver": red.solver if red.method == "qp" else "scipy-slsqp",
+        "solver": report.pop("solver"),
         "steps": int(n),
-        "dt": dt,
+        "dt": config.trajectory.dt,
         "duration_s": float(traj.duration),
         "peak_tau": st_tau["peak"],
         "rms_tau": st_tau["rms"],
@@ -200,14 +301,7 @@ def run(config: Config, progress: Optional[Callable[[Iterable, int], Iterable]] 
             "peak_taubar": so_bar["peak"], "rms_taubar": so_bar["rms"],
         },
         "phase_steps": {str(p): int(c) for p, c in zip(phases, counts)},
-        "limit_active": dict(stepper.stats.active),
-        "limit_active_fraction": stepper.stats.active_fraction(),
-        "objective": stepper.stats.objective,
-        "solver_failures": stepper.stats.failures,
-        "fallbacks": stepper.stats.fallbacks,
-        "wall_time_s": wall,
-        "optimise_time_s": optimise_time,
     }
-    if stepper.stats.fallbacks:
-        summary["fallback_rule"] = FALLBACK_RULES[red.method]
+    summary.update(report)
+    summary["wall_time_s"] = wall
     return RunResult(columns, summary)

@@ -173,14 +173,13 @@ def test_dask_sweep_equals_serial_cases(tmp_path, client):
 
 def test_failing_cases_are_recorded_not_raised(tmp_path, client):
     spec = make_spec({"trajectory.start": [[1.0, 0.4], [3.0, 3.0]],
-                      "redundancy.method": ["qp", "global"]})
+                      "redundancy.solver": ["daqp", "nosuchsolver"]})
     outcome = sw.run_sweep(spec, tmp_path, client, save_runs=True)
     rows = read_rows(tmp_path / "sweep.csv")
     assert [r["status"] == "ok" for r in rows] == [True, False, False, False]
     assert outcome.failed == 3
     assert rows[0]["trajectory.start"] == "[1.0, 0.4]"
-    assert rows[1]["status"] == ("redundancy.method: method 'global' is not available "
-                                 "in this version")
+    assert rows[1]["status"].startswith("redundancy.solver: unknown QP solver 'nosuchsolver'")
     assert rows[2]["status"].startswith("t = 0 s, leg 1, pose (x=3 m, y=3 m")
     assert "outside the reach" in rows[2]["status"]
     assert all(r[c] == "" for r in rows[1:] for c in sw.METRIC_COLUMNS)
@@ -241,9 +240,9 @@ def test_existing_scheduler_is_used_and_left_running(tmp_path, client):
 
 def test_heatmap_axes_table_and_png(tmp_path, client):
     spec = make_spec({"redundancy.lambda": [0.5], "robot.ms": [1.5, 3.0],
-                      "redundancy.method": ["qp", "global"],
+                      "redundancy.solver": ["daqp", "nosuchsolver"],
                       "redundancy.sdot_max": [1.0, 1.2]})
-    assert sw.heatmap_keys(spec) == ("robot.ms", "redundancy.method")
+    assert sw.heatmap_keys(spec) == ("robot.ms", "redundancy.solver")
     assert sw.heatmap_keys(spec, ["redundancy.sdot_max", "robot.ms"]) == \
         ("redundancy.sdot_max", "robot.ms")
     with pytest.raises(ConfigError, match="--heatmap"):
@@ -251,14 +250,14 @@ def test_heatmap_axes_table_and_png(tmp_path, client):
     assert sw.heatmap_keys(make_spec({"robot.ms": [1.5, 3.0]})) is None
     cases = spec.cases()
     outcome = sw.run_sweep(spec, tmp_path, client)
-    keys = ("robot.ms", "redundancy.method")
+    keys = ("robot.ms", "redundancy.solver")
     table = sw.heatmap_table(spec, cases, outcome.rows, keys)
     assert table.shape == (2, 2)
-    # column "global": every case failed; column "qp": mean over sdot_max
+    # column "nosuchsolver": every case failed; column "daqp": mean over sdot_max
     assert all(v != v for v in table[:, 1])
     for a, ms in enumerate((1.5, 3.0)):
         ratios = [sw.torque_ratio(r) for c, r in zip(cases, outcome.rows)
-                  if c.values[1] == ms and c.values[2] == "qp"]
+                  if c.values[1] == ms and c.values[2] == "daqp"]
         assert len(ratios) == 2
         assert table[a, 0] == pytest.approx(sum(ratios) / 2)
         assert 0 < table[a, 0] < 3
