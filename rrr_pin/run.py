@@ -214,6 +214,8 @@ def _global(config: Config, dyn: RRRDynamics, samples, kins, taubar_rows, progre
             "max_iterations": red.max_iterations,
             "stop_reason": res.reason,
             "violations": viol,
+            "inexact_solves": res.inexact_solves,
+            "infeasible_trials": res.infeasible_trials,
             "qp_time_s": float(sum(it.qp_time_s for it in res.iterations)),
             "history": [it._asdict() for it in res.iterations],
         },

@@ -224,3 +224,73 @@ def test_open_chain_example_robot_data_equals_rnea():
         ref = pin.rnea(robot.model, robot.data, q, v, a)
         # the same arithmetic in the same library: equal to round-off
         np.testing.assert_allclose(cid.solve(q, v, a).u, ref, rtol=0, atol=1e-10)
+
+
+# ------------------------------------------------------------------ linearisation
+
+
+def _fd_jacobian(robot, pose, twist, acc, x, h):
+    """Central differences of the virtual-work efforts in x = (s, sd, sdd) (9,)."""
+    J = np.zeros((6, 9))
+    for j in range(9):
+        e = np.zeros(9)
+        e[j] = h
+        rp = _virtual_work(robot, pose, twist, acc, *np.split(x + e, 3))
+        rm = _virtual_work(robot, pose, twist, acc, *np.split(x - e, 3))
+        J[:, j] = (np.r_[rp.tau, rp.f] - np.r_[rm.tau, rm.f]) / (2.0 * h)
+    return J
+
+
+# The efforts are polynomials of degree 2 in (s, sd, sdd) (terms in s^2, s sd, s sdd),
+# so central differences have no truncation error: what is left is round-off,
+# ~1e-16 |tau| / h = 1e-16 * 100 / 1e-4 = 1e-10. The bound 1e-7 (relative to the largest
+# derivative) is 1000x that and far below any wrong term (a missing s sd Coriolis term
+# changes a derivative by O(1)). The finite differences are of the *virtual-work* model,
+# so this also checks Pinocchio's analytical derivatives against a second formulation.
+@settings(max_examples=60, derandomize=True, deadline=None,
+          suppress_health_check=[HealthCheck.filter_too_much, HealthCheck.too_slow])
+@given(motion_states(PAPER))
+def test_linearise_matches_finite_differences_of_virtual_work(paper_dynamics, state):
+    pose, twist, acc, s, sd, sdd = state
+    dyn = paper_dynamics
+    lin = dyn.linearise(pose, twist, acc, s, sd, sdd)
+    ref = dyn.inverse_dynamics(pose, twist, acc, s, sd, sdd)
+    np.testing.assert_allclose(lin.tau, ref.tau, rtol=0, atol=1e-12 * max(1.0, np.abs(ref.tau).max()))
+    np.testing.assert_allclose(lin.f, ref.f, rtol=0, atol=1e-12 * max(1.0, np.abs(ref.f).max()))
+    J = _fd_jacobian(PAPER, pose, twist, acc, np.r_[s, sd, sdd], 1e-4)
+    ours = np.vstack([lin.dtau, lin.df])
+    assert _rel_err(ours, J) < 1e-7
+    # the sdd columns are the affine form's B and C
+    form = dyn.affine(pose, twist, acc, s, sd)
+    np.testing.assert_allclose(lin.dtau[:, 6:], form.B, rtol=0, atol=1e-12 * np.abs(form.B).max())
+    np.testing.assert_allclose(lin.df[:, 6:], form.C, rtol=0, atol=1e-12 * np.abs(form.C).max())
+
+
+@settings(max_examples=30, derandomize=True, deadline=None,
+          suppress_health_check=[HealthCheck.filter_too_much, HealthCheck.too_slow])
+@given(motion_states(OTHER_ROBOT, centre=(1.0, 0.7)))
+def test_linearise_other_robot(other_dynamics, state):
+    pose, twist, acc, s, sd, sdd = state
+    lin = other_dynamics.linearise(pose, twist, acc, s, sd, sdd)
+    J = _fd_jacobian(OTHER_ROBOT, pose, twist, acc, np.r_[s, sd, sdd], 1e-4)
+    assert _rel_err(np.vstack([lin.dtau, lin.df]), J) < 1e-7  # as above
+
+
+def test_linearise_structure(paper_dynamics):
+    """Slider forces are affine in (s, sd, sdd) and each depends on its own slider only;
+    the torques' sdd block (B) is diagonal: the inertial force of mass i acts along
+    distal link i, a two-force member seen from the platform, so it loads actuator i
+    alone. Exact zeros up to round-off (1e-12 of the largest entry)."""
+    dyn = paper_dynamics
+    pose, twist, acc = [1.0, 0.45, 0.05], [0.1, -0.2, 0.3], [1.0, 2.0, -0.5]
+    s, sd, sdd = np.array([0.2, -0.3, 0.1]), np.array([0.5, -0.4, 0.2]), np.array([3., -2., 1.])
+    lin = dyn.linearise(pose, twist, acc, s, sd, sdd)
+    scale = np.abs(lin.dtau).max()
+    for block in (lin.dtau[:, 6:], lin.df[:, 0:3], lin.df[:, 3:6], lin.df[:, 6:]):
+        assert np.abs(block - np.diag(np.diag(block))).max() < 1e-12 * scale
+    # f is affine: its derivatives do not change with the slider state
+    lin2 = dyn.linearise(pose, twist, acc, -s, 2 * sd, -sdd)
+    np.testing.assert_allclose(lin2.df, lin.df, rtol=0, atol=1e-12 * np.abs(lin.df).max())
+    # tau is not: d tau / ds changes with s (the s^2 and s sdd terms)
+    assert np.abs(lin2.dtau[:, 0:3] - lin.dtau[:, 0:3]).max() > 1e-3 * scale
+

@@ -40,15 +40,19 @@ most ``tolerance`` times the objective (relative; default 1e-6; the model has th
 value and gradient at the iterate, so this is a first-order stationarity measure), or
 after ``max_iterations``, or when the radius falls below :data:`MIN_RADIUS`.
 
-The limits are linear in the variables, so every iterate starting from the feasible
-``u = 0`` is feasible: after each solve the accelerations are clipped into
-``[-sddot_max, sddot_max]`` (solver round-off) and s, sd re-integrated exactly from them;
-:func:`violations` measures what is left.
+The limits are linear in the variables, so every iterate is feasible up to the QP
+solver's accuracy. A clean-up makes that exact: the QP's speed and position bounds are
+tightened by :data:`LIMIT_MARGIN` (relative), the accelerations of the solution are
+clipped into ``[-sddot_max, sddot_max]``, a minimum-norm correction of the accelerations
+(per slider, 2 equations) puts the end state exactly at rest (``terminal = "rest"``), and
+s, sd are re-integrated exactly from the accelerations; :func:`violations` measures what
+is left (measured ~1e-13 with Clarabel).
 """
 
 from __future__ import annotations
 
 import time
+import warnings
 from dataclasses import dataclass
 from typing import Callable, Dict, Iterable, List, NamedTuple, Optional, Sequence
 
@@ -77,6 +81,10 @@ SOLVER_OPTIONS = {
 #: Weight [1 / (N m)] of the mean of sum_i tau_i^2 in the ``peak`` objective. Lowering the
 #: peak by 1 N m is worth 1e4 (N m)^2 of mean squared torque: the peak dominates.
 PEAK_EFFORT_WEIGHT = 1e-4
+#: Relative tightening of the speed and position bounds in the QP, larger than the solvers'
+#: feasibility error (Clarabel ~1e-12, OSQP / ProxQP ~1e-8 at the options below), so that
+#: the re-integrated plan keeps the true limits.
+LIMIT_MARGIN = 1e-7
 #: Initial trust radius on the slider positions [m].
 INITIAL_RADIUS = 0.4
 #: Smallest trust radius [m] before giving up on further progress.
@@ -214,6 +222,10 @@ class GlobalResult(NamedTuple):
         max_violation: Worst violation of any limit, the start and the end condition
             (see :func:`violations`) [m, m/s or m/s^2].
         reason: Why the loop stopped.
+        inexact_solves: Subproblems the solver did not report as solved whose solution
+            was used (see :func:`solve_problem`).
+        infeasible_trials: Trial steps rejected because they broke a limit after the
+            clean-up.
     """
 
     plan: SliderPlan
@@ -223,6 +235,8 @@ class GlobalResult(NamedTuple):
     converged: bool
     max_violation: float
     reason: str
+    inexact_solves: int = 0
+    infeasible_trials: int = 0
 
 
 def integrate_plan(u: np.ndarray, dt: float) -> SliderPlan:
@@ -374,9 +388,12 @@ def build_problem(settings: GlobalSettings, motion: PlatformMotion, plan: Slider
     l2, v, a = settings.l2, settings.sdot_max, settings.sddot_max
     lb = np.empty((n, 9))
     ub = np.empty((n, 9))
-    lb[:, 0:3] = np.maximum(-l2, plan.s - radius)
-    ub[:, 0:3] = np.minimum(l2, plan.s + radius)
-    lb[:, 3:6], ub[:, 3:6] = -v, v
+    l2m, vm = l2 * (1.0 - LIMIT_MARGIN), v * (1.0 - LIMIT_MARGIN)
+    # (the current iterate stays inside its box even if it sits in the margin band)
+    lb[:, 0:3] = np.minimum(np.maximum(-l2m, plan.s - radius), plan.s)
+    ub[:, 0:3] = np.maximum(np.minimum(l2m, plan.s + radius), plan.s)
+    lb[:, 3:6] = np.minimum(-vm, plan.sd)
+    ub[:, 3:6] = np.maximum(vm, plan.sd)
     lb[:, 6:9], ub[:, 6:9] = -a, a
     lb, ub = lb.ravel(), ub.ravel()
     G_ineq = h = None
@@ -405,17 +422,61 @@ def model_value(settings: GlobalSettings, motion: PlatformMotion, plan: SliderPl
     return objective_value(settings, tau, f, motion.taubar)
 
 
-def solve_problem(problem: qpsolvers.Problem, solver: str, iteration: int) -> np.ndarray:
-    """Solve the subproblem; raise :class:`SolverError` (problem attached) on failure."""
+class SubproblemSolution(NamedTuple):
+    """A subproblem's solution: the variables, and whether the solver reported success
+    (``False``: an inexact solve kept for its small residual, see :func:`solve_problem`)."""
+
+    z: np.ndarray
+    exact: bool
+
+
+#: Largest primal residual of a solution the solver did not report as solved (e.g.
+#: Clarabel's ``AlmostSolved`` on tight limits) that is still used as a trial step; the
+#: clean-up and the exact feasibility check of every trial (module docstring) decide.
+INEXACT_RESIDUAL = 1e-6
+
+
+def _primal_residual(problem: qpsolvers.Problem, x: np.ndarray) -> float:
+    res = [0.0, float(np.max(np.abs(problem.A @ x - problem.b))),
+           float(np.max(problem.lb - x)), float(np.max(x - problem.ub))]
+    if problem.G is not None:
+        res.append(float(np.max(problem.G @ x - problem.h)))
+    return max(res)
+
+
+def solve_problem(problem: qpsolvers.Problem, solver: str, iteration: int
+                  ) -> SubproblemSolution:
+    """Solve the subproblem.
+
+    A solution the solver does not call solved is still returned (``exact = False``) when
+    its primal residual is at most :data:`INEXACT_RESIDUAL`.
+
+    Raises:
+        SolverError: No usable solution; the problem is attached for inspection.
+    """
     try:
-        sol = qpsolvers.solve_problem(problem, solver=solver, **SOLVER_OPTIONS.get(solver, {}))
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")  # the status is checked here
+            sol = qpsolvers.solve_problem(problem, solver=solver,
+                                          **SOLVER_OPTIONS.get(solver, {}))
     except Exception as e:  # solver backends raise their own types
         raise SolverError(f"global SCP iteration {iteration}: QP solver raised "
                           f"{type(e).__name__}: {e}", problem=problem, solver=solver) from e
-    if not sol.found or sol.x is None or not np.all(np.isfinite(sol.x)):
-        raise SolverError(f"global SCP iteration {iteration}: QP solver found no solution "
-                          f"({problem.P.shape[0]} variables)", problem=problem, solver=solver)
-    return np.asarray(sol.x, float)
+    x = None if sol.x is None else np.asarray(sol.x, float)
+    if x is not None and x.shape == (problem.P.shape[0],) and np.all(np.isfinite(x)):
+        if sol.found:
+            return SubproblemSolution(x, True)
+        residual = _primal_residual(problem, x)
+        if residual <= INEXACT_RESIDUAL:
+            return SubproblemSolution(x, False)
+        detail = f", primal residual {residual:.2e}"
+    else:
+        detail = ""
+    status = sol.extras.get("status") if isinstance(sol.extras, dict) else None
+    raise SolverError(f"global SCP iteration {iteration}: QP solver found no solution "
+                      f"({problem.P.shape[0]} variables"
+                      f"{', status ' + str(status) if status is not None else ''}{detail})",
+                      problem=problem, solver=solver)
 
 
 def violations(plan: SliderPlan, settings: GlobalSettings) -> Dict[str, float]:
@@ -439,10 +500,45 @@ def violations(plan: SliderPlan, settings: GlobalSettings) -> Dict[str, float]:
     return out
 
 
+#: Largest end-state residual [m, m/s] of a trial plan with ``terminal = "rest"``; the
+#: correction leaves round-off only (~1e-16).
+END_TOL = 1e-12
+
+
+def _feasible(plan: SliderPlan, settings: GlobalSettings) -> bool:
+    """Exact check of the limits (and the end condition to :data:`END_TOL`)."""
+    ok = (np.max(np.abs(plan.u)) <= settings.sddot_max
+          and np.max(np.abs(plan.sd)) <= settings.sdot_max
+          and np.max(np.abs(plan.s)) <= settings.l2)
+    if ok and settings.terminal == "rest":
+        ok = max(np.max(np.abs(plan.s[-1])), np.max(np.abs(plan.sd[-1])),
+                 np.max(np.abs(plan.u[-1]))) <= END_TOL
+    return bool(ok)
+
+
+def _end_state_map(n: int, dt: float) -> np.ndarray:
+    """(2, n) map from one slider's accelerations to its (s, sd) on the last row."""
+    k = np.arange(n, dtype=float)
+    m = n - 1 - k  # steps from row k's step to the last row
+    return np.vstack([np.where(m > 0, dt * dt * (m - 0.5), 0.0),
+                      np.where(m > 0, dt, 0.0)])
+
+
 def _plan_from_solution(z: np.ndarray, n: int, settings: GlobalSettings) -> SliderPlan:
-    u = np.clip(z[:9 * n].reshape(n, 9)[:, 6:9], -settings.sddot_max, settings.sddot_max)
-    if settings.terminal == "rest":
+    """The clean-up of the module docstring: clip, correct the end state, re-integrate."""
+    a = settings.sddot_max
+    u = np.clip(z[:9 * n].reshape(n, 9)[:, 6:9], -a, a)
+    if settings.terminal == "rest" and n > 2:
         u[-1] = 0.0
+        E = _end_state_map(n, settings.dt)
+        end = E @ u  # (2, 3): s and sd on the last row, per slider
+        # minimum-norm correction du with E du = -end, on the rows not at a bound
+        free = (np.abs(u) < a * (1.0 - LIMIT_MARGIN)) & (np.arange(n) < n - 1)[:, None]
+        for i in range(3):
+            Ei = E[:, free[:, i]]
+            if Ei.shape[1] >= 2:
+                u[free[:, i], i] -= Ei.T @ np.linalg.solve(Ei @ Ei.T, end[:, i])
+        u = np.clip(u, -a, a)
     return integrate_plan(u, settings.dt)
 
 
@@ -473,6 +569,7 @@ def optimise(dynamics, motion: PlatformMotion, settings: GlobalSettings,
     J = objective_value(settings, lin.tau, lin.f, motion.taubar)
     radius = INITIAL_RADIUS
     history: List[Iteration] = []
+    inexact = infeasible = 0
     converged, reason = False, f"iteration cap ({settings.max_iterations}) reached"
     its: Iterable[int] = range(settings.max_iterations)
     if progress is not None:
@@ -480,9 +577,19 @@ def optimise(dynamics, motion: PlatformMotion, settings: GlobalSettings,
     for it in its:
         problem = build_problem(settings, motion, plan, lin, radius, layout)
         t0 = time.perf_counter()
-        z = solve_problem(problem, settings.solver, it + 1)
+        sol = solve_problem(problem, settings.solver, it + 1)
         qp_time = time.perf_counter() - t0
-        trial = _plan_from_solution(z, n, settings)
+        inexact += not sol.exact
+        trial = _plan_from_solution(sol.z, n, settings)
+        if not _feasible(trial, settings):
+            # the solver's error exceeded the margin: reject, as a step without decrease
+            infeasible += 1
+            radius *= 0.25
+            history.append(Iteration(J, float("nan"), float("nan"), radius, False, qp_time))
+            if radius < MIN_RADIUS:
+                reason = f"trust radius below {MIN_RADIUS:g} m"
+                break
+            continue
         predicted = J - model_value(settings, motion, plan, lin, trial)
         if predicted <= settings.tolerance * max(abs(J), 1e-12):
             history.append(Iteration(J, predicted, 0.0, radius, False, qp_time))
@@ -511,7 +618,8 @@ def optimise(dynamics, motion: PlatformMotion, settings: GlobalSettings,
             reason = f"trust radius below {MIN_RADIUS:g} m"
             break
     viol = violations(plan, settings)
-    return GlobalResult(plan, lin, J, history, converged, max(viol.values()), reason)
+    return GlobalResult(plan, lin, J, history, converged, max(viol.values()), reason,
+                        inexact, infeasible)
 
 
 __all__ = [
@@ -522,6 +630,7 @@ __all__ = [
     "PathLinearisation",
     "PlatformMotion",
     "SliderPlan",
+    "SubproblemSolution",
     "TERMINALS",
     "build_problem",
     "check_solver",

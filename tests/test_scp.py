@@ -1,0 +1,367 @@
+"""Whole-trajectory SCP (method "global"): limits, model, convergence, comparison."""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+import qpsolvers
+from hypothesis import HealthCheck, given, settings
+from hypothesis import strategies as st
+
+from rrr_pin.dynamics import Baseline, RRRDynamics
+from rrr_pin.errors import ConfigError, SolverError
+from rrr_pin.kinematics import inverse_kinematics
+from rrr_pin.params import Config, RedundancyParams, TrajectoryParams
+from rrr_pin.redundancy import scp
+from rrr_pin.redundancy.limits import integrate
+from rrr_pin.run import CSV_COLUMNS, run
+from rrr_pin.trajectory import from_params
+
+#: A short path: a 0.1 m square with 0.02 m corners on a 0.01 s grid (~200 rows).
+SHORT = TrajectoryParams(side=0.1, corner_radius=0.02, dt=0.01)
+#: Limits are linear constraints of every QP and every iterate is re-integrated exactly
+#: from clipped accelerations: only solver round-off (~1e-12 measured) separates the plan
+#: from its limits and end condition. 1e-9 is the issue's bound.
+LIMIT_TOL = 1e-9
+
+
+def _arr(cols, name):
+    return np.column_stack([cols[f"{name}{i}"] for i in (1, 2, 3)])
+
+
+def _motion(cfg: Config):
+    samples = from_params(cfg.trajectory).sample_grid()
+    base = Baseline(cfg.robot, cfg.redundancy.baseline)
+    kins = [inverse_kinematics(cfg.robot, p, v, a)
+            for p, v, a in zip(samples.pose, samples.twist, samples.acc)]
+    taubar = np.array([base.torques(p, v, a, kin=k)
+                       for p, v, a, k in zip(samples.pose, samples.twist, samples.acc, kins)])
+    return scp.PlatformMotion(np.asarray(samples.pose), np.asarray(samples.twist),
+                              np.asarray(samples.acc), kins, taubar)
+
+
+def _settings(cfg: Config, **kw) -> scp.GlobalSettings:
+    red = cfg.redundancy
+    base = dict(objective=red.objective, lambda_=red.lambda_, force_weight=red.force_weight,
+                l2=cfg.robot.l2, sdot_max=red.sdot_max, sddot_max=red.sddot_max,
+                dt=cfg.trajectory.dt, terminal=red.terminal, solver=red.global_solver,
+                max_iterations=red.max_iterations, tolerance=red.tolerance)
+    base.update(kw)
+    return scp.GlobalSettings(**base)
+
+
+def _check_limits(columns, cfg: Config, terminal: str = "rest"):
+    red, l2 = cfg.redundancy, cfg.robot.l2
+    s, sd, u = _arr(columns, "s"), _arr(columns, "sd"), _arr(columns, "sdd")
+    assert np.max(np.abs(s)) <= l2 + LIMIT_TOL
+    assert np.max(np.abs(sd)) <= red.sdot_max + LIMIT_TOL
+    assert np.max(np.abs(u)) <= red.sddot_max + LIMIT_TOL
+    assert np.max(np.abs(np.r_[s[0], sd[0]])) <= LIMIT_TOL  # start at rest at s = 0
+    if terminal == "rest":
+        assert np.max(np.abs(np.r_[s[-1], sd[-1], u[-1]])) <= LIMIT_TOL
+    # rows follow from the accelerations by exact integration (same formula as the
+    # per-step method's)
+    dt = cfg.trajectory.dt
+    s_next, sd_next = integrate(s[:-1], sd[:-1], u[:-1], dt)
+    np.testing.assert_allclose(s[1:], s_next, rtol=0, atol=1e-12)
+    np.testing.assert_allclose(sd[1:], sd_next, rtol=0, atol=1e-12)
+
+
+@pytest.fixture(scope="module")
+def short_cfg():
+    return Config(trajectory=SHORT)
+
+
+@pytest.fixture(scope="module")
+def short_motion(short_cfg):
+    return _motion(short_cfg)
+
+
+@pytest.fixture(scope="module")
+def dyn():
+    return RRRDynamics()
+
+
+# ------------------------------------------------------------------ building blocks
+
+
+def test_integrate_plan_is_the_per_step_integration():
+    rng = np.random.default_rng(7)
+    u = rng.uniform(-8, 8, (50, 3))
+    plan = scp.integrate_plan(u, 0.005)
+    s, sd = np.zeros(3), np.zeros(3)
+    for k in range(50):
+        np.testing.assert_allclose(plan.s[k], s, rtol=0, atol=1e-13)  # summation order
+        np.testing.assert_allclose(plan.sd[k], sd, rtol=0, atol=1e-13)
+        s, sd = integrate(s, sd, u[k], 0.005)
+
+
+def test_problem_equalities_hold_for_integrated_plans(short_cfg, short_motion, dyn):
+    """A z = b for any exactly integrated plan that starts (and ends) at rest, and the
+    bounds contain the plan the problem is built around (so every subproblem is
+    feasible)."""
+    n = short_motion.pose.shape[0]
+    rng = np.random.default_rng(3)
+    u = rng.uniform(-1, 1, (n, 3))
+    u[-1] = 0.0
+    plan = scp.integrate_plan(u, SHORT.dt)
+    # bring the plan back to rest at s = 0: subtract a smooth correction on the last rows
+    for name in ("free", "rest"):
+        settings = _settings(short_cfg, terminal=name, objective="peak")
+        lin = scp.linearise_path(dyn, short_motion, plan)
+        prob = scp.build_problem(settings, short_motion, plan, lin, radius=0.1)
+        z = np.concatenate([plan.s, plan.sd, plan.u], axis=1).ravel()
+        z = np.append(z, np.abs(lin.tau).max())
+        res = prob.A @ z - prob.b
+        if name == "free":
+            assert np.abs(res).max() < 1e-14  # the integration rows and the start
+        else:  # the end rows are the plan's end state, which is not at rest here
+            m = 9
+            np.testing.assert_allclose(res[-m:], np.r_[plan.s[-1], plan.sd[-1], plan.u[-1]],
+                                       rtol=0, atol=1e-14)
+            assert np.abs(res[:-m]).max() < 1e-14
+        assert np.all(prob.lb <= z) and np.all(z <= prob.ub)
+        assert np.all(prob.G @ z <= prob.h + 1e-12)
+
+
+@pytest.mark.parametrize("objective", scp.OBJECTIVES)
+def test_model_is_exact_at_the_iterate_and_first_order_around_it(objective, short_cfg,
+                                                                 short_motion, dyn):
+    """The convex model equals the true objective at the linearisation point, and its
+    error along a direction shrinks like eps^2 (exact first derivatives: the efforts are
+    linearised with Pinocchio's analytical derivatives)."""
+    settings = _settings(short_cfg, objective=objective, force_weight=1e-3)
+    n = short_motion.pose.shape[0]
+    u = 2.0 * np.sin(np.linspace(0, 6, n))[:, None] * np.array([1.0, -0.5, 0.8])
+    plan = scp.integrate_plan(u, SHORT.dt)
+    lin = scp.linearise_path(dyn, short_motion, plan)
+    J = scp.objective_value(settings, lin.tau, lin.f, short_motion.taubar)
+    assert scp.model_value(settings, short_motion, plan, lin, plan) == pytest.approx(J, rel=1e-12)
+    d = np.cos(np.linspace(0, 9, n))[:, None] * np.array([3.0, 1.0, -2.0])
+    errs = []
+    for eps in (0.4, 0.2, 0.1):
+        new = scp.integrate_plan(u + eps * d, SHORT.dt)
+        lin_new = scp.linearise_path(dyn, short_motion, new)
+        J_new = scp.objective_value(settings, lin_new.tau, lin_new.f, short_motion.taubar)
+        errs.append(abs(J_new - scp.model_value(settings, short_motion, plan, lin, new)))
+    # second-order error: halving eps divides it by ~4 (3..5 leaves room for the third-
+    # order terms at these step sizes; a wrong derivative would give a ratio ~2)
+    for a, b in zip(errs, errs[1:]):
+        assert 3.0 < a / b < 5.0
+
+
+# ------------------------------------------------------------------ convergence, limits
+
+
+@pytest.mark.parametrize("objective", scp.OBJECTIVES)
+@pytest.mark.parametrize("terminal", scp.TERMINALS)
+def test_converges_on_a_short_path_within_limits(objective, terminal):
+    cfg = Config(trajectory=SHORT, redundancy=RedundancyParams(
+        method="global", objective=objective, terminal=terminal))
+    res = run(cfg)
+    sm = res.summary
+    assert sm["converged"], sm["global"]["stop_reason"]
+    assert sm["max_violation"] <= LIMIT_TOL
+    _check_limits(res.columns, cfg, terminal)
+    hist = sm["global"]["history"]
+    assert len(hist) == sm["iterations"] <= cfg.redundancy.max_iterations
+    objs = [h["objective"] for h in hist]
+    assert all(b <= a for a, b in zip(objs, objs[1:]))  # the trust region only accepts descent
+    assert objs[-1] == sm["objective"]
+    for h in hist:
+        if h["accepted"]:
+            assert h["actual"] >= scp.ACCEPT_RATIO * h["predicted"]
+
+
+def test_free_end_is_no_worse_than_rest(short_motion, short_cfg, dyn):
+    out = {}
+    for terminal in scp.TERMINALS:
+        out[terminal] = scp.optimise(dyn, short_motion, _settings(
+            short_cfg, objective="effort", terminal=terminal, tolerance=1e-8))
+    # the free problem contains the rest problem; both are converged to 1e-8 relative
+    assert out["free"].objective <= out["rest"].objective * (1 + 1e-6)
+    assert np.abs(out["rest"].plan.s[-1]).max() <= LIMIT_TOL
+    assert np.abs(out["free"].plan.s[-1]).max() > 1e-4  # the end condition did bind
+
+
+def test_tight_limits_are_respected_and_active(short_cfg, short_motion, dyn):
+    settings = _settings(short_cfg, objective="peak", sdot_max=0.2, sddot_max=2.0, l2=0.05)
+    res = scp.optimise(dyn, short_motion, settings)
+    p = res.plan
+    assert np.abs(p.s).max() <= 0.05 + LIMIT_TOL
+    assert np.abs(p.sd).max() <= 0.2 + LIMIT_TOL
+    assert np.abs(p.u).max() <= 2.0 + LIMIT_TOL
+    # the limits bind: the plan uses (nearly) all of each of them somewhere
+    assert np.abs(p.u).max() >= 2.0 * (1 - 1e-6)
+    assert np.abs(p.s).max() >= 0.05 * (1 - 1e-6) or np.abs(p.sd).max() >= 0.2 * (1 - 1e-6)
+    assert res.max_violation <= LIMIT_TOL
+
+
+# 6 random robots / limits on the short path (0.3 s each): never a limit broken.
+@settings(max_examples=6, derandomize=True, deadline=None,
+          suppress_health_check=[HealthCheck.too_slow])
+@given(ms=st.floats(0.5, 5.0), sdot=st.floats(0.2, 1.5), sddot=st.floats(1.0, 12.0),
+       objective=st.sampled_from(scp.OBJECTIVES))
+def test_random_settings_never_break_limits(ms, sdot, sddot, objective):
+    cfg = Config(trajectory=SHORT)
+    cfg = dataclasses.replace(cfg, robot=dataclasses.replace(cfg.robot, ms=ms),
+                              redundancy=RedundancyParams(method="global", objective=objective,
+                                                          sdot_max=sdot, sddot_max=sddot))
+    res = run(cfg)
+    assert res.summary["max_violation"] <= LIMIT_TOL
+    _check_limits(res.columns, cfg)
+
+
+def test_sparse_solvers_agree_on_a_small_problem(dyn):
+    """Clarabel, OSQP and ProxQP on the same SCP (coarse 0.05 s grid, ~40 rows): the
+    same optimum up to their tolerances (1e-9 absolute; the objective agrees to 1e-6
+    relative, the SCP stopping tolerance being 1e-8)."""
+    cfg = Config(trajectory=dataclasses.replace(SHORT, dt=0.05))
+    motion = _motion(cfg)
+    vals = {}
+    for solver in scp.SOLVER_OPTIONS:
+        if solver not in qpsolvers.available_solvers:
+            continue
+        res = scp.optimise(dyn, motion, _settings(cfg, objective="tracking", solver=solver,
+                                                  tolerance=1e-8))
+        assert res.max_violation <= LIMIT_TOL
+        vals[solver] = res.objective
+    assert "clarabel" in vals
+    ref = vals["clarabel"]
+    for solver, v in vals.items():
+        assert v == pytest.approx(ref, rel=1e-6), solver
+
+
+# ------------------------------------------------------------------ the paper run
+
+
+@pytest.fixture(scope="module")
+def paper_runs():
+    out = {"qp": run(Config()), "qp0": run(Config(redundancy=RedundancyParams(lambda_=0.0)))}
+    for objective in scp.OBJECTIVES:
+        out[objective] = run(Config(redundancy=RedundancyParams(method="global",
+                                                                objective=objective)))
+    return out
+
+
+def test_paper_run_converges_within_limits(paper_runs):
+    for objective in scp.OBJECTIVES:
+        res = paper_runs[objective]
+        assert res.summary["converged"], (objective, res.summary["global"]["stop_reason"])
+        assert res.summary["max_violation"] <= LIMIT_TOL
+        _check_limits(res.columns, Config())
+        assert list(res.columns) == CSV_COLUMNS
+
+
+def test_global_peak_beats_per_step_and_bare(paper_runs):
+    """The issue's goal: the largest base torque of the global peak plan is below the
+    per-step method's and the bare manipulator's."""
+    peak = max(paper_runs["peak"].summary["peak_tau"])
+    per_step = max(paper_runs["qp"].summary["peak_tau"])
+    bare = max(paper_runs["qp"].summary["peak_taubar"])
+    assert peak < per_step and peak < bare
+    # and it is the smallest peak of all the plans computed here
+    for name, res in paper_runs.items():
+        assert peak <= max(res.summary["peak_tau"]) + 1e-9, name
+
+
+def _tracking(columns, lam):
+    return float(np.sum((_arr(columns, "tau") - lam * _arr(columns, "taubar")) ** 2))
+
+
+def test_global_no_worse_than_per_step_on_the_same_objective(paper_runs):
+    # tracking, lambda 0.5, over all rows: the per-step plan (with its returns)
+    # starts and ends at rest within the limits, so it is a candidate of the global
+    # problem up to its return quintics; the global optimum must be lower
+    g, q = paper_runs["tracking"], paper_runs["qp"]
+    assert g.summary["objective"] == pytest.approx(_tracking(g.columns, 0.5), rel=1e-12)
+    assert g.summary["objective"] <= _tracking(q.columns, 0.5)
+    # effort (sum tau^2) against the per-step method with lambda 0 (which minimises the
+    # same quantity row by row)
+    e, q0 = paper_runs["effort"], paper_runs["qp0"]
+    assert e.summary["objective"] <= float(np.sum(_arr(q0.columns, "tau") ** 2))
+    # the global tracking optimum also tracks better in the optimised phases alone
+    mask = np.isin(q.columns["phase"], ("ramp", "corner"))
+    cols_g = {k: v[mask] for k, v in g.columns.items()}
+    cols_q = {k: v[mask] for k, v in q.columns.items()}
+    assert _tracking(cols_g, 0.5) <= _tracking(cols_q, 0.5) * 1.5
+
+
+def test_summary_reports_the_optimisation(paper_runs):
+    sm = paper_runs["peak"].summary
+    for key in ("iterations", "objective", "max_violation", "wall_time_s", "converged",
+                "optimise_time_s"):
+        assert key in sm
+    assert sm["method"] == "global" and sm["solver"] == "clarabel"
+    assert sm["objective_name"] == "peak"
+    assert sm["objective"] == pytest.approx(
+        np.abs(_arr(paper_runs["peak"].columns, "tau")).max(), abs=0.01)  # + effort term
+    assert 0 < sm["optimise_time_s"] <= sm["wall_time_s"]
+    assert sm["global"]["infeasible_trials"] == 0 and sm["global"]["inexact_solves"] == 0
+    assert set(sm["global"]["violations"]) == {"sddot_max", "sdot_max", "position", "start",
+                                               "end", "integration"}
+    json.dumps(sm)  # serialisable
+
+
+def test_global_runs_are_reproducible(short_cfg):
+    cfg = dataclasses.replace(short_cfg, redundancy=RedundancyParams(method="global",
+                                                                     objective="peak"))
+    a, b = run(cfg), run(cfg)
+    for c in CSV_COLUMNS:
+        assert np.array_equal(a.columns[c], b.columns[c]), c
+
+
+# ------------------------------------------------------------------ errors
+
+
+def test_solver_must_be_sparse_and_installed():
+    with pytest.raises(ConfigError, match="needs a sparse QP solver") as e:
+        run(Config(trajectory=SHORT, redundancy=RedundancyParams(method="global",
+                                                                 global_solver="daqp")))
+    assert e.value.key == "redundancy.global_solver"
+    with pytest.raises(ConfigError, match="objective"):
+        RedundancyParams(objective="fastest")
+    with pytest.raises(ConfigError, match="terminal"):
+        RedundancyParams(terminal="somewhere")
+    with pytest.raises(ConfigError, match="max_iterations"):
+        RedundancyParams(max_iterations=0)
+    with pytest.raises(ConfigError, match="tolerance"):
+        RedundancyParams(tolerance=0.0)
+
+
+def test_failed_solve_raises_with_the_problem(monkeypatch, short_cfg, short_motion, dyn):
+    def no_solution(problem, solver, **kw):
+        return qpsolvers.Solution(problem)  # found = None, x = None
+
+    monkeypatch.setattr(qpsolvers, "solve_problem", no_solution)
+    with pytest.raises(SolverError, match="iteration 1: QP solver found no solution") as e:
+        scp.optimise(dyn, short_motion, _settings(short_cfg))
+    assert isinstance(e.value.problem, qpsolvers.Problem)
+    assert e.value.solver == "clarabel"
+
+
+def test_cli_global_peak_writes_the_contract(tmp_path):
+    cfg = tmp_path / "c.toml"
+    cfg.write_text("[trajectory]\nside = 0.1\ncorner_radius = 0.02\ndt = 0.01\n")
+    out = tmp_path / "out"
+    p = subprocess.run([sys.executable, "-m", "rrr_pin", "run", "--config", str(cfg),
+                        "--method", "global", "--objective", "peak", "--no-figures",
+                        "--out", str(out)], capture_output=True, text=True)
+    assert p.returncode == 0, p.stderr
+    assert "global peak: objective" in p.stdout and "converged" in p.stdout
+    header = (out / "trajectory.csv").read_text().splitlines()[0]
+    assert header == ",".join(CSV_COLUMNS)
+    sm = json.loads((out / "summary.json").read_text())
+    assert sm["method"] == "global" and sm["parameters"]["redundancy"]["objective"] == "peak"
+    # a bad flag value: one line, status 2, no output folder
+    p = subprocess.run([sys.executable, "-m", "rrr_pin", "run", "--config", str(cfg),
+                        "--method", "global", "--max-iterations", "0", "--out",
+                        str(tmp_path / "bad")], capture_output=True, text=True)
+    assert p.returncode == 2
+    assert "redundancy.max_iterations" in p.stderr and len(p.stderr.strip().splitlines()) == 1
+    assert not (tmp_path / "bad").exists()
