@@ -208,7 +208,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--terminal", choices=["rest", "free"],
                    help="method global: masses at rest at s = 0 at the end (default) or free")
     p.add_argument("--global-solver", help="sparse QP solver of method global "
-                                           "(clarabel, osqp, proxqp; default clarabel)")
+                                           "(piqp, clarabel, osqp, proxqp; default piqp)")
     p.add_argument("--max-iterations", type=int, help="iteration cap of method global")
     p.add_argument("--no-figures", action="store_true", help="skip the PNG figures")
     p.set_defaults(func=cmd_run)

@@ -426,3 +426,71 @@ __all__ = [
     "read_trajectory_csv",
     "write_figures",
 ]
+
+
+# --------------------------------------------------------------------------- comparison
+
+#: Line styles of the plans in :func:`write_comparison_figure`, in order of the mapping.
+_COMPARE_STYLES = (("tab:blue", "-"), ("tab:green", "-"), ("tab:purple", "-"),
+                   ("tab:orange", "-"), ("tab:brown", "-"), ("tab:pink", "-"))
+
+
+def write_comparison_figure(runs: Mapping[str, Mapping[str, np.ndarray]],
+                            path: Union[str, Path], title: str = "",
+                            baseline: str = "none") -> Path:
+    """Overlay of the base torques of several plans of the same trajectory.
+
+    Four panels against t: tau_1, tau_2, tau_3 of every plan with the baseline's taubar
+    (from the first plan; the same in all of them) dashed, and max_i |tau_i| of every
+    plan with its peak as a horizontal line, the quantity an actuator rating bounds.
+
+    Args:
+        runs: Label -> result columns (DESIGN.md contract), same time grid.
+        path: PNG file to write.
+        title: First line of the heading.
+        baseline: Baseline of taubar, for its legend label.
+
+    Returns:
+        The path written.
+
+    Raises:
+        ValueError: No runs, a run lacks a column, or the runs' time grids differ.
+        OutputError: The file cannot be written.
+    """
+    if not runs:
+        raise ValueError("no runs to compare")
+    cols = {label: _checked_columns(c) for label, c in runs.items()}
+    first = next(iter(cols.values()))
+    t = first["t"]
+    for label, c in cols.items():
+        if c["t"].shape != t.shape or np.max(np.abs(c["t"] - t), initial=0.0) > 1e-12:
+            raise ValueError(f"run {label!r} is on another time grid than "
+                             f"{next(iter(cols))!r}")
+    fig = _new_figure(9.0, 11.0)
+    axes = fig.subplots(4, 1, sharex=True)
+    bar = np.column_stack([first[f"taubar{i}"] for i in (1, 2, 3)])
+    base = BASELINE_LABELS.get(baseline, baseline)
+    for i, ax in enumerate(axes[:3], start=1):
+        ax.plot(t, bar[:, i - 1], color="tab:red", lw=1.1, ls="--", label=f"τ̄, {base}")
+        for (label, c), (colour, ls) in zip(cols.items(), _COMPARE_STYLES * 4):
+            ax.plot(t, c[f"tau{i}"], color=colour, ls=ls, lw=1.1, label=label)
+        ax.axhline(0.0, color="0.5", lw=0.6, zorder=1)
+        ax.set_ylabel(f"τ{i} [N m]")
+        ax.grid(True, alpha=0.3)
+    ax = axes[3]
+    peak_bar = np.max(np.abs(bar), axis=1)
+    ax.plot(t, peak_bar, color="tab:red", lw=1.1, ls="--", label=f"τ̄, {base}")
+    ax.axhline(float(peak_bar.max()), color="tab:red", lw=0.8, ls=":")
+    for (label, c), (colour, ls) in zip(cols.items(), _COMPARE_STYLES * 4):
+        m = np.max(np.abs(np.column_stack([c[f"tau{i}"] for i in (1, 2, 3)])), axis=1)
+        ax.plot(t, m, color=colour, ls=ls, lw=1.1, label=f"{label} (peak {m.max():.2f})")
+        ax.axhline(float(m.max()), color=colour, lw=0.8, ls=":")
+    ax.set_ylabel("max_i |τ_i| [N m]")
+    ax.set_xlabel("t [s]")
+    ax.grid(True, alpha=0.3)
+    ax.legend(loc="upper right", fontsize="small")
+    axes[0].legend(loc="upper right", fontsize="small", ncols=2)
+    fig.suptitle(_heading(title, "base torques of each plan; dotted: peaks"))
+    out = Path(path)
+    _save_png(fig, out)
+    return out

@@ -218,8 +218,8 @@ class RedundancyParams:
             over all rows), ``"peak"`` (largest |tau_i| over the run) or ``"effort"``.
         terminal: Global method's end condition: ``"rest"`` (masses at rest at s = 0 on
             the last row) or ``"free"``.
-        global_solver: Sparse qpsolvers solver of the global method (clarabel, osqp,
-            proxqp).
+        global_solver: Sparse qpsolvers solver of the global method (piqp, clarabel,
+            osqp, proxqp; :data:`rrr_pin.redundancy.scp.SOLVER_OPTIONS`).
         max_iterations: Iteration cap of the global method.
         tolerance: Relative objective decrease at which the global method stops [-].
     """
@@ -233,7 +233,7 @@ class RedundancyParams:
     force_weight: float = 0.0
     objective: str = "tracking"
     terminal: str = "rest"
-    global_solver: str = "clarabel"
+    global_solver: str = "piqp"
     max_iterations: int = 50
     tolerance: float = 1e-5
 

@@ -218,7 +218,7 @@ def test_random_settings_never_break_limits(ms, sdot, sddot, objective):
 
 
 def test_sparse_solvers_agree_on_a_small_problem(dyn):
-    """Clarabel, OSQP and ProxQP on the same SCP (coarse 0.05 s grid, ~40 rows): the
+    """PIQP, Clarabel, OSQP and ProxQP on the same SCP (coarse 0.05 s grid, ~40 rows): the
     same optimum up to their tolerances (1e-9 absolute; the objective agrees to 1e-6
     relative, the SCP stopping tolerance being 1e-8)."""
     cfg = Config(trajectory=dataclasses.replace(SHORT, dt=0.05))
@@ -231,8 +231,8 @@ def test_sparse_solvers_agree_on_a_small_problem(dyn):
                                                   tolerance=1e-8))
         assert res.max_violation <= LIMIT_TOL
         vals[solver] = res.objective
-    assert "clarabel" in vals
-    ref = vals["clarabel"]
+    assert {"piqp", "clarabel"} <= set(vals)
+    ref = vals["piqp"]
     for solver, v in vals.items():
         assert v == pytest.approx(ref, rel=1e-6), solver
 
@@ -297,7 +297,7 @@ def test_summary_reports_the_optimisation(paper_runs):
     for key in ("iterations", "objective", "max_violation", "wall_time_s", "converged",
                 "optimise_time_s"):
         assert key in sm
-    assert sm["method"] == "global" and sm["solver"] == "clarabel"
+    assert sm["method"] == "global" and sm["solver"] == "piqp"
     assert sm["objective_name"] == "peak"
     assert sm["objective"] == pytest.approx(
         np.abs(_arr(paper_runs["peak"].columns, "tau")).max(), abs=0.01)  # + effort term
@@ -342,7 +342,7 @@ def test_failed_solve_raises_with_the_problem(monkeypatch, short_cfg, short_moti
     with pytest.raises(SolverError, match="iteration 1: QP solver found no solution") as e:
         scp.optimise(dyn, short_motion, _settings(short_cfg))
     assert isinstance(e.value.problem, qpsolvers.Problem)
-    assert e.value.solver == "clarabel"
+    assert e.value.solver == "piqp"
 
 
 def test_cli_global_peak_writes_the_contract(tmp_path):
@@ -365,3 +365,11 @@ def test_cli_global_peak_writes_the_contract(tmp_path):
     assert p.returncode == 2
     assert "redundancy.max_iterations" in p.stderr and len(p.stderr.strip().splitlines()) == 1
     assert not (tmp_path / "bad").exists()
+
+
+def test_missing_sparse_solver_names_the_package(monkeypatch):
+    monkeypatch.setattr(qpsolvers, "available_solvers",
+                        [s for s in qpsolvers.available_solvers if s != "piqp"])
+    with pytest.raises(ConfigError, match="pip install piqp") as e:
+        scp.check_solver("piqp")
+    assert e.value.key == "redundancy.global_solver"

@@ -30,7 +30,9 @@ affine). Each iteration linearises the efforts around the current iterate with
 closed-loop effort map), builds a sparse convex QP of the objective on that model
 (:func:`build_problem`, a ``qpsolvers.Problem``) with a trust region ``|s_k - s̄_k| <= rho``
 (every nonlinear term of the torques contains s, so this bounds the model error) and
-solves it (:func:`solve_problem`, Clarabel by default). The step is accepted when the true
+solves it (:func:`solve_problem`; PIQP by default, Clarabel, OSQP and ProxQP also work:
+on the paper run's peak subproblem, 6112 variables, PIQP takes 0.06 s, Clarabel 0.15 s,
+both to ~1e-15 residual, while OSQP and ProxQP do not reach 1e-6 in 10^4 iterations). The step is accepted when the true
 objective (full nonlinear inverse dynamics at the candidate) drops by at least
 :data:`ACCEPT_RATIO` of the decrease the model predicted; the radius doubles after a good
 step that reached it and shrinks after a poor one.
@@ -46,7 +48,7 @@ tightened by :data:`LIMIT_MARGIN` (relative), the accelerations of the solution 
 clipped into ``[-sddot_max, sddot_max]``, a minimum-norm correction of the accelerations
 (per slider, 2 equations) puts the end state exactly at rest (``terminal = "rest"``), and
 s, sd are re-integrated exactly from the accelerations; :func:`violations` measures what
-is left (measured ~1e-13 with Clarabel).
+is left (measured ~1e-15 with PIQP and Clarabel).
 """
 
 from __future__ import annotations
@@ -77,12 +79,14 @@ SOLVER_OPTIONS = {
                  "iterative_refinement_enable": False},
     "osqp": {"eps_abs": 1e-9, "eps_rel": 1e-9, "max_iter": 200000, "polishing": True},
     "proxqp": {"eps_abs": 1e-9, "eps_rel": 0.0, "backend": "sparse"},
+    "piqp": {"eps_abs": 1e-9, "eps_rel": 1e-10, "eps_duality_gap_abs": 1e-9,
+             "eps_duality_gap_rel": 1e-10},
 }
 #: Weight [1 / (N m)] of the mean of sum_i tau_i^2 in the ``peak`` objective. Lowering the
 #: peak by 1 N m is worth 1e4 (N m)^2 of mean squared torque: the peak dominates.
 PEAK_EFFORT_WEIGHT = 1e-4
 #: Relative tightening of the speed and position bounds in the QP, larger than the solvers'
-#: feasibility error (Clarabel ~1e-12, OSQP / ProxQP ~1e-8 at the options below), so that
+#: feasibility error (PIQP, Clarabel ~1e-12; OSQP / ProxQP ~1e-8 at the options below), so that
 #: the re-integrated plan keeps the true limits.
 LIMIT_MARGIN = 1e-7
 #: Initial trust radius on the slider positions [m].
@@ -124,7 +128,7 @@ class GlobalSettings:
     sddot_max: float = 8.0
     dt: float = 0.005
     terminal: str = "rest"
-    solver: str = "clarabel"
+    solver: str = "piqp"
     max_iterations: int = 50
     tolerance: float = 1e-6
 
@@ -251,15 +255,29 @@ def integrate_plan(u: np.ndarray, dt: float) -> SliderPlan:
     return SliderPlan(s, sd, u)
 
 
-def linearise_path(dynamics, motion: PlatformMotion, plan: SliderPlan) -> PathLinearisation:
-    """:meth:`~rrr_pin.dynamics.RRRDynamics.linearise` at every row of the plan."""
+def effort_maps(dynamics, motion: PlatformMotion) -> List[np.ndarray]:
+    """:meth:`~rrr_pin.dynamics.RRRDynamics.effort_map` of every row (slider-independent)."""
+    return [dynamics.effort_map(motion.pose[k], motion.twist[k], motion.acc[k],
+                                kin=motion.kin[k]) for k in range(motion.pose.shape[0])]
+
+
+def linearise_path(dynamics, motion: PlatformMotion, plan: SliderPlan,
+                   maps: Optional[Sequence[np.ndarray]] = None) -> PathLinearisation:
+    """:meth:`~rrr_pin.dynamics.RRRDynamics.linearise` at every row of the plan.
+
+    Args:
+        dynamics: The robot's dynamics.
+        motion: Platform motion on the grid.
+        plan: Slider motion on the grid.
+        maps: :func:`effort_maps` of ``motion``, if computed (faster).
+    """
     n = plan.s.shape[0]
     tau, f = np.empty((n, 3)), np.empty((n, 3))
     dtau, df = np.empty((n, 3, 9)), np.empty((n, 3, 9))
     lin = dynamics.linearise
     for k in range(n):
         r = lin(motion.pose[k], motion.twist[k], motion.acc[k], plan.s[k], plan.sd[k],
-                plan.u[k], kin=motion.kin[k])
+                plan.u[k], kin=motion.kin[k], effort_map=None if maps is None else maps[k])
         tau[k], f[k], dtau[k], df[k] = r.tau, r.f, r.dtau, r.df
     return PathLinearisation(tau, f, dtau, df)
 
@@ -565,7 +583,8 @@ def optimise(dynamics, motion: PlatformMotion, settings: GlobalSettings,
     n = motion.pose.shape[0]
     layout = _Layout(n, settings.dt, settings.terminal, settings.objective == "peak")
     plan = initial if initial is not None else integrate_plan(np.zeros((n, 3)), settings.dt)
-    lin = linearise_path(dynamics, motion, plan)
+    maps = effort_maps(dynamics, motion)
+    lin = linearise_path(dynamics, motion, plan, maps)
     J = objective_value(settings, lin.tau, lin.f, motion.taubar)
     radius = INITIAL_RADIUS
     history: List[Iteration] = []
@@ -596,7 +615,7 @@ def optimise(dynamics, motion: PlatformMotion, settings: GlobalSettings,
             converged, reason = True, (f"predicted relative decrease {predicted / max(abs(J), 1e-300):.2e}"
                                        f" <= tolerance {settings.tolerance:g}")
             break
-        lin_trial = linearise_path(dynamics, motion, trial)
+        lin_trial = linearise_path(dynamics, motion, trial, maps)
         J_trial = objective_value(settings, lin_trial.tau, lin_trial.f, motion.taubar)
         actual = J - J_trial
         ratio = actual / predicted
@@ -634,6 +653,7 @@ __all__ = [
     "TERMINALS",
     "build_problem",
     "check_solver",
+    "effort_maps",
     "integrate_plan",
     "linearise_path",
     "model_value",
