@@ -20,7 +20,6 @@ import statistics
 import sys
 from pathlib import Path
 
-
 from rrr_pin.errors import RRRError
 from rrr_pin.figures import write_comparison_figure
 from rrr_pin.params import Config, load_config
