@@ -17,6 +17,7 @@ demo: $(BIN)/python
 	$(BIN)/python -m pip install --quiet .
 	$(BIN)/rrr-pin run --out $(OUT)
 	$(BIN)/rrr-pin torques examples/motion.csv -o $(OUT)/torques.csv
+	$(BIN)/rrr-pin run --method global --objective peak --out $(OUT)/global_peak
 
 # Install (non-editable, so packaging mistakes fail) with the test extras and run the tests.
 test: $(BIN)/python
@@ -26,6 +27,8 @@ test: $(BIN)/python
 bench: $(BIN)/python
 	$(BIN)/python -m pip install --quiet .
 	$(BIN)/python scripts/bench_dynamics.py
+	$(BIN)/python scripts/bench_run.py
+	$(BIN)/python scripts/bench_global.py
 
 clean:
 	rm -rf $(VENV) build *.egg-info

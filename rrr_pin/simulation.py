@@ -10,8 +10,8 @@ Planned motion at any time (:class:`PlannedMotion`)
     The platform follows the configured trajectory exactly
     (:func:`rrr_pin.trajectory.from_params` ``.sample(t)``). The masses follow, over each
     step ``[t_k, t_k + dt)``, the law of row k: in optimised rows (phases ``ramp`` and
-    ``corner``) and ``hold`` rows a constant acceleration, ``s = s_k + sd_k tau +
-    sdd_k tau^2 / 2``; in ``return`` rows the quintic of
+    ``corner``) and ``hold`` rows (and every row of ``method = "global"``) a constant
+    acceleration, ``s = s_k + sd_k tau + sdd_k tau^2 / 2``; in ``return`` rows the quintic of
     :func:`rrr_pin.redundancy.returning.plan_return`, re-planned from the first return
     row of each return run (the same deterministic function the run called, on the same
     numbers). Both laws are written as polynomials in ``tau = t - t0``
@@ -253,8 +253,11 @@ class PlannedMotion:
         red, l2, dt = self.config.redundancy, self.config.robot.l2, self.dt
         laws: List[SliderLaw] = []
         plan = None
+        # The global method plans constant accelerations on every row (its "return" rows
+        # are labels, not the per-step method's quintics).
+        quintic_returns = red.method != "global"
         for k in range(self.n_rows):
-            if self.phase[k] == "return":
+            if self.phase[k] == "return" and quintic_returns:
                 if plan is None:  # first row of a return run
                     try:
                         plan = plan_return(float(self.t[k]), self.s[k], self.sd[k], self.sdd[k],

@@ -75,6 +75,18 @@ def main() -> None:
     def both(p, tw, ac, s, sd, sdd, kin):
         dyn.affine_and_efforts(p, tw, ac, s, sd, sdd, kin=kin)
 
+    def lin(p, tw, ac, s, sd, sdd, kin):
+        dyn.linearise(p, tw, ac, s, sd, sdd, kin=kin)
+
+    maps = {}
+
+    def lin_map(p, tw, ac, s, sd, sdd, kin):
+        # the global method's case: the effort map is computed once per row, outside
+        key = id(kin)
+        if key not in maps:
+            maps[key] = dyn.effort_map(p, tw, ac, kin=kin)
+        dyn.linearise(p, tw, ac, s, sd, sdd, kin=kin, effort_map=maps[key])
+
     def vw(p, tw, ac, s, sd, sdd, kin):
         analytic.inverse_dynamics(robot, p, tw, ac, kin.theta, kin.thetad, kin.thetadd,
                                   kin.beta, kin.betad, kin.betadd, s, sd, sdd)
@@ -110,6 +122,8 @@ def main() -> None:
         ("Pinocchio closed-loop inverse dynamics", idyn, with_kin),
         ("Pinocchio affine form (tau0, B, f0, C)", aff, with_kin),
         ("affine form + efforts at sdd, one call", both, with_kin),
+        ("linearisation d(tau, f)/d(s, sd, sdd)", lin, with_kin),
+        ("  with the row's effort map given (global SCP)", lin_map, with_kin),
         ("virtual-work model (paper eqs 6-20)", vw, with_kin),
         ("full step: IK + inverse dynamics + affine", step, states),
         ("full step: IK + affine, efforts from it", step_affine_only, states),

@@ -358,6 +358,13 @@ def test_cli_global_peak_writes_the_contract(tmp_path):
     assert header == ",".join(CSV_COLUMNS)
     sm = json.loads((out / "summary.json").read_text())
     assert sm["method"] == "global" and sm["parameters"]["redundancy"]["objective"] == "peak"
+    # forward simulation driven by the plan's efforts reproduces it (rrr-pin validate's
+    # own tolerance, 1e-6 m for Pinocchio; exit 9 past it)
+    p = subprocess.run([sys.executable, "-m", "rrr_pin", "validate", str(out), "--engine",
+                        "pinocchio"], capture_output=True, text=True)
+    assert p.returncode == 0, p.stdout + p.stderr
+    report = json.loads((out / "validation.json").read_text())
+    assert report["passed"] and report["pinocchio"]["max_position_error_m"] < 1e-6
     # a bad flag value: one line, status 2, no output folder
     p = subprocess.run([sys.executable, "-m", "rrr_pin", "run", "--config", str(cfg),
                         "--method", "global", "--max-iterations", "0", "--out",
