@@ -5,7 +5,13 @@ closed-loop actuator torques with Pinocchio (cross-checked against the paper's
 virtual-work model) and plans the masses' motion along a trajectory.
 """
 
-from .dynamics import AffineForm, Baseline, ConstrainedInverseDynamics, RRRDynamics
+from .dynamics import (
+    AffineForm,
+    Baseline,
+    ConstrainedInverseDynamics,
+    Linearisation,
+    RRRDynamics,
+)
 from .errors import (
     ConfigError,
     InfeasibleLimitsError,
@@ -36,6 +42,7 @@ __all__ = [
     "InputFileError",
     "KinematicsError",
     "LegKinematics",
+    "Linearisation",
     "LoadedModel",
     "ModelError",
     "OutputError",

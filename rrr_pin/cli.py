@@ -1,4 +1,4 @@
-"""Command line: ``rrr-pin torques`` (and later ``run``, ``validate``, ``viz``).
+"""Command line: ``rrr-pin run``, ``torques``, ``validate``, ``viz``, ``sweep``.
 
 Argument parsing, mapping errors to exit statuses, progress bars; nothing else.
 Exit statuses: 0 success; 1 other rrr_pin error (missing optional extra, sweep engine);

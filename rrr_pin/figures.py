@@ -417,16 +417,6 @@ def read_trajectory_csv(path: Union[str, Path]) -> Dict[str, np.ndarray]:
     return out
 
 
-__all__ = [
-    "FIGURE_FILES",
-    "NUMERIC_COLUMNS",
-    "PHASES",
-    "RESULT_COLUMNS",
-    "phase_spans",
-    "read_trajectory_csv",
-    "write_figures",
-]
-
 
 # --------------------------------------------------------------------------- comparison
 
@@ -494,3 +484,15 @@ def write_comparison_figure(runs: Mapping[str, Mapping[str, np.ndarray]],
     out = Path(path)
     _save_png(fig, out)
     return out
+
+
+__all__ = [
+    "FIGURE_FILES",
+    "NUMERIC_COLUMNS",
+    "PHASES",
+    "RESULT_COLUMNS",
+    "phase_spans",
+    "read_trajectory_csv",
+    "write_comparison_figure",
+    "write_figures",
+]

@@ -63,14 +63,14 @@ from .simulation import (DEFAULT_SUBSTEPS, PlannedMotion, Schedule, SimulationRe
                          Tolerances, build_schedule, compare)
 
 __all__ = [
-    "MissingExtraError",
-    "POINT_INERTIA",
     "DEFAULT_SOLIMP",
     "MUJOCO_TOLERANCES",
-    "import_mujoco",
-    "mjcf_string",
+    "MissingExtraError",
     "MujocoModel",
+    "POINT_INERTIA",
+    "import_mujoco",
     "load_mujoco",
+    "mjcf_string",
     "simulate_mujoco",
 ]
 

@@ -4,10 +4,18 @@
 :class:`RunResult` (the CSV columns of DESIGN.md's result contract and the summary);
 writing files is :mod:`rrr_pin.results`' job.
 
-Phases (paper, section 3): the masses are optimised while the end effector accelerates
-(trajectory phases ``ramp`` and ``corner``); on straight cruise they return to s = 0 on a
-quintic (``return``) and then stay there (``hold``). The row past the end of the motion
-(platform at rest at p1) starts the masses' return as well.
+Per-step methods (``qp``, ``slsqp``; paper, section 3): the masses are optimised while the
+end effector accelerates (trajectory phases ``ramp`` and ``corner``); on straight cruise
+they return to s = 0 on a quintic (``return``) and then stay there (``hold``). The row past
+the end of the motion (platform at rest at p1) starts the masses' return as well.
+
+Global method (``global``, :mod:`rrr_pin.redundancy.scp`): every row's slider
+acceleration is chosen at once. Rows keep the trajectory's ``ramp`` / ``corner`` label;
+other rows are labelled ``hold`` where the masses are at rest at s = 0 (within
+:data:`REST_TOL`) and ``return`` elsewhere (the masses move, though on no return rule).
+
+Both first compute the inverse kinematics and the baseline torques of every row, with the
+singularity checks, so a path that cannot be followed fails before any optimisation.
 """
 
 from __future__ import annotations

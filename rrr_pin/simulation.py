@@ -94,20 +94,20 @@ from .redundancy.returning import plan_return
 from .trajectory import Trajectory, TrajectorySamples, from_params
 
 __all__ = [
-    "ValidationError",
-    "Tolerances",
-    "PINOCCHIO_TOLERANCES",
-    "SliderLaw",
-    "PlannedMotion",
-    "Schedule",
-    "build_schedule",
     "ForwardDynamics",
-    "SimulationResult",
-    "simulate_pinocchio",
-    "PointwiseCheck",
-    "pointwise_check",
     "INPUT_MODES",
+    "PINOCCHIO_TOLERANCES",
+    "PlannedMotion",
+    "PointwiseCheck",
     "STABILISATIONS",
+    "Schedule",
+    "SimulationResult",
+    "SliderLaw",
+    "Tolerances",
+    "ValidationError",
+    "build_schedule",
+    "pointwise_check",
+    "simulate_pinocchio",
 ]
 
 #: Input interpolation modes of :func:`build_schedule`.

@@ -51,22 +51,22 @@ from .errors import ConfigError
 from .params import TrajectoryParams
 
 __all__ = [
+    "Arc",
     "PHASES",
+    "Path",
+    "PathPoint",
+    "Piece",
+    "ProfilePoint",
     "RAMP_SHAPES",
     "Segment",
-    "Arc",
-    "Piece",
-    "PathPoint",
-    "Path",
-    "rounded_square",
-    "polygon",
-    "circle",
-    "ProfilePoint",
     "SpeedProfile",
+    "Trajectory",
     "TrajectoryPoint",
     "TrajectorySamples",
-    "Trajectory",
+    "circle",
     "from_params",
+    "polygon",
+    "rounded_square",
 ]
 
 FloatArray = NDArray[np.float64]

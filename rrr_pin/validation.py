@@ -30,8 +30,18 @@ from .simulation import (DEFAULT_SUBSTEPS, PINOCCHIO_TOLERANCES, PlannedMotion,
                          SimulationResult, Tolerances, ValidationError, build_schedule,
                          pointwise_check, simulate_pinocchio)
 
-__all__ = ["ENGINES", "POINTWISE_TOLERANCE", "EngineReport", "ValidationReport", "load_run",
-           "validate_run", "report_dict", "format_table", "write_report", "raise_if_failed"]
+__all__ = [
+    "ENGINES",
+    "EngineReport",
+    "POINTWISE_TOLERANCE",
+    "ValidationReport",
+    "format_table",
+    "load_run",
+    "raise_if_failed",
+    "report_dict",
+    "validate_run",
+    "write_report",
+]
 
 #: Engines, in report order.
 ENGINES = ("pinocchio", "mujoco")

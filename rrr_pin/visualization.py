@@ -38,10 +38,20 @@ from .errors import InputFileError, KinematicsError, RRRError
 from .params import Config, RobotParams, config_from_dict
 
 __all__ = [
-    "INSTALL_HINT", "MeshcatMissingError", "RunData", "load_run", "meshcat_server",
-    "workspace_points", "camera_target_and_height", "torque_marker_scale",
-    "torque_marker_radius", "build_scene", "static_html", "write_static_html", "serve",
+    "INSTALL_HINT",
+    "MeshcatMissingError",
+    "RunData",
+    "build_scene",
+    "camera_target_and_height",
+    "load_run",
+    "meshcat_server",
+    "serve",
     "server_processes",
+    "static_html",
+    "torque_marker_radius",
+    "torque_marker_scale",
+    "workspace_points",
+    "write_static_html",
 ]
 
 #: Message of :class:`MeshcatMissingError`.

@@ -292,3 +292,28 @@ def test_read_trajectory_csv_other_errors(tmp_path):
     with pytest.raises(InputFileError) as info:
         read_trajectory_csv(path)
     assert info.value.row == 2
+
+
+def test_comparison_figure(tmp_path):
+    from rrr_pin.figures import write_comparison_figure
+
+    a = synthetic_columns()
+    b = dict(a)
+    for i in (1, 2, 3):
+        b[f"tau{i}"] = 0.5 * a[f"tau{i}"]
+    out = write_comparison_figure({"plan a": a, "plan b": b}, tmp_path / "cmp.png",
+                                  title="synthetic")
+    assert out.read_bytes()[:8] == PNG_SIGNATURE
+    img = mpimg.imread(out)
+    assert img.shape[0] > img.shape[1] > 500  # four stacked panels
+    # byte-identical when redrawn (no metadata, no global state)
+    again = write_comparison_figure({"plan a": a, "plan b": b}, tmp_path / "cmp2.png",
+                                    title="synthetic")
+    assert again.read_bytes() == out.read_bytes()
+    shifted = dict(a)
+    shifted["t"] = a["t"] + 0.001
+    with pytest.raises(ValueError, match="another time grid"):
+        write_comparison_figure({"a": a, "b": shifted}, tmp_path / "x.png")
+    with pytest.raises(ValueError, match="no runs"):
+        write_comparison_figure({}, tmp_path / "y.png")
+    assert not (tmp_path / "x.png").exists() and not (tmp_path / "y.png").exists()
