@@ -285,11 +285,13 @@ def test_global_no_worse_than_per_step_on_the_same_objective(paper_runs):
     # same quantity row by row)
     e, q0 = paper_runs["effort"], paper_runs["qp0"]
     assert e.summary["objective"] <= float(np.sum(_arr(q0.columns, "tau") ** 2))
-    # the global tracking optimum also tracks better in the optimised phases alone
+    # In the optimised phases alone the per-step method is greedy-optimal row by row, yet
+    # the global plan, which arrives at each corner already moving, tracks better there
+    # too (measured 53.7 vs 756.4 (N m)^2). Not a theorem: the bound keeps a 14x margin.
     mask = np.isin(q.columns["phase"], ("ramp", "corner"))
     cols_g = {k: v[mask] for k, v in g.columns.items()}
     cols_q = {k: v[mask] for k, v in q.columns.items()}
-    assert _tracking(cols_g, 0.5) <= _tracking(cols_q, 0.5) * 1.5
+    assert _tracking(cols_g, 0.5) <= _tracking(cols_q, 0.5)
 
 
 def test_summary_reports_the_optimisation(paper_runs):
