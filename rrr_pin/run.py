@@ -177,11 +177,7 @@ def _global(config: Config, dyn: RRRDynamics, samples, kins, taubar_rows, progre
     from .redundancy import scp
 
     red, robot = config.redundancy, config.robot
-    settings = scp.GlobalSettings(
-        objective=red.objective, lambda_=red.lambda_, force_weight=red.force_weight,
-        l2=robot.l2, sdot_max=red.sdot_max, sddot_max=red.sddot_max,
-        dt=config.trajectory.dt, terminal=red.terminal, solver=red.global_solver,
-        max_iterations=red.max_iterations, tolerance=red.tolerance)
+    settings = scp.GlobalSettings.from_config(config)
     motion = scp.PlatformMotion(np.asarray(samples.pose), np.asarray(samples.twist),
                                 np.asarray(samples.acc), kins, taubar_rows)
     t0 = time.perf_counter()

@@ -46,13 +46,20 @@ def _motion(cfg: Config):
 
 
 def _settings(cfg: Config, **kw) -> scp.GlobalSettings:
-    red = cfg.redundancy
-    base = dict(objective=red.objective, lambda_=red.lambda_, force_weight=red.force_weight,
-                l2=cfg.robot.l2, sdot_max=red.sdot_max, sddot_max=red.sddot_max,
-                dt=cfg.trajectory.dt, terminal=red.terminal, solver=red.global_solver,
-                max_iterations=red.max_iterations, tolerance=red.tolerance)
-    base.update(kw)
-    return scp.GlobalSettings(**base)
+    return scp.GlobalSettings.from_config(cfg, **kw)
+
+
+def test_settings_from_config():
+    cfg = Config(trajectory=SHORT, redundancy=RedundancyParams(
+        objective="peak", terminal="free", global_solver="clarabel", max_iterations=7,
+        tolerance=1e-3, lambda_=0.25, sdot_max=0.5, sddot_max=4.0, force_weight=0.1))
+    st = scp.GlobalSettings.from_config(cfg, tolerance=1e-4)
+    assert (st.objective, st.terminal, st.solver, st.max_iterations, st.tolerance) == \
+        ("peak", "free", "clarabel", 7, 1e-4)
+    assert (st.lambda_, st.sdot_max, st.sddot_max, st.force_weight, st.dt, st.l2) == \
+        (0.25, 0.5, 4.0, 0.1, SHORT.dt, cfg.robot.l2)
+    # the defaults agree with the configuration's
+    assert scp.GlobalSettings.from_config(Config()) == scp.GlobalSettings()
 
 
 def _check_limits(columns, cfg: Config, terminal: str = "rest"):

@@ -130,7 +130,21 @@ class GlobalSettings:
     terminal: str = "rest"
     solver: str = "piqp"
     max_iterations: int = 50
-    tolerance: float = 1e-6
+    tolerance: float = 1e-5
+
+    @classmethod
+    def from_config(cls, config, **overrides) -> "GlobalSettings":
+        """The settings a :class:`~rrr_pin.params.Config` describes (``[redundancy]``'s
+        global keys, the track half-length, the time step), with ``overrides``."""
+        red = config.redundancy
+        values = dict(objective=red.objective, lambda_=red.lambda_,
+                      force_weight=red.force_weight, l2=config.robot.l2,
+                      sdot_max=red.sdot_max, sddot_max=red.sddot_max,
+                      dt=config.trajectory.dt, terminal=red.terminal,
+                      solver=red.global_solver, max_iterations=red.max_iterations,
+                      tolerance=red.tolerance)
+        values.update(overrides)
+        return cls(**values)
 
     def __post_init__(self) -> None:
         if self.objective not in OBJECTIVES:
