@@ -224,6 +224,25 @@ def test_random_settings_never_break_limits(ms, sdot, sddot, objective):
     _check_limits(res.columns, cfg)
 
 
+@pytest.mark.parametrize("start", [(1.0, 0.7), (1.0, 0.5)])
+def test_another_robot(start):
+    """A robot with other lengths, masses, inertias and mixed working modes (conftest's
+    OTHER_ROBOT) on the short square at two places: converged, within limits, and the
+    peak plan below both the bare robot's and the per-step plan's peaks (measured
+    1.37 / 8.65 / 12.71 and 4.12 / 17.84 / 12.08 N m)."""
+    from conftest import OTHER_ROBOT
+
+    traj = dataclasses.replace(SHORT, start=start)
+    cfg = Config(robot=OTHER_ROBOT, trajectory=traj,
+                 redundancy=RedundancyParams(method="global", objective="peak"))
+    res = run(cfg)
+    sm = res.summary
+    assert sm["converged"] and sm["max_violation"] <= LIMIT_TOL
+    _check_limits(res.columns, cfg)
+    per_step = run(dataclasses.replace(cfg, redundancy=RedundancyParams())).summary
+    assert max(sm["peak_tau"]) < min(max(sm["peak_taubar"]), max(per_step["peak_tau"]))
+
+
 def test_sparse_solvers_agree_on_a_small_problem(dyn):
     """PIQP, Clarabel, OSQP and ProxQP on the same SCP (coarse 0.05 s grid, ~40 rows): the
     same optimum up to their tolerances (1e-9 absolute; the objective agrees to 1e-6
