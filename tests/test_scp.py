@@ -408,3 +408,15 @@ def test_missing_sparse_solver_names_the_package(monkeypatch):
     with pytest.raises(ConfigError, match="pip install piqp") as e:
         scp.check_solver("piqp")
     assert e.value.key == "redundancy.global_solver"
+
+
+def test_iteration_cap_is_reported(short_cfg, short_motion, dyn):
+    res = scp.optimise(dyn, short_motion, _settings(short_cfg, objective="peak",
+                                                    max_iterations=1))
+    assert not res.converged and res.reason == "iteration cap (1) reached"
+    assert len(res.iterations) == 1 and res.max_violation <= LIMIT_TOL
+    # still a descent from the masses at rest
+    rest = scp.linearise_path(dyn, short_motion, scp.integrate_plan(
+        np.zeros_like(short_motion.pose), SHORT.dt))
+    settings = _settings(short_cfg, objective="peak")
+    assert res.objective < scp.objective_value(settings, rest.tau, rest.f, short_motion.taubar)
