@@ -14,7 +14,7 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
 from rrr_pin.dynamics import Baseline, RRRDynamics
-from rrr_pin.errors import ConfigError, SolverError
+from rrr_pin.errors import ConfigError, InfeasibleLimitsError, SolverError
 from rrr_pin.kinematics import inverse_kinematics
 from rrr_pin.params import Config, RedundancyParams, TrajectoryParams
 from rrr_pin.redundancy import scp
@@ -333,7 +333,7 @@ def test_summary_reports_the_optimisation(paper_runs):
     assert sm["global"]["infeasible_trials"] == 0 and sm["global"]["inexact_solves"] == 0
     assert set(sm["global"]["violations"]) == {"sddot_max", "sdot_max", "position", "start",
                                                "end", "integration"}
-    json.dumps(sm)  # serialisable
+    json.dumps(sm, allow_nan=False)  # strict JSON (no NaN)
 
 
 def test_global_runs_are_reproducible(short_cfg):
@@ -420,3 +420,16 @@ def test_iteration_cap_is_reported(short_cfg, short_motion, dyn):
         np.zeros_like(short_motion.pose), SHORT.dt))
     settings = _settings(short_cfg, objective="peak")
     assert res.objective < scp.objective_value(settings, rest.tau, rest.f, short_motion.taubar)
+
+
+def test_initial_plan_is_checked(short_cfg, short_motion, dyn):
+    n = short_motion.pose.shape[0]
+    settings = _settings(short_cfg, objective="effort")
+    bad = scp.integrate_plan(np.full((n, 3), 9.0), SHORT.dt)  # above sddot_max = 8
+    with pytest.raises(InfeasibleLimitsError, match="initial plan"):
+        scp.optimise(dyn, short_motion, settings, initial=bad)
+    # a feasible start (here: a previous optimum) is accepted and converges at once
+    res = scp.optimise(dyn, short_motion, settings)
+    again = scp.optimise(dyn, short_motion, settings, initial=res.plan)
+    assert again.converged and len(again.iterations) <= 2
+    assert again.objective <= res.objective * (1 + 1e-9)

@@ -62,7 +62,7 @@ import numpy as np
 import qpsolvers
 import scipy.sparse as sp
 
-from ..errors import ConfigError, SolverError
+from ..errors import ConfigError, InfeasibleLimitsError, SolverError
 from .qp import REGULARISATION, SOLVER_PACKAGES
 
 #: Objectives of the global method.
@@ -213,16 +213,18 @@ class Iteration(NamedTuple):
 
     Attributes:
         objective: True objective at the iterate after this iteration.
-        predicted: Decrease the convex model predicted for the trial step.
-        actual: Decrease of the true objective at the trial step.
+        predicted: Decrease the convex model predicted for the trial step (None: the
+            trial broke a limit after the clean-up and was not evaluated).
+        actual: Decrease of the true objective at the trial step (None: not evaluated,
+            the trial broke a limit or the model predicted no decrease).
         radius: Trust radius used [m].
         accepted: Whether the trial step was taken.
         qp_time_s: Time in the QP solver [s].
     """
 
     objective: float
-    predicted: float
-    actual: float
+    predicted: Optional[float]
+    actual: Optional[float]
     radius: float
     accepted: bool
     qp_time_s: float
@@ -584,19 +586,29 @@ def optimise(dynamics, motion: PlatformMotion, settings: GlobalSettings,
         motion: The platform motion on the grid and its baseline torques.
         settings: Objective, limits, solver and stopping rule.
         progress: Optional wrapper ``progress(iterable, total)`` over the iterations.
-        initial: Starting plan (feasible); the masses at rest at s = 0 if omitted.
+        initial: Starting plan: its accelerations, re-integrated from rest, must keep every
+            limit and the end condition; the masses at rest at s = 0 if omitted.
 
     Returns:
         The plan and its efforts, objective, iterations and constraint violation.
 
     Raises:
         ConfigError: The solver is not a usable sparse QP solver.
+        InfeasibleLimitsError: ``initial`` breaks a limit or the end condition.
         SolverError: A subproblem could not be solved (the problem attached).
     """
     check_solver(settings.solver)
     n = motion.pose.shape[0]
     layout = _Layout(n, settings.dt, settings.terminal, settings.objective == "peak")
-    plan = initial if initial is not None else integrate_plan(np.zeros((n, 3)), settings.dt)
+    if initial is None:
+        plan = integrate_plan(np.zeros((n, 3)), settings.dt)
+    else:
+        plan = integrate_plan(np.asarray(initial.u, float), settings.dt)
+        viol = violations(plan, settings)
+        if not _feasible(plan, settings):
+            worst = max(viol, key=viol.get)
+            raise InfeasibleLimitsError(f"the initial plan of the global method breaks "
+                                        f"{worst} by {viol[worst]:.3g}")
     maps = effort_maps(dynamics, motion)
     lin = linearise_path(dynamics, motion, plan, maps)
     J = objective_value(settings, lin.tau, lin.f, motion.taubar)
@@ -618,16 +630,17 @@ def optimise(dynamics, motion: PlatformMotion, settings: GlobalSettings,
             # the solver's error exceeded the margin: reject, as a step without decrease
             infeasible += 1
             radius *= 0.25
-            history.append(Iteration(J, float("nan"), float("nan"), radius, False, qp_time))
+            history.append(Iteration(J, None, None, radius, False, qp_time))
             if radius < MIN_RADIUS:
                 reason = f"trust radius below {MIN_RADIUS:g} m"
                 break
             continue
         predicted = J - model_value(settings, motion, plan, lin, trial)
         if predicted <= settings.tolerance * max(abs(J), 1e-12):
-            history.append(Iteration(J, predicted, 0.0, radius, False, qp_time))
-            converged, reason = True, (f"predicted relative decrease {predicted / max(abs(J), 1e-300):.2e}"
-                                       f" <= tolerance {settings.tolerance:g}")
+            history.append(Iteration(J, predicted, None, radius, False, qp_time))
+            rel = predicted / max(abs(J), 1e-300)
+            converged, reason = True, (f"predicted relative decrease {rel:.2e} <= tolerance "
+                                       f"{settings.tolerance:g}")
             break
         lin_trial = linearise_path(dynamics, motion, trial, maps)
         J_trial = objective_value(settings, lin_trial.tau, lin_trial.f, motion.taubar)
@@ -643,9 +656,9 @@ def optimise(dynamics, motion: PlatformMotion, settings: GlobalSettings,
             radius = 0.5 * step if step > 0 else 0.5 * radius
         history.append(Iteration(J, predicted, actual, radius, accepted, qp_time))
         if accepted and actual <= settings.tolerance * max(abs(J + actual), 1e-12):
-            converged, reason = True, (f"accepted step decreased the objective by "
-                                       f"{actual / max(abs(J + actual), 1e-300):.2e} (relative)"
-                                       f" <= tolerance {settings.tolerance:g}")
+            rel = actual / max(abs(J + actual), 1e-300)
+            converged, reason = True, (f"accepted step decreased the objective by {rel:.2e} "
+                                       f"(relative) <= tolerance {settings.tolerance:g}")
             break
         if radius < MIN_RADIUS:
             reason = f"trust radius below {MIN_RADIUS:g} m"
