@@ -67,6 +67,14 @@ def cmd_run(args: argparse.Namespace) -> int:
     if overrides:
         cfg = dataclasses.replace(cfg, redundancy=_replace_redundancy(cfg.redundancy, overrides))
     red = cfg.redundancy
+    if red.method != "global":
+        from .errors import ConfigError
+
+        for name in _GLOBAL_ONLY:
+            if name in overrides:
+                flag = "--" + name.replace("_", "-")
+                raise ConfigError(f"{flag} applies to --method global only (method is "
+                                  f"{red.method!r})", key=f"redundancy.{name} ({flag})")
     if red.method == "global":
         desc, unit = f"global {red.objective} (SCP, stops when converged)", "iteration"
     else:
@@ -108,6 +116,10 @@ _RUN_OVERRIDES = (("lam", "lambda_"), ("sdot_max", "sdot_max"), ("sddot_max", "s
                   ("force_weight", "force_weight"), ("objective", "objective"),
                   ("terminal", "terminal"), ("global_solver", "global_solver"),
                   ("max_iterations", "max_iterations"))
+
+
+#: ``run`` overrides that only the global method reads (an error with another method).
+_GLOBAL_ONLY = ("objective", "terminal", "global_solver", "max_iterations")
 
 
 def _replace_redundancy(red, overrides):

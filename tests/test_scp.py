@@ -433,3 +433,12 @@ def test_initial_plan_is_checked(short_cfg, short_motion, dyn):
     again = scp.optimise(dyn, short_motion, settings, initial=res.plan)
     assert again.converged and len(again.iterations) <= 2
     assert again.objective <= res.objective * (1 + 1e-9)
+
+
+def test_cli_global_flags_need_the_global_method(tmp_path):
+    p = subprocess.run([sys.executable, "-m", "rrr_pin", "run", "--objective", "peak",
+                        "--out", str(tmp_path / "out")], capture_output=True, text=True)
+    assert p.returncode == 2
+    assert "--objective applies to --method global only (method is 'qp')" in p.stderr
+    assert len(p.stderr.strip().splitlines()) == 1
+    assert not (tmp_path / "out").exists()
