@@ -17,6 +17,7 @@ from typing import Optional, Sequence
 
 from . import __version__
 from .errors import InputFileError, KinematicsError, RRRError
+from .params import METHODS, OBJECTIVES, TERMINALS
 
 
 def _progress(iterable, total: int, desc: str, unit: str = "step"):
@@ -210,14 +211,14 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--sdot-max", type=float, help="slider speed limit [m/s]")
     p.add_argument("--sddot-max", type=float, help="slider acceleration limit [m/s^2]")
     p.add_argument("--baseline", choices=["none", "locked"], help="baseline for taubar")
-    p.add_argument("--method", choices=["qp", "slsqp", "global"],
+    p.add_argument("--method", choices=list(METHODS),
                    help="redundancy resolution: per-step QP (default), the paper's "
                         "per-step SLSQP, or the whole trajectory at once (SCP)")
     p.add_argument("--solver", help="qpsolvers solver for method qp (e.g. daqp, osqp)")
     p.add_argument("--force-weight", type=float, help="weight of slider forces")
-    p.add_argument("--objective", choices=["tracking", "peak", "effort"],
+    p.add_argument("--objective", choices=list(OBJECTIVES),
                    help="objective of method global (default tracking)")
-    p.add_argument("--terminal", choices=["rest", "free"],
+    p.add_argument("--terminal", choices=list(TERMINALS),
                    help="method global: masses at rest at s = 0 at the end (default) or free")
     p.add_argument("--global-solver", help="sparse QP solver of method global "
                                            "(piqp, clarabel, osqp, proxqp; default piqp)")

@@ -28,6 +28,14 @@ else:  # pragma: no cover - exercised on Python 3.10 only
 VERTEX_ANGLES_DEG = (210.0, -30.0, 90.0)
 
 
+#: Redundancy resolution methods: per-step QP, the paper's per-step SLSQP, whole trajectory.
+METHODS = ("qp", "slsqp", "global")
+#: Objectives of the global method (:mod:`rrr_pin.redundancy.scp`).
+OBJECTIVES = ("tracking", "peak", "effort")
+#: End conditions of the masses in the global method.
+TERMINALS = ("rest", "free")
+
+
 def _positive(key: str, value: float) -> None:
     if not (isinstance(value, (int, float)) and math.isfinite(value) and value > 0):
         raise ConfigError(f"must be a finite number > 0, got {value!r}", key=key)
@@ -248,14 +256,13 @@ class RedundancyParams:
         if self.baseline not in ("none", "locked"):
             raise ConfigError(f"must be 'none' or 'locked', got {self.baseline!r}",
                               key="redundancy.baseline")
-        if self.method not in ("qp", "slsqp", "global"):
+        if self.method not in METHODS:
             raise ConfigError(f"must be 'qp', 'slsqp' or 'global', got {self.method!r}",
                               key="redundancy.method")
         if not isinstance(self.solver, str) or not self.solver:
             raise ConfigError(f"must be a solver name, got {self.solver!r}",
                               key="redundancy.solver")
-        for key, allowed in (("objective", ("tracking", "peak", "effort")),
-                             ("terminal", ("rest", "free"))):
+        for key, allowed in (("objective", OBJECTIVES), ("terminal", TERMINALS)):
             if getattr(self, key) not in allowed:
                 raise ConfigError(f"must be one of {', '.join(map(repr, allowed))}, got "
                                   f"{getattr(self, key)!r}", key=f"redundancy.{key}")

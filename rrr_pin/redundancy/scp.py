@@ -63,12 +63,9 @@ import qpsolvers
 import scipy.sparse as sp
 
 from ..errors import ConfigError, InfeasibleLimitsError, SolverError
+from ..params import OBJECTIVES, TERMINALS
 from .qp import REGULARISATION, SOLVER_PACKAGES
 
-#: Objectives of the global method.
-OBJECTIVES = ("tracking", "peak", "effort")
-#: End conditions of the masses.
-TERMINALS = ("rest", "free")
 #: Solvers for the sparse QP that qpsolvers can hand a sparse problem to, with options
 #: tight enough for the 1e-9 limit checks (the solution is then clipped / re-integrated).
 SOLVER_OPTIONS = {
