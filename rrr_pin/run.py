@@ -197,7 +197,6 @@ def _global(config: Config, dyn: RRRDynamics, samples, kins, taubar_rows, progre
         "position": np.abs(plan.s) >= robot.l2 * (1.0 - tol),
     }
     any_active = active["sddot_max"] | active["sdot_max"] | active["position"]
-    viol = scp.violations(plan, settings)
     summary: Dict[str, Any] = {
         "solver": red.global_solver,
         "limit_active": {k: int(np.count_nonzero(v)) for k, v in active.items()},
@@ -217,7 +216,7 @@ def _global(config: Config, dyn: RRRDynamics, samples, kins, taubar_rows, progre
             "tolerance": red.tolerance,
             "max_iterations": red.max_iterations,
             "stop_reason": res.reason,
-            "violations": viol,
+            "violations": res.violations,
             "inexact_solves": res.inexact_solves,
             "infeasible_trials": res.infeasible_trials,
             "qp_time_s": float(sum(it.qp_time_s for it in res.iterations)),

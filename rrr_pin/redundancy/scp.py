@@ -236,8 +236,7 @@ class GlobalResult(NamedTuple):
         objective: Objective value (sums over all rows; ``peak`` in N m).
         iterations: The iterations, in order.
         converged: Whether the convergence test (module docstring) was met.
-        max_violation: Worst violation of any limit, the start and the end condition
-            (see :func:`violations`) [m, m/s or m/s^2].
+        violations: :func:`violations` of the plan, per limit and end condition.
         reason: Why the loop stopped.
         inexact_solves: Subproblems the solver did not report as solved whose solution
             was used (see :func:`solve_problem`).
@@ -250,10 +249,16 @@ class GlobalResult(NamedTuple):
     objective: float
     iterations: List[Iteration]
     converged: bool
-    max_violation: float
+    violations: Dict[str, float]
     reason: str
     inexact_solves: int = 0
     infeasible_trials: int = 0
+
+    @property
+    def max_violation(self) -> float:
+        """Worst violation of any limit, the start and the end condition [m, m/s or
+        m/s^2]."""
+        return max(self.violations.values())
 
 
 def integrate_plan(u: np.ndarray, dt: float) -> SliderPlan:
@@ -660,8 +665,7 @@ def optimise(dynamics, motion: PlatformMotion, settings: GlobalSettings,
         if radius < MIN_RADIUS:
             reason = f"trust radius below {MIN_RADIUS:g} m"
             break
-    viol = violations(plan, settings)
-    return GlobalResult(plan, lin, J, history, converged, max(viol.values()), reason,
+    return GlobalResult(plan, lin, J, history, converged, violations(plan, settings), reason,
                         inexact, infeasible)
 
 
