@@ -546,8 +546,10 @@ class RedundancyParams:
             over all rows), ``"peak"`` (largest |tau_i| over the run) or ``"effort"``.
         terminal: Global method's end condition: ``"rest"`` (masses at rest at s = 0 on
             the last row) or ``"free"``.
-        global_solver: Sparse qpsolvers solver of the global method (piqp, clarabel,
-            osqp, proxqp; :data:`rrr_pin.redundancy.scp.SOLVER_OPTIONS`).
+        global_solver: QP solver of the global method's subproblems: ``"riccati"`` (its
+            own structured interior-point solver, :mod:`rrr_pin.redundancy.riccati`) or a
+            sparse qpsolvers solver (piqp, clarabel, osqp, proxqp;
+            :data:`rrr_pin.redundancy.scp.SOLVER_OPTIONS`).
         max_iterations: Iteration cap of the global method.
         tolerance: Relative objective decrease at which the global method stops [-].
         return_rule: How the per-step methods bring the masses back to rest at s = 0
@@ -565,7 +567,7 @@ class RedundancyParams:
     force_weight: float = 0.0
     objective: str = "tracking"
     terminal: str = "rest"
-    global_solver: str = "piqp"
+    global_solver: str = "riccati"
     max_iterations: int = 50
     tolerance: float = 1e-5
     return_rule: str = "smooth"

@@ -194,8 +194,11 @@ def test_sparse_solvers_are_the_global_method_options():
     assert solvers.SPARSE_TUNED == tuple(sorted(scp.SOLVER_OPTIONS))
     assert set(scp.TIGHT_OPTIONS) <= set(scp.SOLVER_OPTIONS)
     assert set(scp.FALLBACK_SOLVERS) <= set(solvers.SPARSE_TUNED)
-    # and qpsolvers can hand each of them a sparse problem
-    assert set(solvers.SPARSE_TUNED) <= set(solvers.KNOWN_SOLVERS)
+    # and qpsolvers can hand each of them a sparse problem, but the method's own
+    # structured solver, whose name is none of qpsolvers'
+    assert set(solvers.SPARSE_TUNED) - {solvers.STRUCTURED} <= set(solvers.KNOWN_SOLVERS)
+    assert solvers.STRUCTURED in solvers.SPARSE_TUNED
+    assert solvers.STRUCTURED not in solvers.KNOWN_SOLVERS
 
 
 @pytest.mark.parametrize(

@@ -17,7 +17,7 @@ from rrr_pin.dynamics import Baseline, RRRDynamics
 from rrr_pin.errors import ConfigError, InfeasibleLimitsError, SolverError
 from rrr_pin.kinematics import inverse_kinematics
 from rrr_pin.params import Config, RedundancyParams, TrajectoryParams
-from rrr_pin.redundancy import scp, scp_model
+from rrr_pin.redundancy import riccati, scp, scp_model
 from rrr_pin.redundancy.limits import integrate
 from rrr_pin.run import CSV_COLUMNS, run
 from rrr_pin.trajectory import from_params
@@ -359,21 +359,21 @@ def test_another_robot(start):
 
 
 def test_sparse_solvers_agree_on_a_small_problem(dyn):
-    """PIQP, Clarabel, OSQP and ProxQP on the same SCP (coarse 0.05 s grid, ~40 rows): the
+    """riccati, PIQP, Clarabel, OSQP and ProxQP on the same SCP (coarse 0.05 s grid, ~40 rows): the
     same optimum up to their tolerances (1e-9 absolute; the objective agrees to 1e-6
     relative, the SCP stopping tolerance being 1e-8)."""
     cfg = Config(trajectory=dataclasses.replace(SHORT, dt=0.05))
     motion = _motion(cfg)
     vals = {}
     for solver in scp.SOLVER_OPTIONS:
-        if solver not in qpsolvers.available_solvers:
+        if solver not in qpsolvers.available_solvers and solver != "riccati":
             continue
         res = scp.optimise(
             dyn, motion, _settings(cfg, objective="tracking", solver=solver, tolerance=1e-8)
         )
         assert res.max_violation <= LIMIT_TOL
         vals[solver] = res.objective
-    assert {"piqp", "clarabel"} <= set(vals)
+    assert {"riccati", "piqp", "clarabel"} <= set(vals)
     ref = vals["piqp"]
     for solver, v in vals.items():
         assert v == pytest.approx(ref, rel=1e-6), solver
@@ -478,7 +478,7 @@ def test_summary_reports_the_optimisation(paper_runs):
         "optimise_time_s",
     ):
         assert key in sm
-    assert sm["method"] == "global" and sm["solver"] == "piqp"
+    assert sm["method"] == "global" and sm["solver"] == "riccati"
     assert sm["objective_name"] == "peak"
     assert sm["objective"] == pytest.approx(
         np.abs(_arr(paper_runs["peak"].columns, "tau")).max(), abs=0.01
@@ -553,6 +553,11 @@ def test_failed_solve_raises_with_the_problem(monkeypatch, short_cfg, short_moti
     import piqp
 
     monkeypatch.setattr(piqp, "SparseSolver", _no_piqp)
+
+    def no_riccati(problem, settings=None, z0=None):
+        raise SolverError("riccati: no solution", problem=problem, solver="riccati")
+
+    monkeypatch.setattr(riccati, "solve", no_riccati)
     settings = _settings(short_cfg)
     n = short_motion.pose.shape[0]
     plan = scp.integrate_plan(np.zeros((n, 3)), SHORT.dt)
@@ -584,8 +589,9 @@ def _garbage(problem, kind, rng):
 
 
 def _patch_solvers_with_garbage(monkeypatch, kind):
-    """Every solver claims success with a wrong answer: qpsolvers (Clarabel, ...) and
-    PIQP's own interface (the SCP keeps a PIQP solver between iterations)."""
+    """Every solver claims success with a wrong answer: qpsolvers (Clarabel, ...), PIQP's
+    own interface (the SCP keeps a PIQP solver between iterations) and the structured
+    solver (the default)."""
     import piqp
 
     rng = np.random.default_rng(0)
@@ -613,8 +619,13 @@ def _patch_solvers_with_garbage(monkeypatch, kind):
             )()
             return piqp.PIQP_SOLVED
 
+    def riccati_solve(problem, settings=None, z0=None):
+        x, y, z, zb = _garbage(problem, kind, rng)
+        return riccati.IpmResult(x, y, z, zb, True, 1)
+
     monkeypatch.setattr(qpsolvers, "solve_problem", solve)
     monkeypatch.setattr(piqp, "SparseSolver", FakePiqp)
+    monkeypatch.setattr(riccati, "solve", riccati_solve)
 
 
 @pytest.mark.parametrize("kind", ["random", "zero"])
@@ -824,7 +835,7 @@ def test_long_paths_tracking_converge_and_solvers_agree(speed, long_motions, dyn
     motion = long_motions[speed]
     assert motion.pose.shape[0] == LONG_PATHS[speed]
     out = {}
-    for solver in ("piqp", "clarabel"):
+    for solver in ("riccati", "clarabel"):
         settings, cfg = _long_settings(speed, objective="tracking", solver=solver)
         res = scp.optimise(dyn, motion, settings)
         assert res.converged, (solver, res.reason)
@@ -837,7 +848,7 @@ def test_long_paths_tracking_converge_and_solvers_agree(speed, long_motions, dyn
             if it.predicted is not None:
                 assert it.predicted >= 0.0  # a verified step never predicts an increase
         out[solver] = res.objective
-    assert out["piqp"] == pytest.approx(out["clarabel"], rel=1e-4)
+    assert out["riccati"] == pytest.approx(out["clarabel"], rel=1e-4)
 
 
 @pytest.mark.slow
@@ -847,7 +858,7 @@ def test_long_path_peak_below_the_held_mass_plan(long_motions, dyn):
     feasible), and the two solvers agree to 1e-4 relative."""
     motion = long_motions[0.015]
     out = {}
-    for solver in ("piqp", "clarabel"):
+    for solver in ("riccati", "clarabel"):
         settings, _ = _long_settings(0.015, objective="peak", solver=solver)
         res = scp.optimise(dyn, motion, settings)
         assert res.converged, (solver, res.reason)
@@ -856,7 +867,7 @@ def test_long_path_peak_below_the_held_mass_plan(long_motions, dyn):
         held = scp.path_polynomials(dyn, motion.pose, motion.twist, motion.acc).tau0
         assert np.abs(res.lin.tau).max() < np.abs(held).max()
         out[solver] = res.objective
-    assert out["piqp"] == pytest.approx(out["clarabel"], rel=1e-4)
+    assert out["riccati"] == pytest.approx(out["clarabel"], rel=1e-4)
 
 
 # ------------------------------------------------------------------ breakpoints

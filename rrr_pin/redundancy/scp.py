@@ -45,9 +45,13 @@ with a convexified Hessian, :func:`curvature`), and for ``peak`` the same weight
 the previous subproblem's multipliers; a trust region ``|s_k - s̄_k| <= rho`` bounds the
 model error (every nonlinear term contains s). Its objective is divided by the objective
 at the iterate, so it is 1 there whatever the path's length or torque scale (with the
-old 1/n scaling PIQP failed on the long slow paths). PIQP (default) is kept between the
-iterations (:class:`PiqpSession`: one symbolic factorisation per run, then value
-updates); Clarabel, OSQP and ProxQP go through qpsolvers.
+old 1/n scaling PIQP failed on the long slow paths). The default solver is the
+structured interior-point method of :mod:`rrr_pin.redundancy.riccati`: the subproblem is
+an optimal-control QP (block-diagonal objective, the exact integration as dynamics), so
+its Newton systems are solved by a Riccati recursion in O(n), from the current plan
+(:class:`StagedProblem` carries the stage form beside the matrices). PIQP is kept
+between the iterations (:class:`PiqpSession`: one symbolic factorisation per run, then
+value updates); Clarabel, OSQP and ProxQP go through qpsolvers.
 
 From the second ``peak`` subproblem on, the epigraph rows start from a working set (the
 torques within half the peak and the previously active ones, :func:`working_components`);
@@ -115,6 +119,8 @@ SOLVER_OPTIONS: Dict[str, Dict[str, Any]] = {
     },
     "osqp": {"eps_abs": 1e-9, "eps_rel": 1e-9, "max_iter": 200000, "polishing": True},
     "proxqp": {"eps_abs": 1e-9, "eps_rel": 0.0, "backend": "sparse"},
+    # rrr_pin.redundancy.riccati.IpmSettings
+    "riccati": {},
     "piqp": {
         "eps_abs": 1e-9,
         "eps_rel": 1e-10,
@@ -146,6 +152,8 @@ TIGHT_OPTIONS: Dict[str, Dict[str, Any]] = {
         "iterative_refinement_always_enabled": True,
         "max_iter": 400,
     },
+    # (its iterate is kept as the best met: a tighter target cannot make it worse)
+    "riccati": {"eps_dual": 1e-11, "eps_gap": 1e-12, "max_iter": 120},
 }
 #: Solvers tried, in this order, after the configured one failed (those installed).
 FALLBACK_SOLVERS = ("clarabel", "piqp")
@@ -191,7 +199,7 @@ class GlobalSettings:
         sddot_max: Slider acceleration limit [m/s^2].
         dt: Time step [s].
         terminal: ``"rest"`` (masses at rest at s = 0 on the last row) or ``"free"``.
-        solver: qpsolvers solver for the sparse QP.
+        solver: Solver of the subproblems (``"riccati"`` or a sparse qpsolvers solver).
         max_iterations: Iteration cap of the SCP loop.
         tolerance: Relative predicted decrease at which the loop stops [-].
         second_order: Add the torques' curvature (its convex part) to the subproblems
@@ -206,7 +214,7 @@ class GlobalSettings:
     sddot_max: float = 8.0
     dt: float = 0.005
     terminal: str = "rest"
-    solver: str = "piqp"
+    solver: str = "riccati"
     max_iterations: int = 50
     tolerance: float = 1e-5
     second_order: bool = True
@@ -928,9 +936,49 @@ def build_problem(
         c_h = scale * smp.c_tau.ravel()
         h = np.empty(6 * m)
         h[0::2], h[1::2] = -c_h, c_h
+    # the same problem in stage form for the structured solver (it reads these arrays
+    # instead of taking the sparse matrices apart; the verification uses the matrices)
+    from .riccati import StageProblem
+
+    if peak:
+        m = J.shape[0]
+        g_st = np.empty((6 * m, 9))
+        g_st[0::2], g_st[1::2] = Gflat, -Gflat
+        g_row = np.repeat(np.repeat(smp.step, 3), 2)
+        c_st, h_st = -np.ones(6 * m), h
+    else:
+        g_st, g_row, c_st, h_st = np.zeros((0, 9)), np.zeros(0, np.int64), np.zeros(0), np.zeros(0)
+    stages = StageProblem(
+        (scale * P_blocks).reshape(n, 9, 9),
+        scale * q_rows,
+        lb,
+        ub,
+        settings.dt,
+        settings.terminal == "rest",
+        peak,
+        1.0 if peak else 0.0,
+        0.0,
+        np.inf,
+        g_st,
+        np.asarray(g_row, np.int64),
+        c_st,
+        np.asarray(h_st, float),
+    )
     # (copies: the layout is shared by every subproblem of the grid, :func:`_layout`, and
     # the solver interfaces need writeable arrays)
-    return qpsolvers.Problem(P, q, G_ineq, h, layout.A.copy(), layout.b.copy(), lb_z, ub_z)
+    return StagedProblem(
+        P, q, G_ineq, h, layout.A.copy(), layout.b.copy(), lb_z, ub_z, stages=stages
+    )
+
+
+class StagedProblem(qpsolvers.Problem):
+    """A ``qpsolvers.Problem`` that also carries its stage form
+    (:class:`~rrr_pin.redundancy.riccati.StageProblem`, the same numbers) for the
+    structured solver; every other solver and the verification use the matrices."""
+
+    def __init__(self, *args: Any, stages: Any = None) -> None:
+        super().__init__(*args)
+        self.stages = stages
 
 
 def _positive(J: float) -> float:
@@ -1240,6 +1288,7 @@ def solve_working_set(
     iteration: int,
     options: Optional[Dict] = None,
     session: Optional[PiqpSession] = None,
+    start: Optional[np.ndarray] = None,
 ) -> SubproblemSolution:
     """Solve a ``peak`` subproblem on a subset of its epigraph constraints.
 
@@ -1256,18 +1305,19 @@ def solve_working_set(
     Args:
         problem: The whole subproblem (:func:`build_problem`).
         working: Boolean mask over the components (``G.shape[0] / 2``) to start with.
-        solver, iteration, options, session: As :func:`solve_problem`.
+        solver, iteration, options, session, start: As :func:`solve_problem`.
     """
     G, h = problem.G, problem.h
     if G is None or h is None:
-        return solve_problem(problem, solver, iteration, options, session)
+        return solve_problem(problem, solver, iteration, options, session, start)
     G = sp.csr_matrix(G)
     keep = np.asarray(working, bool).copy()
     for _ in range(WORKING_SET_ROUNDS):
         if keep.all():
             break
         rows = (2 * np.nonzero(keep)[0][:, None] + np.arange(2)[None, :]).ravel()
-        sub = qpsolvers.Problem(
+        st = getattr(problem, "stages", None)
+        sub = StagedProblem(
             problem.P,
             problem.q,
             G[rows].tocsc(),
@@ -1276,8 +1326,11 @@ def solve_working_set(
             problem.b,
             problem.lb,
             problem.ub,
+            stages=None
+            if st is None
+            else st._replace(g=st.g[rows], g_row=st.g_row[rows], c=st.c[rows], h=st.h[rows]),
         )
-        sol = solve_problem(sub, solver, iteration, options, session)
+        sol = solve_problem(sub, solver, iteration, options, session, start)
         slack = G @ sol.z - h
         bad = np.unique(np.nonzero(slack > 0.1 * PRIMAL_TOL)[0] // 2)
         bad = bad[~keep[bad]]
@@ -1288,7 +1341,7 @@ def solve_working_set(
             z_ineq[rows] = np.asarray(sol.z_ineq, float)
             return sol._replace(z_ineq=z_ineq)
         keep[bad] = True
-    return solve_problem(problem, solver, iteration, options, session)
+    return solve_problem(problem, solver, iteration, options, session, start)
 
 
 #: A ``peak`` subproblem starts from the torque components within this fraction of the
@@ -1323,6 +1376,7 @@ def solve_problem(
     iteration: int,
     options: Optional[Dict] = None,
     session: Optional[PiqpSession] = None,
+    start: Optional[np.ndarray] = None,
 ) -> SubproblemSolution:
     """Solve the subproblem (the caller verifies the answer, :func:`verify_solution`).
 
@@ -1333,12 +1387,26 @@ def solve_problem(
         options: Solver options (default :data:`SOLVER_OPTIONS`).
         session: For ``piqp``: a :class:`PiqpSession` to reuse between subproblems
             (else through qpsolvers).
+        start: For ``riccati``: the point to start from (the current plan,
+            :func:`iterate_variables`).
 
     Raises:
         SolverError: The solver raised or returned no finite solution; the problem is
             attached for inspection.
     """
     opts = SOLVER_OPTIONS.get(solver, {}) if options is None else options
+    if solver == solvers.STRUCTURED:
+        from . import riccati
+
+        try:
+            r = riccati.solve(problem, riccati.IpmSettings(**opts), start)
+        except SolverError as e:
+            raise SolverError(
+                f"global SCP iteration {iteration}: QP solver found no solution ({e})",
+                problem=problem,
+                solver=solver,
+            ) from e
+        return SubproblemSolution(r.z, r.converged, r.y, r.z_ineq, r.z_box)
     if solver == "piqp" and session is not None:
         try:
             return session.solve(problem, opts)
@@ -1520,10 +1588,10 @@ def _verified_step(
         try:
             if problem.G is not None and working is not None:
                 sol = solve_working_set(
-                    problem, working, att.solver, iteration, att.options, session
+                    problem, working, att.solver, iteration, att.options, session, z0
                 )
             else:
-                sol = solve_problem(problem, att.solver, iteration, att.options, session)
+                sol = solve_problem(problem, att.solver, iteration, att.options, session, z0)
         except SolverError as e:
             qp_time += time.perf_counter() - t0
             failures.append(f"{att.label}: {e}")
@@ -1757,6 +1825,7 @@ __all__ = [
     "PiqpSession",
     "PlatformMotion",
     "SliderPlan",
+    "StagedProblem",
     "StepSamples",
     "SubproblemSolution",
     "TERMINALS",

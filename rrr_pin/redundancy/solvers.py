@@ -7,7 +7,8 @@ adds what qpsolvers does not say: the pip package to install for a missing solve
 its name differs from the solver's) and which solvers each method accepts.
 
 - Per-step method ``qp``: ``"closed-form"`` (exact, no solver) or any installed solver.
-- Global method: a sparse solver with options tight enough for its limit checks
+- Global method: its structured solver ``"riccati"`` (:mod:`rrr_pin.redundancy.riccati`)
+  or a sparse solver with options tight enough for its limit checks
   (:data:`rrr_pin.redundancy.scp.SOLVER_OPTIONS`; the names are :data:`SPARSE_TUNED`).
 
 The installed lists are read at each call (not copied at import), so a test can hide a
@@ -27,6 +28,7 @@ __all__ = [
     "CLOSED_FORM",
     "KNOWN_SOLVERS",
     "SPARSE_TUNED",
+    "STRUCTURED",
     "check_global_solver",
     "check_step_solver",
     "installed",
@@ -53,9 +55,13 @@ _PACKAGES = {
     "sip": "sip-python",
 }
 
-#: Sparse solvers the global method has tuned options for (tolerances tight enough for
-#: its 1e-9 limit checks), in :data:`rrr_pin.redundancy.scp.SOLVER_OPTIONS`.
-SPARSE_TUNED: Tuple[str, ...] = ("clarabel", "osqp", "piqp", "proxqp")
+#: The global method's own structured solver (:mod:`rrr_pin.redundancy.riccati`; not a
+#: qpsolvers solver: it needs numba, a dependency).
+STRUCTURED = "riccati"
+#: Solvers the global method has tuned options for (tolerances tight enough for its 1e-9
+#: limit checks), in :data:`rrr_pin.redundancy.scp.SOLVER_OPTIONS`: its own and the
+#: sparse qpsolvers ones.
+SPARSE_TUNED: Tuple[str, ...] = ("clarabel", "osqp", "piqp", "proxqp", STRUCTURED)
 
 
 def package_of(name: str) -> str:
@@ -105,6 +111,12 @@ def check_global_solver(name: str, key: str = "redundancy.global_solver") -> Non
             f"{', '.join(sorted(SPARSE_TUNED))}; got {name!r}",
             key=key,
         )
+    if name == STRUCTURED:
+        import importlib.util
+
+        if importlib.util.find_spec("numba") is None:
+            raise ConfigError(f"QP solver {name!r} needs numba: pip install numba", key=key)
+        return
     if name not in qpsolvers.available_solvers:
         raise ConfigError(
             f"QP solver {name!r} is not installed: pip install {package_of(name)}", key=key

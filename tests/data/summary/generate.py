@@ -5,7 +5,10 @@ They were written once by the summary as it was built before the typed record
 today's code writes the same bytes for the same runs (timings aside). Regenerated once
 when the key ``peak_tau_before_rows`` was added (every other byte unchanged, checked by
 diff), and the two global cases once more when the global plans started to count the
-efforts just before each row (their values changed, every key the same). Rerun only to
+efforts just before each row (their values changed, every key the same), and those two
+once more when the global method's default solver became ``riccati`` (values moved by
+~1e-8 relative, the solvers' tolerance; keys the same; every file's ``global_solver``
+parameter line changed with it, nothing else). Rerun only to
 add a case or a key, or when a method's results change on purpose (then keep only the
 files of that method): ``python tests/data/summary/generate.py tests/data/summary``.
 """

@@ -1,0 +1,372 @@
+"""A structured interior-point solver for the SCP's subproblems (``global_solver = "riccati"``).
+
+Every subproblem of :mod:`rrr_pin.redundancy.scp` is an optimal-control QP over the rows
+k = 0..n-1 of the grid: the stage variables are ``z_k = (x_k, u_k)`` with the sliders'
+state ``x_k = (s, sd)`` (6) and accelerations ``u_k`` (3), the dynamics are the exact
+integration ``x_{k+1} = F z_k`` (``F = [[I, dt I, dt^2/2 I], [0, I, dt I]]``), the
+objective is block diagonal (one 9x9 block per row), every variable has box bounds, the
+first row's state is fixed (and, with ``terminal = "rest"``, the whole last row), and the
+``peak`` objective adds one scalar ``t`` with rows ``g_r . z_k(r) + c_r t <= h_r``, each on
+one row's variables.
+
+A general sparse solver factorises the whole KKT matrix each iteration; this one uses a
+primal-dual interior-point method (Mehrotra's predictor-corrector) whose Newton systems
+are solved by a Riccati recursion: one backward pass of 3x3 Cholesky factorisations and
+6x6 updates per row, O(n) work and memory. The scalar ``t`` and the 6 multipliers of
+the terminal condition are carried through the recursion as parameters (the value
+function of row k is quadratic in the row's state and affine in them), so the recursion
+ends in one small system for them at the first row.
+
+The kernels are compiled by numba (cached on disk after the first run). The solver reads
+the subproblem from the ``qpsolvers.Problem`` the SCP builds, checks that it has this
+structure (:func:`stage_problem`) and returns the solution with multipliers in that
+problem's conventions, so the SCP verifies it on the problem itself like any other
+solver's.
+"""
+
+from __future__ import annotations
+
+import functools
+from typing import NamedTuple, Optional
+
+import numpy as np
+import qpsolvers
+import scipy.sparse as sp
+
+from ..errors import SolverError
+
+__all__ = [
+    "IpmSettings",
+    "IpmResult",
+    "StageProblem",
+    "solve",
+    "stage_problem",
+]
+
+
+class IpmSettings(NamedTuple):
+    """Options of :func:`solve`.
+
+    Attributes:
+        max_iter: Iteration cap.
+        eps_primal: Largest residual of the inequalities at a solution (units of the
+            variables; 10x below the SCP's check) [-].
+        eps_dual: Largest dual residual relative to ``1 + max(|q|, |P z|)`` [-].
+        eps_gap: Largest total complementarity ``w . zeta`` (the duality gap; the
+            SCP's objective is 1 at the current plan) [-].
+        step_fraction: Fraction of the step to the boundary taken [-].
+    """
+
+    max_iter: int = 60
+    eps_primal: float = 1e-9
+    eps_dual: float = 1e-9
+    eps_gap: float = 1e-10
+    step_fraction: float = 0.995
+
+
+class StageProblem(NamedTuple):
+    """A subproblem in stage form (:func:`stage_problem`).
+
+    Attributes:
+        Q: (n, 9, 9) objective blocks of the rows (``1/2 z_k' Q_k z_k``).
+        q: (n, 9) linear terms.
+        lb, ub: (n, 9) bounds (may be infinite).
+        dt: Time step [s].
+        rest: Whether the last row's variables are fixed at 0.
+        peak: Whether there is the scalar ``t``.
+        q_t: Linear cost of t.
+        lb_t, ub_t: Bounds of t.
+        g: (m, 9) coefficients of the rows ``g_r . z_k(r) + c_r t <= h_r``.
+        g_row: (m,) their row k(r).
+        c: (m,) their coefficient of t.
+        h: (m,) their right-hand sides.
+    """
+
+    Q: np.ndarray
+    q: np.ndarray
+    lb: np.ndarray
+    ub: np.ndarray
+    dt: float
+    rest: bool
+    peak: bool
+    q_t: float
+    lb_t: float
+    ub_t: float
+    g: np.ndarray
+    g_row: np.ndarray
+    c: np.ndarray
+    h: np.ndarray
+
+
+class IpmResult(NamedTuple):
+    """Outcome of :func:`solve`, in the problem's conventions (``qpsolvers``: stationarity
+    ``P z + q + A' y + G' z_ineq + z_box = 0``).
+
+    Attributes:
+        z: Primal solution.
+        y: Multipliers of the equalities.
+        z_ineq: Multipliers of the inequalities (>= 0; None without any).
+        z_box: Multipliers of the bounds (< 0 at a lower, > 0 at an upper bound).
+        converged: Whether the stopping tolerances were met.
+        iterations: Interior-point iterations.
+    """
+
+    z: np.ndarray
+    y: np.ndarray
+    z_ineq: Optional[np.ndarray]
+    z_box: np.ndarray
+    converged: bool
+    iterations: int
+
+
+def dynamics_matrix(dt: float) -> np.ndarray:
+    """(6, 9) map ``F`` of a row's (s, sd, u) to the next row's (s, sd) [-, s, s^2]."""
+    eye = np.eye(3)
+    return np.block([[eye, dt * eye, 0.5 * dt * dt * eye], [np.zeros((3, 3)), eye, dt * eye]])
+
+
+@functools.lru_cache(maxsize=8)
+def _expected_equalities(n: int, dt: float, rest: bool) -> sp.csr_matrix:
+    """The equalities of :class:`rrr_pin.redundancy.scp._Layout`: for every step k and
+    slider i the rows 2 (3k + i) (s) and 2 (3k + i) + 1 (sd) of ``x_{k+1} - F z_k = 0``,
+    then s_0, sd_0 = 0 and (rest) the last row's 9 variables = 0."""
+    F = dynamics_matrix(dt)
+    rows, cols, vals = [], [], []
+    for k in range(n - 1):
+        for i in range(3):
+            for j, r in ((i, 2 * (3 * k + i)), (3 + i, 2 * (3 * k + i) + 1)):
+                rows.append(r)
+                cols.append(9 * (k + 1) + j)
+                vals.append(1.0)
+                for c in range(9):
+                    if F[j, c] != 0.0:
+                        rows.append(r)
+                        cols.append(9 * k + c)
+                        vals.append(-F[j, c])
+    r = 6 * (n - 1)
+    fixed = list(range(6)) + ([9 * (n - 1) + j for j in range(9)] if rest else [])
+    for f in fixed:
+        rows.append(r)
+        cols.append(f)
+        vals.append(1.0)
+        r += 1
+    return sp.csr_matrix((vals, (rows, cols)), shape=(r, 9 * n))
+
+
+def stage_problem(problem: qpsolvers.Problem) -> StageProblem:
+    """The stage form of a subproblem of the SCP (module docstring).
+
+    The grid's size, time step and end condition are read from the problem (its variable
+    count, the coefficient of sd_0 in its first equality, its number of equalities), and
+    its equalities are then compared entry by entry with the ones they imply, so a
+    problem of another structure is refused, not misread.
+
+    Args:
+        problem: The subproblem: variables ``[z_0, ..., z_{n-1}]`` (+ ``t``), equalities as
+            :class:`rrr_pin.redundancy.scp._Layout` writes them.
+
+    Raises:
+        SolverError: The problem does not have this structure.
+    """
+    P, q, G, h, A, b, lb, ub = problem.unpack()
+
+    def fail(what: str) -> SolverError:
+        return SolverError(
+            f"riccati: the subproblem's {what} is not in stage form",
+            problem=problem,
+            solver="riccati",
+        )
+
+    n = q.shape[0] // 9
+    nz = 9 * n
+    peak = q.shape[0] == nz + 1
+    if n < 2 or lb is None or ub is None or A is None or b is None:
+        raise fail("shape")
+    A_csr = sp.csr_matrix(A)
+    rest = A_csr.shape[0] == 6 * (n - 1) + 15
+    dt = -float(A_csr[0, 3])
+    if not (dt > 0.0) or A_csr.shape[0] not in (6 * (n - 1) + 6, 6 * (n - 1) + 15):
+        raise fail("equalities")
+
+    Pc = sp.coo_matrix(P)
+    pr, pc, pv = Pc.row, Pc.col, Pc.data
+    if np.any(pr // 9 != pc // 9) or np.any((pr >= nz) & (pv != 0.0)):
+        raise fail("objective")
+    inside = pr < nz
+    Q = np.zeros((n, 9, 9))
+    Q[pr[inside] // 9, pr[inside] % 9, pc[inside] % 9] = pv[inside]
+    E = _expected_equalities(n, dt, rest)
+    if (
+        np.any(np.asarray(b) != 0.0)
+        or (A_csr[:, :nz] - E).count_nonzero()
+        or (peak and A_csr[:, nz:].count_nonzero())
+    ):
+        raise fail("equalities")
+    m = 0 if G is None else G.shape[0]
+    g = np.zeros((m, 9))
+    g_row = np.zeros(m, dtype=np.int64)
+    c = np.zeros(m)
+    hh = np.zeros(m) if h is None else np.asarray(h, float)
+    if m:
+        if not peak:
+            raise fail("inequalities")
+        Gc = sp.coo_matrix(G)
+        gr, gc, gv = Gc.row, Gc.col, Gc.data
+        on_t = gc == nz
+        c[gr[on_t]] = gv[on_t]
+        zr, zc, zv = gr[~on_t], gc[~on_t], gv[~on_t]
+        g_row[zr] = zc // 9
+        # (a row with entries on two stages keeps the last one's: caught here)
+        if np.any(g_row[zr] != zc // 9):
+            raise fail("inequalities")
+        g[zr, zc % 9] = zv
+    return StageProblem(
+        Q,
+        np.asarray(q[:nz], float).reshape(n, 9),
+        np.asarray(lb[:nz], float).reshape(n, 9),
+        np.asarray(ub[:nz], float).reshape(n, 9),
+        dt,
+        rest,
+        peak,
+        float(q[nz]) if peak else 0.0,
+        float(lb[nz]) if peak else 0.0,
+        float(ub[nz]) if peak else 0.0,
+        g,
+        g_row,
+        c,
+        hh,
+    )
+
+
+def solve(
+    problem: qpsolvers.Problem,
+    settings: IpmSettings = IpmSettings(),
+    z0: Optional[np.ndarray] = None,
+) -> IpmResult:
+    """Solve a subproblem of the SCP by the structured interior-point method.
+
+    Args:
+        problem: The subproblem (:func:`stage_problem` checks its structure).
+        settings: Tolerances and iteration cap.
+        z0: A point that satisfies the equalities (the SCP's current plan), to start
+            from; zeros if omitted (the masses at rest satisfy them).
+
+    Returns:
+        The last iterate and its multipliers; ``converged`` says whether it met the
+        tolerances (the caller verifies it either way).
+
+    Raises:
+        SolverError: The problem is not in stage form, or a Newton system is not
+            positive definite.
+    """
+    st = getattr(problem, "stages", None)
+    if not isinstance(st, StageProblem):
+        st = stage_problem(problem)
+    n, dt, rest = st.Q.shape[0], st.dt, st.rest
+    try:
+        from ._riccati_kernels import ipm
+    except ImportError as e:  # numba is a dependency; a broken install lands here
+        raise SolverError(
+            f"the riccati solver needs numba ({e}): pip install numba", solver="riccati"
+        ) from e
+    peak = st.peak
+    mp = (1 if peak else 0) + (6 if rest else 0)
+    Gn = np.zeros((6, mp))
+    if rest:  # the terminal multipliers: the last free row's value function is nu' x
+        Gn[:, mp - 6 :] = np.eye(6)
+    free = np.ones((n, 9), bool)
+    free[0, :6] = False
+    if rest:
+        free[n - 1] = False
+    free_full = np.append(free.ravel(), True) if peak else free.ravel()
+    lb = np.append(st.lb.ravel(), st.lb_t) if peak else st.lb.ravel()
+    ub = np.append(st.ub.ravel(), st.ub_t) if peak else st.ub.ravel()
+    has_lo = free_full & np.isfinite(lb)
+    has_up = free_full & np.isfinite(ub)
+    if not (np.any(has_lo) or np.any(has_up) or st.h.shape[0]):
+        raise SolverError("riccati: a subproblem without inequalities", problem=problem)
+    q = np.append(st.q.ravel(), st.q_t) if peak else st.q.ravel()
+    z = np.zeros(q.shape[0]) if z0 is None else np.array(z0, float)
+    if z.shape != q.shape:
+        raise SolverError("riccati: the start point has the wrong size", problem=problem)
+    it, status, y, ze_lo, ze_up, ze_g = ipm(
+        st.Q,
+        q,
+        np.where(has_lo, lb, 0.0),
+        np.where(has_up, ub, 0.0),
+        has_lo,
+        has_up,
+        st.g,
+        st.g_row,
+        st.c,
+        st.h,
+        np.array([1.0, dt, 0.5 * dt * dt]),
+        np.array([0.0, 1.0, dt]),
+        n - 2 if rest else n - 1,
+        Gn,
+        0 if peak else -1,
+        free_full,
+        z,
+        settings.max_iter,
+        settings.eps_primal,
+        settings.eps_dual,
+        settings.eps_gap,
+        settings.step_fraction,
+    )
+    if status == 2 and it <= 1:
+        raise SolverError(
+            "riccati: the first Newton system is not positive definite",
+            problem=problem,
+            solver="riccati",
+        )
+    # status 2 later: the Newton systems lost definiteness to round-off near the solution
+    # (the bounds' weights span ~1e20 there); the last iterate is returned unconverged
+    # and stands or falls by the caller's verification (measured on the 8,696-row peak
+    # path: it passes from iteration 20 on, the factorisation failed at 24)
+    if not np.all(np.isfinite(z)):
+        raise SolverError("riccati: no finite solution", problem=problem, solver="riccati")
+    return _result(problem, st, z, y, ze_lo, ze_up, ze_g, status == 0, int(it))
+
+
+def _result(
+    problem: qpsolvers.Problem,
+    st: StageProblem,
+    z: np.ndarray,
+    y: np.ndarray,
+    ze_lo: np.ndarray,
+    ze_up: np.ndarray,
+    ze_g: np.ndarray,
+    converged: bool,
+    iterations: int,
+) -> IpmResult:
+    """The iterate's multipliers in the problem's order and conventions."""
+    n = st.Q.shape[0]
+    yd = np.zeros(6 * (n - 1))
+    k_ = np.arange(n - 1)[:, None]
+    rows_s = (2 * (3 * k_ + np.arange(3)[None, :])).ravel()
+    yd[rows_s] = y[:, :3].ravel()
+    yd[rows_s + 1] = y[:, 3:].ravel()
+    z_box = ze_up - ze_lo
+    z_ineq = None if problem.G is None else np.asarray(ze_g, float).copy()
+    # the fixed variables' rows (the first row's state; with rest, the last row): their
+    # multipliers close the stationarity there
+    zs = z[: 9 * n].reshape(n, 9)
+    alpha = np.array([1.0, st.dt, 0.5 * st.dt * st.dt])
+    beta = np.array([0.0, 1.0, st.dt])
+
+    def grad_row(k: int) -> np.ndarray:
+        out = st.Q[k] @ zs[k] + st.q[k] + z_box[9 * k : 9 * k + 9]
+        on = st.g_row == k
+        if np.any(on):
+            out = out + ze_g[on] @ st.g[on]
+        if k < n - 1:  # - F' y_k
+            for a in range(3):
+                out[3 * a : 3 * a + 3] -= alpha[a] * y[k, :3] + beta[a] * y[k, 3:]
+        if k > 0:  # + y_{k-1} on x_k
+            out[:6] += y[k - 1]
+        return out
+
+    y_fixed = [-grad_row(0)[:6]]
+    if st.rest:
+        y_fixed.append(-grad_row(n - 1))
+    return IpmResult(z, np.concatenate([yd, *y_fixed]), z_ineq, z_box, converged, iterations)

@@ -1,0 +1,153 @@
+"""The structured interior-point solver of the SCP's subproblems (rrr_pin.redundancy.riccati).
+
+Its answers are checked by independent means: Clarabel (a general conic interior-point
+solver on the sparse matrices) on the same subproblems, and the SCP's own verification
+(primal and dual residuals, multiplier signs, complementarity) on the sparse matrices,
+which the Riccati recursion never reads.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+import qpsolvers
+import scipy.sparse as sp
+from numpy.testing import assert_allclose
+from test_scp import SHORT, _motion
+
+from rrr_pin.dynamics import RRRDynamics
+from rrr_pin.errors import SolverError
+from rrr_pin.params import Config
+from rrr_pin.redundancy import riccati, scp
+
+#: Objective agreement with Clarabel on a normalised subproblem (objective 1 at the
+#: current plan): both stop at a duality gap <= ~1e-10 (Clarabel's tol_gap_abs 1e-10,
+#: riccati's eps_gap 1e-10), so their optima differ by a few 1e-10.
+OBJECTIVE_TOL = 1e-8
+
+
+@pytest.fixture(scope="module")
+def dyn():
+    return RRRDynamics()
+
+
+@pytest.fixture(scope="module")
+def motion():
+    return _motion(Config(trajectory=SHORT))
+
+
+def _subproblem(dyn, motion, objective, terminal, seed, radius=0.4):
+    """A subproblem around a random feasible plan (accelerations within half the limit,
+    brought back to rest by the SCP's own clean-up for ``terminal = "rest"``)."""
+    cfg = Config(trajectory=SHORT)
+    settings = scp.GlobalSettings.from_config(cfg, objective=objective, terminal=terminal)
+    n = motion.pose.shape[0]
+    rng = np.random.default_rng(seed)
+    u = rng.uniform(-0.5, 0.5, (n, 3)) * settings.sddot_max * (seed > 0)
+    z = np.concatenate([np.zeros((n, 6)), u], axis=1).ravel()
+    plan = scp._plan_from_solution(z, n, settings)
+    assert scp._feasible(plan, settings)
+    lin = scp.linearise_path(dyn, motion, plan)
+    prob = scp.build_problem(settings, motion, plan, lin, radius)
+    return prob, scp.iterate_variables(settings, plan, lin, motion)
+
+
+def _objective(prob, z):
+    return 0.5 * float(z @ (prob.P @ z)) + float(prob.q @ z)
+
+
+CASES = [
+    (objective, terminal, seed)
+    for objective in ("tracking", "peak", "effort")
+    for terminal in ("rest", "free")
+    for seed in (0, 1, 2)
+]
+
+
+@pytest.mark.parametrize("objective,terminal,seed", CASES)
+def test_matches_clarabel_and_passes_the_checks(dyn, motion, objective, terminal, seed):
+    """On real subproblems (every objective and end condition, from rest and from random
+    plans): the solution passes the SCP's verification on the sparse matrices and its
+    objective equals Clarabel's to OBJECTIVE_TOL; the limits hold to the QP's margin."""
+    prob, z0 = _subproblem(dyn, motion, objective, terminal, seed)
+    r = riccati.solve(prob, z0=z0)
+    assert r.converged
+    sol = scp.SubproblemSolution(r.z, r.converged, r.y, r.z_ineq, r.z_box)
+    check = scp.verify_solution(prob, sol, z0)
+    assert check.ok, check.message
+    ref = qpsolvers.solve_problem(prob, solver="clarabel", **scp.SOLVER_OPTIONS["clarabel"])
+    assert ref.found
+    assert _objective(prob, r.z) == pytest.approx(_objective(prob, ref.x), abs=OBJECTIVE_TOL)
+    assert np.all(r.z >= prob.lb - 1e-9) and np.all(r.z <= prob.ub + 1e-9)
+    assert_allclose(prob.A @ r.z, prob.b, atol=1e-12)  # the recursion integrates exactly
+
+
+@pytest.mark.parametrize("objective", ["tracking", "peak"])
+def test_stage_form_is_the_matrices(dyn, motion, objective):
+    """The stage form the SCP hands over with its problem equals the one read back from
+    the sparse matrices (independent code), entry by entry, and both give one solution."""
+    prob, z0 = _subproblem(dyn, motion, objective, "rest", 1)
+    carried = prob.stages
+    read = riccati.stage_problem(prob)
+    assert read.dt == carried.dt and read.rest == carried.rest and read.peak == carried.peak
+    for name in ("Q", "q", "lb", "ub", "g", "c", "h"):
+        assert_allclose(getattr(read, name), getattr(carried, name), rtol=0, atol=1e-15)
+    assert np.array_equal(read.g_row, carried.g_row)
+    a = riccati.solve(prob, z0=z0)
+    b = riccati.solve(scp.qpsolvers.Problem(*prob.unpack()), z0=z0)  # without the stages
+    assert_allclose(a.z, b.z, atol=1e-12)
+
+
+def test_refuses_a_problem_of_another_structure(dyn, motion):
+    """A coupling between rows in the objective, or dynamics that are not the exact
+    integration, is refused with a SolverError (never misread)."""
+    prob, _ = _subproblem(dyn, motion, "tracking", "rest", 0)
+    plain = qpsolvers.Problem(*prob.unpack())
+    P = sp.lil_matrix(plain.P)
+    P[0, 9] = P[9, 0] = 1e-3  # rows 0 and 1 coupled
+    with pytest.raises(SolverError, match="objective is not in stage form"):
+        riccati.solve(qpsolvers.Problem(P.tocsc(), *plain.unpack()[1:]))
+    A = sp.lil_matrix(plain.A)
+    A[0, 3] *= 1.5  # a wrong time step in one row only
+    args = list(plain.unpack())
+    args[4] = A.tocsc()
+    with pytest.raises(SolverError, match="equalities is not in stage form"):
+        riccati.solve(qpsolvers.Problem(*args))
+
+
+def test_a_nonconvex_block_raises_with_the_problem(dyn, motion):
+    """A row whose accelerations' block is negative definite makes the first Newton
+    system indefinite: SolverError with the problem attached (the SCP then retries with
+    the next solver)."""
+    prob, z0 = _subproblem(dyn, motion, "tracking", "rest", 0)
+    st = prob.stages
+    Q = st.Q.copy()
+    Q[5, 6:9, 6:9] = -1e6 * np.eye(3)
+    bad = scp.StagedProblem(*prob.unpack(), stages=st._replace(Q=Q))
+    with pytest.raises(SolverError) as e:
+        riccati.solve(bad, z0=z0)
+    assert e.value.problem is bad
+
+
+def test_scp_with_riccati_matches_piqp_on_the_paper_grid(dyn):
+    """The whole SCP (default solver) against PIQP on the paper run's grid, both
+    objectives: the same optimum to 1e-6 relative (each stops at a predicted relative
+    decrease <= 1e-5 from a verified step; measured agreement 3e-11 tracking, 1.6e-9
+    peak) and every limit to 1e-9."""
+    cfg = Config()
+    m = _motion(cfg)
+    for objective in ("tracking", "peak"):
+        vals = {}
+        for solver in ("riccati", "piqp"):
+            settings = scp.GlobalSettings.from_config(cfg, objective=objective, solver=solver)
+            res = scp.optimise(dyn, m, settings)
+            assert res.converged, (objective, solver, res.reason)
+            assert res.max_violation <= 1e-9
+            assert res.retries == 0  # no attempt failed the checks
+            vals[solver] = res.objective
+        assert vals["riccati"] == pytest.approx(vals["piqp"], rel=1e-6), objective
+
+
+def test_default_solver_is_riccati():
+    assert Config().redundancy.global_solver == "riccati"
+    assert scp.GlobalSettings().solver == "riccati"
