@@ -197,6 +197,33 @@ def test_positive_part_is_the_eigenvalue_clip():
     np.testing.assert_allclose(scp_model.positive_part(B), ref, rtol=0, atol=1e-13)
 
 
+def test_positive_part_of_3x3_blocks_is_the_eigenvalue_clip():
+    """The compiled Jacobi kernel (3x3 blocks, the SCP's curvature) against numpy's eigh
+    reconstruction: random blocks of mixed sign, PSD and NSD ones, a zero block, repeated
+    eigenvalues and a diagonal one; to 1e-13 of the blocks' scale (the Jacobi sweeps stop
+    at off-diagonal 1e-17 of it; eigh's own error is ~1e-15). The result is PSD and the
+    removed part negative semidefinite."""
+    rng = np.random.default_rng(7)
+    B = rng.normal(size=(400, 3, 3, 3))
+    B = B + np.swapaxes(B, -1, -2)
+    B[:20] = np.einsum("kaij,kalj->kail", B[:20], B[:20])  # PSD
+    B[20:40] = -np.einsum("kaij,kalj->kail", B[20:40], B[20:40])  # NSD
+    B[40] = 0.0
+    B[41, 0] = np.diag([2.0, 2.0, -1.0])  # repeated eigenvalue, diagonal
+    Q, _ = np.linalg.qr(rng.normal(size=(3, 3)))
+    B[41, 1] = Q @ np.diag([3.0, 3.0, -3.0]) @ Q.T
+    B[41, 2] = 1e-8 * B[41, 1]  # tiny scale
+    w, V = np.linalg.eigh(B)
+    ref = np.einsum("kaij,kaj,kalj->kail", V, np.maximum(w, 0.0), V)
+    out = scp_model.positive_part(B)
+    scale = np.max(np.abs(B), axis=(-1, -2), keepdims=True)
+    worst = float(np.max(np.abs(out - ref) / np.maximum(scale, 1e-300)))
+    assert worst <= 1e-13, worst
+    assert np.all(out[40] == 0.0)
+    assert np.min(np.linalg.eigvalsh(out)) >= -1e-13 * np.max(np.abs(B))
+    assert np.max(np.linalg.eigvalsh(B - out)) <= 1e-13 * np.max(np.abs(B))
+
+
 @pytest.mark.parametrize("objective", scp.OBJECTIVES)
 def test_model_is_exact_at_the_iterate_and_first_order_around_it(
     objective, short_cfg, short_motion, dyn

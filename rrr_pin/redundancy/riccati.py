@@ -55,6 +55,8 @@ class IpmSettings(NamedTuple):
         eps_gap: Largest total complementarity ``w . zeta`` (the duality gap; the
             SCP's objective is 1 at the current plan) [-].
         step_fraction: Fraction of the step to the boundary taken [-].
+        start_floor: Smallest starting slack, relative to max(1, |bound|) [-].
+        start_multiplier: Starting multiplier of every inequality [-].
     """
 
     max_iter: int = 60
@@ -62,6 +64,8 @@ class IpmSettings(NamedTuple):
     eps_dual: float = 1e-9
     eps_gap: float = 1e-10
     step_fraction: float = 0.995
+    start_floor: float = 1e-2
+    start_multiplier: float = 0.1
 
 
 class StageProblem(NamedTuple):
@@ -264,7 +268,7 @@ def solve(
         st = stage_problem(problem)
     n, dt, rest = st.Q.shape[0], st.dt, st.rest
     try:
-        from ._riccati_kernels import ipm
+        from ._compiled import ipm
     except ImportError as e:  # numba is a dependency; a broken install lands here
         raise SolverError(
             f"the riccati solver needs numba ({e}): pip install numba", solver="riccati"
@@ -312,6 +316,8 @@ def solve(
         settings.eps_dual,
         settings.eps_gap,
         settings.step_fraction,
+        settings.start_floor,
+        settings.start_multiplier,
     )
     if status == 2 and it <= 1:
         raise SolverError(

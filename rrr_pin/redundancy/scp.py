@@ -789,6 +789,7 @@ def curvature(
     lin: PathLinearisation,
     plan: SliderPlan,
     multipliers: Optional[np.ndarray] = None,
+    stacked: Optional[PathPolynomials] = None,
 ) -> Curvature:
     """Second-order term of the SQP model at the iterate ``lin`` was taken at.
 
@@ -809,6 +810,8 @@ def curvature(
         multipliers: (M, 3) multipliers of the ``peak`` constraints ``|tau_j| <= t`` (in
             the order of the samples: rows, before-rows, extra) in the objective's units
             (None: first iteration, none known yet).
+        stacked: :func:`sample_polynomials` of ``poly`` and ``motion``, if computed
+            (the same for every iteration of a run).
     """
     n = lin.tau.shape[0]
     smp = _samples(settings, motion, plan, lin)
@@ -816,11 +819,8 @@ def curvature(
     weights = 2.0 * w_tau * smp.weight[:, None] * (smp.tau - _targets(settings, motion, smp))
     if multipliers is not None:
         weights = weights + multipliers
-    # the samples' polynomials: the rows', the next rows' (values before them), the extra
-    parts = [poly, PathPolynomials(*(a[1:] for a in poly))]
-    if motion.extra is not None and motion.extra.step.size:
-        parts.append(motion.extra.poly)
-    stacked = PathPolynomials(*(np.concatenate(arrays) for arrays in zip(*parts, strict=True)))
+    if stacked is None:
+        stacked = sample_polynomials(poly, motion)
     H = stacked.curvature(weights)  # (M, 3, 2, 2) in each sample's (s_j, sd_j)
     hss, hsd = H[..., 0, 0], H[..., 0, 1]  # (its (sd, sd) entry is 0)
     # through s = s_k + o sd_k + o^2/2 u_k, sd = sd_k + o u_k: M^T H M, M = [[1, o, o^2/2],
@@ -833,8 +833,29 @@ def curvature(
         m0[..., :, None] * m1[..., None, :] + m1[..., :, None] * m0[..., None, :]
     )  # (M, 3, 3, 3)
     flat = blocks.reshape(blocks.shape[0], -1)
-    exact = (_gather(smp.step, n) @ flat).reshape(n, 3, 3, 3)
+    exact = _sum_into_rows(flat, smp.step, n).reshape(n, 3, 3, 3)
     return Curvature(exact, positive_part(exact))
+
+
+def sample_polynomials(poly: PathPolynomials, motion: PlatformMotion) -> PathPolynomials:
+    """The effort polynomials of every sample the objective counts, in the samples'
+    order: the rows', the next rows' (the values just before them) and those of
+    :attr:`PlatformMotion.extra`."""
+    parts = [poly, PathPolynomials(*(a[1:] for a in poly))]
+    if motion.extra is not None and motion.extra.step.size:
+        parts.append(motion.extra.poly)
+    return PathPolynomials(*(np.concatenate(arrays) for arrays in zip(*parts, strict=True)))
+
+
+def _sum_into_rows(values: np.ndarray, step: np.ndarray, n: int) -> np.ndarray:
+    """(n, ...) sums of the samples' ``values`` (M, ...) over the samples of each row,
+    for samples in :func:`_samples`' order (the rows, the values before rows 1..n-1,
+    then the extra ones)."""
+    out = values[:n].copy()
+    out[: n - 1] += values[n : 2 * n - 1]
+    if values.shape[0] > 2 * n - 1:
+        np.add.at(out, step[2 * n - 1 :], values[2 * n - 1 :])
+    return out
 
 
 def _gather(step: np.ndarray, n: int) -> sp.csr_matrix:
@@ -1696,6 +1717,7 @@ def optimise(
     if poly is None:
         poly = path_polynomials(dynamics, motion.pose, motion.twist, motion.acc, motion.kin)
     J_held = held_objective(settings, motion, poly)
+    stacked = sample_polynomials(poly, motion)
     session = PiqpSession()
     lin = linearise_poly(poly, plan)
     J = plan_objective(settings, motion, plan, lin)
@@ -1713,7 +1735,7 @@ def optimise(
         # peak: the curvature needs the multipliers of a previous subproblem (the first
         # step is first-order: the effort term's curvature alone made PIQP retry)
         curv = (
-            curvature(settings, motion, poly, lin, plan, mult)
+            curvature(settings, motion, poly, lin, plan, mult, stacked)
             if settings.second_order and (settings.objective != "peak" or mult is not None)
             else None
         )
@@ -1847,6 +1869,7 @@ __all__ = [
     "path_polynomials",
     "plan_objective",
     "problem_scale",
+    "sample_polynomials",
     "sample_weights",
     "solve_problem",
     "solve_working_set",

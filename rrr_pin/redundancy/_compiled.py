@@ -1,13 +1,26 @@
-"""The compiled kernels of :mod:`rrr_pin.redundancy.riccati` (numba; compiled on first
-use and cached on disk). Every function works in place on preallocated arrays, so an
-interior-point iteration allocates nothing in the recursion."""
+"""The global method's compiled kernels (numba; compiled on first use and cached on
+disk): the structured interior-point solver of :mod:`rrr_pin.redundancy.riccati` (its
+recursions work in place on preallocated arrays, so an iteration allocates nothing in
+them) and the positive part of symmetric 3x3 blocks (:func:`psd_part_3x3`, for
+:func:`rrr_pin.redundancy.scp_model.positive_part`)."""
 
 from __future__ import annotations
 
 import numba
 import numpy as np
 
-__all__ = ["assemble", "backward", "block_matvec", "factor", "forward", "gtv", "gz", "max_step"]
+__all__ = [
+    "assemble",
+    "backward",
+    "block_matvec",
+    "factor",
+    "forward",
+    "gtv",
+    "gz",
+    "ipm",
+    "max_step",
+    "psd_part_3x3",
+]
 
 jit = numba.njit(cache=True, nogil=True)
 
@@ -269,6 +282,8 @@ def ipm(
     eps_d,
     eps_g,
     tau,
+    floor,
+    zeta0,
 ):
     """Mehrotra predictor-corrector on the stage problem (see riccati.solve).
 
@@ -294,19 +309,18 @@ def ipm(
     w_up = np.zeros(nv)
     ze_lo = np.zeros(nv)
     ze_up = np.zeros(nv)
-    floor = 1e-2
     for i in range(nv):
         if has_lo[i]:
             w_lo[i] = max(z[i] - lb[i], floor * max(1.0, abs(lb[i])))
-            ze_lo[i] = 1.0
+            ze_lo[i] = zeta0
         if has_up[i]:
             w_up[i] = max(ub[i] - z[i], floor * max(1.0, abs(ub[i])))
-            ze_up[i] = 1.0
+            ze_up[i] = zeta0
     tz = z[nz] if peak else 0.0
     Gz = np.zeros(mg)
     gz(g, g_row, c, zs, tz, Gz)
     w_g = np.zeros(mg)
-    ze_g = np.ones(mg)
+    ze_g = np.full(mg, zeta0)
     for r in range(mg):
         w_g[r] = max(h[r] - Gz[r], floor * max(1.0, abs(h[r])))
     y = np.zeros((n - 1, 6))
@@ -515,3 +529,59 @@ def ipm(
                 y[k, a] += a_d * (y_new[k, a] - y[k, a])
     z[:] = best_z
     return best_it, status, best_y, best_lo, best_up, best_g
+
+
+@jit
+def psd_part_3x3(blocks, out):
+    """out[b] = the positive semidefinite part of the symmetric 3x3 block blocks[b]
+    (eigenvalues below 0 set to 0), by cyclic Jacobi rotations to round-off."""
+    nb = blocks.shape[0]
+    A = np.zeros((3, 3))
+    V = np.zeros((3, 3))
+    for b in range(nb):
+        for i in range(3):
+            for j in range(3):
+                A[i, j] = 0.5 * (blocks[b, i, j] + blocks[b, j, i])
+                V[i, j] = 1.0 if i == j else 0.0
+        scale = 0.0
+        for i in range(3):
+            for j in range(3):
+                scale = max(scale, abs(A[i, j]))
+        if scale == 0.0:
+            out[b] = 0.0
+            continue
+        for _sweep in range(50):
+            off = abs(A[0, 1]) + abs(A[0, 2]) + abs(A[1, 2])
+            if off <= 1e-17 * scale:
+                break
+            for p, q in ((0, 1), (0, 2), (1, 2)):
+                apq = A[p, q]
+                if abs(apq) <= 1e-300:
+                    continue
+                theta = 0.5 * (A[q, q] - A[p, p]) / apq
+                t = (1.0 if theta >= 0.0 else -1.0) / (abs(theta) + np.sqrt(theta * theta + 1.0))
+                cs = 1.0 / np.sqrt(t * t + 1.0)
+                sn = t * cs
+                for k in range(3):  # A <- A J (columns p, q)
+                    akp = A[k, p]
+                    akq = A[k, q]
+                    A[k, p] = cs * akp - sn * akq
+                    A[k, q] = sn * akp + cs * akq
+                for k in range(3):  # A <- J' A (rows p, q)
+                    apk = A[p, k]
+                    aqk = A[q, k]
+                    A[p, k] = cs * apk - sn * aqk
+                    A[q, k] = sn * apk + cs * aqk
+                for k in range(3):  # V <- V J
+                    vkp = V[k, p]
+                    vkq = V[k, q]
+                    V[k, p] = cs * vkp - sn * vkq
+                    V[k, q] = sn * vkp + cs * vkq
+        for i in range(3):
+            for j in range(3):
+                acc = 0.0
+                for k in range(3):
+                    lam = A[k, k]
+                    if lam > 0.0:
+                        acc += V[i, k] * lam * V[j, k]
+                out[b, i, j] = acc
