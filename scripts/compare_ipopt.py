@@ -36,12 +36,11 @@ from typing import Dict, Tuple
 
 import numpy as np
 
-from rrr_pin.dynamics import Baseline, RRRDynamics
+from rrr_pin.dynamics import RRRDynamics
 from rrr_pin.errors import RRRError
-from rrr_pin.kinematics import inverse_kinematics
 from rrr_pin.params import Config, RedundancyParams, TrajectoryParams
 from rrr_pin.redundancy import scp
-from rrr_pin.trajectory import from_params
+from rrr_pin.redundancy.global_planner import platform_motion
 
 
 def _casadi():
@@ -54,21 +53,7 @@ def _casadi():
 
 def motion_of(cfg: Config) -> scp.PlatformMotion:
     """The platform path of a configuration, with its baseline torques."""
-    samples = from_params(cfg.trajectory).sample_grid()
-    base = Baseline(cfg.robot, cfg.redundancy.baseline)
-    kins = [
-        inverse_kinematics(cfg.robot, p, v, a)
-        for p, v, a in zip(samples.pose, samples.twist, samples.acc, strict=True)
-    ]
-    taubar = np.array(
-        [
-            base.torques(p, v, a, kin=k)
-            for p, v, a, k in zip(samples.pose, samples.twist, samples.acc, kins, strict=True)
-        ]
-    )
-    return scp.PlatformMotion(
-        np.asarray(samples.pose), np.asarray(samples.twist), np.asarray(samples.acc), kins, taubar
-    )
+    return platform_motion(cfg)
 
 
 def for_objective(motion: scp.PlatformMotion, cfg: Config, objective: str) -> scp.PlatformMotion:
@@ -76,10 +61,7 @@ def for_objective(motion: scp.PlatformMotion, cfg: Config, objective: str) -> sc
     the torques at the trajectory's breakpoints (:func:`scp.breakpoint_samples`)."""
     if objective != "peak":
         return motion
-    traj = from_params(cfg.trajectory)
-    t = traj.sample_grid().t
-    extra = scp.breakpoint_samples(RRRDynamics(cfg.robot), traj, np.asarray(t, float))
-    return motion._replace(extra=extra)
+    return motion._replace(extra=platform_motion(cfg, objective).extra)
 
 
 class IpoptProblem:

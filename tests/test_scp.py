@@ -13,11 +13,11 @@ import qpsolvers
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
-from rrr_pin.dynamics import Baseline, RRRDynamics
+from rrr_pin.dynamics import RRRDynamics
 from rrr_pin.errors import ConfigError, InfeasibleLimitsError, SolverError
-from rrr_pin.kinematics import inverse_kinematics
 from rrr_pin.params import Config, RedundancyParams, TrajectoryParams
 from rrr_pin.redundancy import riccati, scp, scp_model
+from rrr_pin.redundancy.global_planner import platform_motion
 from rrr_pin.redundancy.limits import integrate
 from rrr_pin.run import CSV_COLUMNS, run
 from rrr_pin.trajectory import from_params
@@ -35,21 +35,7 @@ def _arr(cols, name):
 
 
 def _motion(cfg: Config):
-    samples = from_params(cfg.trajectory).sample_grid()
-    base = Baseline(cfg.robot, cfg.redundancy.baseline)
-    kins = [
-        inverse_kinematics(cfg.robot, p, v, a)
-        for p, v, a in zip(samples.pose, samples.twist, samples.acc, strict=True)
-    ]
-    taubar = np.array(
-        [
-            base.torques(p, v, a, kin=k)
-            for p, v, a, k in zip(samples.pose, samples.twist, samples.acc, kins, strict=True)
-        ]
-    )
-    return scp.PlatformMotion(
-        np.asarray(samples.pose), np.asarray(samples.twist), np.asarray(samples.acc), kins, taubar
-    )
+    return platform_motion(cfg)
 
 
 def _settings(cfg: Config, **kw) -> scp.GlobalSettings:

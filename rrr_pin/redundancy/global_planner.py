@@ -17,6 +17,7 @@ import numpy as np
 
 from ..params import Config
 from ..summary import GlobalReport, PlannerReport, Summary
+from . import scp
 from .planner import (
     CONSTANT_ACCELERATION,
     OPTIMISED_PHASES,
@@ -34,7 +35,46 @@ from .planner import (
 )
 from .solvers import check_global_solver
 
-__all__ = ["GlobalPlanner"]
+__all__ = ["GlobalPlanner", "platform_motion"]
+
+
+def platform_motion(config: Config, objective: Optional[str] = None) -> scp.PlatformMotion:
+    """The platform path of a configuration as the global method optimises it, for
+    scripts and tests that call :func:`rrr_pin.redundancy.scp.optimise` directly: the
+    grid's poses, velocities and accelerations, their inverse kinematics, the baseline
+    torques and, for ``objective = "peak"``, the breakpoint samples
+    (:func:`~rrr_pin.redundancy.scp.breakpoint_samples`).
+
+    Args:
+        config: Robot, trajectory and baseline.
+        objective: The objective the motion is for (``None``: no breakpoint samples).
+    """
+    from ..dynamics import Baseline, RRRDynamics
+    from ..kinematics import inverse_kinematics
+    from ..trajectory import from_params
+    from . import scp
+
+    traj = from_params(config.trajectory)
+    grid = traj.sample_grid()
+    base = Baseline(config.robot, config.redundancy.baseline)
+    kins = [
+        inverse_kinematics(config.robot, p, v, a)
+        for p, v, a in zip(grid.pose, grid.twist, grid.acc, strict=True)
+    ]
+    taubar = np.array(
+        [
+            base.torques(p, v, a, kin=k)
+            for p, v, a, k in zip(grid.pose, grid.twist, grid.acc, kins, strict=True)
+        ]
+    )
+    extra = (
+        scp.breakpoint_samples(RRRDynamics(config.robot), traj, np.asarray(grid.t, float))
+        if objective == "peak"
+        else None
+    )
+    return scp.PlatformMotion(
+        np.asarray(grid.pose), np.asarray(grid.twist), np.asarray(grid.acc), kins, taubar, extra
+    )
 
 
 class GlobalPlanner(Planner):
