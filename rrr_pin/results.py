@@ -25,7 +25,6 @@ import os
 import re
 import secrets
 import shutil
-import signal
 import stat
 import time
 from pathlib import Path
@@ -59,7 +58,7 @@ from .run_folder import (
     torque_columns,
     trajectory_csv_text,
 )
-from .signals import INTERRUPT_SIGNALS, signal_handlers
+from .signals import interrupts_deferred
 
 try:
     import fcntl
@@ -420,23 +419,6 @@ def _remove_stale(parent: Path, prefix: str, keep: Path, rescue_into: Path) -> L
 
 
 @contextlib.contextmanager
-def _interrupts_deferred() -> Iterator[None]:
-    """SIGINT, SIGTERM and SIGHUP wait until the block ends (then take effect), so a
-    swap and its bookkeeping are never separated. A no-op outside the main thread."""
-    pending: List[int] = []
-
-    def hold(signum: int, frame: Any) -> None:
-        pending.append(signum)
-
-    try:
-        with signal_handlers(dict.fromkeys(INTERRUPT_SIGNALS, hold)):
-            yield
-    finally:
-        if pending:  # the first one, to the handlers just put back
-            signal.raise_signal(pending[0])
-
-
-@contextlib.contextmanager
 def folder_lock(
     folder: Union[str, Path], what: Optional[str] = None, timeout_s: float = LOCK_TIMEOUT_S
 ) -> Iterator[None]:
@@ -557,7 +539,7 @@ def write_run(
     if os.path.lexists(out) and not out.is_dir():
         raise OutputError(f"{shown} exists and is not a directory")
     try:
-        with _interrupts_deferred():
+        with interrupts_deferred():
             created = _make_parents(out.parent)
         if not out.parent.is_dir():
             raise NotADirectoryError(errno.ENOTDIR, f"{out.parent} is not a directory")
@@ -598,11 +580,11 @@ def _write_locked(
     swapped = False
     try:
         try:
-            with _interrupts_deferred():  # no interruption between mkdir and knowing it
+            with interrupts_deferred():  # no interruption between mkdir and knowing it
                 tmp = _make_temp_dir(parent, prefix)
             if out.is_dir():
                 os.chmod(tmp, stat.S_IMODE(os.stat(out).st_mode))
-            with _interrupts_deferred():  # what is rescued is known before any interrupt
+            with interrupts_deferred():  # what is rescued is known before any interrupt
                 foreign += _remove_stale(parent, prefix, keep=tmp, rescue_into=tmp)
             (tmp / "trajectory.csv").write_text(
                 trajectory_csv_text(columns, order), encoding="utf-8"
@@ -624,13 +606,13 @@ def _write_locked(
                     ):
                         foreign.append(e.name)
                         os.rename(out / e.name, tmp / e.name)
-            with _interrupts_deferred():
+            with interrupts_deferred():
                 old = _swap_in(tmp, out)
                 swapped = True
         except OSError as e:
             raise OutputError(f"cannot write into {shown}: {e.strerror or e}") from e
     finally:
-        with _interrupts_deferred():
+        with interrupts_deferred():
             if tmp is not None and not swapped:
                 with contextlib.suppress(OSError):  # everything this run made in tmp
                     new = [n for n in os.listdir(tmp) if n not in foreign]

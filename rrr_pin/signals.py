@@ -2,8 +2,12 @@
 
 The command line turns SIGTERM and SIGHUP into exceptions so cleanup runs (and exits with
 128 + the signal number), ``rrr-pin viz`` stops its live server on them, and the result
-folder writer holds SIGINT, SIGTERM and SIGHUP back while it swaps a result in. All three
-install their handlers with :func:`signal_handlers`.
+folder writer holds SIGINT, SIGTERM and SIGHUP back while it swaps a result in
+(:func:`interrupts_deferred`). All three install their handlers with
+:func:`signal_handlers`. The global method's compiled kernels run with the interrupts
+deferred too: a SIGTERM whose handler raised while a numba kernel was being entered or
+left crashed `rrr-pin run --method global` with a segmentation fault (2 of 14 tries, the
+signal 0.9-1.4 s into the run) where it must exit with status 143.
 
 Python delivers signals only to the main thread, and :func:`signal.signal` may only be
 called there, so outside it :func:`signal_handlers` installs nothing (the block runs with
@@ -16,9 +20,15 @@ import contextlib
 import signal
 import threading
 from types import FrameType
-from typing import Any, Callable, Collection, Dict, Iterator, Mapping, Optional
+from typing import Any, Callable, Collection, Dict, Iterator, List, Mapping, Optional
 
-__all__ = ["Handler", "INTERRUPT_SIGNALS", "TERMINATION_SIGNALS", "signal_handlers"]
+__all__ = [
+    "Handler",
+    "INTERRUPT_SIGNALS",
+    "TERMINATION_SIGNALS",
+    "interrupts_deferred",
+    "signal_handlers",
+]
 
 #: A Python-level signal handler: ``handler(signum, frame)``.
 Handler = Callable[[int, Optional[FrameType]], Any]
@@ -72,3 +82,21 @@ def signal_handlers(
     finally:
         for sig, previous in old.items():
             signal.signal(sig, previous)
+
+
+@contextlib.contextmanager
+def interrupts_deferred() -> Iterator[None]:
+    """SIGINT, SIGTERM and SIGHUP wait until the block ends (then take effect: the first
+    one is raised again, to the handlers put back), so what the block does is never cut
+    in two. A no-op outside the main thread."""
+    pending: List[int] = []
+
+    def hold(signum: int, frame: Any) -> None:
+        pending.append(signum)
+
+    try:
+        with signal_handlers(dict.fromkeys(INTERRUPT_SIGNALS, hold)):
+            yield
+    finally:
+        if pending:
+            signal.raise_signal(pending[0])

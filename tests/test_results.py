@@ -413,6 +413,30 @@ def test_sigterm_while_computing_leaves_nothing(tmp_path):
 
 
 @pytest.mark.slow
+def test_sigterm_inside_the_compiled_solver_exits_cleanly(tmp_path):
+    """SIGTERM at staggered times through a global run (its subproblems solved by the
+    compiled riccati kernels): every run ends with status 143 and its one line, never a
+    crash. Before the kernels ran with the interrupts deferred, 2 of 14 such signals
+    (0.9-1.4 s in) ended in a segmentation fault (status -11)."""
+    cfg = tmp_path / "slow.toml"
+    cfg.write_text(
+        "[trajectory]\ndt = 0.0025\n[redundancy]\nmethod = 'global'\nobjective = 'peak'\n"
+    )
+    for k, delay in enumerate((0.1, 0.25, 0.4, 0.55, 0.7, 0.85)):
+        d = tmp_path / f"D{k}"
+        p = popen("run", "--config", str(cfg), "--out", str(d))
+        wait_for(lambda p=p: handles(p.pid, signal.SIGTERM), what="SIGTERM handler")
+        time.sleep(delay)
+        if p.poll() is not None:  # (finished first: nothing to test for this delay)
+            continue
+        p.send_signal(signal.SIGTERM)
+        out, err = p.communicate(timeout=TIMEOUT)
+        assert p.returncode == 143, (delay, p.returncode, err)
+        assert err.strip() == "rrr-pin run: terminated (SIGTERM)"
+        assert not d.exists()
+
+
+@pytest.mark.slow
 @pytest.mark.parametrize("sig, code", [(signal.SIGTERM, 143), (signal.SIGINT, 130)])
 def test_signal_while_writing_keeps_the_old_result(old_run, tmp_path, sig, code):
     """Case 1: a signal while the new result is being built (figures drawn) leaves the

@@ -22,7 +22,7 @@ __all__ = [
     "psd_part_3x3",
 ]
 
-jit = numba.njit(cache=True, nogil=True)
+jit = numba.njit(cache=True)
 
 
 @jit

@@ -34,11 +34,13 @@ import qpsolvers
 import scipy.sparse as sp
 
 from ..errors import SolverError
+from ..signals import interrupts_deferred
 
 __all__ = [
-    "IpmSettings",
     "IpmResult",
+    "IpmSettings",
     "StageProblem",
+    "dynamics_matrix",
     "solve",
     "stage_problem",
 ]
@@ -293,32 +295,33 @@ def solve(
     z = np.zeros(q.shape[0]) if z0 is None else np.array(z0, float)
     if z.shape != q.shape:
         raise SolverError("riccati: the start point has the wrong size", problem=problem)
-    it, status, y, ze_lo, ze_up, ze_g = ipm(
-        st.Q,
-        q,
-        np.where(has_lo, lb, 0.0),
-        np.where(has_up, ub, 0.0),
-        has_lo,
-        has_up,
-        st.g,
-        st.g_row,
-        st.c,
-        st.h,
-        np.array([1.0, dt, 0.5 * dt * dt]),
-        np.array([0.0, 1.0, dt]),
-        n - 2 if rest else n - 1,
-        Gn,
-        0 if peak else -1,
-        free_full,
-        z,
-        settings.max_iter,
-        settings.eps_primal,
-        settings.eps_dual,
-        settings.eps_gap,
-        settings.step_fraction,
-        settings.start_floor,
-        settings.start_multiplier,
-    )
+    with interrupts_deferred():  # (see rrr_pin.signals)
+        it, status, y, ze_lo, ze_up, ze_g = ipm(
+            st.Q,
+            q,
+            np.where(has_lo, lb, 0.0),
+            np.where(has_up, ub, 0.0),
+            has_lo,
+            has_up,
+            st.g,
+            st.g_row,
+            st.c,
+            st.h,
+            np.array([1.0, dt, 0.5 * dt * dt]),
+            np.array([0.0, 1.0, dt]),
+            n - 2 if rest else n - 1,
+            Gn,
+            0 if peak else -1,
+            free_full,
+            z,
+            settings.max_iter,
+            settings.eps_primal,
+            settings.eps_dual,
+            settings.eps_gap,
+            settings.step_fraction,
+            settings.start_floor,
+            settings.start_multiplier,
+        )
     if status == 2 and it <= 1:
         raise SolverError(
             "riccati: the first Newton system is not positive definite",

@@ -86,11 +86,13 @@ def positive_part(blocks: np.ndarray) -> np.ndarray:
     other sizes to ``eigh``."""
     blocks = np.asarray(blocks, float)
     if blocks.shape[-2:] == (3, 3) and blocks.size:
+        from ..signals import interrupts_deferred
         from ._compiled import psd_part_3x3
 
         flat = np.ascontiguousarray(blocks.reshape(-1, 3, 3))
         out = np.empty_like(flat)
-        psd_part_3x3(flat, out)
+        with interrupts_deferred():  # (see rrr_pin.signals)
+            psd_part_3x3(flat, out)
         return out.reshape(blocks.shape)
     w, V = np.linalg.eigh(blocks)
     return np.einsum("...ij,...j,...kj->...ik", V, np.maximum(w, 0.0), V)
