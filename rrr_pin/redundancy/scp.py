@@ -1408,21 +1408,22 @@ def solve_problem(
             attached for inspection.
     """
     opts = SOLVER_OPTIONS.get(solver, {}) if options is None else options
+    # the solvers with an interface here (the structured one; PIQP kept between
+    # iterations), their failures wrapped alike
+    own: Optional[Callable[[], SubproblemSolution]] = None
     if solver == solvers.STRUCTURED:
-        from . import riccati
 
-        try:
+        def own() -> SubproblemSolution:
+            from . import riccati
+
             r = riccati.solve(problem, riccati.IpmSettings(**opts), start)
-        except SolverError as e:
-            raise SolverError(
-                f"global SCP iteration {iteration}: QP solver found no solution ({e})",
-                problem=problem,
-                solver=solver,
-            ) from e
-        return SubproblemSolution(r.z, r.converged, r.y, r.z_ineq, r.z_box)
-    if solver == "piqp" and session is not None:
+            return SubproblemSolution(r.z, r.converged, r.y, r.z_ineq, r.z_box)
+
+    elif solver == "piqp" and session is not None:
+        own = functools.partial(session.solve, problem, opts)
+    if own is not None:
         try:
-            return session.solve(problem, opts)
+            return own()
         except SolverError as e:
             raise SolverError(
                 f"global SCP iteration {iteration}: QP solver found no solution ({e})",
