@@ -20,23 +20,42 @@ __all__ = [
     "ipm",
     "max_step",
     "psd_part_3x3",
+    "rest_multipliers",
 ]
 
 jit = numba.njit(cache=True)
 
 
 @jit
-def factor(Q, C, alpha, beta, first, Gn, L, K, M, P, Gam, Psi, H, Z):
+def factor(Q, C, alpha, beta, first, rest, T3, T2, L, K, M, P, Gam, Psi, H, Z):
     """Backward Riccati pass over rows first..0 of the matrices (module docstring):
     per row the Cholesky factor L of the accelerations' block, the gains K (state)
     and M (parameters), the value function's P and Gam, and the parameters' block
     Psi of row 0 (without the t-t term). The dynamics F = [alpha_c I; beta_c I] per
     column block c of (s, sd, u). Returns -1, or the row whose block is not
     positive definite."""
-    mp = Gn.shape[1]
+    mp = C.shape[2]
     P[first + 1] = 0.0
-    Gam[first + 1] = Gn
+    Gam[first + 1] = 0.0
     Psi[:, :] = 0.0
+    if rest:
+        # rows n-3 and n-2 are functions of x_{n-3} (z = T x, see riccati.solve): their
+        # value function is the substituted stage costs
+        n = Q.shape[0]
+        for a in range(6):
+            for b in range(6):
+                acc = 0.0
+                for i in range(9):
+                    ti3 = T3[i, a]
+                    ti2 = T2[i, a]
+                    for j in range(9):
+                        acc += ti3 * Q[n - 3, i, j] * T3[j, b] + ti2 * Q[n - 2, i, j] * T2[j, b]
+                P[first + 1, a, b] = acc
+            for p in range(mp):
+                acc = 0.0
+                for i in range(9):
+                    acc += T3[i, a] * C[n - 3, i, p] + T2[i, a] * C[n - 2, i, p]
+                Gam[first + 1, a, p] = acc
     for k in range(first, -1, -1):
         Pp = P[k + 1]
         Gp = Gam[k + 1]
@@ -111,12 +130,19 @@ def factor(Q, C, alpha, beta, first, Gn, L, K, M, P, Gam, Psi, H, Z):
 
 
 @jit
-def backward(r, alpha, beta, L, K, M, first, p, kk, psi):
+def backward(r, alpha, beta, L, K, M, first, rest, T3, T2, p, kk, psi):
     """The backward pass of a right-hand side r (n, 9): the value function's linear
     terms p, the feed-forward accelerations kk and the parameters' linear term psi."""
     mp = M.shape[2]
     p[first + 1] = 0.0
     psi[:] = 0.0
+    if rest:
+        n = r.shape[0]
+        for a in range(6):
+            acc = 0.0
+            for i in range(9):
+                acc += T3[i, a] * r[n - 3, i] + T2[i, a] * r[n - 2, i]
+            p[first + 1, a] = acc
     g = np.zeros(9)
     for k in range(first, -1, -1):
         for a in range(3):
@@ -139,7 +165,7 @@ def backward(r, alpha, beta, L, K, M, first, p, kk, psi):
 
 
 @jit
-def forward(alpha, beta, K, M, kk, P, Gam, p, pi, first, dz, y):
+def forward(alpha, beta, K, M, kk, P, Gam, p, pi, first, rest, T3, T2, dz, y):
     """The rows' steps dz from the fixed first state, and the dynamics' multipliers
     y_k = -(gradient of row k+1's value function at x_{k+1})."""
     n = K.shape[0]
@@ -171,6 +197,46 @@ def forward(alpha, beta, K, M, kk, P, Gam, p, pi, first, dz, y):
                 y[k, a] = -acc
             for a in range(6):
                 x[a] = xn[a]
+    if rest:  # rows n-3 and n-2 from x_{n-3}; row n-1 stays 0
+        for m_ in range(2):
+            for i in range(9):
+                acc = 0.0
+                for a in range(6):
+                    acc += (T3[i, a] if m_ == 0 else T2[i, a]) * x[a]
+                dz[n - 3 + m_, i] = acc
+
+
+@jit
+def rest_multipliers(Q, r, C, pi, dz, Winv, y):
+    """The dynamics' multipliers of the last two steps (``terminal = "rest"``): the
+    stationarity of row n-2's variables and of row n-3's accelerations,
+    [E' -F'; B' 0] (y_{n-3}, y_{n-2}) = (-g_{n-2}, g_{n-3, u}), with g = Q z + r + C pi
+    (``Winv``: the inverse of that constant 12x12 matrix)."""
+    n = Q.shape[0]
+    mp = C.shape[2]
+    rhs = np.zeros(12)
+    for m_ in range(2):
+        k = n - 2 - m_
+        for i in range(9):
+            if m_ == 1 and i < 6:
+                continue
+            acc = r[k, i]
+            for j in range(9):
+                acc += Q[k, i, j] * dz[k, j]
+            for q in range(mp):
+                acc += C[k, i, q] * pi[q]
+            if m_ == 0:
+                rhs[i] = -acc
+            else:
+                rhs[9 + i - 6] = acc
+    for a in range(12):
+        acc = 0.0
+        for b in range(12):
+            acc += Winv[a, b] * rhs[b]
+        if a < 6:
+            y[n - 3, a] = acc
+        else:
+            y[n - 2, a - 6] = acc
 
 
 @jit
@@ -273,7 +339,10 @@ def ipm(
     alpha,
     beta,
     first,
-    Gn,
+    rest,
+    T3,
+    T2,
+    Winv,
     t_col,
     free,
     z,
@@ -297,9 +366,9 @@ def ipm(
     n = Q0.shape[0]
     nz = 9 * n
     nv = z.shape[0]
-    mp = Gn.shape[1]
-    mg = h.shape[0]
     peak = t_col >= 0
+    mp = 1 if peak else 0
+    mg = h.shape[0]
     zs = z[:nz].reshape(n, 9)
     m_all = 0
     for i in range(nv):
@@ -349,6 +418,9 @@ def ipm(
     r_g = np.zeros(mg)
     r_d0 = np.zeros(nv)
     sig = np.zeros(nv)
+    iw_lo = np.zeros(nv)
+    iw_up = np.zeros(nv)
+    iw_g = np.zeros(mg)
     s_g = np.zeros(mg)
     rhs = np.zeros((n, 9))
     v_lo = np.zeros(nv)
@@ -421,16 +493,18 @@ def ipm(
         if merit <= 1.0:
             status = 0
             break
+        # (one division per slack per iteration: the rest multiply by its inverse)
         for i in range(nv):
-            sig[i] = (ze_lo[i] / w_lo[i] if has_lo[i] else 0.0) + (
-                ze_up[i] / w_up[i] if has_up[i] else 0.0
-            )
+            iw_lo[i] = 1.0 / w_lo[i] if has_lo[i] else 0.0
+            iw_up[i] = 1.0 / w_up[i] if has_up[i] else 0.0
+            sig[i] = ze_lo[i] * iw_lo[i] + ze_up[i] * iw_up[i]
         for r in range(mg):
-            s_g[r] = ze_g[r] / w_g[r]
+            iw_g[r] = 1.0 / w_g[r]
+            s_g[r] = ze_g[r] * iw_g[r]
         dtt = assemble(Q0, sig[:nz].reshape(n, 9), g, g_row, c, s_g, t_col, Qe, Ce)
         if peak:
             dtt += sig[nz]
-        bad = factor(Qe, Ce, alpha, beta, first, Gn, L, K, M, Pm, Gam, Psi, Hw, Zw)
+        bad = factor(Qe, Ce, alpha, beta, first, rest, T3, T2, L, K, M, Pm, Gam, Psi, Hw, Zw)
         if bad >= 0:
             status = 2
             break
@@ -444,24 +518,26 @@ def ipm(
                 v_up[i] = 0.0
                 if has_lo[i]:
                     rc = w_lo[i] * ze_lo[i] + a_lo[i] - sigma_mu
-                    v_lo[i] = (ze_lo[i] * r_lo[i] - rc) / w_lo[i]
+                    v_lo[i] = (ze_lo[i] * r_lo[i] - rc) * iw_lo[i]
                 if has_up[i]:
                     rc = w_up[i] * ze_up[i] + a_up[i] - sigma_mu
-                    v_up[i] = (ze_up[i] * r_up[i] - rc) / w_up[i]
+                    v_up[i] = (ze_up[i] * r_up[i] - rc) * iw_up[i]
             for r in range(mg):
                 rc = w_g[r] * ze_g[r] + a_g[r] - sigma_mu
-                v_g[r] = (ze_g[r] * r_g[r] - rc) / w_g[r]
+                v_g[r] = (ze_g[r] * r_g[r] - rc) * iw_g[r]
             GT[:, :] = 0.0
             vt = gtv(g, g_row, c, v_g, GT)
             for k in range(n):
                 for j in range(9):
                     i = 9 * k + j
                     rhs[k, j] = r_d0[i] - v_lo[i] + v_up[i] + GT[k, j]
-            backward(rhs, alpha, beta, L, K, M, first, pv, kk, psi)
+            backward(rhs, alpha, beta, L, K, M, first, rest, T3, T2, pv, kk, psi)
             if peak:
                 psi[t_col] += r_d0[nz] - v_lo[nz] + v_up[nz] + vt
             pi = np.linalg.solve(Psi, -psi) if mp > 0 else np.zeros(0)
-            forward(alpha, beta, K, M, kk, Pm, Gam, pv, pi, first, dzs, y_new)
+            forward(alpha, beta, K, M, kk, Pm, Gam, pv, pi, first, rest, T3, T2, dzs, y_new)
+            if rest:
+                rest_multipliers(Qe, rhs, Ce, pi, dzs, Winv, y_new)
             for k in range(n):
                 for j in range(9):
                     dz[9 * k + j] = dzs[k, j]
@@ -475,27 +551,27 @@ def ipm(
                 if has_lo[i]:
                     rc = w_lo[i] * ze_lo[i] + a_lo[i] - sigma_mu
                     dw_lo[i] = -r_lo[i] + dz[i]
-                    dze_lo[i] = (-rc - ze_lo[i] * dw_lo[i]) / w_lo[i]
-                    if dw_lo[i] < 0.0:
-                        a_p = min(a_p, -w_lo[i] / dw_lo[i])
-                    if dze_lo[i] < 0.0:
-                        a_d = min(a_d, -ze_lo[i] / dze_lo[i])
+                    dze_lo[i] = (-rc - ze_lo[i] * dw_lo[i]) * iw_lo[i]
+                    if -dw_lo[i] * a_p > w_lo[i]:
+                        a_p = -w_lo[i] / dw_lo[i]
+                    if -dze_lo[i] * a_d > ze_lo[i]:
+                        a_d = -ze_lo[i] / dze_lo[i]
                 if has_up[i]:
                     rc = w_up[i] * ze_up[i] + a_up[i] - sigma_mu
                     dw_up[i] = -r_up[i] - dz[i]
-                    dze_up[i] = (-rc - ze_up[i] * dw_up[i]) / w_up[i]
-                    if dw_up[i] < 0.0:
-                        a_p = min(a_p, -w_up[i] / dw_up[i])
-                    if dze_up[i] < 0.0:
-                        a_d = min(a_d, -ze_up[i] / dze_up[i])
+                    dze_up[i] = (-rc - ze_up[i] * dw_up[i]) * iw_up[i]
+                    if -dw_up[i] * a_p > w_up[i]:
+                        a_p = -w_up[i] / dw_up[i]
+                    if -dze_up[i] * a_d > ze_up[i]:
+                        a_d = -ze_up[i] / dze_up[i]
             for r in range(mg):
                 rc = w_g[r] * ze_g[r] + a_g[r] - sigma_mu
                 dw_g[r] = -r_g[r] - Gd[r]
-                dze_g[r] = (-rc - ze_g[r] * dw_g[r]) / w_g[r]
-                if dw_g[r] < 0.0:
-                    a_p = min(a_p, -w_g[r] / dw_g[r])
-                if dze_g[r] < 0.0:
-                    a_d = min(a_d, -ze_g[r] / dze_g[r])
+                dze_g[r] = (-rc - ze_g[r] * dw_g[r]) * iw_g[r]
+                if -dw_g[r] * a_p > w_g[r]:
+                    a_p = -w_g[r] / dw_g[r]
+                if -dze_g[r] * a_d > ze_g[r]:
+                    a_d = -ze_g[r] / dze_g[r]
             if phase == 0:
                 gap_aff = 0.0
                 for i in range(nv):
