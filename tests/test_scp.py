@@ -211,6 +211,46 @@ def test_positive_part_of_3x3_blocks_is_the_eigenvalue_clip():
 
 
 @pytest.mark.parametrize("objective", scp.OBJECTIVES)
+@pytest.mark.parametrize("second_order", [False, True])
+def test_subproblem_objective_is_the_model(objective, second_order, short_cfg, short_motion, dyn):
+    """The subproblem's matrices (assembled by the compiled kernel) against the model
+    evaluated directly (model_value: the linearised efforts sample by sample, plus the
+    convex curvature): at three other plans, the QP objective (for ``peak`` with t at
+    the model's largest |tau|) differs from the scaled model by one constant (1e-10 of
+    the normalised objective, its round-off). The effort term's weights, the force term
+    (force_weight 1e-3) and the curvature are all in it."""
+    settings = _settings(short_cfg, objective=objective, force_weight=1e-3)
+    n = short_motion.pose.shape[0]
+    u = 2.0 * np.sin(np.linspace(0, 6, n))[:, None] * np.array([1.0, -0.5, 0.8])
+    plan = scp.integrate_plan(u, SHORT.dt)
+    lin = scp.linearise_path(dyn, short_motion, plan)
+    poly = scp.path_polynomials(dyn, short_motion.pose, short_motion.twist, short_motion.acc)
+    J = scp.plan_objective(settings, short_motion, plan, lin)
+    curv = None
+    if second_order:
+        mult = None
+        if objective == "peak":  # some multipliers of the epigraph rows
+            m = 2 * n - 1
+            mult = np.random.default_rng(1).uniform(-1e-3, 1e-3, (m, 3))
+        curv = scp.curvature(settings, short_motion, poly, lin, plan, mult)
+    prob = scp.build_problem(settings, short_motion, plan, lin, 1.0, curv=curv)
+    rng = np.random.default_rng(4)
+    gaps = []
+    for _ in range(3):
+        new = scp.integrate_plan(u + rng.normal(size=u.shape), SHORT.dt)
+        z = np.concatenate([new.s, new.sd, new.u], axis=1).ravel()
+        model = scp.model_value(settings, short_motion, plan, lin, new, curv)
+        if objective == "peak":
+            smp = scp._samples(settings, short_motion, plan, lin)
+            xn = np.concatenate([new.s, new.sd, new.u], axis=1)[smp.step]
+            tau = smp.c_tau + np.einsum("kij,kj->ki", smp.J_tau, xn)
+            z = np.append(z, float(np.max(np.abs(tau))) / J)
+        qp = 0.5 * float(z @ (prob.P @ z)) + float(prob.q @ z)
+        gaps.append(qp - model / J)
+    assert max(gaps) - min(gaps) <= 1e-10, gaps
+
+
+@pytest.mark.parametrize("objective", scp.OBJECTIVES)
 def test_model_is_exact_at_the_iterate_and_first_order_around_it(
     objective, short_cfg, short_motion, dyn
 ):

@@ -21,6 +21,7 @@ __all__ = [
     "max_step",
     "psd_part_3x3",
     "rest_multipliers",
+    "weighted_normal_rows",
 ]
 
 jit = numba.njit(cache=True)
@@ -661,3 +662,24 @@ def psd_part_3x3(blocks, out):
                     if lam > 0.0:
                         acc += V[i, k] * lam * V[j, k]
                 out[b, i, j] = acc
+
+
+@jit
+def weighted_normal_rows(J, r, w, step, H, g):
+    """H[step_j] += w_j J_j' J_j and g[step_j] += w_j J_j' r_j over the samples j
+    (J: (M, 3, 9), r: (M, 3), w: (M,)): the Gauss-Newton blocks of weighted sums of
+    squares ``w_j ||r_j + J_j x||^2 / 2`` per row (the SCP's subproblem objective)."""
+    for m_ in range(J.shape[0]):
+        k = step[m_]
+        wm = w[m_]
+        if wm == 0.0:
+            continue
+        for a in range(3):
+            ra = wm * r[m_, a]
+            for i in range(9):
+                ja = wm * J[m_, a, i]
+                if ja == 0.0:
+                    continue
+                g[k, i] += ra * J[m_, a, i]
+                for j in range(9):
+                    H[k, i, j] += ja * J[m_, a, j]

@@ -882,6 +882,9 @@ def build_problem(
         objective at ``plan`` (:func:`problem_scale`), so that the subproblem is
         normalised whatever the path's length and torque scale.
     """
+    from ..signals import interrupts_deferred
+    from ._compiled import weighted_normal_rows
+
     n = plan.s.shape[0]
     peak = settings.objective == "peak"
     if layout is None:
@@ -894,16 +897,27 @@ def build_problem(
     # summed into the rows' blocks
     J, D = smp.J_tau, smp.J_f
     live = slice(0, 2 * n - 1)  # the samples with a weight in the sums
-    Jl, wl = J[live], smp.weight[live]
-    # (matmul: 0.45 against einsum's 0.77 ms on the paper run's 1,357 samples)
-    H_s = (w_tau * wl)[:, None, None] * np.matmul(Jl.transpose(0, 2, 1), Jl)
-    g_s = (w_tau * wl)[:, None] * np.einsum("kai,ka->ki", Jl, smp.c_tau[live] - target[live])
-    if w_f:
-        Dl = D[live]
-        H_s = H_s + (w_f * wl)[:, None, None] * np.matmul(Dl.transpose(0, 2, 1), Dl)
-        g_s = g_s + (w_f * wl)[:, None] * np.einsum("kai,ka->ki", Dl, smp.c_f[live])
-    H = _sum_into_rows(H_s, smp.step[live], n)
-    g = _sum_into_rows(g_s, smp.step[live], n)
+    wl, steps = smp.weight[live], np.ascontiguousarray(smp.step[live])
+    H, g = np.zeros((n, 9, 9)), np.zeros((n, 9))
+    # (compiled: 0.2 against 1.4 ms in NumPy for the paper run's 1,357 samples)
+    with interrupts_deferred():
+        weighted_normal_rows(
+            np.ascontiguousarray(J[live]),
+            np.ascontiguousarray(smp.c_tau[live] - target[live]),
+            w_tau * wl,
+            steps,
+            H,
+            g,
+        )
+        if w_f:
+            weighted_normal_rows(
+                np.ascontiguousarray(D[live]),
+                np.ascontiguousarray(smp.c_f[live]),
+                w_f * wl,
+                steps,
+                H,
+                g,
+            )
     # d tau / d sdd is diagonal (b): eps relative to its scale makes the u-block definite
     # even where a b_k vanishes, without moving the optimum (module docstring)
     j3 = np.arange(3)
