@@ -13,6 +13,7 @@ __all__ = [
     "assemble",
     "backward",
     "block_matvec",
+    "curvature_rows",
     "factor",
     "forward",
     "gtv",
@@ -683,3 +684,23 @@ def weighted_normal_rows(J, r, w, step, H, g):
                 g[k, i] += ra * J[m_, a, i]
                 for j in range(9):
                     H[k, i, j] += ja * J[m_, a, j]
+
+
+@jit
+def curvature_rows(hss, hsd, offset, step, out):
+    """out[step_j, i] += M_j' [[hss_ji, hsd_ji], [hsd_ji, 0]] M_j per sample j and
+    slider i, M_j = [[1, o, o^2/2], [0, 1, o]] (o = offset_j): a sample's curvature in
+    its own (s, sd) as a block in its row's (s, sd, u) (out: (n, 3, 3, 3))."""
+    for m_ in range(hss.shape[0]):
+        k = step[m_]
+        o = offset[m_]
+        m0 = (1.0, o, 0.5 * o * o)
+        m1 = (0.0, 1.0, o)
+        for i in range(3):
+            a = hss[m_, i]
+            b = hsd[m_, i]
+            if a == 0.0 and b == 0.0:
+                continue
+            for p in range(3):
+                for q in range(3):
+                    out[k, i, p, q] += a * m0[p] * m0[q] + b * (m0[p] * m1[q] + m1[p] * m0[q])

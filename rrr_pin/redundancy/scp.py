@@ -821,16 +821,20 @@ def curvature(
     H = stacked.curvature(weights)  # (M, 3, 2, 2) in each sample's (s_j, sd_j)
     hss, hsd = H[..., 0, 0], H[..., 0, 1]  # (its (sd, sd) entry is 0)
     # through s = s_k + o sd_k + o^2/2 u_k, sd = sd_k + o u_k: M^T H M, M = [[1, o, o^2/2],
-    # [0, 1, o]], in the row's (s_j, sd_j, u_j)
-    o = smp.offset[:, None]
-    m0 = np.stack([np.ones_like(o), o, 0.5 * o * o], axis=-1)  # (M, 1, 3)
-    m1 = np.stack([np.zeros_like(o), np.ones_like(o), o], axis=-1)
-    m0, m1 = np.broadcast_to(m0, hss.shape + (3,)), np.broadcast_to(m1, hss.shape + (3,))
-    blocks = hss[..., None, None] * m0[..., :, None] * m0[..., None, :] + hsd[..., None, None] * (
-        m0[..., :, None] * m1[..., None, :] + m1[..., :, None] * m0[..., None, :]
-    )  # (M, 3, 3, 3)
-    flat = blocks.reshape(blocks.shape[0], -1)
-    exact = _sum_into_rows(flat, smp.step, n).reshape(n, 3, 3, 3)
+    # [0, 1, o]], in the row's (s_j, sd_j, u_j), summed into the rows (compiled: 0.1
+    # against 0.9 ms in NumPy on the paper run)
+    from ..signals import interrupts_deferred
+    from ._compiled import curvature_rows
+
+    exact = np.zeros((n, 3, 3, 3))
+    with interrupts_deferred():
+        curvature_rows(
+            np.ascontiguousarray(hss),
+            np.ascontiguousarray(hsd),
+            np.ascontiguousarray(smp.offset, dtype=float),
+            np.ascontiguousarray(smp.step),
+            exact,
+        )
     return Curvature(exact, positive_part(exact))
 
 
@@ -842,17 +846,6 @@ def sample_polynomials(poly: PathPolynomials, motion: PlatformMotion) -> PathPol
     if motion.extra is not None and motion.extra.step.size:
         parts.append(motion.extra.poly)
     return PathPolynomials(*(np.concatenate(arrays) for arrays in zip(*parts, strict=True)))
-
-
-def _sum_into_rows(values: np.ndarray, step: np.ndarray, n: int) -> np.ndarray:
-    """(n, ...) sums of the samples' ``values`` (M, ...) over the samples of each row,
-    for samples in :func:`_samples`' order (the rows, the values before rows 1..n-1,
-    then the extra ones)."""
-    out = values[:n].copy()
-    out[: n - 1] += values[n : 2 * n - 1]
-    if values.shape[0] > 2 * n - 1:
-        np.add.at(out, step[2 * n - 1 :], values[2 * n - 1 :])
-    return out
 
 
 def build_problem(
