@@ -166,3 +166,32 @@ def test_rest_maps_reach_rest_in_two_steps(dt):
     assert_allclose(z3[:6], x, atol=0)
     assert_allclose(z2[:6], F @ z3, atol=1e-12 / dt**2)
     assert_allclose(F @ z2, 0.0, atol=1e-12 / dt**2)
+
+
+def test_rows_not_in_pairs(dyn, motion):
+    """The epigraph rows come in pairs (g, -g) and are assembled once per pair; a
+    problem whose rows are not (one side of one torque dropped) goes through the
+    row-by-row assembly and still equals Clarabel's optimum (OBJECTIVE_TOL)."""
+    prob, z0 = _subproblem(dyn, motion, "peak", "rest", 1)
+    keep = np.arange(prob.G.shape[0]) != 7
+    st = prob.stages
+    assert riccati._paired(st)
+    sub = scp.StagedProblem(
+        prob.P,
+        prob.q,
+        sp.csc_matrix(prob.G)[keep],
+        prob.h[keep],
+        prob.A,
+        prob.b,
+        prob.lb,
+        prob.ub,
+        stages=st._replace(g=st.g[keep], g_row=st.g_row[keep], c=st.c[keep], h=st.h[keep]),
+    )
+    assert not riccati._paired(sub.stages)
+    r = riccati.solve(sub, z0=z0)
+    check = scp.verify_solution(
+        sub, scp.SubproblemSolution(r.z, r.converged, r.y, r.z_ineq, r.z_box), z0
+    )
+    assert r.converged and check.ok, check.message
+    ref = qpsolvers.solve_problem(sub, solver="clarabel", **scp.SOLVER_OPTIONS["clarabel"])
+    assert _objective(sub, r.z) == pytest.approx(_objective(sub, ref.x), abs=OBJECTIVE_TOL)

@@ -265,9 +265,12 @@ def gtv(g, g_row, c, v, out):
 
 
 @jit
-def assemble(Q0, sig, g, g_row, c, sig_g, t_col, Q, C):
+def assemble(Q0, sig, g, g_row, c, sig_g, t_col, paired, Q, C):
     """Q = Q0 + diag(sig) + sum_r sig_g_r g_r g_r' per row, C[k, :, t_col] = sum_r
-    sig_g_r c_r g_r (t's coupling); returns the t-t term sum_r sig_g_r c_r^2."""
+    sig_g_r c_r g_r (t's coupling); returns the t-t term sum_r sig_g_r c_r^2.
+    ``paired``: rows 2c and 2c + 1 are g and -g with one c (the epigraph's two sides of
+    one torque), summed as one rank-1 term. The rank-1 terms fill the upper triangles,
+    mirrored at the end."""
     n = Q0.shape[0]
     Q[:, :, :] = Q0
     C[:, :, :] = 0.0
@@ -275,19 +278,31 @@ def assemble(Q0, sig, g, g_row, c, sig_g, t_col, Q, C):
         for i in range(9):
             Q[k, i, i] += sig[k, i]
     dtt = 0.0
-    for r in range(g.shape[0]):
+    step = 2 if paired else 1
+    touched = np.zeros(n, np.bool_)
+    for r in range(0, g.shape[0], step):
         k = g_row[r]
-        s = sig_g[r]
+        touched[k] = True
+        if paired:
+            s = sig_g[r] + sig_g[r + 1]
+            sc = c[r] * (sig_g[r] - sig_g[r + 1])  # (g_{r+1} = -g_r)
+        else:
+            s = sig_g[r]
+            sc = s * c[r]
         for i in range(9):
             gi = s * g[r, i]
             if gi != 0.0:
-                for j in range(9):
+                for j in range(i, 9):
                     Q[k, i, j] += gi * g[r, j]
         if t_col >= 0:
-            sc = s * c[r]
             for i in range(9):
                 C[k, i, t_col] += sc * g[r, i]
-            dtt += sc * c[r]
+            dtt += s * c[r] * c[r]
+    for k in range(n):
+        if touched[k]:
+            for i in range(9):
+                for j in range(i):
+                    Q[k, i, j] = Q[k, j, i]
     return dtt
 
 
@@ -346,6 +361,7 @@ def ipm(
     T2,
     Winv,
     t_col,
+    paired,
     free,
     z,
     max_iter,
@@ -503,7 +519,7 @@ def ipm(
         for r in range(mg):
             iw_g[r] = 1.0 / w_g[r]
             s_g[r] = ze_g[r] * iw_g[r]
-        dtt = assemble(Q0, sig[:nz].reshape(n, 9), g, g_row, c, s_g, t_col, Qe, Ce)
+        dtt = assemble(Q0, sig[:nz].reshape(n, 9), g, g_row, c, s_g, t_col, paired, Qe, Ce)
         if peak:
             dtt += sig[nz]
         bad = factor(Qe, Ce, alpha, beta, first, rest, T3, T2, L, K, M, Pm, Gam, Psi, Hw, Zw)

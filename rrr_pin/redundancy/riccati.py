@@ -321,6 +321,7 @@ def solve(
             T2,
             Winv,
             0 if peak else -1,
+            _paired(st),
             free_full,
             z,
             settings.max_iter,
@@ -344,6 +345,18 @@ def solve(
     if not np.all(np.isfinite(z)):
         raise SolverError("riccati: no finite solution", problem=problem, solver="riccati")
     return _result(problem, st, z, y, ze_lo, ze_up, ze_g, status == 0, int(it))
+
+
+def _paired(st: StageProblem) -> bool:
+    """Whether the rows come in pairs g, -g with one c and one row (the epigraph's two
+    sides of each torque, as the SCP writes them): then assembled once per pair."""
+    g, c, k = st.g, st.c, st.g_row
+    return bool(
+        g.shape[0] % 2 == 0
+        and np.array_equal(g[1::2], -g[0::2])
+        and np.array_equal(c[1::2], c[0::2])
+        and np.array_equal(k[1::2], k[0::2])
+    )
 
 
 @functools.lru_cache(maxsize=8)
