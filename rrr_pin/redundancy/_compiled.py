@@ -21,7 +21,6 @@ __all__ = [
     "ipm",
     "max_step",
     "psd_part_3x3",
-    "rest_multipliers",
     "weighted_normal_rows",
 ]
 
@@ -29,35 +28,17 @@ jit = numba.njit(cache=True)
 
 
 @jit
-def factor(Q, C, alpha, beta, first, rest, T3, T2, L, K, M, P, Gam, Psi, H, Z):
+def factor(Q, C, alpha, beta, first, Gn, L, K, M, P, Gam, Psi, H, Z):
     """Backward Riccati pass over rows first..0 of the matrices (module docstring):
     per row the Cholesky factor L of the accelerations' block, the gains K (state)
     and M (parameters), the value function's P and Gam, and the parameters' block
     Psi of row 0 (without the t-t term). The dynamics F = [alpha_c I; beta_c I] per
     column block c of (s, sd, u). Returns -1, or the row whose block is not
     positive definite."""
-    mp = C.shape[2]
+    mp = Gn.shape[1]
     P[first + 1] = 0.0
-    Gam[first + 1] = 0.0
+    Gam[first + 1] = Gn
     Psi[:, :] = 0.0
-    if rest:
-        # rows n-3 and n-2 are functions of x_{n-3} (z = T x, see riccati.solve): their
-        # value function is the substituted stage costs
-        n = Q.shape[0]
-        for a in range(6):
-            for b in range(6):
-                acc = 0.0
-                for i in range(9):
-                    ti3 = T3[i, a]
-                    ti2 = T2[i, a]
-                    for j in range(9):
-                        acc += ti3 * Q[n - 3, i, j] * T3[j, b] + ti2 * Q[n - 2, i, j] * T2[j, b]
-                P[first + 1, a, b] = acc
-            for p in range(mp):
-                acc = 0.0
-                for i in range(9):
-                    acc += T3[i, a] * C[n - 3, i, p] + T2[i, a] * C[n - 2, i, p]
-                Gam[first + 1, a, p] = acc
     for k in range(first, -1, -1):
         Pp = P[k + 1]
         Gp = Gam[k + 1]
@@ -132,19 +113,12 @@ def factor(Q, C, alpha, beta, first, rest, T3, T2, L, K, M, P, Gam, Psi, H, Z):
 
 
 @jit
-def backward(r, alpha, beta, L, K, M, first, rest, T3, T2, p, kk, psi):
+def backward(r, alpha, beta, L, K, M, first, p, kk, psi):
     """The backward pass of a right-hand side r (n, 9): the value function's linear
     terms p, the feed-forward accelerations kk and the parameters' linear term psi."""
     mp = M.shape[2]
     p[first + 1] = 0.0
     psi[:] = 0.0
-    if rest:
-        n = r.shape[0]
-        for a in range(6):
-            acc = 0.0
-            for i in range(9):
-                acc += T3[i, a] * r[n - 3, i] + T2[i, a] * r[n - 2, i]
-            p[first + 1, a] = acc
     g = np.zeros(9)
     for k in range(first, -1, -1):
         for a in range(3):
@@ -167,7 +141,7 @@ def backward(r, alpha, beta, L, K, M, first, rest, T3, T2, p, kk, psi):
 
 
 @jit
-def forward(alpha, beta, K, M, kk, P, Gam, p, pi, first, rest, T3, T2, dz, y):
+def forward(alpha, beta, K, M, kk, P, Gam, p, pi, first, dz, y):
     """The rows' steps dz from the fixed first state, and the dynamics' multipliers
     y_k = -(gradient of row k+1's value function at x_{k+1})."""
     n = K.shape[0]
@@ -199,46 +173,6 @@ def forward(alpha, beta, K, M, kk, P, Gam, p, pi, first, rest, T3, T2, dz, y):
                 y[k, a] = -acc
             for a in range(6):
                 x[a] = xn[a]
-    if rest:  # rows n-3 and n-2 from x_{n-3}; row n-1 stays 0
-        for m_ in range(2):
-            for i in range(9):
-                acc = 0.0
-                for a in range(6):
-                    acc += (T3[i, a] if m_ == 0 else T2[i, a]) * x[a]
-                dz[n - 3 + m_, i] = acc
-
-
-@jit
-def rest_multipliers(Q, r, C, pi, dz, Winv, y):
-    """The dynamics' multipliers of the last two steps (``terminal = "rest"``): the
-    stationarity of row n-2's variables and of row n-3's accelerations,
-    [E' -F'; B' 0] (y_{n-3}, y_{n-2}) = (-g_{n-2}, g_{n-3, u}), with g = Q z + r + C pi
-    (``Winv``: the inverse of that constant 12x12 matrix)."""
-    n = Q.shape[0]
-    mp = C.shape[2]
-    rhs = np.zeros(12)
-    for m_ in range(2):
-        k = n - 2 - m_
-        for i in range(9):
-            if m_ == 1 and i < 6:
-                continue
-            acc = r[k, i]
-            for j in range(9):
-                acc += Q[k, i, j] * dz[k, j]
-            for q in range(mp):
-                acc += C[k, i, q] * pi[q]
-            if m_ == 0:
-                rhs[i] = -acc
-            else:
-                rhs[9 + i - 6] = acc
-    for a in range(12):
-        acc = 0.0
-        for b in range(12):
-            acc += Winv[a, b] * rhs[b]
-        if a < 6:
-            y[n - 3, a] = acc
-        else:
-            y[n - 2, a - 6] = acc
 
 
 @jit
@@ -356,10 +290,7 @@ def ipm(
     alpha,
     beta,
     first,
-    rest,
-    T3,
-    T2,
-    Winv,
+    Gn,
     t_col,
     paired,
     free,
@@ -385,7 +316,7 @@ def ipm(
     nz = 9 * n
     nv = z.shape[0]
     peak = t_col >= 0
-    mp = 1 if peak else 0
+    mp = Gn.shape[1]
     mg = h.shape[0]
     zs = z[:nz].reshape(n, 9)
     m_all = 0
@@ -522,7 +453,7 @@ def ipm(
         dtt = assemble(Q0, sig[:nz].reshape(n, 9), g, g_row, c, s_g, t_col, paired, Qe, Ce)
         if peak:
             dtt += sig[nz]
-        bad = factor(Qe, Ce, alpha, beta, first, rest, T3, T2, L, K, M, Pm, Gam, Psi, Hw, Zw)
+        bad = factor(Qe, Ce, alpha, beta, first, Gn, L, K, M, Pm, Gam, Psi, Hw, Zw)
         if bad >= 0:
             status = 2
             break
@@ -549,13 +480,11 @@ def ipm(
                 for j in range(9):
                     i = 9 * k + j
                     rhs[k, j] = r_d0[i] - v_lo[i] + v_up[i] + GT[k, j]
-            backward(rhs, alpha, beta, L, K, M, first, rest, T3, T2, pv, kk, psi)
+            backward(rhs, alpha, beta, L, K, M, first, pv, kk, psi)
             if peak:
                 psi[t_col] += r_d0[nz] - v_lo[nz] + v_up[nz] + vt
             pi = np.linalg.solve(Psi, -psi) if mp > 0 else np.zeros(0)
-            forward(alpha, beta, K, M, kk, Pm, Gam, pv, pi, first, rest, T3, T2, dzs, y_new)
-            if rest:
-                rest_multipliers(Qe, rhs, Ce, pi, dzs, Winv, y_new)
+            forward(alpha, beta, K, M, kk, Pm, Gam, pv, pi, first, dzs, y_new)
             for k in range(n):
                 for j in range(9):
                     dz[9 * k + j] = dzs[k, j]
