@@ -153,6 +153,43 @@ def test_default_solver_is_riccati():
     assert scp.GlobalSettings().solver == "riccati"
 
 
+@pytest.mark.parametrize("dt", [0.001, 0.005, 0.05])
+def test_rest_maps_reach_rest_in_two_steps(dt):
+    """The end at rest as maps of x_{n-3}: from any state, row n-3 = T3 x and row
+    n-2 = T2 x follow the exact integration (row n-2's state is F applied to row n-3)
+    and reach x_{n-1} = 0, with the last row's acceleration 0 (to round-off relative
+    to the entries' scale, 1/dt^2)."""
+    T3, T2, _ = riccati._rest_maps(dt)
+    F = riccati.dynamics_matrix(dt)
+    x = np.random.default_rng(3).normal(size=(6, 20))
+    z3, z2 = T3 @ x, T2 @ x
+    assert_allclose(z3[:6], x, atol=0)
+    assert_allclose(z2[:6], F @ z3, atol=1e-12 / dt**2)
+    assert_allclose(F @ z2, 0.0, atol=1e-12 / dt**2)
+
+
+def test_both_forms_of_the_end_at_rest_agree(dyn, motion, monkeypatch):
+    """The eliminated end at rest (default) and the carried multipliers (its fallback,
+    forced here by making the eliminated form report no convergence) give the same
+    optimum (OBJECTIVE_TOL) and both pass the checks."""
+    prob, z0 = _subproblem(dyn, motion, "peak", "rest", 2)
+    a = riccati.solve(prob, z0=z0)
+    calls = []
+    real = riccati._result
+
+    def unconverged_when_eliminated(problem, st, z, y, lo, up, g, converged, it):
+        calls.append(converged)
+        return real(problem, st, z, y, lo, up, g, converged and len(calls) > 1, it)
+
+    monkeypatch.setattr(riccati, "_result", unconverged_when_eliminated)
+    b = riccati.solve(prob, z0=z0)
+    assert len(calls) == 2  # the eliminated form, then the carried multipliers
+    for r in (a, b):
+        sol = scp.SubproblemSolution(r.z, r.converged, r.y, r.z_ineq, r.z_box)
+        assert r.converged and scp.verify_solution(prob, sol, z0).ok
+    assert _objective(prob, a.z) == pytest.approx(_objective(prob, b.z), abs=OBJECTIVE_TOL)
+
+
 def test_rows_not_in_pairs(dyn, motion):
     """The epigraph rows come in pairs (g, -g) and are assembled once per pair; a
     problem whose rows are not (one side of one torque dropped) goes through the

@@ -900,6 +900,7 @@ def test_long_paths_tracking_converge_and_solvers_agree(speed, long_motions, dyn
         for it in res.iterations:
             if it.predicted is not None:
                 assert it.predicted >= 0.0  # a verified step never predicts an increase
+            assert it.solver == solver  # solved by the solver under test, no fallback
         out[solver] = res.objective
     assert out["riccati"] == pytest.approx(out["clarabel"], rel=1e-4)
 
@@ -919,6 +920,11 @@ def test_long_path_peak_below_the_held_mass_plan(long_motions, dyn):
         assert res.objective < res.held_objective and not res.worse_than_held
         held = scp.path_polynomials(dyn, motion.pose, motion.twist, motion.acc).tau0
         assert np.abs(res.lin.tau).max() < np.abs(held).max()
+        # solved by the solver under test on every iteration (a structured solve that
+        # failed its checks would pass to Clarabel and hide here otherwise)
+        assert all(it.solver == solver for it in res.iterations), [
+            it.solver for it in res.iterations
+        ]
         out[solver] = res.objective
     assert out["riccati"] == pytest.approx(out["clarabel"], rel=1e-4)
 

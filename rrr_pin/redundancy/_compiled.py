@@ -21,6 +21,7 @@ __all__ = [
     "ipm",
     "max_step",
     "psd_part_3x3",
+    "rest_multipliers",
     "weighted_normal_rows",
 ]
 
@@ -28,7 +29,7 @@ jit = numba.njit(cache=True)
 
 
 @jit
-def factor(Q, C, alpha, beta, first, Gn, L, K, M, P, Gam, Psi, H, Z):
+def factor(Q, C, alpha, beta, first, Gn, elim, T3, T2, L, K, M, P, Gam, Psi, H, Z):
     """Backward Riccati pass over rows first..0 of the matrices (module docstring):
     per row the Cholesky factor L of the accelerations' block, the gains K (state)
     and M (parameters), the value function's P and Gam, and the parameters' block
@@ -39,6 +40,24 @@ def factor(Q, C, alpha, beta, first, Gn, L, K, M, P, Gam, Psi, H, Z):
     P[first + 1] = 0.0
     Gam[first + 1] = Gn
     Psi[:, :] = 0.0
+    if elim:
+        # the end at rest eliminated: rows n-3 and n-2 are z = T x_{n-3} (see
+        # riccati._rest_maps), their value function the substituted stage costs
+        n = Q.shape[0]
+        for a in range(6):
+            for b in range(6):
+                acc = 0.0
+                for i in range(9):
+                    ti3 = T3[i, a]
+                    ti2 = T2[i, a]
+                    for j in range(9):
+                        acc += ti3 * Q[n - 3, i, j] * T3[j, b] + ti2 * Q[n - 2, i, j] * T2[j, b]
+                P[first + 1, a, b] = acc
+            for p in range(mp):
+                acc = 0.0
+                for i in range(9):
+                    acc += T3[i, a] * C[n - 3, i, p] + T2[i, a] * C[n - 2, i, p]
+                Gam[first + 1, a, p] = acc
     for k in range(first, -1, -1):
         Pp = P[k + 1]
         Gp = Gam[k + 1]
@@ -113,12 +132,19 @@ def factor(Q, C, alpha, beta, first, Gn, L, K, M, P, Gam, Psi, H, Z):
 
 
 @jit
-def backward(r, alpha, beta, L, K, M, first, p, kk, psi):
+def backward(r, alpha, beta, L, K, M, first, elim, T3, T2, p, kk, psi):
     """The backward pass of a right-hand side r (n, 9): the value function's linear
     terms p, the feed-forward accelerations kk and the parameters' linear term psi."""
     mp = M.shape[2]
     p[first + 1] = 0.0
     psi[:] = 0.0
+    if elim:
+        n = r.shape[0]
+        for a in range(6):
+            acc = 0.0
+            for i in range(9):
+                acc += T3[i, a] * r[n - 3, i] + T2[i, a] * r[n - 2, i]
+            p[first + 1, a] = acc
     g = np.zeros(9)
     for k in range(first, -1, -1):
         for a in range(3):
@@ -141,7 +167,7 @@ def backward(r, alpha, beta, L, K, M, first, p, kk, psi):
 
 
 @jit
-def forward(alpha, beta, K, M, kk, P, Gam, p, pi, first, dz, y):
+def forward(alpha, beta, K, M, kk, P, Gam, p, pi, first, elim, T3, T2, dz, y):
     """The rows' steps dz from the fixed first state, and the dynamics' multipliers
     y_k = -(gradient of row k+1's value function at x_{k+1})."""
     n = K.shape[0]
@@ -173,6 +199,46 @@ def forward(alpha, beta, K, M, kk, P, Gam, p, pi, first, dz, y):
                 y[k, a] = -acc
             for a in range(6):
                 x[a] = xn[a]
+    if elim:  # rows n-3 and n-2 from x_{n-3}; row n-1 stays 0
+        for m_ in range(2):
+            for i in range(9):
+                acc = 0.0
+                for a in range(6):
+                    acc += (T3[i, a] if m_ == 0 else T2[i, a]) * x[a]
+                dz[n - 3 + m_, i] = acc
+
+
+@jit
+def rest_multipliers(Q, r, C, pi, dz, Winv, y):
+    """The dynamics' multipliers of the last two steps with the end at rest eliminated:
+    the stationarity of row n-2's variables and of row n-3's accelerations,
+    [E' -F'; B' 0] (y_{n-3}, y_{n-2}) = (-g_{n-2}, g_{n-3, u}), with g = Q z + r + C pi
+    (``Winv``: the inverse of that constant 12x12 matrix)."""
+    n = Q.shape[0]
+    mp = C.shape[2]
+    rhs = np.zeros(12)
+    for m_ in range(2):
+        k = n - 2 - m_
+        for i in range(9):
+            if m_ == 1 and i < 6:
+                continue
+            acc = r[k, i]
+            for j in range(9):
+                acc += Q[k, i, j] * dz[k, j]
+            for q in range(mp):
+                acc += C[k, i, q] * pi[q]
+            if m_ == 0:
+                rhs[i] = -acc
+            else:
+                rhs[9 + i - 6] = acc
+    for a in range(12):
+        acc = 0.0
+        for b in range(12):
+            acc += Winv[a, b] * rhs[b]
+        if a < 6:
+            y[n - 3, a] = acc
+        else:
+            y[n - 2, a - 6] = acc
 
 
 @jit
@@ -291,6 +357,10 @@ def ipm(
     beta,
     first,
     Gn,
+    elim,
+    T3,
+    T2,
+    Winv,
     t_col,
     paired,
     free,
@@ -453,7 +523,7 @@ def ipm(
         dtt = assemble(Q0, sig[:nz].reshape(n, 9), g, g_row, c, s_g, t_col, paired, Qe, Ce)
         if peak:
             dtt += sig[nz]
-        bad = factor(Qe, Ce, alpha, beta, first, Gn, L, K, M, Pm, Gam, Psi, Hw, Zw)
+        bad = factor(Qe, Ce, alpha, beta, first, Gn, elim, T3, T2, L, K, M, Pm, Gam, Psi, Hw, Zw)
         if bad >= 0:
             status = 2
             break
@@ -480,11 +550,13 @@ def ipm(
                 for j in range(9):
                     i = 9 * k + j
                     rhs[k, j] = r_d0[i] - v_lo[i] + v_up[i] + GT[k, j]
-            backward(rhs, alpha, beta, L, K, M, first, pv, kk, psi)
+            backward(rhs, alpha, beta, L, K, M, first, elim, T3, T2, pv, kk, psi)
             if peak:
                 psi[t_col] += r_d0[nz] - v_lo[nz] + v_up[nz] + vt
             pi = np.linalg.solve(Psi, -psi) if mp > 0 else np.zeros(0)
-            forward(alpha, beta, K, M, kk, Pm, Gam, pv, pi, first, dzs, y_new)
+            forward(alpha, beta, K, M, kk, Pm, Gam, pv, pi, first, elim, T3, T2, dzs, y_new)
+            if elim:
+                rest_multipliers(Qe, rhs, Ce, pi, dzs, Winv, y_new)
             for k in range(n):
                 for j in range(9):
                     dz[9 * k + j] = dzs[k, j]

@@ -12,13 +12,16 @@ one row's variables.
 A general sparse solver factorises the whole KKT matrix each iteration; this one uses a
 primal-dual interior-point method (Mehrotra's predictor-corrector) whose Newton systems
 are solved by a Riccati recursion: one backward pass of 3x3 Cholesky factorisations and
-6x6 updates per row, O(n) work and memory. The scalar ``t`` and the 6 multipliers of
-the end condition are carried through the recursion as parameters (the value function
-of row k is quadratic in the row's state and affine in them), so the recursion ends in
-one small system for them at the first row. (Eliminating the end condition instead,
-the last three rows' accelerations as functions of x_{n-3}, made each iteration a
-third cheaper on the paper run but lost definiteness to round-off on the 8,696-row
-peak path after 11 iterations, before convergence: not kept.)
+6x6 updates per row, O(n) work and memory. The scalar ``t`` is carried through the
+recursion as a parameter (the value function of row k is quadratic in the row's state
+and affine in t), so the recursion ends in one small system for it at the first row.
+The end at rest is eliminated: it fixes the last three rows' accelerations as functions
+of x_{n-3} (:func:`_rest_maps`), so the recursion starts at row n-4 (0.43 against 0.65
+ms per iteration on the paper run). Where that form does not converge (it lost
+definiteness to round-off after 11 iterations on the 8,696-row peak path's first
+subproblem), the subproblem is solved again with the end condition's 6 multipliers
+carried as parameters instead, which keeps definiteness longer (passes the checks from
+iteration 14 there).
 
 The kernels are compiled by numba (cached on disk after the first run). The solver reads
 the subproblem from the ``qpsolvers.Problem`` the SCP builds, checks that it has this
@@ -30,7 +33,7 @@ solver's.
 from __future__ import annotations
 
 import functools
-from typing import NamedTuple, Optional
+from typing import NamedTuple, Optional, Tuple
 
 import numpy as np
 import qpsolvers
@@ -279,10 +282,6 @@ def solve(
             f"the riccati solver needs numba ({e}): pip install numba", solver="riccati"
         ) from e
     peak = st.peak
-    mp = (1 if peak else 0) + (6 if rest else 0)
-    Gn = np.zeros((6, mp))
-    if rest:  # the end condition's multipliers: the last free row's value function is nu' x
-        Gn[:, mp - 6 :] = np.eye(6)
     free = np.ones((n, 9), bool)
     free[0, :6] = False
     if rest:
@@ -295,50 +294,76 @@ def solve(
     if not (np.any(has_lo) or np.any(has_up) or st.h.shape[0]):
         raise SolverError("riccati: a subproblem without inequalities", problem=problem)
     q = np.append(st.q.ravel(), st.q_t) if peak else st.q.ravel()
-    z = np.zeros(q.shape[0]) if z0 is None else np.array(z0, float)
-    if z.shape != q.shape:
+    start = np.zeros(q.shape[0]) if z0 is None else np.array(z0, float)
+    if start.shape != q.shape:
         raise SolverError("riccati: the start point has the wrong size", problem=problem)
-    with interrupts_deferred():  # (see rrr_pin.signals)
-        it, status, y, ze_lo, ze_up, ze_g = ipm(
-            st.Q,
-            q,
-            np.where(has_lo, lb, 0.0),
-            np.where(has_up, ub, 0.0),
-            has_lo,
-            has_up,
-            st.g,
-            st.g_row,
-            st.c,
-            st.h,
-            np.array([1.0, dt, 0.5 * dt * dt]),
-            np.array([0.0, 1.0, dt]),
-            n - 2 if rest else n - 1,
-            Gn,
-            0 if peak else -1,
-            _paired(st),
-            free_full,
-            z,
-            settings.max_iter,
-            settings.eps_primal,
-            settings.eps_dual,
-            settings.eps_gap,
-            settings.step_fraction,
-            settings.start_floor,
-            settings.start_multiplier,
-        )
-    if status == 2 and it <= 1:
-        raise SolverError(
-            "riccati: the first Newton system is not positive definite",
-            problem=problem,
-            solver="riccati",
-        )
-    # status 2 later: the Newton systems lost definiteness to round-off near the solution
-    # (the bounds' weights span ~1e20 there); the last iterate is returned unconverged
-    # and stands or falls by the caller's verification (measured on the 8,696-row peak
-    # path: it passes from iteration 20 on, the factorisation failed at 24)
-    if not np.all(np.isfinite(z)):
-        raise SolverError("riccati: no finite solution", problem=problem, solver="riccati")
-    return _result(problem, st, z, y, ze_lo, ze_up, ze_g, status == 0, int(it))
+    paired = _paired(st)
+
+    def run(elim: bool) -> IpmResult:
+        # the end at rest eliminated (elim) or its 6 multipliers carried as parameters
+        mp = (1 if peak else 0) + (6 if rest and not elim else 0)
+        Gn = np.zeros((6, mp))
+        if rest and not elim:  # the last free row's value function is nu' x
+            Gn[:, mp - 6 :] = np.eye(6)
+        T3, T2, Winv = _rest_maps(dt) if elim else (np.zeros((9, 6)),) * 2 + (np.zeros((12, 12)),)
+        z = start.copy()
+        with interrupts_deferred():  # (see rrr_pin.signals)
+            it, status, y, ze_lo, ze_up, ze_g = ipm(
+                st.Q,
+                q,
+                np.where(has_lo, lb, 0.0),
+                np.where(has_up, ub, 0.0),
+                has_lo,
+                has_up,
+                st.g,
+                st.g_row,
+                st.c,
+                st.h,
+                np.array([1.0, dt, 0.5 * dt * dt]),
+                np.array([0.0, 1.0, dt]),
+                (n - 4 if elim else n - 2) if rest else n - 1,
+                Gn,
+                elim,
+                T3,
+                T2,
+                Winv,
+                0 if peak else -1,
+                paired,
+                free_full,
+                z,
+                settings.max_iter,
+                settings.eps_primal,
+                settings.eps_dual,
+                settings.eps_gap,
+                settings.step_fraction,
+                settings.start_floor,
+                settings.start_multiplier,
+            )
+        if status == 2 and it <= 1:
+            raise SolverError(
+                "riccati: the first Newton system is not positive definite",
+                problem=problem,
+                solver="riccati",
+            )
+        # status 2 later: the Newton systems lost definiteness to round-off near the
+        # solution (the bounds' weights span ~1e20 there); the best iterate is returned
+        # unconverged and stands or falls by the caller's verification
+        if not np.all(np.isfinite(z)):
+            raise SolverError("riccati: no finite solution", problem=problem, solver="riccati")
+        return _result(problem, st, z, y, ze_lo, ze_up, ze_g, status == 0, int(it))
+
+    if rest and n >= 5:
+        # the eliminated end first (a third cheaper per iteration); where it did not
+        # converge, the carried multipliers, which keep definiteness longer (measured on
+        # the 8,696-row peak path: 11 against 14 iterations, only the latter within the
+        # caller's checks)
+        try:
+            r = run(True)
+        except SolverError:
+            r = None
+        if r is not None and r.converged:
+            return r
+    return run(False)
 
 
 def _paired(st: StageProblem) -> bool:
@@ -351,6 +376,35 @@ def _paired(st: StageProblem) -> bool:
         and np.array_equal(c[1::2], c[0::2])
         and np.array_equal(k[1::2], k[0::2])
     )
+
+
+@functools.lru_cache(maxsize=8)
+def _rest_maps(dt: float) -> Tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """The end at rest as maps of x_{n-3} (``terminal = "rest"``).
+
+    The last row is fixed at 0, so row n-2 must reach it in one step: per slider
+    u = -sd / dt and s + dt/2 sd = 0; that is a condition on x_{n-2} = F z_{n-3}, which
+    fixes row n-3's acceleration, u = -(s + 3/2 dt sd) / dt^2. Rows n-3 and n-2 are then
+    ``z = T3 x_{n-3}`` and ``z = T2 x_{n-3}`` (9x6 each), and the recursion runs from row
+    n-4 with no multiplier of the end condition to carry. Their dynamics' multipliers
+    follow from the stationarity of row n-2's variables and row n-3's accelerations: the
+    constant 12x12 system [E' -F'; B' 0] (y_{n-3}, y_{n-2}) = (-g_{n-2}, g_{n-3,u}),
+    returned inverted.
+
+    Returns:
+        (T3, T2, Winv).
+    """
+    eye = np.eye(3)
+    zero = np.zeros((3, 3))
+    F = dynamics_matrix(dt)
+    A, B = F[:, :6], F[:, 6:]
+    K3 = -np.hstack([eye, 1.5 * dt * eye]) / (dt * dt)
+    T3 = np.vstack([np.eye(6), K3])
+    Kd = np.hstack([zero, -eye / dt])
+    T2 = np.vstack([np.eye(6), Kd]) @ (A + B @ K3)
+    E_T = np.vstack([np.eye(6), np.zeros((3, 6))])
+    W = np.block([[E_T, -F.T], [B.T, np.zeros((3, 6))]])
+    return T3, T2, np.linalg.inv(W)
 
 
 def _result(
