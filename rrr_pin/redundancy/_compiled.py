@@ -25,7 +25,14 @@ __all__ = [
     "weighted_normal_rows",
 ]
 
-jit = numba.njit(cache=True)
+
+def jit(function):
+    """``numba.njit`` with the compiled code cached on disk; where no cache directory is
+    writable (numba raises then), compiled anew in each process instead."""
+    try:
+        return numba.njit(cache=True)(function)
+    except RuntimeError:
+        return numba.njit(function)
 
 
 @jit
