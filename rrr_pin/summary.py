@@ -117,6 +117,9 @@ class GlobalReport:
         worse_than_held_mass: The final plan is worse than holding the masses.
         qp_time_s: Time in the QP solver [s].
         history: One record per iteration (the optimiser's iteration fields).
+        peak_tau_breakpoints: Largest |tau| per actuator at the trajectory's breakpoints
+            inside the steps (both sides), where the platform's acceleration jumps [N m]
+            (None: the path has none).
     """
 
     objective: str
@@ -132,6 +135,7 @@ class GlobalReport:
     worse_than_held_mass: bool
     qp_time_s: float
     history: Tuple[Dict[str, Any], ...]
+    peak_tau_breakpoints: Optional[Tuple[float, float, float]] = None
 
     def to_dict(self) -> Dict[str, Any]:
         return {
@@ -147,6 +151,9 @@ class GlobalReport:
             "held_mass_objective": self.held_mass_objective,
             "worse_than_held_mass": self.worse_than_held_mass,
             "qp_time_s": self.qp_time_s,
+            "peak_tau_breakpoints": (
+                None if self.peak_tau_breakpoints is None else list(self.peak_tau_breakpoints)
+            ),
             "history": [dict(h) for h in self.history],
         }
 
@@ -166,6 +173,7 @@ class GlobalReport:
             d["worse_than_held_mass"],
             d["qp_time_s"],
             tuple(dict(h) for h in d["history"]),
+            None if d.get("peak_tau_breakpoints") is None else _tuple(d["peak_tau_breakpoints"]),
         )
 
 

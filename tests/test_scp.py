@@ -520,6 +520,22 @@ def test_global_no_worse_than_per_step_on_the_same_objective(paper_runs):
     assert _tracking(g.columns, 0.5, mask) <= _tracking(q.columns, 0.5, mask)
 
 
+def test_summary_reports_the_breakpoint_peaks(paper_runs):
+    """global.peak_tau_breakpoints: for ``peak`` its largest entry, with the rows' and
+    the values before them, is the plan's peak: the objective is that peak plus its
+    small effort term (1e-4 x the mean of sum tau^2, below 0.01 N m on the paper run);
+    for ``tracking`` (which does not bound them) they are reported as well."""
+    for name in scp.OBJECTIVES:
+        res = paper_runs[name]
+        g = res.summary["global"]
+        bp = g["peak_tau_breakpoints"]
+        assert len(bp) == 3 and min(bp) > 0.0, name
+        if name == "peak":
+            sm = res.summary
+            peak = max(max(sm["peak_tau"]), max(sm["peak_tau_before_rows"]), max(bp))
+            assert 0.0 <= sm["objective"] - peak <= 0.01
+
+
 def test_summary_reports_the_optimisation(paper_runs):
     sm = paper_runs["peak"].summary
     for key in (

@@ -128,6 +128,17 @@ class GlobalPlanner(Planner):
         res = scp.optimise(ctx.dyn, motion, settings, progress=progress)
         optimise_time = time.perf_counter() - t0
         plan = res.plan
+        # the torques where the platform's acceleration jumps inside a step (both sides),
+        # for every objective (peak bounds them; the rows' columns do not show them)
+        bp = (
+            extra
+            if red.objective == "peak"
+            else scp.breakpoint_samples(ctx.dyn, ctx.traj, np.asarray(samples.t, float))
+        )
+        peak_bp: Optional[Tuple[float, float, float]] = None
+        if bp is not None and bp.step.size:
+            m = np.max(np.abs(scp.step_sample_efforts(bp, plan)[0]), axis=0)
+            peak_bp = (float(m[0]), float(m[1]), float(m[2]))
         phase = np.asarray(samples.phase).astype(str)
         optimised = np.isin(phase, OPTIMISED_PHASES)
         at_rest = np.all(
@@ -176,6 +187,7 @@ class GlobalPlanner(Planner):
                 held_mass_objective=res.held_objective,
                 worse_than_held_mass=res.worse_than_held,
                 qp_time_s=float(sum(it.qp_time_s for it in res.iterations)),
+                peak_tau_breakpoints=peak_bp,
                 history=tuple(it._asdict() for it in res.iterations),
             ),
         )

@@ -621,7 +621,7 @@ def _compute_samples(
         o = off[:, None]
         s_ = plan.s[st] + o * plan.sd[st] + 0.5 * o * o * plan.u[st]
         sd_ = plan.sd[st] + o * plan.u[st]
-        t_ex, f_ex = ex.poly.efforts(s_, sd_, plan.u[st])
+        t_ex, f_ex = step_sample_efforts(ex, plan)
         d_tau, d_f = ex.poly.jacobians(s_, sd_)
         steps.append(st)
         offsets.append(off)
@@ -1066,6 +1066,15 @@ def linearise_poly(poly: PathPolynomials, plan: SliderPlan) -> PathLinearisation
     dtau, df = poly.jacobians(plan.s, plan.sd)
     tau_before, f_before = efforts_before_rows(tau, f, dtau, df, plan.u)
     return PathLinearisation(tau, f, dtau, df, tau_before, f_before)
+
+
+def step_sample_efforts(samples: StepSamples, plan: SliderPlan) -> Tuple[np.ndarray, np.ndarray]:
+    """The efforts (tau, f), each (m, 3), at :class:`StepSamples` with the sliders on
+    their step's law (s = s_k + o sd_k + o^2/2 u_k, sd = sd_k + o u_k, sdd = u_k)."""
+    st, o = samples.step, samples.offset[:, None]
+    s_ = plan.s[st] + o * plan.sd[st] + 0.5 * o * o * plan.u[st]
+    sd_ = plan.sd[st] + o * plan.u[st]
+    return samples.poly.efforts(s_, sd_, plan.u[st])
 
 
 def breakpoint_samples(
@@ -1869,6 +1878,7 @@ __all__ = [
     "sample_weights",
     "solve_problem",
     "solve_working_set",
+    "step_sample_efforts",
     "verify_solution",
     "violations",
     "working_components",
