@@ -26,7 +26,7 @@ __all__ = [
 ]
 
 
-def jit(function):
+def _jit(function):
     """``numba.njit`` with the compiled code cached on disk; where no cache directory is
     writable (numba raises then), compiled anew in each process instead."""
     try:
@@ -35,7 +35,7 @@ def jit(function):
         return numba.njit(function)
 
 
-@jit
+@_jit
 def factor(Q, C, alpha, beta, first, Gn, elim, T3, T2, L, K, M, P, Gam, Psi, H, Z):
     """Backward Riccati pass over rows first..0 of the matrices (module docstring):
     per row the Cholesky factor L of the accelerations' block, the gains K (state)
@@ -138,7 +138,7 @@ def factor(Q, C, alpha, beta, first, Gn, elim, T3, T2, L, K, M, P, Gam, Psi, H, 
     return -1
 
 
-@jit
+@_jit
 def backward(r, alpha, beta, L, K, M, first, elim, T3, T2, p, kk, psi):
     """The backward pass of a right-hand side r (n, 9): the value function's linear
     terms p, the feed-forward accelerations kk and the parameters' linear term psi."""
@@ -173,7 +173,7 @@ def backward(r, alpha, beta, L, K, M, first, elim, T3, T2, p, kk, psi):
             psi[q] += M[k, 0, q] * g[6] + M[k, 1, q] * g[7] + M[k, 2, q] * g[8]
 
 
-@jit
+@_jit
 def forward(alpha, beta, K, M, kk, P, Gam, p, pi, first, elim, T3, T2, dz, y):
     """The rows' steps dz from the fixed first state, and the dynamics' multipliers
     y_k = -(gradient of row k+1's value function at x_{k+1})."""
@@ -215,7 +215,7 @@ def forward(alpha, beta, K, M, kk, P, Gam, p, pi, first, elim, T3, T2, dz, y):
                 dz[n - 3 + m_, i] = acc
 
 
-@jit
+@_jit
 def rest_multipliers(Q, r, C, pi, dz, Winv, y):
     """The dynamics' multipliers of the last two steps with the end at rest eliminated:
     the stationarity of row n-2's variables and of row n-3's accelerations,
@@ -248,7 +248,7 @@ def rest_multipliers(Q, r, C, pi, dz, Winv, y):
             y[n - 2, a - 6] = acc
 
 
-@jit
+@_jit
 def gz(g, g_row, c, z, t, out):
     """out_r = g_r . z_k(r) + c_r t."""
     for r in range(g.shape[0]):
@@ -259,7 +259,7 @@ def gz(g, g_row, c, z, t, out):
         out[r] = acc
 
 
-@jit
+@_jit
 def gtv(g, g_row, c, v, out):
     """out (n, 9) += sum_r v_r g_r on row k(r); returns sum_r v_r c_r (t's part)."""
     acc_t = 0.0
@@ -271,7 +271,7 @@ def gtv(g, g_row, c, v, out):
     return acc_t
 
 
-@jit
+@_jit
 def assemble(Q0, sig, g, g_row, c, sig_g, t_col, paired, Q, C):
     """Q = Q0 + diag(sig) + sum_r sig_g_r g_r g_r' per row, C[k, :, t_col] = sum_r
     sig_g_r c_r g_r (t's coupling); returns the t-t term sum_r sig_g_r c_r^2.
@@ -313,7 +313,7 @@ def assemble(Q0, sig, g, g_row, c, sig_g, t_col, paired, Q, C):
     return dtt
 
 
-@jit
+@_jit
 def block_matvec(Q, z, out):
     for k in range(Q.shape[0]):
         for i in range(9):
@@ -323,7 +323,7 @@ def block_matvec(Q, z, out):
             out[k, i] = acc
 
 
-@jit
+@_jit
 def max_step(x, dx, mask):
     a = 1.0
     for i in range(x.size):
@@ -334,7 +334,7 @@ def max_step(x, dx, mask):
     return a
 
 
-@jit
+@_jit
 def _ay(y, alpha, beta, out):
     """out (n, 9) = A' y on the rows' variables for the dynamics rows x_{k+1} - F z_k."""
     out[:, :] = 0.0
@@ -348,7 +348,7 @@ def _ay(y, alpha, beta, out):
             out[k + 1, 3 + i] += yv
 
 
-@jit
+@_jit
 def ipm(
     Q0,
     q,
@@ -633,7 +633,7 @@ def ipm(
     return best_it, status, best_y, best_lo, best_up, best_g
 
 
-@jit
+@_jit
 def psd_part_3x3(blocks, out):
     """out[b] = the positive semidefinite part of the symmetric 3x3 block blocks[b]
     (eigenvalues below 0 set to 0), by cyclic Jacobi rotations to round-off."""
@@ -689,7 +689,7 @@ def psd_part_3x3(blocks, out):
                 out[b, i, j] = acc
 
 
-@jit
+@_jit
 def weighted_normal_rows(J, r, w, step, H, g):
     """H[step_j] += w_j J_j' J_j and g[step_j] += w_j J_j' r_j over the samples j
     (J: (M, 3, 9), r: (M, 3), w: (M,)): the Gauss-Newton blocks of weighted sums of
@@ -710,7 +710,7 @@ def weighted_normal_rows(J, r, w, step, H, g):
                     H[k, i, j] += ja * J[m_, a, j]
 
 
-@jit
+@_jit
 def curvature_rows(hss, hsd, offset, step, out):
     """out[step_j, i] += M_j' [[hss_ji, hsd_ji], [hsd_ji, 0]] M_j per sample j and
     slider i, M_j = [[1, o, o^2/2], [0, 1, o]] (o = offset_j): a sample's curvature in
