@@ -1,9 +1,10 @@
 """Time of the global method (whole-trajectory SCP) per objective, solver and path length.
 
 Runs ``method = "global"`` for each objective and each solver of ``--solvers`` (default
-piqp and clarabel) on the paths of ``--paths`` (default: the paper run, 679 rows; the same
-square on a 0.0025 s grid, 1,356 rows; and unless ``--quick``, the two long slow paths
-of speed 0.015 and 0.01 m/s with 1 s ramps, 8,696 and 12,943 rows), all in this process.
+riccati, the method's default, piqp and clarabel) on the paths of ``--paths`` (default:
+the paper run, 679 rows; the same square on a 0.0025 s grid, 1,356 rows; and unless
+``--quick``, the two long slow paths of speed 0.015 and 0.01 m/s with 1 s ramps, 8,696
+and 12,943 rows), all in this process.
 Prints the median over ``--repeat`` runs of the optimisation time (effort polynomials
 and SCP iterations; the path's kinematics and baseline excluded) and its QP share, the
 iterations, the objective and whether it converged, the relative objective gap between
@@ -42,8 +43,8 @@ def main() -> int:
     parser.add_argument("--repeat", type=int, default=5, help="runs per case (median)")
     parser.add_argument(
         "--solvers",
-        default="piqp,clarabel",
-        help="comma-separated sparse QP solvers (default piqp,clarabel)",
+        default="riccati,piqp,clarabel",
+        help="comma-separated subproblem solvers (default riccati,piqp,clarabel)",
     )
     parser.add_argument(
         "--objectives",

@@ -101,6 +101,7 @@ import scipy.sparse as sp
 
 from ..errors import ConfigError, InfeasibleLimitsError, SolverError
 from ..params import OBJECTIVES, TERMINALS
+from ..signals import interrupts_deferred
 from . import solvers
 from .scp_model import PathPolynomials, path_polynomials, positive_part, quadratic_form
 
@@ -618,10 +619,8 @@ def _compute_samples(
     ex = motion.extra
     if ex is not None and ex.step.size:
         st, off = ex.step, ex.offset
-        o = off[:, None]
-        s_ = plan.s[st] + o * plan.sd[st] + 0.5 * o * o * plan.u[st]
-        sd_ = plan.sd[st] + o * plan.u[st]
-        t_ex, f_ex = step_sample_efforts(ex, plan)
+        s_, sd_, u_ = step_sample_states(ex, plan)
+        t_ex, f_ex = ex.poly.efforts(s_, sd_, u_)
         d_tau, d_f = ex.poly.jacobians(s_, sd_)
         steps.append(st)
         offsets.append(off)
@@ -823,7 +822,6 @@ def curvature(
     # through s = s_k + o sd_k + o^2/2 u_k, sd = sd_k + o u_k: M^T H M, M = [[1, o, o^2/2],
     # [0, 1, o]], in the row's (s_j, sd_j, u_j), summed into the rows (compiled: 0.1
     # against 0.9 ms in NumPy on the paper run)
-    from ..signals import interrupts_deferred
     from ._compiled import curvature_rows
 
     exact = np.zeros((n, 3, 3, 3))
@@ -875,7 +873,6 @@ def build_problem(
         objective at ``plan`` (:func:`problem_scale`), so that the subproblem is
         normalised whatever the path's length and torque scale.
     """
-    from ..signals import interrupts_deferred
     from ._compiled import weighted_normal_rows
 
     n = plan.s.shape[0]
@@ -1068,13 +1065,21 @@ def linearise_poly(poly: PathPolynomials, plan: SliderPlan) -> PathLinearisation
     return PathLinearisation(tau, f, dtau, df, tau_before, f_before)
 
 
-def step_sample_efforts(samples: StepSamples, plan: SliderPlan) -> Tuple[np.ndarray, np.ndarray]:
-    """The efforts (tau, f), each (m, 3), at :class:`StepSamples` with the sliders on
-    their step's law (s = s_k + o sd_k + o^2/2 u_k, sd = sd_k + o u_k, sdd = u_k)."""
+def step_sample_states(
+    samples: StepSamples, plan: SliderPlan
+) -> Tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """The sliders' (s, sd, sdd), each (m, 3), at :class:`StepSamples`, on their step's
+    law: s = s_k + o sd_k + o^2/2 u_k, sd = sd_k + o u_k, sdd = u_k."""
     st, o = samples.step, samples.offset[:, None]
     s_ = plan.s[st] + o * plan.sd[st] + 0.5 * o * o * plan.u[st]
     sd_ = plan.sd[st] + o * plan.u[st]
-    return samples.poly.efforts(s_, sd_, plan.u[st])
+    return s_, sd_, plan.u[st]
+
+
+def step_sample_efforts(samples: StepSamples, plan: SliderPlan) -> Tuple[np.ndarray, np.ndarray]:
+    """The efforts (tau, f), each (m, 3), at :class:`StepSamples` with the sliders on
+    their step's law (:func:`step_sample_states`)."""
+    return samples.poly.efforts(*step_sample_states(samples, plan))
 
 
 def breakpoint_samples(
@@ -1341,11 +1346,11 @@ def solve_working_set(
         return solve_problem(problem, solver, iteration, options, session, start)
     G = sp.csr_matrix(G)
     keep = np.asarray(working, bool).copy()
+    st = getattr(problem, "stages", None)
     for _ in range(WORKING_SET_ROUNDS):
         if keep.all():
             break
         rows = (2 * np.nonzero(keep)[0][:, None] + np.arange(2)[None, :]).ravel()
-        st = getattr(problem, "stages", None)
         sub = StagedProblem(
             problem.P,
             problem.q,
@@ -1879,6 +1884,7 @@ __all__ = [
     "solve_problem",
     "solve_working_set",
     "step_sample_efforts",
+    "step_sample_states",
     "verify_solution",
     "violations",
     "working_components",
