@@ -454,7 +454,10 @@ def build_parser() -> argparse.ArgumentParser:
     )
     p.add_argument(
         "--global-solver",
-        help="sparse QP solver of method global (piqp, clarabel, osqp, proxqp; default piqp)",
+        help=(
+            "subproblem solver of method global: riccati (its own structured solver, "
+            "default), piqp, clarabel, osqp, proxqp"
+        ),
     )
     p.add_argument("--max-iterations", type=int, help="iteration cap of method global")
     p.add_argument("--no-figures", action="store_true", help="skip the PNG figures")

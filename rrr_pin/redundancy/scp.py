@@ -254,7 +254,7 @@ class GlobalSettings:
             )
 
 
-#: Raise a :class:`ConfigError` unless a name is an installed sparse QP solver with options
+#: Raise a :class:`ConfigError` unless a name is a usable subproblem solver with options
 #: here (the registry's check, :func:`rrr_pin.redundancy.solvers.check_global_solver`).
 check_solver = solvers.check_global_solver
 
@@ -1708,7 +1708,7 @@ def optimise(
         ``converged = False`` and the reason (the plan is the last accepted iterate).
 
     Raises:
-        ConfigError: The solver is not a usable sparse QP solver.
+        ConfigError: The solver is not a usable subproblem solver.
         InfeasibleLimitsError: ``initial`` breaks a limit or the end condition.
     """
     check_solver(settings.solver)

@@ -98,8 +98,8 @@ def check_step_solver(name: str, key: str = "redundancy.solver") -> None:
 
 
 def check_global_solver(name: str, key: str = "redundancy.global_solver") -> None:
-    """Raise a :class:`ConfigError` unless ``name`` is an installed sparse QP solver the
-    global method has options for.
+    """Raise a :class:`ConfigError` unless ``name`` is the global method's structured
+    solver (with numba importable) or an installed sparse QP solver it has options for.
 
     Args:
         name: Solver name.
