@@ -217,3 +217,71 @@ def test_rows_not_in_pairs(dyn, motion):
     assert r.converged and check.ok, check.message
     ref = qpsolvers.solve_problem(sub, solver="clarabel", **scp.SOLVER_OPTIONS["clarabel"])
     assert _objective(sub, r.z) == pytest.approx(_objective(sub, ref.x), abs=OBJECTIVE_TOL)
+
+
+def _dense_riccati(Q, C, alpha, beta, first, Gn):
+    """The backward Riccati pass written densely in NumPy (9x9 blocks, the 6x9 dynamics
+    matrix, np.linalg.cholesky / solve): the reference of the compiled kernel."""
+    n_p = Gn.shape[1]
+    F = np.hstack([np.kron(np.array([[alpha[c]], [beta[c]]]), np.eye(3)) for c in range(3)])
+    P, Gam = np.zeros((6, 6)), Gn.copy()
+    Psi = np.zeros((n_p, n_p))
+    out = {}
+    for k in range(first, -1, -1):
+        H = Q[k] + F.T @ P @ F
+        Z = C[k] + F.T @ Gam
+        Huu, Hux, Zu = H[6:, 6:], H[6:, :6], Z[6:]
+        K = -np.linalg.solve(Huu, Hux)
+        M = -np.linalg.solve(Huu, Zu)
+        out[k] = (np.linalg.cholesky(Huu), K, M)
+        P = H[:6, :6] + H[:6, 6:] @ K
+        Gam = Z[:6] + H[:6, 6:] @ M
+        Psi = Psi + Zu.T @ M
+        out[k] += (P, Gam)
+    return out, Psi
+
+
+@pytest.mark.parametrize("n_params", [0, 1, 7])
+def test_factor_kernel_matches_a_dense_riccati_pass(n_params):
+    """The generated scalar kernel against the dense pass on random positive definite
+    blocks (the carried form of the end at rest: elim off). Tolerance 1e-10 relative:
+    both are backward-stable, so over 40 rows of condition ~1e3 they agree to ~1e-12."""
+    from rrr_pin.redundancy._compiled import factor
+
+    rng = np.random.default_rng(3)
+    n, dt = 40, 0.005
+    R = rng.normal(size=(n, 9, 9))
+    Q = np.einsum("kij,klj->kil", R, R) + 0.1 * np.eye(9)
+    C = rng.normal(size=(n, 9, n_params))
+    Gn = rng.normal(size=(6, n_params))
+    alpha, beta = np.array([1.0, dt, 0.5 * dt * dt]), np.array([0.0, 1.0, dt])
+    first = n - 2
+    L, K, M = np.zeros((n, 3, 3)), np.zeros((n, 3, 6)), np.zeros((n, 3, n_params))
+    P, Gam = np.zeros((n + 1, 6, 6)), np.zeros((n + 1, 6, n_params))
+    Psi, Zw = np.zeros((n_params, n_params)), np.zeros((9, n_params))
+    none = np.zeros((9, 6))
+    bad = factor(Q, C, alpha, beta, first, Gn, False, none, none, L, K, M, P, Gam, Psi, Zw)
+    assert bad == -1
+    ref, Psi_ref = _dense_riccati(Q, C, alpha, beta, first, Gn)
+    for k in (0, first // 2, first):
+        L_ref, K_ref, M_ref, P_ref, G_ref = ref[k]
+        for got, want in ((L[k], L_ref), (K[k], K_ref), (M[k], M_ref), (P[k], P_ref)):
+            assert_allclose(got, want, rtol=1e-10, atol=1e-10 * np.max(np.abs(want), initial=1))
+        assert_allclose(Gam[k], G_ref, rtol=1e-10, atol=1e-10 * np.max(np.abs(G_ref), initial=1))
+    assert_allclose(Psi, Psi_ref, rtol=1e-10, atol=1e-10 * np.max(np.abs(Psi_ref), initial=1))
+    # a block that is not positive definite is reported by its row
+    Q[5, 6:, 6:] = -np.eye(3)
+    bad = factor(Q, C, alpha, beta, first, Gn, False, none, none, L, K, M, P, Gam, Psi, Zw)
+    assert bad == 5
+
+
+def test_generated_factor_kernel_is_current():
+    """_compiled.py holds what scripts/generate_factor.py writes (no hand edits)."""
+    import importlib.util
+    from pathlib import Path
+
+    path = Path(__file__).resolve().parents[1] / "scripts" / "generate_factor.py"
+    spec = importlib.util.spec_from_file_location("generate_factor", path)
+    mod = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(mod)
+    assert mod.current() == mod.generate()
