@@ -22,6 +22,16 @@ import threading
 from types import FrameType
 from typing import Any, Callable, Collection, Dict, Iterator, List, Mapping, Optional
 
+try:
+    # the C functions behind signal.signal and signal.getsignal: those wrap every call in
+    # conversions to and from enums, which for a function handler raise and catch a
+    # ValueError (measured: 92 against 29 us for an interrupts_deferred block, which
+    # the global method enters ~25 times per run)
+    from _signal import getsignal as _getsignal  # type: ignore[import-not-found]
+    from _signal import signal as _setsignal
+except ImportError:  # another Python implementation
+    _getsignal, _setsignal = signal.getsignal, signal.signal
+
 __all__ = [
     "Handler",
     "INTERRUPT_SIGNALS",
@@ -71,17 +81,18 @@ def signal_handlers(
                 sig = getattr(signal, name, None)
                 if sig is None:
                     continue
-                previous = signal.getsignal(sig)
-                if name in only_over_default and previous is not _python_default(sig):
+                previous = _getsignal(sig)
+                # (==: the raw functions give SIG_DFL / SIG_IGN as plain ints)
+                if name in only_over_default and previous != _python_default(sig):
                     continue
                 # recorded before the swap, so a signal arriving between these two lines
                 # (whose handler may raise) still leaves the restore below complete
                 old[sig] = previous
-                signal.signal(sig, handler)
+                _setsignal(sig, handler)
         yield dict(old)
     finally:
         for sig, previous in old.items():
-            signal.signal(sig, previous)
+            _setsignal(sig, previous)
 
 
 @contextlib.contextmanager

@@ -754,6 +754,34 @@ def test_verify_solution_checks_each_condition(short_cfg, short_motion, dyn):
     assert not v.ok and "above the current plan" in v.message
 
 
+@pytest.mark.parametrize("objective", ["tracking", "peak"])
+def test_verification_by_the_stage_form_is_the_matrices(short_cfg, short_motion, dyn, objective):
+    """verify_solution reads P through the stage form's blocks where the problem has one
+    (the sparse P is then never built): the same figures as on the matrices, to round-off
+    (1e-12: the products sum the same ~9 terms per entry in another order), for a good
+    and a perturbed solution; the structured solver leaves P unbuilt."""
+    settings = _settings(short_cfg, objective=objective)
+    n = short_motion.pose.shape[0]
+    u = np.random.default_rng(5).uniform(-0.3, 0.3, (n, 3)) * settings.sddot_max
+    z = np.concatenate([np.zeros((n, 6)), u], axis=1).ravel()
+    plan = scp._plan_from_solution(z, n, settings)
+    lin = scp.linearise_path(dyn, short_motion, plan)
+    prob = scp.build_problem(settings, short_motion, plan, lin, 0.4)
+    z0 = scp.iterate_variables(settings, plan, lin, short_motion)
+    sol = scp.solve_problem(prob, "riccati", 1, start=z0)
+    assert callable(prob._P)  # not built by the solver
+    bad = sol._replace(z=sol.z + 1e-6 * np.random.default_rng(6).normal(size=sol.z.shape))
+    by_stages = [scp.verify_solution(prob, s_, z0) for s_ in (sol, bad)]
+    assert callable(prob._P)  # nor by the verification
+    matrices = qpsolvers.Problem(*prob.unpack())  # (builds P)
+    for s_, a in zip((sol, bad), by_stages):
+        b = scp.verify_solution(matrices, s_, z0)
+        assert a.ok == b.ok and a.message.split(" ")[:2] == b.message.split(" ")[:2]
+        for name in ("primal", "dual", "complementarity", "objective_excess"):
+            np.testing.assert_allclose(getattr(a, name), getattr(b, name), rtol=1e-9, atol=1e-12)
+    assert by_stages[0].ok and not by_stages[1].ok
+
+
 @pytest.mark.slow
 def test_cli_global_peak_writes_the_contract(tmp_path):
     cfg = tmp_path / "c.toml"

@@ -919,13 +919,15 @@ def build_problem(
         # + 1/2 (x - x̄)^T Hc (x - x̄) on each row and slider's (s_j, sd_j, u_j)
         Hc = curv.convex  # (n, 3, 3, 3)
         xbar = np.stack([plan.s, plan.sd, plan.u], axis=-1)  # (n, 3, 3)
-        for a in range(3):
-            for c in range(3):
-                P_blocks[:, 3 * a + j3, 3 * c + j3] += Hc[:, :, a, c]
+        # (P_blocks[k, 3a + i, 3c + j] as P5[k, a, i, c, j]: slider j's block is a view)
+        P5 = P_blocks.reshape(n, 3, 3, 3, 3)
+        for j in range(3):
+            P5[:, :, j, :, j] += Hc[:, j]
         hx = np.einsum("kjac,kjc->kja", Hc, xbar)  # (n, 3 sliders, 3)
         for a in range(3):
             q_rows[:, 3 * a : 3 * a + 3] -= hx[:, :, a]
-    P = layout.P_pattern.fill(scale * P_blocks.ravel())
+    Q_st = scale * P_blocks
+    pattern = layout.P_pattern
     q = np.zeros(layout.nz)
     q[layout.x_index] = scale * q_rows
     # Bounds: limits, trust region on s.
@@ -966,7 +968,7 @@ def build_problem(
     else:
         g_st, g_row, c_st, h_st = np.zeros((0, 9)), np.zeros(0, np.int64), np.zeros(0), np.zeros(0)
     stages = StageProblem(
-        (scale * P_blocks).reshape(n, 9, 9),
+        Q_st,
         scale * q_rows,
         lb,
         ub,
@@ -984,18 +986,42 @@ def build_problem(
     # (copies: the layout is shared by every subproblem of the grid, :func:`_layout`, and
     # the solver interfaces need writeable arrays)
     return StagedProblem(
-        P, q, G_ineq, h, layout.A.copy(), layout.b.copy(), lb_z, ub_z, stages=stages
+        lambda: pattern.fill(Q_st.ravel()),
+        q,
+        G_ineq,
+        h,
+        layout.A.copy(),
+        layout.b.copy(),
+        lb_z,
+        ub_z,
+        stages=stages,
     )
 
 
 class StagedProblem(qpsolvers.Problem):
     """A ``qpsolvers.Problem`` that also carries its stage form
     (:class:`~rrr_pin.redundancy.riccati.StageProblem`, the same numbers) for the
-    structured solver; every other solver and the verification use the matrices."""
+    structured solver, which reads nothing else; the other solvers use the matrices.
 
-    def __init__(self, *args: Any, stages: Any = None) -> None:
-        super().__init__(*args)
+    ``P`` may be given as a function of no arguments that builds it: it is then built
+    on first access (the structured solver and :func:`verify_solution` never ask for it,
+    which saves filling ~55,000 entries per subproblem on the paper run)."""
+
+    _P: Any
+
+    def __init__(self, P: Any, *args: Any, stages: Any = None) -> None:
+        super().__init__(P, *args)
         self.stages = stages
+
+    @property
+    def P(self) -> Any:
+        if callable(self._P):
+            self._P = self._P()
+        return self._P
+
+    @P.setter
+    def P(self, value: Any) -> None:
+        self._P = value
 
 
 def _positive(J: float) -> float:
@@ -1195,7 +1221,7 @@ def verify_solution(
     plan ``z0`` (a feasible point) on the subproblem's own objective, within
     :data:`PRIMAL_TOL`, :data:`DUAL_TOL`, :data:`OBJECTIVE_TOL`."""
     z = sol.z
-    P, q, A = problem.P, problem.q, problem.A
+    q, A = problem.q, problem.A
     if A is None:
         raise ValueError(
             "verify_solution: the subproblem has no equalities (not one of build_problem's)"
@@ -1205,16 +1231,18 @@ def verify_solution(
         return Verification(False, nan, nan, nan, nan, "no finite solution")
     primal = max(_primal_residual(problem, z), 0.0)
 
+    Pmul = _hessian_product(problem)
+
     def obj(x: np.ndarray) -> float:
         # einsum, not `@`: a 1-D `@` goes to BLAS, whose threads on a busy 2-core machine
         # took ~8 ms per dot product above ~10^4 entries (measured; 3 us in one thread)
-        return 0.5 * _dot(x, P @ x) + _dot(q, x)
+        return 0.5 * _dot(x, Pmul(x)) + _dot(q, x)
 
     excess = obj(z) - obj(z0)
     if any(m is None for m in (sol.y, sol.z_box)) or (problem.G is not None and sol.z_ineq is None):
         return Verification(False, primal, nan, nan, excess, "no multipliers")
     y, zb = np.asarray(sol.y, float), np.asarray(sol.z_box, float)
-    Pz = P @ z
+    Pz = Pmul(z)
     grad = Pz + q + A.T @ y + zb
     ref = max(1.0, float(np.max(np.abs(q))), float(np.max(np.abs(Pz))))
     comp = [0.0]
@@ -1239,6 +1267,24 @@ def verify_solution(
     if not np.isfinite(excess) or excess > OBJECTIVE_TOL * max(1.0, abs(obj(z0))):
         fails.append(f"objective {excess:.2e} above the current plan's")
     return Verification(not fails, primal, dual, compl, excess, "; ".join(fails))
+
+
+def _hessian_product(problem: qpsolvers.Problem) -> Callable[[np.ndarray], np.ndarray]:
+    """x -> P x: by the stage form's blocks where the problem carries one (the same
+    numbers as P, :class:`StagedProblem`, without building the sparse matrix), else by
+    the matrix."""
+    st = getattr(problem, "stages", None)
+    if st is None:
+        return lambda x: problem.P @ x
+    Q = st.Q
+    n = Q.shape[0]
+
+    def product(x: np.ndarray) -> np.ndarray:
+        out = np.zeros_like(x)  # (t, if any, has no quadratic term)
+        out[: 9 * n] = np.einsum("kij,kj->ki", Q, x[: 9 * n].reshape(n, 9)).ravel()
+        return out
+
+    return product
 
 
 def _dot(a: np.ndarray, b: np.ndarray) -> float:
