@@ -774,7 +774,7 @@ def test_verification_by_the_stage_form_is_the_matrices(short_cfg, short_motion,
     by_stages = [scp.verify_solution(prob, s_, z0) for s_ in (sol, bad)]
     assert callable(prob._P)  # nor by the verification
     matrices = qpsolvers.Problem(*prob.unpack())  # (builds P)
-    for s_, a in zip((sol, bad), by_stages):
+    for s_, a in zip((sol, bad), by_stages, strict=True):
         b = scp.verify_solution(matrices, s_, z0)
         assert a.ok == b.ok and a.message.split(" ")[:2] == b.message.split(" ")[:2]
         for name in ("primal", "dual", "complementarity", "objective_excess"):

@@ -565,7 +565,9 @@ class _Samples(NamedTuple):
         weight: (M,) weight in the sums (0 for the extra samples).
         tau, f: (M, 3) efforts at the plan.
         J_tau, J_f: (M, 3, 9) their derivatives in (s_step, sd_step, u_step).
-        c_tau, c_f: (M, 3) constants of the linear model.
+        c_tau, c_f: (M, 3) constants of the linear model. (``J_f`` and ``c_f`` are
+            read-only zeros where the objective does not count the forces,
+            ``force_weight = 0``.)
     """
 
     step: np.ndarray
@@ -613,8 +615,10 @@ def _compute_samples(
     steps = [k, k[:-1]]
     offsets = [np.zeros(n), np.full(n - 1, dt)]
     taus, fs = [lin.tau, tb], [lin.f, fb]
+    # the forces' linear model only where the objective counts them (force_weight > 0)
+    forces = bool(settings.force_weight)
     J_taus = [lin.dtau, _chain(lin.dtau[1:], offsets[1])]
-    J_fs = [lin.df, _chain(lin.df[1:], offsets[1])]
+    J_fs = [lin.df, _chain(lin.df[1:], offsets[1])] if forces else []
     weights = [sample_weights(n)]
     ex = motion.extra
     if ex is not None and ex.step.size:
@@ -627,14 +631,20 @@ def _compute_samples(
         taus.append(t_ex)
         fs.append(f_ex)
         J_taus.append(_chain(d_tau, off))
-        J_fs.append(_chain(d_f, off))
+        if forces:
+            J_fs.append(_chain(d_f, off))
         weights.append(np.zeros(st.shape[0]))
     step = np.concatenate(steps)
     tau, f = np.concatenate(taus), np.concatenate(fs)
-    J_tau, J_f = np.concatenate(J_taus), np.concatenate(J_fs)
+    J_tau = np.concatenate(J_taus)
     x = np.concatenate([plan.s, plan.sd, plan.u], axis=1)[step]  # (M, 9)
     c_tau = tau - np.einsum("kij,kj->ki", J_tau, x)
-    c_f = f - np.einsum("kij,kj->ki", J_f, x)
+    if forces:
+        J_f = np.concatenate(J_fs)
+        c_f = f - np.einsum("kij,kj->ki", J_f, x)
+    else:  # (read-only zeros: nothing uses them)
+        J_f = np.broadcast_to(0.0, J_tau.shape)
+        c_f = np.broadcast_to(0.0, tau.shape)
     return _Samples(
         step, np.concatenate(offsets), np.concatenate(weights), tau, f, J_tau, J_f, c_tau, c_f
     )
@@ -1073,7 +1083,7 @@ def model_value(
     smp = _samples(settings, motion, plan, lin)
     xn = np.concatenate([new.s, new.sd, new.u], axis=1)[smp.step]
     tau = smp.c_tau + np.einsum("kij,kj->ki", smp.J_tau, xn)
-    f = smp.c_f + np.einsum("kij,kj->ki", smp.J_f, xn)
+    f = smp.c_f + np.einsum("kij,kj->ki", smp.J_f, xn) if settings.force_weight else smp.c_f
     val = _sample_objective(settings, tau, f, _targets(settings, motion, smp), smp.weight, n)
     if curv is not None:
         blocks = curv.exact if exact else curv.convex
