@@ -1782,11 +1782,12 @@ def optimise(
             )
     if poly is None:
         poly = path_polynomials(dynamics, motion.pose, motion.twist, motion.acc, motion.kin)
-    J_held = held_objective(settings, motion, poly)
     stacked = sample_polynomials(poly, motion)
     session = PiqpSession()
     lin = linearise_poly(poly, plan)
     J = plan_objective(settings, motion, plan, lin)
+    # (the default start is the held-mass plan itself)
+    J_held = J if initial is None else held_objective(settings, motion, poly)
     radius = INITIAL_RADIUS
     history: List[Iteration] = []
     inexact = infeasible = retries = 0
