@@ -759,7 +759,8 @@ def test_verification_by_the_stage_form_is_the_matrices(short_cfg, short_motion,
     """verify_solution reads P through the stage form's blocks where the problem has one
     (the sparse P is then never built): the same figures as on the matrices, to round-off
     (1e-12: the products sum the same ~9 terms per entry in another order), for a good
-    and a perturbed solution; the structured solver leaves P unbuilt."""
+    and a perturbed solution; the structured solver leaves P and G unbuilt, and the
+    stage form's row products are G's."""
     settings = _settings(short_cfg, objective=objective)
     n = short_motion.pose.shape[0]
     u = np.random.default_rng(5).uniform(-0.3, 0.3, (n, 3)) * settings.sddot_max
@@ -773,7 +774,15 @@ def test_verification_by_the_stage_form_is_the_matrices(short_cfg, short_motion,
     bad = sol._replace(z=sol.z + 1e-6 * np.random.default_rng(6).normal(size=sol.z.shape))
     by_stages = [scp.verify_solution(prob, s_, z0) for s_ in (sol, bad)]
     assert callable(prob._P)  # nor by the verification
-    matrices = qpsolvers.Problem(*prob.unpack())  # (builds P)
+    if objective == "peak":
+        assert callable(prob._G)
+        rng = np.random.default_rng(7)
+        x, v = rng.normal(size=prob.q.shape), rng.normal(size=prob.h.shape)
+        Gx, GTv = (f(a) for f, a in zip(scp._row_products(prob), (x, v), strict=True))
+    matrices = qpsolvers.Problem(*prob.unpack())  # (builds P and G)
+    if objective == "peak":
+        np.testing.assert_allclose(Gx, matrices.G @ x, rtol=0, atol=1e-12)
+        np.testing.assert_allclose(GTv, matrices.G.T @ v, rtol=0, atol=1e-12)
     for s_, a in zip((sol, bad), by_stages, strict=True):
         b = scp.verify_solution(matrices, s_, z0)
         assert a.ok == b.ok and a.message.split(" ")[:2] == b.message.split(" ")[:2]

@@ -426,7 +426,7 @@ def _result(
     yd[rows_s] = y[:, :3].ravel()
     yd[rows_s + 1] = y[:, 3:].ravel()
     z_box = ze_up - ze_lo
-    z_ineq = None if problem.G is None else np.asarray(ze_g, float).copy()
+    z_ineq = None if problem.h is None else np.asarray(ze_g, float).copy()
     # the fixed variables' rows (the first row's state; with rest, the last row): their
     # multipliers close the stationarity there
     zs = z[: 9 * n].reshape(n, 9)

@@ -951,7 +951,7 @@ def build_problem(
     lb[:, 3:6] = np.minimum(-vm, plan.sd)
     ub[:, 3:6] = np.maximum(vm, plan.sd)
     lb[:, 6:9], ub[:, 6:9] = -a_, a_
-    G_ineq: Optional[sp.csc_matrix] = None
+    G_ineq: Optional[Callable[[], sp.csc_matrix]] = None
     h: Optional[np.ndarray] = None
     lb_z, ub_z = np.zeros(layout.nz), np.full(layout.nz, np.inf)  # t >= 0 for peak
     lb_z[layout.x_index], ub_z[layout.x_index] = lb, ub
@@ -961,12 +961,13 @@ def build_problem(
         m = J.shape[0]
         Gflat = scale * J.reshape(3 * m, 9)
         vals = np.concatenate([Gflat.ravel(), -Gflat.ravel(), -np.ones(3 * m), -np.ones(3 * m)])
-        G_ineq = layout.G_pattern.fill(vals)
+        G_pattern = layout.G_pattern
+        G_ineq = lambda: G_pattern.fill(vals)  # noqa: E731 (built on demand: StagedProblem)
         c_h = scale * smp.c_tau.ravel()
         h = np.empty(6 * m)
         h[0::2], h[1::2] = -c_h, c_h
     # the same problem in stage form for the structured solver (it reads these arrays
-    # instead of taking the sparse matrices apart; the verification uses the matrices)
+    # instead of taking the sparse matrices apart)
     from .riccati import StageProblem
 
     if peak:
@@ -1013,14 +1014,19 @@ class StagedProblem(qpsolvers.Problem):
     (:class:`~rrr_pin.redundancy.riccati.StageProblem`, the same numbers) for the
     structured solver, which reads nothing else; the other solvers use the matrices.
 
-    ``P`` may be given as a function of no arguments that builds it: it is then built
-    on first access (the structured solver and :func:`verify_solution` never ask for it,
-    which saves filling ~55,000 entries per subproblem on the paper run)."""
+    ``P`` and ``G`` may be given as functions of no arguments that build them: they
+    are then built on first access. The structured solver, :func:`verify_solution` and
+    :func:`solve_working_set` never ask for them where the stage form is there (their
+    products by the stage form's blocks and rows instead: :func:`_hessian_product`,
+    :func:`_row_products`), which saves filling ~55,000 entries of P per subproblem on
+    the paper run, and ~80,000 of G for ``peak``. Whether there are inequalities is
+    ``h is not None``."""
 
     _P: Any
+    _G: Any
 
-    def __init__(self, P: Any, *args: Any, stages: Any = None) -> None:
-        super().__init__(P, *args)
+    def __init__(self, P: Any, q: Any, G: Any = None, *args: Any, stages: Any = None) -> None:
+        super().__init__(P, q, G, *args)
         self.stages = stages
 
     @property
@@ -1032,6 +1038,16 @@ class StagedProblem(qpsolvers.Problem):
     @P.setter
     def P(self, value: Any) -> None:
         self._P = value
+
+    @property
+    def G(self) -> Any:
+        if callable(self._G):
+            self._G = self._G()
+        return self._G
+
+    @G.setter
+    def G(self, value: Any) -> None:
+        self._G = value
 
 
 def _positive(J: float) -> float:
@@ -1249,7 +1265,8 @@ def verify_solution(
         return 0.5 * _dot(x, Pmul(x)) + _dot(q, x)
 
     excess = obj(z) - obj(z0)
-    if any(m is None for m in (sol.y, sol.z_box)) or (problem.G is not None and sol.z_ineq is None):
+    rows = problem.h is not None
+    if any(m is None for m in (sol.y, sol.z_box)) or (rows and sol.z_ineq is None):
         return Verification(False, primal, nan, nan, excess, "no multipliers")
     y, zb = np.asarray(sol.y, float), np.asarray(sol.z_box, float)
     Pz = Pmul(z)
@@ -1260,10 +1277,11 @@ def verify_solution(
     with np.errstate(invalid="ignore"):
         comp.append(float(np.max(np.where(lb_act < 0, -lb_act * (z - problem.lb), 0.0))))
         comp.append(float(np.max(np.where(ub_act > 0, ub_act * (problem.ub - z), 0.0))))
-    if problem.G is not None:
+    if rows:
         zi = np.asarray(sol.z_ineq, float)
-        grad = grad + problem.G.T @ zi
-        comp.append(float(np.max(np.abs(zi * (problem.h - problem.G @ z)))))
+        Gmul, GTmul = _row_products(problem)
+        grad = grad + GTmul(zi)
+        comp.append(float(np.max(np.abs(zi * (problem.h - Gmul(z))))))
         comp.append(float(max(0.0, -np.min(zi))))
     dual = float(np.max(np.abs(grad))) / ref
     compl = max(comp) / ref
@@ -1297,6 +1315,37 @@ def _hessian_product(problem: qpsolvers.Problem) -> Callable[[np.ndarray], np.nd
     return product
 
 
+def _row_products(
+    problem: qpsolvers.Problem,
+) -> Tuple[Callable[[np.ndarray], np.ndarray], Callable[[np.ndarray], np.ndarray]]:
+    """(x -> G x, v -> G' v): by the stage form's rows ``g_r . x_k(r) + c_r t`` where the
+    problem carries one (the same numbers as G, :class:`StagedProblem`), else by the
+    matrix."""
+    st = getattr(problem, "stages", None)
+    if st is None:
+        G: Any = problem.G
+        return (lambda x: G @ x), (lambda v: G.T @ v)
+    n = st.Q.shape[0]
+    nz = 9 * n
+
+    def rows(x: np.ndarray) -> np.ndarray:
+        out = np.einsum("ri,ri->r", st.g, x[:nz].reshape(n, 9)[st.g_row])
+        if st.peak:
+            out += st.c * x[nz]
+        return out
+
+    def transpose(v: np.ndarray) -> np.ndarray:
+        out = np.zeros(nz + (1 if st.peak else 0))
+        # (one weighted bincount per column: np.add.at is ~10x slower)
+        cols = [np.bincount(st.g_row, weights=v * st.g[:, i], minlength=n) for i in range(9)]
+        out[:nz] = np.stack(cols, axis=1).ravel()
+        if st.peak:
+            out[nz] = _dot(st.c, v)
+        return out
+
+    return rows, transpose
+
+
 def _dot(a: np.ndarray, b: np.ndarray) -> float:
     """Dot product of two vectors without BLAS (see :func:`verify_solution`)."""
     return float(np.einsum("i,i->", a, b))
@@ -1309,8 +1358,8 @@ def _primal_residual(problem: qpsolvers.Problem, x: np.ndarray) -> float:
         float(np.max(problem.lb - x)),
         float(np.max(x - problem.ub)),
     ]
-    if problem.G is not None:
-        res.append(float(np.max(problem.G @ x - problem.h)))
+    if problem.h is not None:
+        res.append(float(np.max(_row_products(problem)[0](x) - problem.h)))
     return max(res)
 
 
@@ -1397,20 +1446,27 @@ def solve_working_set(
         working: Boolean mask over the components (``G.shape[0] / 2``) to start with.
         solver, iteration, options, session, start: As :func:`solve_problem`.
     """
-    G, h = problem.G, problem.h
-    if G is None or h is None:
+    h = problem.h
+    if h is None:
         return solve_problem(problem, solver, iteration, options, session, start)
-    G = sp.csr_matrix(G)
     keep = np.asarray(working, bool).copy()
     st = getattr(problem, "stages", None)
+    Gmul = _row_products(problem)[0]
+    csr: List[sp.csr_matrix] = []  # G by rows, built if a solver asks for a restriction
+
+    def restricted(rows: np.ndarray) -> sp.csc_matrix:
+        if not csr:
+            csr.append(sp.csr_matrix(problem.G))
+        return csr[0][rows].tocsc()
+
     for _ in range(WORKING_SET_ROUNDS):
         if keep.all():
             break
         rows = (2 * np.nonzero(keep)[0][:, None] + np.arange(2)[None, :]).ravel()
         sub = StagedProblem(
-            problem.P,
+            lambda: problem.P,
             problem.q,
-            G[rows].tocsc(),
+            functools.partial(restricted, rows),
             h[rows],
             problem.A,
             problem.b,
@@ -1421,13 +1477,13 @@ def solve_working_set(
             else st._replace(g=st.g[rows], g_row=st.g_row[rows], c=st.c[rows], h=st.h[rows]),
         )
         sol = solve_problem(sub, solver, iteration, options, session, start)
-        slack = G @ sol.z - h
+        slack = Gmul(sol.z) - h
         bad = np.unique(np.nonzero(slack > 0.1 * PRIMAL_TOL)[0] // 2)
         bad = bad[~keep[bad]]
         if bad.size == 0:
             if sol.z_ineq is None:
                 return sol
-            z_ineq = np.zeros(G.shape[0])
+            z_ineq = np.zeros(h.shape[0])
             z_ineq[rows] = np.asarray(sol.z_ineq, float)
             return sol._replace(z_ineq=z_ineq)
         keep[bad] = True
@@ -1675,7 +1731,7 @@ def _verified_step(
         problem = build_problem(settings, motion, plan, lin, rad, layout, curv)
         t0 = time.perf_counter()
         try:
-            if problem.G is not None and working is not None:
+            if problem.h is not None and working is not None:
                 sol = solve_working_set(
                     problem, working, att.solver, iteration, att.options, session, z0
                 )
