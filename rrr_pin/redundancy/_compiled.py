@@ -21,6 +21,7 @@ __all__ = [
     "ipm",
     "psd_part_3x3",
     "rest_multipliers",
+    "sample_products",
     "weighted_normal_rows",
 ]
 
@@ -538,8 +539,10 @@ def assemble(Q0, sig, g, g_row, c, sig_g, t_col, paired, Q, C):
     return dtt
 
 
-@_inner
+@_jit
 def block_matvec(Q, z, out):
+    """out[k] = Q[k] @ z[k] for 9x9 blocks (the IPM's, and the verification's products by
+    the stage form, :func:`rrr_pin.redundancy.scp.verify_solution`)."""
     for k in range(Q.shape[0]):
         for i in range(9):
             acc = 0.0
@@ -941,3 +944,18 @@ def curvature_rows(hss, hsd, offset, step, out):
             for p in range(3):
                 for q in range(3):
                     out[k, i, p, q] += a * m0[p] * m0[q] + b * (m0[p] * m1[q] + m1[p] * m0[q])
+
+
+@_jit
+def sample_products(J, x, step, out):
+    """out[m] = J[m] @ x[step[m]]: the linear part of each effort sample's model
+    (J: (M, 3, 9) its derivatives in its step's row state, x: (n, 9) the rows' states;
+    measured on the paper run's 1,357 samples: 51 against 175 us for NumPy's einsum of
+    the gathered states)."""
+    for m_ in range(J.shape[0]):
+        k = step[m_]
+        for a in range(J.shape[1]):
+            acc = 0.0
+            for i in range(9):
+                acc += J[m_, a, i] * x[k, i]
+            out[m_, a] = acc

@@ -637,17 +637,30 @@ def _compute_samples(
     step = np.concatenate(steps)
     tau, f = np.concatenate(taus), np.concatenate(fs)
     J_tau = np.concatenate(J_taus)
-    x = np.concatenate([plan.s, plan.sd, plan.u], axis=1)[step]  # (M, 9)
-    c_tau = tau - np.einsum("kij,kj->ki", J_tau, x)
+    x = np.concatenate([plan.s, plan.sd, plan.u], axis=1)  # (n, 9)
+    c_tau = tau - _sample_products(J_tau, x, step)
     if forces:
         J_f = np.concatenate(J_fs)
-        c_f = f - np.einsum("kij,kj->ki", J_f, x)
+        c_f = f - _sample_products(J_f, x, step)
     else:  # (read-only zeros: nothing uses them)
         J_f = np.broadcast_to(0.0, J_tau.shape)
         c_f = np.broadcast_to(0.0, tau.shape)
     return _Samples(
         step, np.concatenate(offsets), np.concatenate(weights), tau, f, J_tau, J_f, c_tau, c_f
     )
+
+
+def _sample_products(J: np.ndarray, x: np.ndarray, step: np.ndarray) -> np.ndarray:
+    """(M, 3): ``J[m] @ x[step[m]]`` for derivatives J (M, 3, 9) and rows' states x (n, 9)
+    (compiled: :func:`rrr_pin.redundancy._compiled.sample_products`)."""
+    from ._compiled import sample_products
+
+    out = np.empty(J.shape[:2])
+    with interrupts_deferred():
+        sample_products(
+            np.ascontiguousarray(J), np.ascontiguousarray(x), np.ascontiguousarray(step), out
+        )
+    return out
 
 
 def _targets(settings: GlobalSettings, motion: PlatformMotion, smp: _Samples) -> np.ndarray:
@@ -1097,9 +1110,9 @@ def model_value(
     """
     n = plan.s.shape[0]
     smp = _samples(settings, motion, plan, lin)
-    xn = np.concatenate([new.s, new.sd, new.u], axis=1)[smp.step]
-    tau = smp.c_tau + np.einsum("kij,kj->ki", smp.J_tau, xn)
-    f = smp.c_f + np.einsum("kij,kj->ki", smp.J_f, xn) if settings.force_weight else smp.c_f
+    xn = np.concatenate([new.s, new.sd, new.u], axis=1)
+    tau = smp.c_tau + _sample_products(smp.J_tau, xn, smp.step)
+    f = smp.c_f + _sample_products(smp.J_f, xn, smp.step) if settings.force_weight else smp.c_f
     val = _sample_objective(settings, tau, f, _targets(settings, motion, smp), smp.weight, n)
     if curv is not None:
         blocks = curv.exact if exact else curv.convex
@@ -1304,12 +1317,17 @@ def _hessian_product(problem: qpsolvers.Problem) -> Callable[[np.ndarray], np.nd
     st = getattr(problem, "stages", None)
     if st is None:
         return lambda x: problem.P @ x
-    Q = st.Q
+    Q = np.ascontiguousarray(st.Q)
     n = Q.shape[0]
 
     def product(x: np.ndarray) -> np.ndarray:
+        from ._compiled import block_matvec
+
         out = np.zeros_like(x)  # (t, if any, has no quadratic term)
-        out[: 9 * n] = np.einsum("kij,kj->ki", Q, x[: 9 * n].reshape(n, 9)).ravel()
+        with interrupts_deferred():
+            block_matvec(
+                Q, np.ascontiguousarray(x[: 9 * n]).reshape(n, 9), out[: 9 * n].reshape(n, 9)
+            )
         return out
 
     return product
