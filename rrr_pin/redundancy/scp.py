@@ -1022,6 +1022,26 @@ def build_problem(
     )
 
 
+class _BuiltOnDemand:
+    """An attribute that may be set to a function of no arguments: the first read calls
+    it and keeps what it returns (:class:`StagedProblem`'s P and G)."""
+
+    def __set_name__(self, owner: type, name: str) -> None:
+        self.slot = "_" + name
+
+    def __get__(self, obj: Any, objtype: Any = None) -> Any:
+        if obj is None:
+            return self
+        value = getattr(obj, self.slot)
+        if callable(value):
+            value = value()
+            setattr(obj, self.slot, value)
+        return value
+
+    def __set__(self, obj: Any, value: Any) -> None:
+        setattr(obj, self.slot, value)
+
+
 class StagedProblem(qpsolvers.Problem):
     """A ``qpsolvers.Problem`` that also carries its stage form
     (:class:`~rrr_pin.redundancy.riccati.StageProblem`, the same numbers) for the
@@ -1035,32 +1055,12 @@ class StagedProblem(qpsolvers.Problem):
     the paper run, and ~80,000 of G for ``peak``. Whether there are inequalities is
     ``h is not None``."""
 
-    _P: Any
-    _G: Any
+    P = _BuiltOnDemand()
+    G = _BuiltOnDemand()
 
     def __init__(self, P: Any, q: Any, G: Any = None, *args: Any, stages: Any = None) -> None:
         super().__init__(P, q, G, *args)
         self.stages = stages
-
-    @property
-    def P(self) -> Any:
-        if callable(self._P):
-            self._P = self._P()
-        return self._P
-
-    @P.setter
-    def P(self, value: Any) -> None:
-        self._P = value
-
-    @property
-    def G(self) -> Any:
-        if callable(self._G):
-            self._G = self._G()
-        return self._G
-
-    @G.setter
-    def G(self, value: Any) -> None:
-        self._G = value
 
 
 def _positive(J: float) -> float:
