@@ -1272,17 +1272,18 @@ def verify_solution(
 
     Pmul = _hessian_product(problem)
 
-    def obj(x: np.ndarray) -> float:
+    def obj(x: np.ndarray, Px: np.ndarray) -> float:
         # einsum, not `@`: a 1-D `@` goes to BLAS, whose threads on a busy 2-core machine
         # took ~8 ms per dot product above ~10^4 entries (measured; 3 us in one thread)
-        return 0.5 * _dot(x, Pmul(x)) + _dot(q, x)
+        return 0.5 * _dot(x, Px) + _dot(q, x)
 
-    excess = obj(z) - obj(z0)
+    Pz = Pmul(z)  # (once: the objective and the dual residual both use it)
+    obj0 = obj(z0, Pmul(z0))
+    excess = obj(z, Pz) - obj0
     rows = problem.h is not None
     if any(m is None for m in (sol.y, sol.z_box)) or (rows and sol.z_ineq is None):
         return Verification(False, primal, nan, nan, excess, "no multipliers")
     y, zb = np.asarray(sol.y, float), np.asarray(sol.z_box, float)
-    Pz = Pmul(z)
     grad = Pz + q + A.T @ y + zb
     ref = max(1.0, float(np.max(np.abs(q))), float(np.max(np.abs(Pz))))
     comp = [0.0]
@@ -1305,7 +1306,7 @@ def verify_solution(
         fails.append(f"dual residual {dual:.2e} > {DUAL_TOL:g}")
     if not np.isfinite(compl) or compl > DUAL_TOL:
         fails.append(f"complementarity {compl:.2e} > {DUAL_TOL:g}")
-    if not np.isfinite(excess) or excess > OBJECTIVE_TOL * max(1.0, abs(obj(z0))):
+    if not np.isfinite(excess) or excess > OBJECTIVE_TOL * max(1.0, abs(obj0)):
         fails.append(f"objective {excess:.2e} above the current plan's")
     return Verification(not fails, primal, dual, compl, excess, "; ".join(fails))
 
