@@ -285,3 +285,119 @@ def test_generated_factor_kernel_is_current():
     mod = importlib.util.module_from_spec(spec)
     spec.loader.exec_module(mod)
     assert mod.current() == mod.generate()
+
+
+def _verified(prob, r, z0):
+    sol = scp.SubproblemSolution(r.z, r.converged, r.y, r.z_ineq, r.z_box)
+    return r.converged and scp.verify_solution(prob, sol, z0).ok
+
+
+def _warm(r, floor):
+    return riccati.WarmStart(r.y, r.z_ineq, r.z_box, floor)
+
+
+@pytest.mark.parametrize("objective,terminal", [("tracking", "rest"), ("peak", "free")])
+def test_warm_start_from_its_own_solution_stops_at_once(dyn, motion, objective, terminal):
+    """Started from its own solution's multipliers (floor 1e-12), a subproblem is solved
+    again in at most 3 iterations (a cold start takes 9 or more here) with the same
+    optimum (OBJECTIVE_TOL): the multipliers go from the problem's order back to the
+    recursion's without loss (a permuted y leaves a dual residual of the multipliers'
+    size, which takes as many iterations as a cold start)."""
+    prob, z0 = _subproblem(dyn, motion, objective, terminal, 1)
+    cold = riccati.solve(prob, z0=z0)
+    again = riccati.solve(prob, z0=cold.z, warm=_warm(cold, 1e-12))
+    assert cold.iterations >= 9
+    assert again.iterations <= 3
+    assert _verified(prob, again, z0)
+    assert _objective(prob, again.z) == pytest.approx(_objective(prob, cold.z), abs=OBJECTIVE_TOL)
+
+
+@pytest.mark.parametrize("objective", ["tracking", "peak", "effort"])
+def test_warm_start_on_the_next_subproblem(dyn, motion, objective):
+    """The SCP's use: the subproblem around the previous one's solution, started from
+    that solution's multipliers (the SCP's floor: the square of the first step's
+    predicted relative decrease, clipped) gives Clarabel's optimum (OBJECTIVE_TOL) and
+    passes the checks. (From these random plans the first step is large and the warm
+    start saves no iterations: 8 against 9 for effort; the SCP's savings are tested on
+    a whole run below.)"""
+    cfg = Config(trajectory=SHORT)
+    settings = scp.GlobalSettings.from_config(cfg, objective=objective)
+    prob, z0 = _subproblem(dyn, motion, objective, "rest", 2)
+    first = riccati.solve(prob, z0=z0)
+    n = motion.pose.shape[0]
+    plan = scp._plan_from_solution(first.z, n, settings)
+    lin = scp.linearise_path(dyn, motion, plan)
+    nxt = scp.build_problem(settings, motion, plan, lin, 0.4)
+    z1 = scp.iterate_variables(settings, plan, lin, motion)
+    rel = (_objective(prob, z0) - _objective(prob, first.z)) / abs(_objective(prob, z0))
+    floor = min(max(rel * rel, scp.WARM_FLOOR_MIN), scp.WARM_FLOOR_MAX)
+    warm = riccati.solve(nxt, z0=z1, warm=_warm(first, floor))
+    assert _verified(nxt, warm, z1)
+    ref = qpsolvers.solve_problem(nxt, solver="clarabel", **scp.SOLVER_OPTIONS["clarabel"])
+    assert ref.found
+    assert _objective(nxt, warm.z) == pytest.approx(_objective(nxt, ref.x), abs=OBJECTIVE_TOL)
+
+
+def test_warm_start_of_another_size_raises(dyn, motion):
+    """Multipliers of another problem's size: SolverError with the problem attached
+    (the SCP's retries start cold)."""
+    prob, z0 = _subproblem(dyn, motion, "tracking", "rest", 0)
+    r = riccati.solve(prob, z0=z0)
+    bad = riccati.WarmStart(r.y, r.z_ineq, r.z_box[:-1], 1e-6)
+    with pytest.raises(SolverError, match="warm start") as e:
+        riccati.solve(prob, z0=z0, warm=bad)
+    assert e.value.problem is prob
+
+
+def test_scp_warm_starts_save_iterations_on_the_paper_grid(dyn, monkeypatch):
+    """The whole SCP on the paper run's grid with and without warm starts (forced cold
+    by a warm_start that returns None): the same optimum to 1e-6 relative (both stop at a
+    predicted relative decrease <= 1e-5), and fewer interior-point iterations in all
+    with them (measured: 40 against 48 tracking, 69 against 101 peak)."""
+    cfg = Config()
+    m = _motion(cfg)
+    real = riccati.solve
+    iterations = []
+
+    def counted(*args, **kwargs):
+        r = real(*args, **kwargs)
+        iterations.append(r.iterations)
+        return r
+
+    monkeypatch.setattr(riccati, "solve", counted)
+    for objective in ("tracking", "peak"):
+        settings = scp.GlobalSettings.from_config(cfg, objective=objective)
+        out = {}
+        for warm in (True, False):
+            with monkeypatch.context() as mp:
+                if not warm:
+                    mp.setattr(scp, "warm_start", lambda *a, **k: None)
+                iterations.clear()
+                res = scp.optimise(dyn, m, settings)
+            assert res.converged and res.retries == 0, (objective, warm, res.reason)
+            out[warm] = (res.objective, sum(iterations))
+        assert out[True][0] == pytest.approx(out[False][0], rel=1e-6), objective
+        assert out[True][1] < out[False][1], (objective, out)
+
+
+def test_a_failed_warm_start_is_retried_cold(dyn, monkeypatch):
+    """A warm-started solve that fails (patched to raise) is retried cold (the tight
+    attempt): the run still converges, to the cold run's optimum (1e-6 relative), with
+    one retry per warm-started subproblem."""
+    cfg = Config()
+    m = _motion(cfg)
+    settings = scp.GlobalSettings.from_config(cfg)
+    cold = scp.optimise(dyn, m, settings)
+    real = riccati.solve
+
+    def fails_warm(problem, settings=riccati.IpmSettings(), z0=None, warm=None):
+        if warm is not None:
+            raise SolverError("patched: a warm start fails", problem=problem)
+        return real(problem, settings, z0)
+
+    monkeypatch.setattr(riccati, "solve", fails_warm)
+    res = scp.optimise(dyn, m, settings)
+    assert res.converged, res.reason
+    assert res.retries == len(res.iterations) - 1  # every subproblem after the first
+    assert [it.solver for it in res.iterations[1:]] == ["riccati (tight)"] * res.retries
+    assert res.objective == pytest.approx(cold.objective, rel=1e-6)

@@ -645,6 +645,11 @@ def ipm(
     tau,
     floor,
     zeta0,
+    warm,
+    ze_lo0,
+    ze_up0,
+    ze_g0,
+    y0,
 ):
     """Mehrotra predictor-corrector on the stage problem (see riccati.solve).
 
@@ -655,6 +660,11 @@ def ipm(
     Returns the best iterate met (z, and (iteration, status, y, multipliers of the lower
     and upper bounds and of the rows)): status 0 converged, 1 iteration cap, 2 a Newton
     system not positive definite.
+
+    ``warm``: start the multipliers from ``ze_lo0``, ``ze_up0``, ``ze_g0`` (floored at
+    ``zeta0``) and the dynamics' multipliers from ``y0`` (n - 1, 6) instead of zeta0 and 0
+    (a previous, similar subproblem's solution; the slacks are floored by ``floor`` as in
+    a cold start).
 
     Per iteration the variables are swept five times besides the recursions (measured on
     the paper run's tracking subproblems, machine otherwise idle: 1.07 -> 0.67 ms per
@@ -686,10 +696,10 @@ def ipm(
     for i in range(nv):
         if has_lo[i]:
             w_lo[i] = max(z[i] - lb[i], floor * max(1.0, abs(lb[i])))
-            ze_lo[i] = zeta0
+            ze_lo[i] = max(zeta0, ze_lo0[i]) if warm else zeta0
         if has_up[i]:
             w_up[i] = max(ub[i] - z[i], floor * max(1.0, abs(ub[i])))
-            ze_up[i] = zeta0
+            ze_up[i] = max(zeta0, ze_up0[i]) if warm else zeta0
     tz = z[nz] if peak else 0.0
     Gz = np.zeros(mg)
     gz(g, g_row, c, zs, tz, Gz, paired)
@@ -697,7 +707,11 @@ def ipm(
     ze_g = np.full(mg, zeta0)
     for r in range(mg):
         w_g[r] = max(h[r] - Gz[r], floor * max(1.0, abs(h[r])))
+        if warm:
+            ze_g[r] = max(zeta0, ze_g0[r])
     y = np.zeros((n - 1, 6))
+    if warm:
+        y[:, :] = y0
     y_new = np.zeros((n - 1, 6))
     # work arrays
     L = np.zeros((n, 3, 3))

@@ -23,6 +23,12 @@ subproblem), the subproblem is solved again with the end condition's 6 multiplie
 carried as parameters instead, which keeps definiteness longer (passes the checks from
 iteration 14 there).
 
+From the SCP's second subproblem on, the solver starts from the previous solution's
+multipliers (:class:`WarmStart`), with the starting slacks and multipliers floored at
+the square of the previous step's predicted relative decrease instead of a cold start's
+1e-2 and 0.1 (paper run: 40 against 48 iterations for ``tracking``, 69 against 101 for
+``peak``); a warm start that fails is retried cold.
+
 The kernels are compiled by numba (cached on disk after the first run). The solver reads
 the subproblem from the ``qpsolvers.Problem`` the SCP builds, checks that it has this
 structure (:func:`stage_problem`) and returns the solution with multipliers in that
@@ -46,6 +52,7 @@ __all__ = [
     "IpmResult",
     "IpmSettings",
     "StageProblem",
+    "WarmStart",
     "dynamics_matrix",
     "solve",
     "stage_problem",
@@ -108,6 +115,30 @@ class StageProblem(NamedTuple):
     g_row: np.ndarray
     c: np.ndarray
     h: np.ndarray
+
+
+class WarmStart(NamedTuple):
+    """Multipliers to start :func:`solve` from: a previous, similar subproblem's
+    solution, in the problem's conventions (as :class:`IpmResult`).
+
+    A cold start sets every multiplier to ``start_multiplier`` and floors every slack at
+    ``start_floor``; near the SCP's solution consecutive subproblems differ little, and
+    starting from the last one's multipliers with both floors lowered to ``floor`` saves
+    iterations (measured on the paper run: 48 -> 40 for ``tracking``, 101 -> 69 for
+    ``peak``).
+
+    Attributes:
+        y: Multipliers of the equalities (only the dynamics' are read).
+        z_ineq: Multipliers of the inequalities (>= 0; None or empty without any).
+        z_box: Multipliers of the bounds (< 0 at a lower, > 0 at an upper bound).
+        floor: The starting slacks' floor (relative to max(1, |bound|)) and the
+            multipliers' [-].
+    """
+
+    y: np.ndarray
+    z_ineq: Optional[np.ndarray]
+    z_box: np.ndarray
+    floor: float
 
 
 class IpmResult(NamedTuple):
@@ -254,6 +285,7 @@ def solve(
     problem: qpsolvers.Problem,
     settings: IpmSettings = IpmSettings(),
     z0: Optional[np.ndarray] = None,
+    warm: Optional[WarmStart] = None,
 ) -> IpmResult:
     """Solve a subproblem of the SCP by the structured interior-point method.
 
@@ -262,6 +294,7 @@ def solve(
         settings: Tolerances and iteration cap.
         z0: A point that satisfies the equalities (the SCP's current plan), to start
             from; zeros if omitted (the masses at rest satisfy them).
+        warm: Multipliers to start from (a cold start if omitted).
 
     Returns:
         The last iterate and its multipliers; ``converged`` says whether it met the
@@ -298,6 +331,19 @@ def solve(
     if start.shape != q.shape:
         raise SolverError("riccati: the start point has the wrong size", problem=problem)
     paired = _paired(st)
+    mg = st.h.shape[0]
+    cold = warm is None
+    if warm is None:
+        ze_lo0, ze_up0, ze_g0, y0 = np.zeros(0), np.zeros(0), np.zeros(0), np.zeros((0, 6))
+        floor, zeta0 = settings.start_floor, settings.start_multiplier
+    else:
+        zb = np.asarray(warm.z_box, float)
+        zi = np.zeros(0) if warm.z_ineq is None else np.asarray(warm.z_ineq, float)
+        if zb.shape != q.shape or zi.shape != (mg,) or warm.y.shape[0] < 6 * (n - 1):
+            raise SolverError("riccati: the warm start has the wrong size", problem=problem)
+        ze_lo0, ze_up0, ze_g0 = np.maximum(-zb, 0.0), np.maximum(zb, 0.0), zi
+        y0 = _stage_multipliers(np.asarray(warm.y, float), n)
+        floor = zeta0 = float(warm.floor)
 
     def run(elim: bool) -> IpmResult:
         # the end at rest eliminated (elim) or its 6 multipliers carried as parameters
@@ -336,8 +382,13 @@ def solve(
                 settings.eps_dual,
                 settings.eps_gap,
                 settings.step_fraction,
-                settings.start_floor,
-                settings.start_multiplier,
+                floor,
+                zeta0,
+                not cold,
+                ze_lo0,
+                ze_up0,
+                ze_g0,
+                y0,
             )
         if status == 2 and it <= 1:
             raise SolverError(
@@ -364,6 +415,16 @@ def solve(
         if r is not None and r.converged:
             return r
     return run(False)
+
+
+def _stage_multipliers(y: np.ndarray, n: int) -> np.ndarray:
+    """The dynamics' multipliers (n - 1, 6) from the problem's order (inverse of
+    :func:`_result`'s)."""
+    rows_s = (2 * (3 * np.arange(n - 1)[:, None] + np.arange(3)[None, :])).ravel()
+    out = np.empty((n - 1, 6))
+    out[:, :3] = y[rows_s].reshape(n - 1, 3)
+    out[:, 3:] = y[rows_s + 1].reshape(n - 1, 3)
+    return out
 
 
 def _paired(st: StageProblem) -> bool:

@@ -103,6 +103,7 @@ from ..errors import ConfigError, InfeasibleLimitsError, SolverError
 from ..params import OBJECTIVES, TERMINALS
 from ..signals import interrupts_deferred
 from . import solvers
+from .riccati import WarmStart
 from .scp_model import PathPolynomials, path_polynomials, positive_part, quadratic_form
 
 #: Solvers for the sparse QP that qpsolvers can hand a sparse problem to, with options
@@ -1447,6 +1448,7 @@ def solve_working_set(
     options: Optional[Dict] = None,
     session: Optional[PiqpSession] = None,
     start: Optional[np.ndarray] = None,
+    warm: Optional[WarmStart] = None,
 ) -> SubproblemSolution:
     """Solve a ``peak`` subproblem on a subset of its epigraph constraints.
 
@@ -1464,10 +1466,12 @@ def solve_working_set(
         problem: The whole subproblem (:func:`build_problem`).
         working: Boolean mask over the components (``G.shape[0] / 2``) to start with.
         solver, iteration, options, session, start: As :func:`solve_problem`.
+        warm: As :func:`solve_problem`, over all the rows; each round after the first
+            starts from the previous round's solution.
     """
     h = problem.h
     if h is None:
-        return solve_problem(problem, solver, iteration, options, session, start)
+        return solve_problem(problem, solver, iteration, options, session, start, warm)
     keep = np.asarray(working, bool).copy()
     st = getattr(problem, "stages", None)
     Gmul = _row_products(problem)[0]
@@ -1495,24 +1499,60 @@ def solve_working_set(
             if st is None
             else st._replace(g=st.g[rows], g_row=st.g_row[rows], c=st.c[rows], h=st.h[rows]),
         )
-        sol = solve_problem(sub, solver, iteration, options, session, start)
+        sub_warm = None
+        if warm is not None and warm.z_ineq is not None:
+            sub_warm = warm._replace(z_ineq=np.asarray(warm.z_ineq, float)[rows])
+        sol = solve_problem(sub, solver, iteration, options, session, start, sub_warm)
+        full = sol
+        if sol.z_ineq is not None:
+            z_ineq = np.zeros(h.shape[0])
+            z_ineq[rows] = np.asarray(sol.z_ineq, float)
+            full = sol._replace(z_ineq=z_ineq)
         slack = Gmul(sol.z) - h
         bad = np.unique(np.nonzero(slack > 0.1 * PRIMAL_TOL)[0] // 2)
         bad = bad[~keep[bad]]
         if bad.size == 0:
-            if sol.z_ineq is None:
-                return sol
-            z_ineq = np.zeros(h.shape[0])
-            z_ineq[rows] = np.asarray(sol.z_ineq, float)
-            return sol._replace(z_ineq=z_ineq)
+            return full
         keep[bad] = True
-    return solve_problem(problem, solver, iteration, options, session, start)
+        if warm is not None:
+            warm = warm_start(full, warm.floor) or warm
+    return solve_problem(problem, solver, iteration, options, session, start, warm)
 
 
 #: A ``peak`` subproblem starts from the torque components within this fraction of the
 #: iterate's peak (and those active in the previous subproblem); measured on the paper
 #: run's last subproblem: 509 of 4,125 components, one round, 42 against 81 ms.
 WORKING_SET_FRACTION = 0.5
+
+
+#: Floors of a warm start (:func:`warm_start`): the square of the previous step's
+#: predicted relative decrease, clipped to [WARM_FLOOR_MIN, WARM_FLOOR_MAX]. Near the
+#: solution the subproblems differ by about the previous step, so the start's
+#: complementarity is set at the size of the next decrease (quadratic convergence);
+#: measured on the paper run (floors 1e-2 .. 1e-8 tried): a fixed floor of 1e-4 saved
+#: iterations late and cost them on the second subproblem, this rule did neither.
+WARM_FLOOR_MIN = 1e-8
+WARM_FLOOR_MAX = 1e-3
+
+
+def warm_start(
+    sol: Optional[SubproblemSolution], floor: float, scale: float = 1.0
+) -> Optional[WarmStart]:
+    """A warm start for the structured solver from a previous subproblem's solution
+    ``sol`` (None if it has no multipliers).
+
+    Args:
+        sol: The previous solution (any solver's: the conventions are qpsolvers').
+        floor: The start's floor of the slacks and multipliers [-].
+        scale: Factor on the multipliers: the ratio of the new subproblem's objective
+            scale to the old one's (:func:`problem_scale`).
+    """
+    if sol is None or sol.y is None or sol.z_box is None:
+        return None
+    zi = None if sol.z_ineq is None else scale * np.asarray(sol.z_ineq, float)
+    return WarmStart(
+        scale * np.asarray(sol.y, float), zi, scale * np.asarray(sol.z_box, float), floor
+    )
 
 
 def working_components(
@@ -1542,6 +1582,7 @@ def solve_problem(
     options: Optional[Dict] = None,
     session: Optional[PiqpSession] = None,
     start: Optional[np.ndarray] = None,
+    warm: Optional[WarmStart] = None,
 ) -> SubproblemSolution:
     """Solve the subproblem (the caller verifies the answer, :func:`verify_solution`).
 
@@ -1554,6 +1595,8 @@ def solve_problem(
             (else through qpsolvers).
         start: For ``riccati``: the point to start from (the current plan,
             :func:`iterate_variables`).
+        warm: For ``riccati``: multipliers to start from (:func:`warm_start`; a cold
+            start if omitted). The other solvers start cold.
 
     Raises:
         SolverError: The solver raised or returned no finite solution; the problem is
@@ -1568,7 +1611,7 @@ def solve_problem(
         def own() -> SubproblemSolution:
             from . import riccati
 
-            r = riccati.solve(problem, riccati.IpmSettings(**opts), start)
+            r = riccati.solve(problem, riccati.IpmSettings(**opts), start, warm)
             return SubproblemSolution(r.z, r.converged, r.y, r.z_ineq, r.z_box)
 
     elif solver == "piqp" and session is not None:
@@ -1736,12 +1779,14 @@ def _verified_step(
     session: Optional[PiqpSession] = None,
     solver: Optional[str] = None,
     working: Optional[np.ndarray] = None,
+    warm: Optional[WarmStart] = None,
 ) -> _Step:
     """Solve the subproblem until a solution passes every check (:func:`_attempts`):
     :func:`verify_solution`, the exact limits after the clean-up, and a predicted
     decrease no more negative than :data:`PREDICTED_TOL` (relative). ``solver``: the
     first solver to try (default the configured one). ``working``: for ``peak``, the
-    epigraph components to start from (:func:`solve_working_set`; None: all)."""
+    epigraph components to start from (:func:`solve_working_set`; None: all).
+    ``warm``: the first attempt's warm start (the retries start cold)."""
     n = plan.s.shape[0]
     z0 = iterate_variables(settings, plan, lin, motion)
     qp_time, failures, infeasible = 0.0, [], 0
@@ -1749,13 +1794,14 @@ def _verified_step(
         rad = radius * att.radius_factor
         problem = build_problem(settings, motion, plan, lin, rad, layout, curv)
         t0 = time.perf_counter()
+        w = warm if k == 0 else None
         try:
             if problem.h is not None and working is not None:
                 sol = solve_working_set(
-                    problem, working, att.solver, iteration, att.options, session, z0
+                    problem, working, att.solver, iteration, att.options, session, z0, w
                 )
             else:
-                sol = solve_problem(problem, att.solver, iteration, att.options, session, z0)
+                sol = solve_problem(problem, att.solver, iteration, att.options, session, z0, w)
         except SolverError as e:
             qp_time += time.perf_counter() - t0
             failures.append(f"{att.label}: {e}")
@@ -1868,6 +1914,7 @@ def optimise(
     inexact = infeasible = retries = 0
     mult: Optional[np.ndarray] = None
     last_sol: Optional[SubproblemSolution] = None
+    J_sol = J  # the objective at the plan last_sol's subproblem was built around
     solver = settings.solver
     converged, reason = False, f"iteration cap ({settings.max_iterations}) reached"
     its: Iterable[int] = range(settings.max_iterations)
@@ -1889,6 +1936,13 @@ def optimise(
             if settings.objective == "peak" and it > 0
             else None
         )
+        # from the second subproblem on, the structured solver starts from the last
+        # solution's multipliers (WARM_FLOOR_MIN)
+        warm = None
+        if history and history[-1].predicted is not None:
+            rel = history[-1].predicted / max(abs(J_sol), 1e-300)
+            floor = min(max(rel * rel, WARM_FLOOR_MIN), WARM_FLOOR_MAX)
+            warm = warm_start(last_sol, floor, J_sol / J if J > 0 else 1.0)
         step = _verified_step(
             settings,
             motion,
@@ -1902,9 +1956,10 @@ def optimise(
             session,
             solver,
             working,
+            warm,
         )
         if step.sol is not None:
-            last_sol = step.sol
+            last_sol, J_sol = step.sol, J
         retries += step.retries
         if step.ok and step.solver is not None:
             # a solver that had to take over keeps the next subproblems (they are alike)
