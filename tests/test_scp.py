@@ -754,14 +754,17 @@ def test_verify_solution_checks_each_condition(short_cfg, short_motion, dyn):
     assert not v.ok and "above the current plan" in v.message
 
 
-@pytest.mark.parametrize("objective", ["tracking", "peak"])
-def test_verification_by_the_stage_form_is_the_matrices(short_cfg, short_motion, dyn, objective):
-    """verify_solution reads P through the stage form's blocks where the problem has one
-    (the sparse P is then never built): the same figures as on the matrices, to round-off
-    (1e-12: the products sum the same ~9 terms per entry in another order), for a good
-    and a perturbed solution; the structured solver leaves P and G unbuilt, and the
-    stage form's row products are G's."""
-    settings = _settings(short_cfg, objective=objective)
+@pytest.mark.parametrize("objective,terminal", [("tracking", "rest"), ("peak", "free")])
+def test_verification_by_the_stage_form_is_the_matrices(
+    short_cfg, short_motion, dyn, objective, terminal
+):
+    """verify_solution reads P, G and A through the stage form's blocks, rows and
+    dynamics where the problem has one (the sparse matrices are then never built or
+    copied): the same figures as on the matrices, to round-off (1e-12: the products sum
+    the same ~9 terms per entry in another order), for a good and a perturbed solution;
+    the structured solver leaves P, G and A unbuilt, and the stage form's products are
+    G's and A's."""
+    settings = _settings(short_cfg, objective=objective, terminal=terminal)
     n = short_motion.pose.shape[0]
     u = np.random.default_rng(5).uniform(-0.3, 0.3, (n, 3)) * settings.sddot_max
     z = np.concatenate([np.zeros((n, 6)), u], axis=1).ravel()
@@ -773,13 +776,18 @@ def test_verification_by_the_stage_form_is_the_matrices(short_cfg, short_motion,
     assert callable(prob._P)  # not built by the solver
     bad = sol._replace(z=sol.z + 1e-6 * np.random.default_rng(6).normal(size=sol.z.shape))
     by_stages = [scp.verify_solution(prob, s_, z0) for s_ in (sol, bad)]
-    assert callable(prob._P)  # nor by the verification
+    assert callable(prob._P) and callable(prob._A)  # nor by the verification
+    rng = np.random.default_rng(8)
+    xa, va = rng.normal(size=prob.q.shape), rng.normal(size=prob.b.shape)
+    Ax, ATv = (f(a) for f, a in zip(scp._equality_products(prob), (xa, va), strict=True))
     if objective == "peak":
         assert callable(prob._G)
         rng = np.random.default_rng(7)
         x, v = rng.normal(size=prob.q.shape), rng.normal(size=prob.h.shape)
         Gx, GTv = (f(a) for f, a in zip(scp._row_products(prob), (x, v), strict=True))
-    matrices = qpsolvers.Problem(*prob.unpack())  # (builds P and G)
+    matrices = qpsolvers.Problem(*prob.unpack())  # (builds P, G and A)
+    np.testing.assert_allclose(Ax, matrices.A @ xa, rtol=0, atol=1e-12)
+    np.testing.assert_allclose(ATv, matrices.A.T @ va, rtol=0, atol=1e-12)
     if objective == "peak":
         np.testing.assert_allclose(Gx, matrices.G @ x, rtol=0, atol=1e-12)
         np.testing.assert_allclose(GTv, matrices.G.T @ v, rtol=0, atol=1e-12)

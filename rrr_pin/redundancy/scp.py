@@ -897,7 +897,7 @@ def build_problem(
         objective at ``plan`` (:func:`problem_scale`), so that the subproblem is
         normalised whatever the path's length and torque scale.
     """
-    from ._compiled import weighted_normal_rows
+    from ._compiled import stage_blocks, weighted_normal_rows
 
     n = plan.s.shape[0]
     peak = settings.objective == "peak"
@@ -912,6 +912,12 @@ def build_problem(
     J, D = smp.J_tau, smp.J_f
     live = slice(0, 2 * n - 1)  # the samples with a weight in the sums
     wl, steps = smp.weight[live], np.ascontiguousarray(smp.step[live])
+    # d tau / d sdd is diagonal (b): eps relative to its scale makes the u-block definite
+    # even where a b_k vanishes, without moving the optimum (module docstring)
+    j3 = np.arange(3)
+    bscale = float(np.max(np.abs(lin.dtau[:, j3, 6 + j3]))) ** 2
+    reg = REGULARISATION_REL * w_tau * max(bscale, 1e-300)
+    Hc = np.zeros((0, 3, 3, 3)) if curv is None else np.ascontiguousarray(curv.convex)
     H, g = np.zeros((n, 9, 9)), np.zeros((n, 9))
     # (compiled: 0.2 against 1.4 ms in NumPy for the paper run's 1,357 samples)
     with interrupts_deferred():
@@ -932,28 +938,23 @@ def build_problem(
                 H,
                 g,
             )
-    # d tau / d sdd is diagonal (b): eps relative to its scale makes the u-block definite
-    # even where a b_k vanishes, without moving the optimum (module docstring)
-    j3 = np.arange(3)
-    bscale = float(np.max(np.abs(lin.dtau[:, j3, 6 + j3]))) ** 2
-    H[:, 6:9, 6:9] += REGULARISATION_REL * w_tau * max(bscale, 1e-300) * np.eye(3)
-    P_blocks = 2.0 * H
-    q_rows = 2.0 * g
-    if curv is not None:
-        # + 1/2 (x - x̄)^T Hc (x - x̄) on each row and slider's (s_j, sd_j, u_j)
-        Hc = curv.convex  # (n, 3, 3, 3)
-        xbar = np.stack([plan.s, plan.sd, plan.u], axis=-1)  # (n, 3, 3)
-        # (P_blocks[k, 3a + i, 3c + j] as P5[k, a, i, c, j]: slider j's block is a view)
-        P5 = P_blocks.reshape(n, 3, 3, 3, 3)
-        for j in range(3):
-            P5[:, :, j, :, j] += Hc[:, j]
-        hx = np.einsum("kjac,kjc->kja", Hc, xbar)  # (n, 3 sliders, 3)
-        for a in range(3):
-            q_rows[:, 3 * a : 3 * a + 3] -= hx[:, :, a]
-    Q_st = scale * P_blocks
+        # + 1/2 (x - x̄)^T Hc (x - x̄) on each row and slider's (s_j, sd_j, u_j) (the
+        # curvature's convex part), then everything times scale: H and g become the
+        # stage form's blocks
+        stage_blocks(
+            H,
+            g,
+            reg,
+            Hc,
+            np.ascontiguousarray(plan.s, dtype=float),
+            np.ascontiguousarray(plan.sd, dtype=float),
+            np.ascontiguousarray(plan.u, dtype=float),
+            scale,
+        )
+    Q_st, q_st = H, g
     pattern = layout.P_pattern
     q = np.zeros(layout.nz)
-    q[layout.x_index] = scale * q_rows
+    q[layout.x_index] = q_st
     # Bounds: limits, trust region on s.
     l2, v, a_ = settings.l2, settings.sdot_max, settings.sddot_max
     lb = np.empty((n, 9))
@@ -994,7 +995,7 @@ def build_problem(
         g_st, g_row, c_st, h_st = np.zeros((0, 9)), np.zeros(0, np.int64), np.zeros(0), np.zeros(0)
     stages = StageProblem(
         Q_st,
-        scale * q_rows,
+        q_st,
         lb,
         ub,
         settings.dt,
@@ -1015,7 +1016,7 @@ def build_problem(
         q,
         G_ineq,
         h,
-        layout.A.copy(),
+        layout.A.copy,
         layout.b.copy(),
         lb_z,
         ub_z,
@@ -1048,16 +1049,17 @@ class StagedProblem(qpsolvers.Problem):
     (:class:`~rrr_pin.redundancy.riccati.StageProblem`, the same numbers) for the
     structured solver, which reads nothing else; the other solvers use the matrices.
 
-    ``P`` and ``G`` may be given as functions of no arguments that build them: they
-    are then built on first access. The structured solver, :func:`verify_solution` and
-    :func:`solve_working_set` never ask for them where the stage form is there (their
-    products by the stage form's blocks and rows instead: :func:`_hessian_product`,
-    :func:`_row_products`), which saves filling ~55,000 entries of P per subproblem on
-    the paper run, and ~80,000 of G for ``peak``. Whether there are inequalities is
-    ``h is not None``."""
+    ``P``, ``G`` and ``A`` may be given as functions of no arguments that build them:
+    they are then built on first access. The structured solver, :func:`verify_solution`
+    and :func:`solve_working_set` never ask for them where the stage form is there (their
+    products by the stage form's blocks, rows and dynamics instead:
+    :func:`_hessian_product`, :func:`_row_products`, :func:`_equality_products`), which
+    saves filling ~55,000 entries of P per subproblem on the paper run, ~80,000 of G for
+    ``peak``, and a copy of A. Whether there are inequalities is ``h is not None``."""
 
     P = _BuiltOnDemand()
     G = _BuiltOnDemand()
+    A = _BuiltOnDemand()
 
     def __init__(self, P: Any, q: Any, G: Any = None, *args: Any, stages: Any = None) -> None:
         super().__init__(P, q, G, *args)
@@ -1261,8 +1263,8 @@ def verify_solution(
     plan ``z0`` (a feasible point) on the subproblem's own objective, within
     :data:`PRIMAL_TOL`, :data:`DUAL_TOL`, :data:`OBJECTIVE_TOL`."""
     z = sol.z
-    q, A = problem.q, problem.A
-    if A is None:
+    q = problem.q
+    if problem.b is None:
         raise ValueError(
             "verify_solution: the subproblem has no equalities (not one of build_problem's)"
         )
@@ -1285,7 +1287,7 @@ def verify_solution(
     if any(m is None for m in (sol.y, sol.z_box)) or (rows and sol.z_ineq is None):
         return Verification(False, primal, nan, nan, excess, "no multipliers")
     y, zb = np.asarray(sol.y, float), np.asarray(sol.z_box, float)
-    grad = Pz + q + A.T @ y + zb
+    grad = Pz + q + _equality_products(problem)[1](y) + zb
     ref = max(1.0, float(np.max(np.abs(q))), float(np.max(np.abs(Pz))))
     comp = [0.0]
     lb_act, ub_act = np.minimum(zb, 0.0), np.maximum(zb, 0.0)
@@ -1366,6 +1368,52 @@ def _row_products(
     return rows, transpose
 
 
+def _equality_products(
+    problem: qpsolvers.Problem,
+) -> Tuple[Callable[[np.ndarray], np.ndarray], Callable[[np.ndarray], np.ndarray]]:
+    """(x -> A x, v -> A' v): by the stage form's dynamics where the problem carries one
+    (the same numbers as A, :class:`_Layout`: rows 2 (3k + i) and 2 (3k + i) + 1 are the
+    integration of slider i's s and sd from row k to k + 1, then the first row's state and,
+    at rest, the last row fixed), else by the matrix."""
+    st = getattr(problem, "stages", None)
+    if st is None:
+        A: Any = problem.A
+        return (lambda x: A @ x), (lambda v: A.T @ v)
+    n, dt, rest = st.Q.shape[0], st.dt, st.rest
+    nz, me = 9 * n, 3 * (n - 1)
+    h2 = 0.5 * dt * dt
+
+    def rows(x: np.ndarray) -> np.ndarray:
+        zs = x[:nz].reshape(n, 9)
+        out = np.empty(2 * me + 6 + (9 if rest else 0))
+        nxt, cur = zs[1:], zs[:-1]
+        out[0 : 2 * me : 2] = (
+            nxt[:, 0:3] - cur[:, 0:3] - dt * cur[:, 3:6] - h2 * cur[:, 6:9]
+        ).ravel()
+        out[1 : 2 * me : 2] = (nxt[:, 3:6] - cur[:, 3:6] - dt * cur[:, 6:9]).ravel()
+        out[2 * me : 2 * me + 6] = zs[0, :6]
+        if rest:
+            out[2 * me + 6 :] = zs[n - 1]
+        return out
+
+    def transpose(v: np.ndarray) -> np.ndarray:
+        out = np.zeros(problem.q.shape[0])
+        zs = out[:nz].reshape(n, 9)
+        ys = v[0 : 2 * me : 2].reshape(n - 1, 3)
+        yv = v[1 : 2 * me : 2].reshape(n - 1, 3)
+        zs[1:, 0:3] += ys
+        zs[1:, 3:6] += yv
+        zs[:-1, 0:3] -= ys
+        zs[:-1, 3:6] -= dt * ys + yv
+        zs[:-1, 6:9] -= h2 * ys + dt * yv
+        zs[0, :6] += v[2 * me : 2 * me + 6]
+        if rest:
+            zs[n - 1] += v[2 * me + 6 : 2 * me + 15]
+        return out
+
+    return rows, transpose
+
+
 def _dot(a: np.ndarray, b: np.ndarray) -> float:
     """Dot product of two vectors without BLAS (see :func:`verify_solution`)."""
     return float(np.einsum("i,i->", a, b))
@@ -1374,7 +1422,7 @@ def _dot(a: np.ndarray, b: np.ndarray) -> float:
 def _primal_residual(problem: qpsolvers.Problem, x: np.ndarray) -> float:
     res = [
         0.0,
-        float(np.max(np.abs(problem.A @ x - problem.b))),
+        float(np.max(np.abs(_equality_products(problem)[0](x) - problem.b))),
         float(np.max(problem.lb - x)),
         float(np.max(x - problem.ub)),
     ]
@@ -1491,7 +1539,7 @@ def solve_working_set(
             problem.q,
             functools.partial(restricted, rows),
             h[rows],
-            problem.A,
+            lambda: problem.A,
             problem.b,
             problem.lb,
             problem.ub,
