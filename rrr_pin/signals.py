@@ -95,19 +95,31 @@ def signal_handlers(
             _setsignal(sig, previous)
 
 
+#: How many interrupts_deferred blocks the main thread is inside.
+_deferring = [0]
+
+
 @contextlib.contextmanager
 def interrupts_deferred() -> Iterator[None]:
     """SIGINT, SIGTERM and SIGHUP wait until the block ends (then take effect: the first
     one is raised again, to the handlers put back), so what the block does is never cut
-    in two. A no-op outside the main thread."""
+    in two. A no-op outside the main thread, and inside another such block (whose end
+    they then wait for: a nested block costs nothing, where swapping the handlers takes
+    ~30 us)."""
+    main = threading.current_thread() is threading.main_thread()
+    if not main or _deferring[0]:
+        yield
+        return
     pending: List[int] = []
 
     def hold(signum: int, frame: Any) -> None:
         pending.append(signum)
 
+    _deferring[0] += 1
     try:
         with signal_handlers(dict.fromkeys(INTERRUPT_SIGNALS, hold)):
             yield
     finally:
+        _deferring[0] -= 1
         if pending:
             signal.raise_signal(pending[0])

@@ -9,7 +9,12 @@ import threading
 
 import pytest
 
-from rrr_pin.signals import INTERRUPT_SIGNALS, TERMINATION_SIGNALS, signal_handlers
+from rrr_pin.signals import (
+    INTERRUPT_SIGNALS,
+    TERMINATION_SIGNALS,
+    interrupts_deferred,
+    signal_handlers,
+)
 
 pytestmark = pytest.mark.skipif(not hasattr(signal, "SIGUSR1"), reason="POSIX signals")
 
@@ -144,3 +149,37 @@ def test_outside_the_main_thread_nothing_is_installed(usr_handlers):
 def test_signal_sets():
     assert TERMINATION_SIGNALS == ("SIGTERM", "SIGHUP")
     assert INTERRUPT_SIGNALS == ("SIGINT", "SIGTERM", "SIGHUP")
+
+
+@pytest.fixture
+def term_recorded():
+    """SIGTERM set to a recording handler for the test, put back after."""
+    seen = []
+    saved = signal.signal(signal.SIGTERM, _record(seen))
+    yield seen
+    signal.signal(signal.SIGTERM, saved)
+
+
+def test_interrupts_deferred_delivers_after_the_block(term_recorded):
+    with interrupts_deferred():
+        signal.raise_signal(signal.SIGTERM)
+        assert term_recorded == []  # held
+    assert term_recorded == [signal.SIGTERM]
+
+
+def test_nested_interrupts_deferred_wait_for_the_outer_block(term_recorded):
+    """A block inside another swaps no handlers: a signal in it waits for the outer
+    block's end and is delivered once; the handlers are back after both."""
+    before = signal.getsignal(signal.SIGTERM)
+    with interrupts_deferred():
+        held = signal.getsignal(signal.SIGTERM)
+        with interrupts_deferred():
+            assert signal.getsignal(signal.SIGTERM) is held
+            signal.raise_signal(signal.SIGTERM)
+        assert term_recorded == []  # still held after the inner block
+    assert term_recorded == [signal.SIGTERM]
+    assert signal.getsignal(signal.SIGTERM) is before
+    with interrupts_deferred():  # a later block defers again
+        signal.raise_signal(signal.SIGTERM)
+        assert term_recorded == [signal.SIGTERM]
+    assert term_recorded == [signal.SIGTERM] * 2

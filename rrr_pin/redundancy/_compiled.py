@@ -21,6 +21,8 @@ __all__ = [
     "psd_part_3x3",
     "rank1_terms",
     "rest_multipliers",
+    "row_products",
+    "row_transpose",
     "sample_products",
     "stage_blocks",
     "weighted_normal_rows",
@@ -1200,6 +1202,19 @@ def stage_blocks(H, g, reg, Hc, s, sd, u, scale):
             for j in range(9):
                 H[k, i, j] = scale * H[k, i, j]
             g[k, i] = scale * g[k, i]
+
+
+@_jit
+def row_products(g, g_row, c, z, t, paired, out):
+    """out_r = g_r . z_k(r) + c_r t: G z by the stage form's rows (:func:`gz`)."""
+    gz(g, g_row, c, z, t, out, paired)
+
+
+@_jit
+def row_transpose(g, g_row, c, v, paired, out):
+    """out (n, 9) += sum_r v_r g_r on row k(r); returns sum_r v_r c_r: G' v by the stage
+    form's rows (:func:`gtv`)."""
+    return gtv(g, g_row, c, v, out, paired)
 
 
 @_jit

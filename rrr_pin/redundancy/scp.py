@@ -975,9 +975,12 @@ def build_problem(
         # in the subproblem's units: t' = scale t (1 at the iterate), rows times scale
         m = J.shape[0]
         Gflat = scale * J.reshape(3 * m, 9)
-        vals = np.concatenate([Gflat.ravel(), -Gflat.ravel(), -np.ones(3 * m), -np.ones(3 * m)])
         G_pattern = layout.G_pattern
-        G_ineq = lambda: G_pattern.fill(vals)  # noqa: E731 (built on demand: StagedProblem)
+
+        def G_ineq() -> sp.csc_matrix:  # (built on demand: StagedProblem)
+            ones = -np.ones(3 * m)
+            return G_pattern.fill(np.concatenate([Gflat.ravel(), -Gflat.ravel(), ones, ones]))
+
         c_h = scale * smp.c_tau.ravel()
         h = np.empty(6 * m)
         h[0::2], h[1::2] = -c_h, c_h
@@ -987,8 +990,10 @@ def build_problem(
 
     if peak:
         m = J.shape[0]
-        g_st = np.empty((6 * m, 9))
-        g_st[0::2], g_st[1::2] = Gflat, -Gflat
+        g_st = np.empty((3 * m, 2, 9))  # (rows 2c and 2c + 1: g and -g)
+        g_st[:, 0] = Gflat
+        np.negative(Gflat, out=g_st[:, 1])
+        g_st = g_st.reshape(6 * m, 9)
         g_row = np.repeat(np.repeat(smp.step, 3), 2)
         c_st, h_st = -np.ones(6 * m), h
     else:
@@ -1262,6 +1267,12 @@ def verify_solution(
     (dual residual, multiplier signs, complementarity) and no worse than the current
     plan ``z0`` (a feasible point) on the subproblem's own objective, within
     :data:`PRIMAL_TOL`, :data:`DUAL_TOL`, :data:`OBJECTIVE_TOL`."""
+    # (one block for the compiled products inside, which would each swap the handlers)
+    with interrupts_deferred():
+        return _verify(problem, sol, z0)
+
+
+def _verify(problem: qpsolvers.Problem, sol: SubproblemSolution, z0: np.ndarray) -> Verification:
     z = sol.z
     q = problem.q
     if problem.b is None:
@@ -1347,25 +1358,38 @@ def _row_products(
     if st is None:
         G: Any = problem.G
         return (lambda x: G @ x), (lambda v: G.T @ v)
+    from ._compiled import row_products, row_transpose
+    from .riccati import _paired
+
     n = st.Q.shape[0]
     nz = 9 * n
+    # (compiled, each pair of rows g, -g formed once: G x in 0.13 against 0.71 ms by
+    # NumPy's einsum, G' v in 0.18 ms, on the paper run's peak subproblem, 8,250 rows)
+    paired = _paired(st)
 
     def rows(x: np.ndarray) -> np.ndarray:
-        out = np.einsum("ri,ri->r", st.g, x[:nz].reshape(n, 9)[st.g_row])
-        if st.peak:
-            out += st.c * x[nz]
+        out = np.empty(st.h.shape[0])
+        t = float(x[nz]) if st.peak else 0.0
+        with interrupts_deferred():
+            row_products(st.g, st.g_row, st.c, _rows_view(x, n), t, paired, out)
         return out
 
     def transpose(v: np.ndarray) -> np.ndarray:
         out = np.zeros(nz + (1 if st.peak else 0))
-        # (one weighted bincount per column: np.add.at is ~10x slower)
-        cols = [np.bincount(st.g_row, weights=v * st.g[:, i], minlength=n) for i in range(9)]
-        out[:nz] = np.stack(cols, axis=1).ravel()
+        with interrupts_deferred():
+            vt = row_transpose(
+                st.g, st.g_row, st.c, np.ascontiguousarray(v, float), paired, out[:nz].reshape(n, 9)
+            )
         if st.peak:
-            out[nz] = _dot(st.c, v)
+            out[nz] = vt
         return out
 
     return rows, transpose
+
+
+def _rows_view(x: np.ndarray, n: int) -> np.ndarray:
+    """The rows' variables of z as a contiguous (n, 9) array (a view where possible)."""
+    return np.ascontiguousarray(x[: 9 * n], dtype=float).reshape(n, 9)
 
 
 def _equality_products(
