@@ -401,3 +401,34 @@ def test_a_failed_warm_start_is_retried_cold(dyn, monkeypatch):
     assert res.retries == len(res.iterations) - 1  # every subproblem after the first
     assert [it.solver for it in res.iterations[1:]] == ["riccati (tight)"] * res.retries
     assert res.objective == pytest.approx(cold.objective, rel=1e-6)
+
+
+def test_the_carried_form_continues_from_the_eliminated_forms_iterate(dyn, motion, monkeypatch):
+    """Where the eliminated end does not converge (forced as above), the carried form
+    starts from its best iterate (the kernel called warm, from that iterate's z) instead
+    of from the start: here that iterate is the optimum, and the carried form stops
+    after at most 5 iterations (the eliminated form from the start takes 9 or more),
+    passes the checks and
+    gives the optimum found without the forcing (OBJECTIVE_TOL)."""
+    from rrr_pin.redundancy import _compiled
+
+    prob, z0 = _subproblem(dyn, motion, "peak", "rest", 2)
+    plain = riccati.solve(prob, z0=z0)
+    real_result, real_ipm = riccati._result, _compiled.ipm
+    calls = []
+
+    def unconverged_when_eliminated(problem, st, z, y, lo, up, g, converged, it):
+        return real_result(problem, st, z, y, lo, up, g, converged and len(calls) > 1, it)
+
+    def recorded(*args):
+        calls.append((bool(args[14]), bool(args[-5]), args[21].copy()))  # elim, warm, z
+        return real_ipm(*args)
+
+    monkeypatch.setattr(riccati, "_result", unconverged_when_eliminated)
+    monkeypatch.setattr(_compiled, "ipm", recorded)
+    r = riccati.solve(prob, z0=z0)
+    assert [c[:2] for c in calls] == [(True, False), (False, True)]
+    assert not np.array_equal(calls[1][2], z0)  # (the eliminated form's iterate)
+    assert plain.iterations >= 9 and r.iterations <= 5
+    assert _verified(prob, r, z0)
+    assert _objective(prob, r.z) == pytest.approx(_objective(prob, plain.z), abs=OBJECTIVE_TOL)

@@ -19,9 +19,10 @@ The end at rest is eliminated: it fixes the last three rows' accelerations as fu
 of x_{n-3} (:func:`_rest_maps`), so the recursion starts at row n-4 (0.43 against 0.65
 ms per iteration on the paper run). Where that form does not converge (it lost
 definiteness to round-off after 11 iterations on the 8,696-row peak path's first
-subproblem), the subproblem is solved again with the end condition's 6 multipliers
-carried as parameters instead, which keeps definiteness longer (passes the checks from
-iteration 14 there).
+subproblem), the end condition's 6 multipliers are carried as parameters instead, which
+keeps definiteness longer, continuing from the eliminated form's best iterate (there: 6
+more iterations to the caller's checks, against 16 when started again; the 8,696-row
+peak plan in 2.8 against 3.7 s).
 
 From the SCP's second subproblem on, the solver starts from the previous solution's
 multipliers (:class:`WarmStart`), with the starting slacks and multipliers floored at
@@ -281,6 +282,13 @@ def stage_problem(problem: qpsolvers.Problem) -> StageProblem:
     )
 
 
+#: The floor of the slacks and multipliers when the carried form continues from the
+#: eliminated form's best iterate (:func:`solve`). Measured on the 8,696-row peak path's
+#: first subproblem: 6 iterations continued against 16 from the start (floors 1e-6 .. 1e-10
+#: tried: 1e-10 gave solutions that failed the SCP's checks).
+CONTINUATION_FLOOR = 1e-8
+
+
 def solve(
     problem: qpsolvers.Problem,
     settings: IpmSettings = IpmSettings(),
@@ -332,27 +340,33 @@ def solve(
         raise SolverError("riccati: the start point has the wrong size", problem=problem)
     paired = _paired(st)
     mg = st.h.shape[0]
-    cold = warm is None
-    if warm is None:
-        ze_lo0, ze_up0, ze_g0, y0 = np.zeros(0), np.zeros(0), np.zeros(0), np.zeros((0, 6))
-        floor, zeta0 = settings.start_floor, settings.start_multiplier
-    else:
-        zb = np.asarray(warm.z_box, float)
-        zi = np.zeros(0) if warm.z_ineq is None else np.asarray(warm.z_ineq, float)
-        if zb.shape != q.shape or zi.shape != (mg,) or warm.y.shape[0] < 6 * (n - 1):
-            raise SolverError("riccati: the warm start has the wrong size", problem=problem)
-        ze_lo0, ze_up0, ze_g0 = np.maximum(-zb, 0.0), np.maximum(zb, 0.0), zi
-        y0 = _stage_multipliers(np.asarray(warm.y, float), n)
-        floor = zeta0 = float(warm.floor)
 
-    def run(elim: bool) -> IpmResult:
-        # the end at rest eliminated (elim) or its 6 multipliers carried as parameters
+    def multipliers(w: Optional[WarmStart]) -> Tuple[np.ndarray, ...]:
+        # the kernel's warm-start arrays (empty for a cold start)
+        if w is None:
+            return np.zeros(0), np.zeros(0), np.zeros(0), np.zeros((0, 6))
+        zb = np.asarray(w.z_box, float)
+        zi = np.zeros(0) if w.z_ineq is None else np.asarray(w.z_ineq, float)
+        if zb.shape != q.shape or zi.shape != (mg,) or w.y.shape[0] < 6 * (n - 1):
+            raise SolverError("riccati: the warm start has the wrong size", problem=problem)
+        return np.maximum(-zb, 0.0), np.maximum(zb, 0.0), zi, _stage_multipliers(w.y, n)
+
+    first_start = multipliers(warm)
+
+    def run(elim: bool, z_start: np.ndarray, w: Optional[WarmStart]) -> IpmResult:
+        # the end at rest eliminated (elim) or its 6 multipliers carried as parameters;
+        # from z_start and the multipliers of w (a cold start if None)
+        ze_lo0, ze_up0, ze_g0, y0 = first_start if w is warm else multipliers(w)
+        if w is None:
+            floor, zeta0 = settings.start_floor, settings.start_multiplier
+        else:
+            floor = zeta0 = float(w.floor)
         mp = (1 if peak else 0) + (6 if rest and not elim else 0)
         Gn = np.zeros((6, mp))
         if rest and not elim:  # the last free row's value function is nu' x
             Gn[:, mp - 6 :] = np.eye(6)
         T3, T2, Winv = _rest_maps(dt) if elim else (np.zeros((9, 6)),) * 2 + (np.zeros((12, 12)),)
-        z = start.copy()
+        z = z_start.copy()
         with interrupts_deferred():  # (see rrr_pin.signals)
             it, status, y, ze_lo, ze_up, ze_g = ipm(
                 st.Q,
@@ -384,7 +398,7 @@ def solve(
                 settings.step_fraction,
                 floor,
                 zeta0,
-                not cold,
+                w is not None,
                 ze_lo0,
                 ze_up0,
                 ze_g0,
@@ -406,15 +420,23 @@ def solve(
     if rest and n >= 5:
         # the eliminated end first (a third cheaper per iteration); where it did not
         # converge, the carried multipliers, which keep definiteness longer (measured on
-        # the 8,696-row peak path: 11 against 14 iterations, only the latter within the
-        # caller's checks)
+        # the 8,696-row peak path: the eliminated form broke down at iteration 12, its
+        # best iterate 8.5e-5 from dual feasibility; continued by the carried form, 6 more
+        # iterations to the caller's checks)
         try:
-            r = run(True)
+            r = run(True, start, warm)
         except SolverError:
             r = None
         if r is not None and r.converged:
             return r
-    return run(False)
+        if r is not None:
+            # the carried form continues from the eliminated form's best iterate (where
+            # that fails at once, it starts again as given)
+            try:
+                return run(False, r.z, WarmStart(r.y, r.z_ineq, r.z_box, CONTINUATION_FLOOR))
+            except SolverError:
+                pass
+    return run(False, start, warm)
 
 
 def _stage_multipliers(y: np.ndarray, n: int) -> np.ndarray:
