@@ -2146,5 +2146,6 @@ __all__ = [
     "step_sample_states",
     "verify_solution",
     "violations",
+    "warm_start",
     "working_components",
 ]
