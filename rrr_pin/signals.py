@@ -26,7 +26,7 @@ try:
     # the C functions behind signal.signal and signal.getsignal: those wrap every call in
     # conversions to and from enums, which for a function handler raise and catch a
     # ValueError (measured: 92 against 29 us for an interrupts_deferred block, which
-    # the global method enters ~25 times per run)
+    # the global method enters once per SCP iteration)
     from _signal import getsignal as _getsignal  # type: ignore[import-not-found]
     from _signal import signal as _setsignal
 except ImportError:  # another Python implementation

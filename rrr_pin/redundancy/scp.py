@@ -1993,95 +1993,102 @@ def optimise(
     if progress is not None:
         its = progress(its, settings.max_iterations)
     for it in its:
-        # peak: the curvature needs the multipliers of a previous subproblem (the first
-        # step is first-order: the effort term's curvature alone made PIQP retry)
-        curv = (
-            curvature(settings, motion, poly, lin, plan, mult, stacked)
-            if settings.second_order and (settings.objective != "peak" or mult is not None)
-            else None
-        )
-        # peak: from the second subproblem on, start from a working set of its epigraph
-        # rows (the first moves the plan too far for one to pay: measured 108 against
-        # 90 ms on the paper run)
-        working = (
-            working_components(settings, motion, plan, lin, last_sol)
-            if settings.objective == "peak" and it > 0
-            else None
-        )
-        # from the second subproblem on, the structured solver starts from the last
-        # solution's multipliers (WARM_FLOOR_MIN)
-        warm = None
-        if history and history[-1].predicted is not None:
-            rel = history[-1].predicted / max(abs(J_sol), 1e-300)
-            floor = min(max(rel * rel, WARM_FLOOR_MIN), WARM_FLOOR_MAX)
-            warm = warm_start(last_sol, floor, J_sol / J if J > 0 else 1.0)
-        step = _verified_step(
-            settings,
-            motion,
-            plan,
-            lin,
-            J,
-            radius,
-            layout,
-            curv,
-            it + 1,
-            session,
-            solver,
-            working,
-            warm,
-        )
-        if step.sol is not None:
-            last_sol, J_sol = step.sol, J
-        retries += step.retries
-        if step.ok and step.solver is not None:
-            # a solver that had to take over keeps the next subproblems (they are alike)
-            solver = step.solver
-        infeasible += step.infeasible
-        if not step.ok:
-            history.append(Iteration(J, None, None, radius, False, step.qp_time_s, step.retries))
-            reason = (
-                f"iteration {it + 1}: no subproblem solution passed the checks ({step.message})"
+        # one deferred-signal block per iteration: the compiled kernels inside then
+        # swap no handlers each (~90 swaps of ~30 us per paper run otherwise); a signal
+        # takes effect at the end of the iteration
+        with interrupts_deferred():
+            # peak: the curvature needs the multipliers of a previous subproblem (the first
+            # step is first-order: the effort term's curvature alone made PIQP retry)
+            curv = (
+                curvature(settings, motion, poly, lin, plan, mult, stacked)
+                if settings.second_order and (settings.objective != "peak" or mult is not None)
+                else None
             )
-            break
-        inexact += step.inexact
-        radius, trial, predicted, sol = step.radius, step.trial, step.predicted, step.sol
-        if trial is None or predicted is None or sol is None:  # (not for a verified step)
-            raise SolverError(f"global SCP iteration {it + 1}: a verified step without a plan")
-        if predicted <= settings.tolerance * max(abs(J), 1e-12):
+            # peak: from the second subproblem on, start from a working set of its epigraph
+            # rows (the first moves the plan too far for one to pay: measured 108 against
+            # 90 ms on the paper run)
+            working = (
+                working_components(settings, motion, plan, lin, last_sol)
+                if settings.objective == "peak" and it > 0
+                else None
+            )
+            # from the second subproblem on, the structured solver starts from the last
+            # solution's multipliers (WARM_FLOOR_MIN)
+            warm = None
+            if history and history[-1].predicted is not None:
+                rel = history[-1].predicted / max(abs(J_sol), 1e-300)
+                floor = min(max(rel * rel, WARM_FLOOR_MIN), WARM_FLOOR_MAX)
+                warm = warm_start(last_sol, floor, J_sol / J if J > 0 else 1.0)
+            step = _verified_step(
+                settings,
+                motion,
+                plan,
+                lin,
+                J,
+                radius,
+                layout,
+                curv,
+                it + 1,
+                session,
+                solver,
+                working,
+                warm,
+            )
+            if step.sol is not None:
+                last_sol, J_sol = step.sol, J
+            retries += step.retries
+            if step.ok and step.solver is not None:
+                # a solver that had to take over keeps the next subproblems (they are alike)
+                solver = step.solver
+            infeasible += step.infeasible
+            if not step.ok:
+                history.append(
+                    Iteration(J, None, None, radius, False, step.qp_time_s, step.retries)
+                )
+                reason = (
+                    f"iteration {it + 1}: no subproblem solution passed the checks ({step.message})"
+                )
+                break
+            inexact += step.inexact
+            radius, trial, predicted, sol = step.radius, step.trial, step.predicted, step.sol
+            if trial is None or predicted is None or sol is None:  # (not for a verified step)
+                raise SolverError(f"global SCP iteration {it + 1}: a verified step without a plan")
+            if predicted <= settings.tolerance * max(abs(J), 1e-12):
+                history.append(
+                    Iteration(
+                        J, predicted, None, radius, False, step.qp_time_s, step.retries, step.label
+                    )
+                )
+                rel = predicted / max(abs(J), 1e-300)
+                converged, reason = (
+                    True,
+                    (f"predicted relative decrease {rel:.2e} <= tolerance {settings.tolerance:g}"),
+                )
+                break
+            lin_trial = linearise_poly(poly, trial)
+            J_trial = plan_objective(settings, motion, trial, lin_trial)
+            actual = J - J_trial
+            ratio = actual / predicted
+            dist = float(np.max(np.abs(trial.s - plan.s)))
+            accepted = ratio >= ACCEPT_RATIO
+            if accepted:
+                plan, lin, J = trial, lin_trial, J_trial
+                if settings.objective == "peak" and sol.z_ineq is not None:
+                    zi = np.asarray(sol.z_ineq, float)  # rows scaled as the objective
+                    mult = (zi[0::2] - zi[1::2]).reshape(-1, 3)  # (2n - 1, 3) samples
+                if ratio >= GOOD_RATIO and dist >= 0.9 * radius:
+                    radius = min(2.0 * radius, 2.0 * settings.l2)
+            if ratio < 0.25:
+                radius = 0.5 * dist if dist > 0 else 0.5 * radius
             history.append(
                 Iteration(
-                    J, predicted, None, radius, False, step.qp_time_s, step.retries, step.label
+                    J, predicted, actual, radius, accepted, step.qp_time_s, step.retries, step.label
                 )
             )
-            rel = predicted / max(abs(J), 1e-300)
-            converged, reason = (
-                True,
-                (f"predicted relative decrease {rel:.2e} <= tolerance {settings.tolerance:g}"),
-            )
-            break
-        lin_trial = linearise_poly(poly, trial)
-        J_trial = plan_objective(settings, motion, trial, lin_trial)
-        actual = J - J_trial
-        ratio = actual / predicted
-        dist = float(np.max(np.abs(trial.s - plan.s)))
-        accepted = ratio >= ACCEPT_RATIO
-        if accepted:
-            plan, lin, J = trial, lin_trial, J_trial
-            if settings.objective == "peak" and sol.z_ineq is not None:
-                zi = np.asarray(sol.z_ineq, float)  # rows scaled as the objective
-                mult = (zi[0::2] - zi[1::2]).reshape(-1, 3)  # (2n - 1, 3) samples
-            if ratio >= GOOD_RATIO and dist >= 0.9 * radius:
-                radius = min(2.0 * radius, 2.0 * settings.l2)
-        if ratio < 0.25:
-            radius = 0.5 * dist if dist > 0 else 0.5 * radius
-        history.append(
-            Iteration(
-                J, predicted, actual, radius, accepted, step.qp_time_s, step.retries, step.label
-            )
-        )
-        if radius < MIN_RADIUS:
-            reason = f"trust radius below {MIN_RADIUS:g} m"
-            break
+            if radius < MIN_RADIUS:
+                reason = f"trust radius below {MIN_RADIUS:g} m"
+                break
+
     worse = J > J_held * (1.0 + HELD_TOL)
     if worse:
         converged = False
