@@ -183,12 +183,44 @@ def test_positive_part_is_the_eigenvalue_clip():
     np.testing.assert_allclose(scp_model.positive_part(B), ref, rtol=0, atol=1e-13)
 
 
+@pytest.mark.parametrize("scale", [1e-8, 1.0, 1e8])
+def test_positive_part_of_nearly_degenerate_3x3_blocks(scale):
+    """The closed form's hard cases, each in 20 random orientations: eigenvalues near zero
+    (whose sign the trigonometric formula could get wrong), nearly repeated ones next to
+    the isolated one, one of each sign; the kernel's answer equals numpy's eigh
+    reconstruction to 1e-13 of the block's scale, as on random blocks."""
+    spectra = [
+        (1.0, 1e-9, -1e-9),
+        (1.0, 1.0, -1e-12),
+        (1e-12, -1.0, -1.0),
+        (1.0, -1.0 + 1e-10, -1.0),
+        (5.0, -1.0, -1.0),
+        (1.0, 1.0, -1.0),
+        (1.0, 1e-7, -1.0),
+        (1.0, 0.0, -1.0),
+        (3.0, 2.0, -1e-5),
+    ]
+    rng = np.random.default_rng(11)
+    B = np.empty((len(spectra), 20, 3, 3))
+    for i, lam in enumerate(spectra):
+        for j in range(20):
+            Q, _ = np.linalg.qr(rng.normal(size=(3, 3)))
+            B[i, j] = scale * (Q * np.array(lam)) @ Q.T
+    B = 0.5 * (B + np.swapaxes(B, -1, -2))
+    w, V = np.linalg.eigh(B)
+    ref = np.einsum("kaij,kaj,kalj->kail", V, np.maximum(w, 0.0), V)
+    out = scp_model.positive_part(B)
+    worst = np.max(np.abs(out - ref), axis=(-1, -2)) / np.max(np.abs(B), axis=(-1, -2))
+    assert float(np.max(worst)) <= 1e-13, np.max(worst, axis=1)
+
+
 def test_positive_part_of_3x3_blocks_is_the_eigenvalue_clip():
-    """The compiled Jacobi kernel (3x3 blocks, the SCP's curvature) against numpy's eigh
+    """The compiled kernel (3x3 blocks, the SCP's curvature) against numpy's eigh
     reconstruction: random blocks of mixed sign, PSD and NSD ones, a zero block, repeated
-    eigenvalues and a diagonal one; to 1e-13 of the blocks' scale (the Jacobi sweeps stop
-    at off-diagonal 1e-17 of it; eigh's own error is ~1e-15). The result is PSD and the
-    removed part negative semidefinite."""
+    eigenvalues and a diagonal one; to 1e-13 of the blocks' scale (the closed form's
+    eigenvector passes a residual check at 1e-14 of it, the Jacobi sweeps stop at
+    off-diagonal 1e-17; eigh's own error is ~1e-15). The result is PSD and the removed
+    part negative semidefinite."""
     rng = np.random.default_rng(7)
     B = rng.normal(size=(400, 3, 3, 3))
     B = B + np.swapaxes(B, -1, -2)

@@ -1096,57 +1096,164 @@ def ipm(
 @_jit
 def psd_part_3x3(blocks, out):
     """out[b] = the positive semidefinite part of the symmetric 3x3 block blocks[b]
-    (eigenvalues below 0 set to 0), by cyclic Jacobi rotations to round-off."""
+    (eigenvalues below 0 set to 0).
+
+    In closed form where that is exact to round-off: the eigenvalues by the
+    trigonometric formula; where all three have one sign the part is the block or 0,
+    else it needs only the eigenvector of the eigenvalue of the other sign (lambda v v'
+    for one positive, A - lambda v v' for one negative), which that sign keeps apart
+    from the other two (gap >= |lambda|), by cross products of the rows of A - lambda I,
+    its eigenvalue then the Rayleigh quotient. A block with an eigenvalue within 10x the
+    formula's error bound of zero (its sign unsure) or an eigenvector whose residual
+    exceeds 1e-14 of the block goes to cyclic Jacobi rotations to round-off
+    (:func:`_psd_part_jacobi`)."""
     nb = blocks.shape[0]
     A = np.zeros((3, 3))
     V = np.zeros((3, 3))
     for b in range(nb):
-        for i in range(3):
-            for j in range(3):
-                A[i, j] = 0.5 * (blocks[b, i, j] + blocks[b, j, i])
-                V[i, j] = 1.0 if i == j else 0.0
-        scale = 0.0
-        for i in range(3):
-            for j in range(3):
-                scale = max(scale, abs(A[i, j]))
+        a00 = blocks[b, 0, 0]
+        a11 = blocks[b, 1, 1]
+        a22 = blocks[b, 2, 2]
+        a01 = 0.5 * (blocks[b, 0, 1] + blocks[b, 1, 0])
+        a02 = 0.5 * (blocks[b, 0, 2] + blocks[b, 2, 0])
+        a12 = 0.5 * (blocks[b, 1, 2] + blocks[b, 2, 1])
+        scale = max(abs(a00), abs(a11), abs(a22), abs(a01), abs(a02), abs(a12))
         if scale == 0.0:
             out[b] = 0.0
             continue
-        for _sweep in range(50):
-            off = abs(A[0, 1]) + abs(A[0, 2]) + abs(A[1, 2])
-            if off <= 1e-17 * scale:
-                break
-            for p, q in ((0, 1), (0, 2), (1, 2)):
-                apq = A[p, q]
-                if abs(apq) <= 1e-300:
-                    continue
-                theta = 0.5 * (A[q, q] - A[p, p]) / apq
-                t = (1.0 if theta >= 0.0 else -1.0) / (abs(theta) + np.sqrt(theta * theta + 1.0))
-                cs = 1.0 / np.sqrt(t * t + 1.0)
-                sn = t * cs
-                for k in range(3):  # A <- A J (columns p, q)
-                    akp = A[k, p]
-                    akq = A[k, q]
-                    A[k, p] = cs * akp - sn * akq
-                    A[k, q] = sn * akp + cs * akq
-                for k in range(3):  # A <- J' A (rows p, q)
-                    apk = A[p, k]
-                    aqk = A[q, k]
-                    A[p, k] = cs * apk - sn * aqk
-                    A[q, k] = sn * apk + cs * aqk
-                for k in range(3):  # V <- V J
-                    vkp = V[k, p]
-                    vkq = V[k, q]
-                    V[k, p] = cs * vkp - sn * vkq
-                    V[k, q] = sn * vkp + cs * vkq
-        for i in range(3):
-            for j in range(3):
-                acc = 0.0
-                for k in range(3):
-                    lam = A[k, k]
-                    if lam > 0.0:
-                        acc += V[i, k] * lam * V[j, k]
-                out[b, i, j] = acc
+        q = (a00 + a11 + a22) / 3.0
+        p1 = a01 * a01 + a02 * a02 + a12 * a12
+        d0, d1, d2 = a00 - q, a11 - q, a22 - q
+        pp = np.sqrt((d0 * d0 + d1 * d1 + d2 * d2 + 2.0 * p1) / 6.0)
+        done = False
+        if pp > 0.0 and p1 > 0.0:
+            ip = 1.0 / pp
+            b00, b11, b22 = d0 * ip, d1 * ip, d2 * ip
+            b01, b02, b12 = a01 * ip, a02 * ip, a12 * ip
+            det = b00 * (b11 * b22 - b12 * b12) - b01 * (b01 * b22 - b12 * b02)
+            det += b02 * (b01 * b12 - b11 * b02)
+            r = min(max(0.5 * det, -1.0), 1.0)
+            phi = np.arccos(r) / 3.0
+            l1 = q + 2.0 * pp * np.cos(phi)
+            l3 = q + 2.0 * pp * np.cos(phi + 2.0 * np.pi / 3.0)
+            l2 = 3.0 * q - l1 - l3
+            # the eigenvalues' error bound: an error dr ~ 1e-15 in r moves phi by
+            # min(dr / sqrt(1 - r^2), sqrt(2 dr)) (large only for a nearly repeated
+            # pair), each eigenvalue by 2/3 p that
+            dr = 1e-15
+            one = 1.0 - r * r
+            dphi = min(dr / np.sqrt(one), np.sqrt(2.0 * dr)) if one > 0.0 else np.sqrt(2.0 * dr)
+            tol = 10.0 * (2.0 * pp * dphi + 1e-15 * scale)
+            if min(abs(l1), abs(l2), abs(l3)) > tol:
+                if l3 > 0.0:  # positive definite
+                    out[b, 0, 0], out[b, 1, 1], out[b, 2, 2] = a00, a11, a22
+                    out[b, 0, 1] = out[b, 1, 0] = a01
+                    out[b, 0, 2] = out[b, 2, 0] = a02
+                    out[b, 1, 2] = out[b, 2, 1] = a12
+                    done = True
+                elif l1 < 0.0:  # negative definite
+                    out[b] = 0.0
+                    done = True
+                else:
+                    lam = l1 if l2 < 0.0 else l3  # the eigenvalue of the other sign
+                    m00, m11, m22 = a00 - lam, a11 - lam, a22 - lam
+                    # cross products of the rows of A - lam I; the largest is v's direction
+                    c0 = a01 * a12 - a02 * m11
+                    c1 = a02 * a01 - m00 * a12
+                    c2 = m00 * m11 - a01 * a01
+                    e0 = a01 * m22 - a02 * a12
+                    e1 = a02 * a02 - m00 * m22
+                    e2 = m00 * a12 - a01 * a02
+                    f0 = m11 * m22 - a12 * a12
+                    f1 = a12 * a02 - a01 * m22
+                    f2 = a01 * a12 - m11 * a02
+                    nc = c0 * c0 + c1 * c1 + c2 * c2
+                    ne = e0 * e0 + e1 * e1 + e2 * e2
+                    nf = f0 * f0 + f1 * f1 + f2 * f2
+                    if ne > nc and ne >= nf:
+                        c0, c1, c2, nc = e0, e1, e2, ne
+                    elif nf > nc:
+                        c0, c1, c2, nc = f0, f1, f2, nf
+                    if nc > 0.0:
+                        inv = 1.0 / np.sqrt(nc)
+                        v0, v1, v2 = c0 * inv, c1 * inv, c2 * inv
+                        w0 = a00 * v0 + a01 * v1 + a02 * v2
+                        w1 = a01 * v0 + a11 * v1 + a12 * v2
+                        w2 = a02 * v0 + a12 * v1 + a22 * v2
+                        lam = v0 * w0 + v1 * w1 + v2 * w2  # (Rayleigh quotient)
+                        res = max(abs(w0 - lam * v0), abs(w1 - lam * v1), abs(w2 - lam * v2))
+                        if res <= 1e-14 * scale:
+                            # lam v v' (lam the one positive eigenvalue), else A - lam v v'
+                            # (lam the one negative one)
+                            if lam > 0.0:
+                                o00, o11, o22 = lam * v0 * v0, lam * v1 * v1, lam * v2 * v2
+                                o01, o02, o12 = lam * v0 * v1, lam * v0 * v2, lam * v1 * v2
+                            else:
+                                o00 = a00 - lam * v0 * v0
+                                o11 = a11 - lam * v1 * v1
+                                o22 = a22 - lam * v2 * v2
+                                o01 = a01 - lam * v0 * v1
+                                o02 = a02 - lam * v0 * v2
+                                o12 = a12 - lam * v1 * v2
+                            out[b, 0, 0], out[b, 1, 1], out[b, 2, 2] = o00, o11, o22
+                            out[b, 0, 1] = out[b, 1, 0] = o01
+                            out[b, 0, 2] = out[b, 2, 0] = o02
+                            out[b, 1, 2] = out[b, 2, 1] = o12
+                            done = True
+        if not done:
+            _psd_part_jacobi(blocks, b, A, V, out)
+
+
+@_inner
+def _psd_part_jacobi(blocks, b, A, V, out):
+    """out[b] = the positive semidefinite part of block b, by cyclic Jacobi rotations to
+    round-off (A, V: 3x3 work arrays)."""
+    for i in range(3):
+        for j in range(3):
+            A[i, j] = 0.5 * (blocks[b, i, j] + blocks[b, j, i])
+            V[i, j] = 1.0 if i == j else 0.0
+    scale = 0.0
+    for i in range(3):
+        for j in range(3):
+            scale = max(scale, abs(A[i, j]))
+    if scale == 0.0:
+        out[b] = 0.0
+        return
+    for _sweep in range(50):
+        off = abs(A[0, 1]) + abs(A[0, 2]) + abs(A[1, 2])
+        if off <= 1e-17 * scale:
+            break
+        for p, q in ((0, 1), (0, 2), (1, 2)):
+            apq = A[p, q]
+            if abs(apq) <= 1e-300:
+                continue
+            theta = 0.5 * (A[q, q] - A[p, p]) / apq
+            t = (1.0 if theta >= 0.0 else -1.0) / (abs(theta) + np.sqrt(theta * theta + 1.0))
+            cs = 1.0 / np.sqrt(t * t + 1.0)
+            sn = t * cs
+            for k in range(3):  # A <- A J (columns p, q)
+                akp = A[k, p]
+                akq = A[k, q]
+                A[k, p] = cs * akp - sn * akq
+                A[k, q] = sn * akp + cs * akq
+            for k in range(3):  # A <- J' A (rows p, q)
+                apk = A[p, k]
+                aqk = A[q, k]
+                A[p, k] = cs * apk - sn * aqk
+                A[q, k] = sn * apk + cs * aqk
+            for k in range(3):  # V <- V J
+                vkp = V[k, p]
+                vkq = V[k, q]
+                V[k, p] = cs * vkp - sn * vkq
+                V[k, q] = sn * vkp + cs * vkq
+    for i in range(3):
+        for j in range(3):
+            acc = 0.0
+            for k in range(3):
+                lam = A[k, k]
+                if lam > 0.0:
+                    acc += V[i, k] * lam * V[j, k]
+            out[b, i, j] = acc
 
 
 @_jit

@@ -81,9 +81,11 @@ class PathPolynomials(EffortPolynomials):
 def positive_part(blocks: np.ndarray) -> np.ndarray:
     """The positive semidefinite part of symmetric blocks (..., k, k) (negative
     eigenvalues set to zero), for all blocks at once. 3x3 blocks (the SCP's curvature)
-    go to a compiled Jacobi kernel (measured 5x faster than batched ``eigh`` and its
-    reconstruction on the paper run's 2,037 blocks; the two agree to round-off, tested),
-    other sizes to ``eigh``."""
+    go to a compiled kernel, in closed form where that is exact to round-off and by
+    Jacobi rotations for the ~2 % of blocks where it is not (measured on the paper run's
+    2,037 blocks: 0.41-0.49 ms, against 0.93 ms by Jacobi rotations alone and ~4.4 ms by
+    batched ``eigh`` and its reconstruction; all agree to round-off, tested), other
+    sizes to ``eigh``."""
     blocks = np.asarray(blocks, float)
     if blocks.shape[-2:] == (3, 3) and blocks.size:
         from ..signals import interrupts_deferred
