@@ -390,10 +390,10 @@ def test_a_failed_warm_start_is_retried_cold(dyn, monkeypatch):
     cold = scp.optimise(dyn, m, settings)
     real = riccati.solve
 
-    def fails_warm(problem, settings=riccati.IpmSettings(), z0=None, warm=None):
+    def fails_warm(problem, settings=riccati.IpmSettings(), z0=None, warm=None, eliminate=True):
         if warm is not None:
             raise SolverError("patched: a warm start fails", problem=problem)
-        return real(problem, settings, z0)
+        return real(problem, settings, z0, None, eliminate)
 
     monkeypatch.setattr(riccati, "solve", fails_warm)
     res = scp.optimise(dyn, m, settings)
@@ -432,3 +432,41 @@ def test_the_carried_form_continues_from_the_eliminated_forms_iterate(dyn, motio
     assert plain.iterations >= 9 and r.iterations <= 5
     assert _verified(prob, r, z0)
     assert _objective(prob, r.z) == pytest.approx(_objective(prob, plain.z), abs=OBJECTIVE_TOL)
+
+
+def test_a_run_goes_on_in_the_carried_form_once_the_eliminated_one_broke_down(
+    dyn, motion, monkeypatch
+):
+    """Through the SCP's session: after a subproblem whose eliminated end did not converge
+    (forced as above), the session remembers it and the next subproblem goes straight to
+    the carried form (one kernel call, not eliminated), with the same optimum as a solve
+    from scratch (OBJECTIVE_TOL); without that, the eliminated form is tried first."""
+    from rrr_pin.redundancy import _compiled
+
+    prob, z0 = _subproblem(dyn, motion, "peak", "rest", 2)
+    plain = riccati.solve(prob, z0=z0)
+    real_result, real_ipm = riccati._result, _compiled.ipm
+    forms = []
+
+    def recorded(*args):
+        forms.append(bool(args[14]))  # elim
+        return real_ipm(*args)
+
+    def unconverged_when_eliminated(problem, st, z, y, lo, up, g, converged, it):
+        return real_result(problem, st, z, y, lo, up, g, converged and not forms[-1], it)
+
+    monkeypatch.setattr(_compiled, "ipm", recorded)
+    session = scp.PiqpSession()
+    assert session.eliminate_end
+    sol = scp.solve_problem(prob, "riccati", 1, session=session, start=z0)
+    assert forms == [True]  # converged eliminated: the session keeps it
+    assert session.eliminate_end
+    monkeypatch.setattr(riccati, "_result", unconverged_when_eliminated)
+    forms.clear()
+    scp.solve_problem(prob, "riccati", 2, session=session, start=z0)
+    assert forms == [True, False] and not session.eliminate_end
+    forms.clear()
+    sol = scp.solve_problem(prob, "riccati", 3, session=session, start=z0)
+    assert forms == [False]
+    assert scp.verify_solution(prob, sol, z0).ok
+    assert _objective(prob, sol.z) == pytest.approx(_objective(prob, plain.z), abs=OBJECTIVE_TOL)

@@ -153,6 +153,8 @@ class IpmResult(NamedTuple):
         z_box: Multipliers of the bounds (< 0 at a lower, > 0 at an upper bound).
         converged: Whether the stopping tolerances were met.
         iterations: Interior-point iterations.
+        eliminated: Whether the eliminated end at rest gave it (False: the carried form,
+            or an end without rest).
     """
 
     z: np.ndarray
@@ -161,6 +163,7 @@ class IpmResult(NamedTuple):
     z_box: np.ndarray
     converged: bool
     iterations: int
+    eliminated: bool = False
 
 
 def dynamics_matrix(dt: float) -> np.ndarray:
@@ -294,6 +297,7 @@ def solve(
     settings: IpmSettings = IpmSettings(),
     z0: Optional[np.ndarray] = None,
     warm: Optional[WarmStart] = None,
+    eliminate: bool = True,
 ) -> IpmResult:
     """Solve a subproblem of the SCP by the structured interior-point method.
 
@@ -303,6 +307,7 @@ def solve(
         z0: A point that satisfies the equalities (the SCP's current plan), to start
             from; zeros if omitted (the masses at rest satisfy them).
         warm: Multipliers to start from (a cold start if omitted).
+        eliminate: Try the eliminated end at rest first (False: the carried form only).
 
     Returns:
         The last iterate and its multipliers; ``converged`` says whether it met the
@@ -415,9 +420,10 @@ def solve(
         # unconverged and stands or falls by the caller's verification
         if not np.all(np.isfinite(z)):
             raise SolverError("riccati: no finite solution", problem=problem, solver="riccati")
-        return _result(problem, st, z, y, ze_lo, ze_up, ze_g, status == 0, int(it))
+        r = _result(problem, st, z, y, ze_lo, ze_up, ze_g, status == 0, int(it))
+        return r._replace(eliminated=elim)
 
-    if rest and n >= 5:
+    if rest and n >= 5 and eliminate:
         # the eliminated end first (a third cheaper per iteration); where it did not
         # converge, the carried multipliers, which keep definiteness longer (measured on
         # the 8,696-row peak path: the eliminated form broke down at iteration 12, its

@@ -1456,14 +1456,22 @@ def _primal_residual(problem: qpsolvers.Problem, x: np.ndarray) -> float:
 
 
 class PiqpSession:
-    """PIQP kept between the SCP iterations: every subproblem of a run has the same
-    sparsity pattern (:class:`_Layout`), so after the first ``setup`` (symbolic
-    factorisation, ordering, preconditioner) each next subproblem is an ``update`` of the
-    values only (measured ~12 ms saved per iteration on the paper run)."""
+    """Solver state kept between the SCP iterations of a run.
+
+    PIQP: every subproblem of a run has the same sparsity pattern (:class:`_Layout`), so
+    after the first ``setup`` (symbolic factorisation, ordering, preconditioner) each
+    next subproblem is an ``update`` of the values only (measured ~12 ms saved per
+    iteration on the paper run).
+
+    The structured solver: ``eliminate_end`` turns False once its eliminated end at rest
+    has broken down on a subproblem of the run; the next ones (alike) then go straight
+    to the carried form (:func:`~rrr_pin.redundancy.riccati.solve`). On the long slow
+    paths every ``peak`` subproblem's eliminated form broke down after 3-5 iterations."""
 
     def __init__(self) -> None:
         self._solver: Any = None
         self._key: Optional[Tuple[Any, ...]] = None
+        self.eliminate_end = True
 
     def solve(self, problem: qpsolvers.Problem, options: Dict) -> SubproblemSolution:
         """Solve ``problem`` with PIQP's options ``options``."""
@@ -1683,7 +1691,10 @@ def solve_problem(
         def own() -> SubproblemSolution:
             from . import riccati
 
-            r = riccati.solve(problem, riccati.IpmSettings(**opts), start, warm)
+            eliminate = session.eliminate_end if session is not None else True
+            r = riccati.solve(problem, riccati.IpmSettings(**opts), start, warm, eliminate)
+            if session is not None and not r.eliminated:
+                session.eliminate_end = False
             return SubproblemSolution(r.z, r.converged, r.y, r.z_ineq, r.z_box)
 
     elif solver == "piqp" and session is not None:
