@@ -996,84 +996,57 @@ def ipm(
                 dz[nz] = dtz
             if mg > 0:
                 gz(g, g_row, c, dzs, dtz, Gd, paired)
-            # the step lengths (the predictor's: also the affine products)
+            # the step lengths (the predictor's: also the affine products; the
+            # corrector's r_c adds them and - sigma mu)
             a_p = 1.0
             a_d = 1.0
-            if phase == 0:
-                for i in range(nv):
-                    if has_lo[i]:
-                        wl = w_lo[i]
-                        zl = ze_lo[i]
-                        rc = wl * zl
-                        dw = -r_lo[i] + dz[i]
-                        dze = (-rc - zl * dw) * iw_lo[i]
-                        dw_lo[i] = dw
-                        dze_lo[i] = dze
+            for i in range(nv):
+                if has_lo[i]:
+                    wl = w_lo[i]
+                    zl = ze_lo[i]
+                    rc = wl * zl
+                    if corr:
+                        rc = rc + a_lo[i] - sigma_mu
+                    dw = -r_lo[i] + dz[i]
+                    dze = (-rc - zl * dw) * iw_lo[i]
+                    dw_lo[i] = dw
+                    dze_lo[i] = dze
+                    if not corr:
                         a_lo[i] = dw * dze
-                        if -dw * a_p > wl:
-                            a_p = -wl / dw
-                        if -dze * a_d > zl:
-                            a_d = -zl / dze
-                    if has_up[i]:
-                        wu = w_up[i]
-                        zu = ze_up[i]
-                        rc = wu * zu
-                        dw = -r_up[i] - dz[i]
-                        dze = (-rc - zu * dw) * iw_up[i]
-                        dw_up[i] = dw
-                        dze_up[i] = dze
+                    if -dw * a_p > wl:
+                        a_p = -wl / dw
+                    if -dze * a_d > zl:
+                        a_d = -zl / dze
+                if has_up[i]:
+                    wu = w_up[i]
+                    zu = ze_up[i]
+                    rc = wu * zu
+                    if corr:
+                        rc = rc + a_up[i] - sigma_mu
+                    dw = -r_up[i] - dz[i]
+                    dze = (-rc - zu * dw) * iw_up[i]
+                    dw_up[i] = dw
+                    dze_up[i] = dze
+                    if not corr:
                         a_up[i] = dw * dze
-                        if -dw * a_p > wu:
-                            a_p = -wu / dw
-                        if -dze * a_d > zu:
-                            a_d = -zu / dze
-                for r in range(mg):
-                    rc = w_g[r] * ze_g[r]
-                    dw = -r_g[r] - Gd[r]
-                    dze = (-rc - ze_g[r] * dw) * iw_g[r]
-                    dw_g[r] = dw
-                    dze_g[r] = dze
+                    if -dw * a_p > wu:
+                        a_p = -wu / dw
+                    if -dze * a_d > zu:
+                        a_d = -zu / dze
+            for r in range(mg):
+                rc = w_g[r] * ze_g[r]
+                if corr:
+                    rc = rc + a_g[r] - sigma_mu
+                dw = -r_g[r] - Gd[r]
+                dze = (-rc - ze_g[r] * dw) * iw_g[r]
+                dw_g[r] = dw
+                dze_g[r] = dze
+                if not corr:
                     a_g[r] = dw * dze
-                    if -dw * a_p > w_g[r]:
-                        a_p = -w_g[r] / dw
-                    if -dze * a_d > ze_g[r]:
-                        a_d = -ze_g[r] / dze
-            else:
-                for i in range(nv):
-                    if has_lo[i]:
-                        wl = w_lo[i]
-                        zl = ze_lo[i]
-                        rc = wl * zl + a_lo[i] - sigma_mu
-                        dw = -r_lo[i] + dz[i]
-                        dze = (-rc - zl * dw) * iw_lo[i]
-                        dw_lo[i] = dw
-                        dze_lo[i] = dze
-                        if -dw * a_p > wl:
-                            a_p = -wl / dw
-                        if -dze * a_d > zl:
-                            a_d = -zl / dze
-                    if has_up[i]:
-                        wu = w_up[i]
-                        zu = ze_up[i]
-                        rc = wu * zu + a_up[i] - sigma_mu
-                        dw = -r_up[i] - dz[i]
-                        dze = (-rc - zu * dw) * iw_up[i]
-                        dw_up[i] = dw
-                        dze_up[i] = dze
-                        if -dw * a_p > wu:
-                            a_p = -wu / dw
-                        if -dze * a_d > zu:
-                            a_d = -zu / dze
-                for r in range(mg):
-                    rc = w_g[r] * ze_g[r] + a_g[r] - sigma_mu
-                    dw = -r_g[r] - Gd[r]
-                    dze = (-rc - ze_g[r] * dw) * iw_g[r]
-                    dw_g[r] = dw
-                    dze_g[r] = dze
-                    if -dw * a_p > w_g[r]:
-                        a_p = -w_g[r] / dw
-                    if -dze * a_d > ze_g[r]:
-                        a_d = -ze_g[r] / dze
+                if -dw * a_p > w_g[r]:
+                    a_p = -w_g[r] / dw
+                if -dze * a_d > ze_g[r]:
+                    a_d = -ze_g[r] / dze
             if phase == 0:
                 gap_aff = 0.0
                 for i in range(nv):
