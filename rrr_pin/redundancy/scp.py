@@ -1340,9 +1340,7 @@ def _hessian_product(problem: qpsolvers.Problem) -> Callable[[np.ndarray], np.nd
 
         out = np.zeros_like(x)  # (t, if any, has no quadratic term)
         with interrupts_deferred():
-            block_matvec(
-                Q, np.ascontiguousarray(x[: 9 * n]).reshape(n, 9), out[: 9 * n].reshape(n, 9)
-            )
+            block_matvec(Q, _rows_view(x, n), out[: 9 * n].reshape(n, 9))
         return out
 
     return product
