@@ -398,8 +398,11 @@ def test_a_failed_warm_start_is_retried_cold(dyn, monkeypatch):
     monkeypatch.setattr(riccati, "solve", fails_warm)
     res = scp.optimise(dyn, m, settings)
     assert res.converged, res.reason
-    assert res.retries == len(res.iterations) - 1  # every subproblem after the first
-    assert [it.solver for it in res.iterations[1:]] == ["riccati (tight)"] * res.retries
+    # every subproblem after the first that was solved (the last iteration stops on the
+    # dual bound at the tight solve's multipliers)
+    assert res.iterations[-1].dual_bound
+    assert res.retries == len(res.iterations) - 2
+    assert [it.solver for it in res.iterations[1:-1]] == ["riccati (tight)"] * res.retries
     assert res.objective == pytest.approx(cold.objective, rel=1e-6)
 
 
@@ -470,3 +473,94 @@ def test_a_run_goes_on_in_the_carried_form_once_the_eliminated_one_broke_down(
     assert forms == [False]
     assert scp.verify_solution(prob, sol, z0).ok
     assert _objective(prob, sol.z) == pytest.approx(_objective(prob, plain.z), abs=OBJECTIVE_TOL)
+
+
+def _sparse_lagrangian_minimum(prob, zb, mu):
+    """The Lagrangian's minimiser over the equalities by one sparse KKT solve on the
+    matrices (SuperLU; independent of the recursion and of the stage form), for box
+    multipliers ``zb`` (qpsolvers' signs) and row multipliers ``mu`` that make the
+    Lagrangian free of t for ``peak`` (t is dropped: the last column)."""
+    P, A, q = sp.csc_matrix(prob.P), sp.csc_matrix(prob.A), prob.q + zb
+    if prob.G is not None:
+        q = q + sp.csr_matrix(prob.G).T @ mu
+    nv = P.shape[0]
+    keep = np.arange(nv - 1 if prob.stages.peak else nv)
+    P, A, q = P[keep][:, keep], A[:, keep], q[keep]
+    K = sp.bmat([[P, A.T], [A, None]], format="csc")
+    return sp.linalg.spsolve(K, np.concatenate([-q, prob.b]))[: keep.shape[0]]
+
+
+@pytest.mark.parametrize("objective,terminal,seed", CASES)
+def test_dual_bound_at_the_optimal_multipliers_is_the_optimal_decrease(
+    dyn, motion, objective, terminal, seed
+):
+    """Strong duality: at the subproblem's own optimal multipliers the bound equals the
+    optimal decrease, Clarabel's (the two solvers' optima differ by OBJECTIVE_TOL), and the
+    Lagrangian's minimiser is the solution; it satisfies the equalities as integrated by
+    the recursion (1e-12) and equals a sparse KKT solve on the matrices (1e-8: the
+    recursion and SuperLU differ by the round-off of a system conditioned ~1e6)."""
+    prob, z0 = _subproblem(dyn, motion, objective, terminal, seed)
+    r = riccati.solve(prob, z0=z0)
+    db = riccati.dual_bound(prob, _warm(r, 0.0), z0)
+    assert db is not None
+    ref = qpsolvers.solve_problem(prob, solver="clarabel", **scp.SOLVER_OPTIONS["clarabel"])
+    optimal = _objective(prob, z0) - _objective(prob, ref.x)
+    assert db.decrease == pytest.approx(optimal, abs=OBJECTIVE_TOL)
+    assert 0 < db.error < 1e-9
+    assert_allclose(prob.A @ db.z, prob.b, atol=1e-12)
+    if objective != "peak":
+        # (peak's rows have only the curvature and the regularisation as objective, so
+        # its minimiser moves ~1e-4 for multipliers ~1e-9 off the optimum: measured 9e-5)
+        assert_allclose(db.z, r.z, atol=1e-5)  # (the optimum, to the IPM's 1e-9 gap)
+
+
+@pytest.mark.parametrize(
+    "objective,terminal", [("tracking", "rest"), ("peak", "free"), ("effort", "rest")]
+)
+@pytest.mark.parametrize("seed", [0, 1, 2])
+def test_dual_bound_is_never_below_the_optimal_decrease(dyn, motion, objective, terminal, seed):
+    """Weak duality, the property the SCP stops on: for multipliers off the optimum
+    (the optimal ones times random factors in [0, 3], sign flips of the bounds' included,
+    seeded), the bound is at least Clarabel's optimal decrease (less its gap, 1e-9), and
+    its minimiser equals the sparse KKT solve on the matrices (1e-8 relative)."""
+    prob, z0 = _subproblem(dyn, motion, objective, terminal, 1)
+    r = riccati.solve(prob, z0=z0)
+    ref = qpsolvers.solve_problem(prob, solver="clarabel", **scp.SOLVER_OPTIONS["clarabel"])
+    optimal = _objective(prob, z0) - _objective(prob, ref.x)
+    rng = np.random.default_rng(seed)
+    zb = r.z_box * rng.uniform(0.0, 3.0, r.z_box.shape)
+    zb[rng.uniform(size=zb.shape) < 0.05] *= -1.0  # multipliers of the wrong side
+    zi = None if r.z_ineq is None else r.z_ineq * rng.uniform(0.0, 3.0, r.z_ineq.shape)
+    warm = riccati.WarmStart(r.y, zi, zb, 0.0)
+    db = riccati.dual_bound(prob, warm, z0)
+    assert db is not None
+    assert db.decrease >= optimal - 1e-9
+    assert db.decrease > optimal + 1e-6  # (the perturbation is not negligible)
+    # the multipliers the bound used: clipped to their sides, infinite bounds without
+    up = np.where(np.isfinite(prob.ub), np.maximum(zb, 0.0), 0.0)
+    lo = np.where(np.isfinite(prob.lb), np.maximum(-zb, 0.0), 0.0)
+    mu = None
+    if zi is not None:
+        mu = np.maximum(zi, 0.0)
+        if prob.stages.peak:
+            up[-1] = lo[-1] = 0.0
+            mu = mu * prob.q[-1] / -(sp.csc_matrix(prob.G)[:, -1].T @ mu).item()
+    x = _sparse_lagrangian_minimum(prob, up - lo, mu)
+    assert_allclose(db.z[: x.shape[0]], x, atol=1e-8 * max(1.0, np.max(np.abs(x))))
+
+
+def test_dual_bound_without_a_bound(dyn, motion):
+    """No bound where the Lagrangian has no minimum in t (``peak`` with no multiplier on
+    its rows) or in the accelerations (a block made negative definite); multipliers of
+    another size raise SolverError with the problem attached."""
+    prob, z0 = _subproblem(dyn, motion, "peak", "rest", 1)
+    r = riccati.solve(prob, z0=z0)
+    assert riccati.dual_bound(prob, riccati.WarmStart(r.y, 0 * r.z_ineq, r.z_box, 0.0), z0) is None
+    st = prob.stages
+    Q = st.Q.copy()
+    Q[5, 6:9, 6:9] = -1e6 * np.eye(3)
+    bad = scp.StagedProblem(*prob.unpack(), stages=st._replace(Q=Q))
+    assert riccati.dual_bound(bad, _warm(r, 0.0), z0) is None
+    with pytest.raises(SolverError, match="wrong size") as e:
+        riccati.dual_bound(prob, riccati.WarmStart(r.y, r.z_ineq, r.z_box[:-1], 0.0), z0)
+    assert e.value.problem is prob

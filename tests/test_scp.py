@@ -756,6 +756,58 @@ def test_garbage_solutions_are_never_accepted(
     json.dumps(sm, allow_nan=False)
 
 
+@pytest.mark.parametrize("objective", ["tracking", "peak", "effort"])
+def test_the_loop_stops_on_the_dual_bound(objective, dyn, monkeypatch):
+    """On the paper run the last iteration stops on the dual bound at the previous
+    subproblem's multipliers instead of solving its subproblem: the bound is at most the
+    tolerance's decrease and at least the decrease the solved subproblem predicts (the
+    same run with the bound switched off, CERTIFY_BELOW = -1; to 1e-9 of J, the clean-up's
+    round-off), and the two runs end on the same plan bit for bit, one solve fewer."""
+    cfg = Config()
+    motion = _motion(cfg)
+    settings = _settings(cfg, objective=objective)
+    res = scp.optimise(dyn, motion, settings)
+    with monkeypatch.context() as mp:
+        mp.setattr(scp, "CERTIFY_BELOW", -1.0)
+        off = scp.optimise(dyn, motion, settings)
+    assert res.converged and off.converged, (res.reason, off.reason)
+    last, solved = res.iterations[-1], off.iterations[-1]
+    assert last.dual_bound and last.solver == scp.DUAL_BOUND and "dual bound" in res.reason
+    assert not any(it.dual_bound for it in res.iterations[:-1] + off.iterations)
+    assert len(res.iterations) == len(off.iterations)
+    J = last.objective
+    assert J == off.iterations[-1].objective
+    assert solved.predicted - 1e-9 * J <= last.predicted <= settings.tolerance * J
+    for name in ("s", "sd", "u"):
+        assert np.array_equal(getattr(res.plan, name), getattr(off.plan, name))
+    assert res.objective == off.objective
+
+
+def test_random_multipliers_never_stop_the_loop_early(short_cfg, short_motion, dyn, monkeypatch):
+    """Multipliers that are no subproblem's (the warm starts' bound multipliers replaced
+    by random ones of their size, seeded) give bounds above the tolerance's decrease
+    (weak duality): the loop never stops on them, solves every subproblem (warm from
+    those multipliers) and converges to the run's optimum (1e-6 relative: both stop at a
+    predicted relative decrease <= 1e-5)."""
+    settings = _settings(short_cfg)
+    ref = scp.optimise(dyn, short_motion, settings)
+    rng = np.random.default_rng(7)
+    real = scp.warm_start
+
+    def random_warm(sol, floor, scale=1.0):
+        w = real(sol, floor, scale)
+        if w is None:
+            return None
+        zb = rng.normal(size=w.z_box.shape) * np.max(np.abs(w.z_box))
+        return w._replace(z_box=zb)
+
+    monkeypatch.setattr(scp, "warm_start", random_warm)
+    res = scp.optimise(dyn, short_motion, settings)
+    assert res.converged, res.reason
+    assert not any(it.dual_bound for it in res.iterations)
+    assert res.objective == pytest.approx(ref.objective, rel=1e-6)
+
+
 def test_verify_solution_checks_each_condition(short_cfg, short_motion, dyn):
     """A real solution passes; the same with a perturbed variable, a wrong multiplier or
     replaced by a feasible but worse point fails the matching check."""
@@ -974,10 +1026,11 @@ def _long_settings(speed, **kw):
 @pytest.mark.slow
 @pytest.mark.parametrize("speed", sorted(LONG_PATHS))
 def test_long_paths_tracking_converge_and_solvers_agree(speed, long_motions, dyn):
-    """Both solvers converge on a verified step, agree to 1e-4 relative (both stop at a
-    predicted relative decrease <= 1e-5; measured agreement ~1e-9), keep every limit and
-    the start and end conditions to 1e-9, and beat the held-mass plan by orders of
-    magnitude (the masses move: the old false convergence left them at s = 0)."""
+    """Both solvers converge (on a verified step or the dual bound), agree to 1e-4
+    relative (both stop at a predicted relative decrease <= 1e-5; measured agreement
+    ~1e-9), keep every limit and the start and end conditions to 1e-9, and beat the
+    held-mass plan by orders of magnitude (the masses move: the old false convergence
+    left them at s = 0)."""
     motion = long_motions[speed]
     assert motion.pose.shape[0] == LONG_PATHS[speed]
     out = {}
@@ -993,16 +1046,18 @@ def test_long_paths_tracking_converge_and_solvers_agree(speed, long_motions, dyn
         for it in res.iterations:
             if it.predicted is not None:
                 assert it.predicted >= 0.0  # a verified step never predicts an increase
-            assert it.solver == solver  # solved by the solver under test, no fallback
+            # solved by the solver under test, no fallback (or the dual bound at its
+            # multipliers, the last iteration only)
+            assert it.solver == solver or (it.dual_bound and it is res.iterations[-1])
         out[solver] = res.objective
     assert out["riccati"] == pytest.approx(out["clarabel"], rel=1e-4)
 
 
 @pytest.mark.slow
 def test_long_path_peak_below_the_held_mass_plan(long_motions, dyn):
-    """The peak plan on the 8,696-row path: converged on a verified step, within the
-    limits, its objective and its largest torque below the held-mass plan's (which is
-    feasible), and the two solvers agree to 1e-4 relative."""
+    """The peak plan on the 8,696-row path: converged (on a verified step or the dual
+    bound), within the limits, its objective and its largest torque below the held-mass
+    plan's (which is feasible), and the two solvers agree to 1e-4 relative."""
     motion = long_motions[0.015]
     out = {}
     for solver in ("riccati", "clarabel"):
@@ -1015,9 +1070,10 @@ def test_long_path_peak_below_the_held_mass_plan(long_motions, dyn):
         assert np.abs(res.lin.tau).max() < np.abs(held).max()
         # solved by the solver under test on every iteration (a structured solve that
         # failed its checks would pass to Clarabel and hide here otherwise)
-        assert all(it.solver == solver for it in res.iterations), [
-            it.solver for it in res.iterations
-        ]
+        assert all(
+            it.solver == solver or (it.dual_bound and it is res.iterations[-1])
+            for it in res.iterations
+        ), [it.solver for it in res.iterations]
         out[solver] = res.objective
     assert out["riccati"] == pytest.approx(out["clarabel"], rel=1e-4)
 

@@ -18,6 +18,7 @@ __all__ = [
     "gtv",
     "gz",
     "ipm",
+    "lagrangian_step",
     "psd_part_3x3",
     "rank1_terms",
     "rest_multipliers",
@@ -1064,6 +1065,36 @@ def ipm(
         return best_it, status, y, ze_lo, ze_up, ze_g
     z[:] = best_z
     return best_it, status, best_y, best_lo, best_up, best_g
+
+
+@_jit
+def lagrangian_step(Q, r, alpha, beta, first, elim, T3, T2, dz):
+    """dz (n, 9) <- the step from a point z0 that satisfies the dynamics and the end
+    conditions to the minimum of ``1/2 z' Q z + l' z`` over the points that do, where
+    ``r = Q z0 + l`` is the gradient at z0 (one Riccati solve with the end at rest
+    eliminated or free, as in :func:`ipm`; the objective's minimum exists where every
+    accelerations' block of the recursion is positive definite). Returns -1, or the row
+    whose block is not positive definite (dz is then undefined)."""
+    n = Q.shape[0]
+    C = np.zeros((n, 9, 0))
+    Gn = np.zeros((6, 0))
+    L = np.zeros((n, 3, 3))
+    K = np.zeros((n, 3, 6))
+    M = np.zeros((n, 3, 0))
+    P = np.zeros((n + 1, 6, 6))
+    Gam = np.zeros((n + 1, 6, 0))
+    Psi = np.zeros((0, 0))
+    Z = np.zeros((9, 0))
+    bad = factor(Q, C, alpha, beta, first, Gn, elim, T3, T2, L, K, M, P, Gam, Psi, Z)
+    if bad >= 0:
+        return bad
+    p = np.zeros((n + 1, 6))
+    kk = np.zeros((n, 3))
+    psi = np.zeros(0)
+    backward(r, alpha, beta, L, K, M, first, elim, T3, T2, p, kk, psi)
+    y = np.zeros((0, 6))
+    forward(alpha, beta, K, M, kk, P, Gam, p, psi, first, elim, T3, T2, dz, y, False)
+    return -1
 
 
 @_jit

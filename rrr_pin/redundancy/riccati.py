@@ -50,10 +50,12 @@ from ..errors import SolverError
 from ..signals import interrupts_deferred
 
 __all__ = [
+    "DualBound",
     "IpmResult",
     "IpmSettings",
     "StageProblem",
     "WarmStart",
+    "dual_bound",
     "dynamics_matrix",
     "solve",
     "stage_problem",
@@ -443,6 +445,115 @@ def solve(
             except SolverError:
                 pass
     return run(False, start, warm)
+
+
+class DualBound(NamedTuple):
+    """Outcome of :func:`dual_bound`.
+
+    Attributes:
+        decrease: Upper bound of the objective's decrease from ``z0`` to any feasible
+            point, the subproblem's optimum included (the problem's units) [-].
+        error: Bound of the round-off in ``decrease`` [-].
+        z: The minimiser of the Lagrangian at the multipliers (satisfies the
+            equalities; it may break the inequalities).
+    """
+
+    decrease: float
+    error: float
+    z: np.ndarray
+
+
+def dual_bound(problem: qpsolvers.Problem, warm: WarmStart, z0: np.ndarray) -> Optional[DualBound]:
+    """A bound of the subproblem's optimal decrease from the Lagrangian dual function at
+    the multipliers of ``warm`` (weak duality: for any multipliers of the right signs the
+    minimum of the Lagrangian over the equalities is at most the optimum), by one Riccati
+    solve instead of the interior-point iterations.
+
+    The bounds' and rows' multipliers are used with their signs clipped (a bound that is
+    infinite gets none); for ``peak`` the rows' multipliers are scaled so that the
+    Lagrangian does not depend on t (otherwise its minimum is -inf) and t's own are
+    dropped. Near the SCP's solution consecutive subproblems differ by the last step, so
+    the last subproblem's multipliers nearly solve the dual of the next one (measured on
+    the paper run's last subproblem: bound 2.40e-8 against the optimum's 2.17e-8 for
+    ``tracking``, 6.448e-8 against 6.445e-8 for ``peak``).
+
+    Args:
+        problem: The subproblem in stage form (:func:`stage_problem`).
+        warm: The multipliers (a previous subproblem's, :class:`WarmStart`).
+        z0: A point that satisfies the equalities (the current plan).
+
+    Returns:
+        The bound, or None where there is none: an end at rest on fewer than 5 rows, no
+        positive multiplier of t's rows for ``peak``, or a Lagrangian without a minimum
+        (an accelerations' block of the recursion not positive definite).
+
+    Raises:
+        SolverError: The problem is not in stage form, or the sizes do not match.
+    """
+    from ._compiled import block_matvec, lagrangian_step, row_transpose
+
+    st = getattr(problem, "stages", None)
+    if not isinstance(st, StageProblem):
+        st = stage_problem(problem)
+    n, peak, mg = st.Q.shape[0], st.peak, st.h.shape[0]
+    nz = 9 * n
+    nv = nz + (1 if peak else 0)
+    zb = np.asarray(warm.z_box, float)
+    zi = np.zeros(0) if warm.z_ineq is None else np.asarray(warm.z_ineq, float)
+    z0 = np.asarray(z0, float)
+    if zb.shape != (nv,) or zi.shape != (mg,) or z0.shape != (nv,):
+        raise SolverError(
+            "riccati: the dual bound's multipliers have the wrong size", problem=problem
+        )
+    if st.rest and n < 5:
+        return None
+    lb = st.lb.ravel()
+    ub = st.ub.ravel()
+    mu_up = np.where(np.isfinite(ub), np.maximum(zb[:nz], 0.0), 0.0)
+    mu_lo = np.where(np.isfinite(lb), np.maximum(-zb[:nz], 0.0), 0.0)
+    mu_g = np.maximum(zi, 0.0)
+    lin = (st.q.ravel() + mu_up - mu_lo).reshape(n, 9)
+    if mg:
+        gt = np.zeros((n, 9))
+        coef_t = row_transpose(st.g, st.g_row, st.c, mu_g, _paired(st), gt)
+        if peak:
+            # t's coefficient q_t + c' mu must vanish: mu scaled (any mu >= 0 bounds)
+            if not -coef_t > 0.0:
+                return None
+            f = st.q_t / -coef_t
+            mu_g = f * mu_g
+            gt *= f
+        lin += gt
+    elif peak:
+        return None
+    const = -float(mu_up[mu_up > 0] @ ub[mu_up > 0]) + float(mu_lo[mu_lo > 0] @ lb[mu_lo > 0])
+    const -= float(mu_g @ st.h)
+    x0 = z0[:nz].reshape(n, 9)
+    qx = np.zeros((n, 9))
+    block_matvec(st.Q, x0, qx)
+    dt = st.dt
+    elim = st.rest
+    first = n - 4 if elim else n - 1
+    T3, T2, _ = _rest_maps(dt) if elim else (np.zeros((9, 6)),) * 2 + (None,)
+    dz = np.zeros((n, 9))
+    alpha = np.array([1.0, dt, 0.5 * dt * dt])
+    beta = np.array([0.0, 1.0, dt])
+    if lagrangian_step(st.Q, qx + lin, alpha, beta, first, elim, T3, T2, dz) >= 0:
+        return None
+    x = x0 + dz
+    qz = np.zeros((n, 9))
+    block_matvec(st.Q, x, qz)
+    quad, linear = 0.5 * float(np.vdot(x, qz)), float(np.vdot(lin, x))
+    quad0, linear0 = 0.5 * float(np.vdot(x0, qx)), float(np.vdot(st.q, x0))
+    f0 = quad0 + linear0 + (st.q_t * z0[nz] if peak else 0.0)
+    lagrangian = quad + linear + const
+    # round-off: a few ulps of the largest terms summed (the sums run over ~1e4 terms)
+    scale = abs(quad) + abs(linear) + abs(const) + abs(quad0) + abs(linear0) + abs(f0)
+    if not (np.isfinite(scale) and np.all(np.isfinite(dz))):
+        return None
+    error = 64.0 * np.sqrt(nv) * np.finfo(float).eps * scale
+    z = np.append(x.ravel(), z0[nz]) if peak else x.ravel()
+    return DualBound(f0 - lagrangian, float(error), z)
 
 
 def _stage_multipliers(y: np.ndarray, n: int) -> np.ndarray:

@@ -103,7 +103,7 @@ from ..errors import ConfigError, InfeasibleLimitsError, SolverError
 from ..params import OBJECTIVES, TERMINALS
 from ..signals import interrupts_deferred
 from . import solvers
-from .riccati import WarmStart
+from .riccati import WarmStart, dual_bound
 from .scp_model import PathPolynomials, path_polynomials, positive_part, quadratic_form
 
 #: Solvers for the sparse QP that qpsolvers can hand a sparse problem to, with options
@@ -341,7 +341,11 @@ class Iteration(NamedTuple):
         qp_time_s: Time in the QP solver [s].
         retries: Subproblem solves after the first that this iteration needed (a solution
             failed the checks: tighter options, smaller radius, another solver).
-        solver: The attempt whose solution passed the checks (None: none did).
+        solver: The attempt whose solution passed the checks (None: none did;
+            :data:`DUAL_BOUND`: none was solved, the loop stopped on the dual bound).
+        dual_bound: The iteration ended the loop by the dual bound of the subproblem
+            (:func:`rrr_pin.redundancy.riccati.dual_bound`): ``predicted`` is that bound
+            of every step's predicted decrease, and no subproblem was solved.
     """
 
     objective: float
@@ -352,6 +356,7 @@ class Iteration(NamedTuple):
     qp_time_s: float
     retries: int = 0
     solver: Optional[str] = None
+    dual_bound: bool = False
 
 
 class GlobalResult(NamedTuple):
@@ -1603,6 +1608,18 @@ def solve_working_set(
 WORKING_SET_FRACTION = 0.5
 
 
+#: The loop tries the dual bound of a subproblem (:func:`_dual_certificate`) where the
+#: previous step predicted at most this relative decrease: near the solution the SCP
+#: converges about quadratically, so the bound, about the next step's prediction, can
+#: then be below the tolerance (measured on the paper run, predicted relative decreases
+#: of the last two steps: ``tracking`` 1.5e-4 then 2.2e-8, ``peak`` 1.3e-4 then 6.4e-8,
+#: ``effort`` 5.8e-3 then 2.6e-6); each try costs one Riccati solve, ~1 ms there.
+CERTIFY_BELOW = 1e-2
+
+#: The ``solver`` of an iteration that stopped the loop on the dual bound.
+DUAL_BOUND = "dual bound"
+
+
 #: Floors of a warm start (:func:`warm_start`): the square of the previous step's
 #: predicted relative decrease, clipped to [WARM_FLOOR_MIN, WARM_FLOOR_MAX]. Near the
 #: solution the subproblems differ by about the previous step, so the start's
@@ -1845,6 +1862,7 @@ class _Step(NamedTuple):
     message: str
     solver: Optional[str] = None
     label: Optional[str] = None
+    bound: bool = False
 
 
 def _verified_step(
@@ -1861,13 +1879,18 @@ def _verified_step(
     solver: Optional[str] = None,
     working: Optional[np.ndarray] = None,
     warm: Optional[WarmStart] = None,
+    certify: bool = False,
 ) -> _Step:
     """Solve the subproblem until a solution passes every check (:func:`_attempts`):
     :func:`verify_solution`, the exact limits after the clean-up, and a predicted
     decrease no more negative than :data:`PREDICTED_TOL` (relative). ``solver``: the
     first solver to try (default the configured one). ``working``: for ``peak``, the
     epigraph components to start from (:func:`solve_working_set`; None: all).
-    ``warm``: the first attempt's warm start (the retries start cold)."""
+    ``warm``: the first attempt's warm start (the retries start cold). ``certify``:
+    first try the dual bound at its multipliers
+    (:func:`~rrr_pin.redundancy.riccati.dual_bound`); where that proves that no step
+    predicts more than the tolerance's decrease, the step returned has no trial and
+    ``bound`` set, its ``predicted`` that bound."""
     n = plan.s.shape[0]
     z0 = iterate_variables(settings, plan, lin, motion)
     qp_time, failures, infeasible = 0.0, [], 0
@@ -1876,6 +1899,13 @@ def _verified_step(
         problem = build_problem(settings, motion, plan, lin, rad, layout, curv)
         t0 = time.perf_counter()
         w = warm if k == 0 else None
+        if w is not None and certify:
+            bound = _dual_certificate(settings, problem, w, z0, J)
+            if bound is not None:
+                qp_time += time.perf_counter() - t0
+                return _Step(
+                    True, None, bound, rad, None, qp_time, 0, 0, False, "", None, None, True
+                )
         try:
             if problem.h is not None and working is not None:
                 sol = solve_working_set(
@@ -1929,6 +1959,28 @@ def _verified_step(
         False,
         "; ".join(failures),
     )
+
+
+def _dual_certificate(
+    settings: GlobalSettings,
+    problem: qpsolvers.Problem,
+    warm: WarmStart,
+    z0: np.ndarray,
+    J: float,
+) -> Optional[float]:
+    """The dual bound of the subproblem's predicted decrease at the multipliers of
+    ``warm`` (in the objective's units, round-off included) where it is at most the
+    stopping tolerance's decrease, else None (no bound, or a larger one: the subproblem
+    is then solved). Weak duality makes it a bound of every step's prediction, the
+    subproblem's optimum included, so the loop may stop on it as on a solved step's."""
+    try:
+        db = dual_bound(problem, warm, z0)
+    except SolverError:
+        return None
+    if db is None:
+        return None
+    bound = float((max(db.decrease, 0.0) + db.error) * _positive(J))
+    return bound if bound <= settings.tolerance * max(abs(J), 1e-12) else None
 
 
 def held_objective(
@@ -2023,11 +2075,12 @@ def optimise(
             )
             # from the second subproblem on, the structured solver starts from the last
             # solution's multipliers (WARM_FLOOR_MIN)
-            warm = None
+            warm, certify = None, False
             if history and history[-1].predicted is not None:
                 rel = history[-1].predicted / max(abs(J_sol), 1e-300)
                 floor = min(max(rel * rel, WARM_FLOOR_MIN), WARM_FLOOR_MAX)
                 warm = warm_start(last_sol, floor, J_sol / J if J > 0 else 1.0)
+                certify = rel <= CERTIFY_BELOW
             step = _verified_step(
                 settings,
                 motion,
@@ -2042,6 +2095,7 @@ def optimise(
                 solver,
                 working,
                 warm,
+                certify,
             )
             if step.sol is not None:
                 last_sol, J_sol = step.sol, J
@@ -2056,6 +2110,22 @@ def optimise(
                 )
                 reason = (
                     f"iteration {it + 1}: no subproblem solution passed the checks ({step.message})"
+                )
+                break
+            if step.bound and step.predicted is not None:
+                # the dual bound: no step predicts more than the tolerance's decrease
+                history.append(
+                    Iteration(
+                        J, step.predicted, None, radius, False, step.qp_time_s, 0, DUAL_BOUND, True
+                    )
+                )
+                rel = step.predicted / max(abs(J), 1e-300)
+                converged, reason = (
+                    True,
+                    (
+                        f"predicted relative decrease <= {rel:.2e} (dual bound) <= "
+                        f"tolerance {settings.tolerance:g}"
+                    ),
                 )
                 break
             inexact += step.inexact
