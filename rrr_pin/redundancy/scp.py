@@ -121,8 +121,14 @@ SOLVER_OPTIONS: Dict[str, Dict[str, Any]] = {
     },
     "osqp": {"eps_abs": 1e-9, "eps_rel": 1e-9, "max_iter": 200000, "polishing": True},
     "proxqp": {"eps_abs": 1e-9, "eps_rel": 0.0, "backend": "sparse"},
-    # rrr_pin.redundancy.riccati.IpmSettings
-    "riccati": {},
+    # rrr_pin.redundancy.riccati.IpmSettings. The subproblem's objective is 1 at the
+    # current plan, so a duality gap of 1e-8 moves a predicted decrease by <= 1e-8, three
+    # orders below the stopping tolerance, and the dual residual stays 100x inside the
+    # check (DUAL_TOL); against the solver's defaults (1e-9 dual, 1e-10 gap) the paper
+    # run takes 30 against 34 interior-point iterations (tracking), 60 against 64
+    # (peak), 27 against 31 (effort), at objectives within 4e-10 relative (long paths:
+    # 34 against 38-39 for tracking, 37-44 against 42-49 for effort, peak's within 7e-7)
+    "riccati": {"eps_dual": 1e-8, "eps_gap": 1e-8},
     "piqp": {
         "eps_abs": 1e-9,
         "eps_rel": 1e-10,
