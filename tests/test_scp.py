@@ -173,6 +173,34 @@ def test_effort_polynomials_are_the_inverse_dynamics(short_motion, dyn):
     np.testing.assert_allclose(lin.df, ref.df, rtol=0, atol=1e-12 * np.abs(ref.df).max())
 
 
+def test_weighted_normal_rows_are_the_sums_of_outer_products():
+    """The compiled Gauss-Newton sums equal NumPy's (einsum of the outer products, summed
+    into the rows by np.add.at) to 1e-13 relative (round-off of ~4 terms per row), with
+    zero weights, zero entries and rows that get no sample, called twice into the same
+    blocks as build_problem does (torques, then forces); the blocks are exactly
+    symmetric."""
+    from rrr_pin.redundancy._compiled import weighted_normal_rows
+
+    rng = np.random.default_rng(3)
+    n, m = 40, 70
+    H, g = np.zeros((n, 9, 9)), np.zeros((n, 9))
+    H_ref, g_ref = np.zeros((n, 9, 9)), np.zeros((n, 9))
+    for _ in range(2):
+        J = rng.normal(size=(m, 3, 9))
+        J[rng.uniform(size=J.shape) < 0.2] = 0.0
+        r = rng.normal(size=(m, 3))
+        w = rng.uniform(size=m)
+        w[::7] = 0.0
+        step = rng.integers(0, n - 5, size=m)  # (the last 5 rows get none)
+        weighted_normal_rows(J, r, w, step, H, g)
+        np.add.at(H_ref, step, np.einsum("m,mai,maj->mij", w, J, J))
+        np.add.at(g_ref, step, np.einsum("m,mai,ma->mi", w, J, r))
+    assert np.array_equal(H, np.swapaxes(H, 1, 2))
+    np.testing.assert_allclose(H, H_ref, rtol=0, atol=1e-13 * np.max(np.abs(H_ref)))
+    np.testing.assert_allclose(g, g_ref, rtol=0, atol=1e-13 * np.max(np.abs(g_ref)))
+    assert not H[n - 5 :].any() and not g[n - 5 :].any()
+
+
 def test_positive_part_is_the_eigenvalue_clip():
     rng = np.random.default_rng(5)
     B = rng.normal(size=(500, 3, 2, 2))
