@@ -174,6 +174,12 @@ def dynamics_matrix(dt: float) -> np.ndarray:
     return np.block([[eye, dt * eye, 0.5 * dt * dt * eye], [np.zeros((3, 3)), eye, dt * eye]])
 
 
+def _coefficients(dt: float) -> Tuple[np.ndarray, np.ndarray]:
+    """The kernels' form of :func:`dynamics_matrix`: F = [alpha_c I; beta_c I] per column
+    block c of (s, sd, u)."""
+    return np.array([1.0, dt, 0.5 * dt * dt]), np.array([0.0, 1.0, dt])
+
+
 @functools.lru_cache(maxsize=8)
 def _expected_equalities(n: int, dt: float, rest: bool) -> sp.csr_matrix:
     """The equalities of :class:`rrr_pin.redundancy.scp._Layout`: for every step k and
@@ -347,6 +353,7 @@ def solve(
         raise SolverError("riccati: the start point has the wrong size", problem=problem)
     paired = _paired(st)
     mg = st.h.shape[0]
+    alpha, beta = _coefficients(dt)
 
     def multipliers(w: Optional[WarmStart]) -> Tuple[np.ndarray, ...]:
         # the kernel's warm-start arrays (empty for a cold start)
@@ -386,8 +393,8 @@ def solve(
                 st.g_row,
                 st.c,
                 st.h,
-                np.array([1.0, dt, 0.5 * dt * dt]),
-                np.array([0.0, 1.0, dt]),
+                alpha,
+                beta,
                 (n - 4 if elim else n - 2) if rest else n - 1,
                 Gn,
                 elim,
@@ -536,8 +543,7 @@ def dual_bound(problem: qpsolvers.Problem, warm: WarmStart, z0: np.ndarray) -> O
     first = n - 4 if elim else n - 1
     T3, T2, _ = _rest_maps(dt) if elim else (np.zeros((9, 6)),) * 2 + (None,)
     dz = np.zeros((n, 9))
-    alpha = np.array([1.0, dt, 0.5 * dt * dt])
-    beta = np.array([0.0, 1.0, dt])
+    alpha, beta = _coefficients(dt)
     if lagrangian_step(st.Q, qx + lin, alpha, beta, first, elim, T3, T2, dz) >= 0:
         return None
     x = x0 + dz
@@ -630,8 +636,7 @@ def _result(
     # the fixed variables' rows (the first row's state; with rest, the last row): their
     # multipliers close the stationarity there
     zs = z[: 9 * n].reshape(n, 9)
-    alpha = np.array([1.0, st.dt, 0.5 * st.dt * st.dt])
-    beta = np.array([0.0, 1.0, st.dt])
+    alpha, beta = _coefficients(st.dt)
 
     def grad_row(k: int) -> np.ndarray:
         out = st.Q[k] @ zs[k] + st.q[k] + z_box[9 * k : 9 * k + 9]

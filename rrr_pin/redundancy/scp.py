@@ -1910,7 +1910,7 @@ def _verified_step(
             if bound is not None:
                 qp_time += time.perf_counter() - t0
                 return _Step(
-                    True, None, bound, rad, None, qp_time, 0, 0, False, "", None, None, True
+                    True, None, bound, rad, None, qp_time, 0, 0, False, "", None, DUAL_BOUND, True
                 )
         try:
             if problem.h is not None and working is not None:
@@ -1986,7 +1986,13 @@ def _dual_certificate(
     if db is None:
         return None
     bound = float((max(db.decrease, 0.0) + db.error) * _positive(J))
-    return bound if bound <= settings.tolerance * max(abs(J), 1e-12) else None
+    return bound if _within_tolerance(settings, J, bound) else None
+
+
+def _within_tolerance(settings: GlobalSettings, J: float, predicted: float) -> bool:
+    """The stopping rule: a predicted decrease (or a bound of every step's) at most
+    ``tolerance`` relative to the objective ``J``."""
+    return predicted <= settings.tolerance * max(abs(J), 1e-12)
 
 
 def held_objective(
@@ -2118,38 +2124,35 @@ def optimise(
                     f"iteration {it + 1}: no subproblem solution passed the checks ({step.message})"
                 )
                 break
-            if step.bound and step.predicted is not None:
-                # the dual bound: no step predicts more than the tolerance's decrease
-                history.append(
-                    Iteration(
-                        J, step.predicted, None, radius, False, step.qp_time_s, 0, DUAL_BOUND, True
-                    )
-                )
-                rel = step.predicted / max(abs(J), 1e-300)
-                converged, reason = (
-                    True,
-                    (
-                        f"predicted relative decrease <= {rel:.2e} (dual bound) <= "
-                        f"tolerance {settings.tolerance:g}"
-                    ),
-                )
-                break
             inexact += step.inexact
             radius, trial, predicted, sol = step.radius, step.trial, step.predicted, step.sol
-            if trial is None or predicted is None or sol is None:  # (not for a verified step)
-                raise SolverError(f"global SCP iteration {it + 1}: a verified step without a plan")
-            if predicted <= settings.tolerance * max(abs(J), 1e-12):
+            if predicted is not None and _within_tolerance(settings, J, predicted):
+                # converged: a verified step's prediction, or the dual bound of every
+                # step's (then no subproblem was solved)
                 history.append(
                     Iteration(
-                        J, predicted, None, radius, False, step.qp_time_s, step.retries, step.label
+                        J,
+                        predicted,
+                        None,
+                        radius,
+                        False,
+                        step.qp_time_s,
+                        step.retries,
+                        step.label,
+                        step.bound,
                     )
                 )
                 rel = predicted / max(abs(J), 1e-300)
+                tol = f"tolerance {settings.tolerance:g}"
                 converged, reason = (
                     True,
-                    (f"predicted relative decrease {rel:.2e} <= tolerance {settings.tolerance:g}"),
+                    f"predicted relative decrease <= {rel:.2e} (dual bound) <= {tol}"
+                    if step.bound
+                    else f"predicted relative decrease {rel:.2e} <= {tol}",
                 )
                 break
+            if trial is None or predicted is None or sol is None:  # (not for a verified step)
+                raise SolverError(f"global SCP iteration {it + 1}: a verified step without a plan")
             lin_trial = linearise_poly(poly, trial)
             J_trial = plan_objective(settings, motion, trial, lin_trial)
             actual = J - J_trial
