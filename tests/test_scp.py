@@ -173,6 +173,95 @@ def test_effort_polynomials_are_the_inverse_dynamics(short_motion, dyn):
     np.testing.assert_allclose(lin.df, ref.df, rtol=0, atol=1e-12 * np.abs(ref.df).max())
 
 
+def test_linearisation_is_the_polynomials(short_motion, dyn):
+    """The compiled linearisation's efforts are the polynomials' own evaluation (NumPy's
+    batched products), the values just before the rows too, to 1e-13 of the torque scale
+    (the same terms summed in another order); every derivative entry is written (arrays
+    come uninitialised)."""
+    poly = scp.path_polynomials(dyn, short_motion.pose, short_motion.twist, short_motion.acc)
+    rng = np.random.default_rng(12)
+    n = poly.n
+    s, sd, u = rng.uniform(-1, 1, (n, 3)), rng.uniform(-2, 2, (n, 3)), rng.uniform(-10, 10, (n, 3))
+    lin = scp.linearise_poly(poly, scp.SliderPlan(s, sd, u))
+    tau, f = poly.efforts(s, sd, u)
+    tb, fb = poly.efforts_before_rows(s, sd, u)
+    dtau, df = poly.jacobians(s, sd)
+    scale = max(np.abs(tau).max(), np.abs(f).max())
+    for got, ref in ((lin.tau, tau), (lin.f, f), (lin.tau_before, tb), (lin.f_before, fb)):
+        np.testing.assert_allclose(got, ref, rtol=0, atol=1e-13 * scale)
+    for got, ref in ((lin.dtau, dtau), (lin.df, df)):
+        np.testing.assert_allclose(got, ref, rtol=0, atol=1e-13 * np.abs(ref).max())
+
+
+def test_samples_are_the_efforts_on_their_steps_law(short_cfg, short_motion, dyn):
+    """Each sample's linear model (compiled for the rows and the values just before them)
+    is the first-order expansion of its effort as a function of its step's row state
+    x = (s, sd, u) alone: on an integrated plan, the value before row k + 1 is row
+    k + 1's polynomials at row k's law over dt. Its constant plus J x is the effort at
+    x, and J is the central difference of that function (exact for a quadratic up to
+    round-off: 1e-7 of the torque scale at h = 1e-4)."""
+    settings = _settings(short_cfg, objective="tracking")
+    poly = scp.path_polynomials(dyn, short_motion.pose, short_motion.twist, short_motion.acc)
+    n, dt = poly.n, settings.dt
+    rng = np.random.default_rng(13)
+    plan = scp.integrate_plan(rng.uniform(-4.0, 4.0, (n, 3)), dt)  # (rows on the law)
+    smp = scp._samples(settings, short_motion, plan, scp.linearise_poly(poly, plan))
+    nxt = scp_model.PathPolynomials(*(a[1:] for a in poly))
+
+    def before(x):  # (n - 1, 9) row states -> efforts just before rows 1..n-1
+        s, sd, u = x[:, 0:3], x[:, 3:6], x[:, 6:9]
+        return nxt.efforts(s + dt * sd + 0.5 * dt * dt * u, sd + dt * u, u)[0]
+
+    x = np.concatenate([plan.s, plan.sd, plan.u], axis=1)
+    rows, bef = slice(0, n), slice(n, 2 * n - 1)
+    assert np.array_equal(smp.step[bef], np.arange(n - 1))
+    scale = np.abs(smp.tau).max()
+    np.testing.assert_allclose(smp.tau[bef], before(x[:-1]), rtol=0, atol=1e-13 * scale)
+    for part, xs in ((rows, x), (bef, x[:-1])):
+        model = smp.c_tau[part] + np.einsum("mai,mi->ma", smp.J_tau[part], xs)
+        np.testing.assert_allclose(model, smp.tau[part], rtol=0, atol=1e-12 * scale)
+    h = 1e-4
+    for i in range(9):
+        e = np.zeros(9)
+        e[i] = h
+        fd = (before(x[:-1] + e) - before(x[:-1] - e)) / (2 * h)
+        np.testing.assert_allclose(smp.J_tau[bef][:, :, i], fd, rtol=0, atol=1e-7 * scale)
+
+
+@pytest.mark.parametrize("seed", [0, 1, 2])
+def test_clean_up_ends_at_rest_within_the_limits_by_the_least_correction(seed):
+    """The clean-up of a subproblem's solution (compiled) clips the accelerations, and at
+    rest moves the rows not at a bound by the minimum-norm correction that ends each
+    slider at rest: the last row's s and sd to 1e-13 m, m/s, every |u| <= the limit, the
+    plan integrated exactly, and the correction equal to NumPy's least-squares solution
+    of the same end conditions (1e-12 m/s^2: a 2x2 solve against LAPACK's)."""
+    settings = scp.GlobalSettings(dt=0.01, terminal="rest")
+    n, a, dt = 300, settings.sddot_max, settings.dt
+    rng = np.random.default_rng(seed)
+    z = rng.normal(size=(n, 9))
+    m = n - 1 - np.arange(n - 1)
+    E = np.vstack([dt * dt * (m - 0.5), np.full(n - 1, dt)])  # (s, sd) on the last row
+    u = rng.uniform(-0.7 * a, 0.7 * a, (n - 1, 3))
+    u -= np.linalg.pinv(E) @ (E @ u)  # at rest (a solution is, to its tolerance)
+    z[:-1, 6:9] = u + 1e-3 * a * rng.normal(size=u.shape)
+    z[rng.uniform(size=n) < 0.05, 6:9] *= 1.6  # some beyond the limit: clipped
+    plan = scp._plan_from_solution(z.ravel(), n, settings)
+    assert np.max(np.abs(plan.u)) <= a
+    assert np.max(np.abs(plan.s[-1])) <= 1e-13 and np.max(np.abs(plan.sd[-1])) <= 1e-13
+    assert np.all(plan.u[-1] == 0.0)
+    ref = scp.integrate_plan(plan.u, dt)
+    assert np.array_equal(ref.s, plan.s) and np.array_equal(ref.sd, plan.sd)
+    clipped = np.clip(z[:, 6:9], -a, a)
+    clipped[-1] = 0.0
+    for i in range(3):
+        free = np.abs(clipped[:-1, i]) < a * (1.0 - scp.LIMIT_MARGIN)
+        du = np.linalg.lstsq(E[:, free], -E @ clipped[:-1, i], rcond=None)[0]
+        expect = clipped[:-1, i].copy()
+        expect[free] += du
+        assert np.max(np.abs(expect)) <= a  # (this data needs no second clip)
+        np.testing.assert_allclose(plan.u[:-1, i], expect, rtol=0, atol=1e-12)
+
+
 def test_weighted_normal_rows_are_the_sums_of_outer_products():
     """The compiled Gauss-Newton sums equal NumPy's (einsum of the outer products, summed
     into the rows by np.add.at) to 1e-13 relative (round-off of ~4 terms per row), with

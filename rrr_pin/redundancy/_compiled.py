@@ -12,18 +12,26 @@ import numpy as np
 __all__ = [
     "backward",
     "block_matvec",
+    "clean_up",
     "curvature_rows",
+    "dynamics_rows",
+    "dynamics_transpose",
     "factor",
     "forward",
     "gtv",
     "gz",
+    "integrate_rows",
     "ipm",
     "lagrangian_step",
+    "linearise_rows",
+    "paired_rows",
     "psd_part_3x3",
     "rank1_terms",
     "rest_multipliers",
     "row_products",
+    "row_samples",
     "row_transpose",
+    "sample_curvature_rows",
     "sample_products",
     "stage_blocks",
     "weighted_normal_rows",
@@ -1373,3 +1381,232 @@ def sample_products(J, x, step, out):
             for i in range(9):
                 acc += J[m_, a, i] * x[k, i]
             out[m_, a] = acc
+
+
+@_jit
+def linearise_rows(tau0, Ts, Tsd, Tss, Tssd, b, f0, fs, fsdd, s, sd, u, tau, f, dtau, df, tb, fb):
+    """The efforts of the path's rows at the slider state (s, sd, u) (each (n, 3)) from
+    their polynomials (:class:`rrr_pin.redundancy.scp_model.PathPolynomials`), with
+    their derivatives in (s, sd, u) (dtau, df: (n, 3, 9), every entry written) and the
+    efforts just before rows 1..n-1 (tb, fb: (n - 1, 3); the rows' own with the previous
+    row's acceleration, exact: the efforts are affine in it). One pass instead of
+    NumPy's ~30 temporaries."""
+    n = s.shape[0]
+    for k in range(n):
+        for a in range(3):
+            t = tau0[k, a]
+            acc = 0.0
+            for j in range(3):
+                acc += Ts[k, a, j] * s[k, j]
+            t += acc
+            acc = 0.0
+            for j in range(3):
+                acc += Tsd[k, a, j] * sd[k, j]
+            t += acc
+            acc = 0.0
+            for j in range(3):
+                acc += Tss[k, a, j] * (s[k, j] * s[k, j])
+            t += acc
+            acc = 0.0
+            for j in range(3):
+                acc += Tssd[k, a, j] * (s[k, j] * sd[k, j])
+            t += acc
+            tau[k, a] = t + b[k, a] * u[k, a]
+            f[k, a] = f0[k, a] + fs[k, a] * s[k, a] + fsdd[k, a] * u[k, a]
+            for j in range(3):
+                dtau[k, a, j] = (
+                    Ts[k, a, j] + 2.0 * Tss[k, a, j] * s[k, j] + Tssd[k, a, j] * sd[k, j]
+                )
+                dtau[k, a, 3 + j] = Tsd[k, a, j] + Tssd[k, a, j] * s[k, j]
+                dtau[k, a, 6 + j] = 0.0
+                df[k, a, j] = 0.0
+                df[k, a, 3 + j] = 0.0
+                df[k, a, 6 + j] = 0.0
+            dtau[k, a, 6 + a] = b[k, a]
+            df[k, a, a] = fs[k, a]
+            df[k, a, 6 + a] = fsdd[k, a]
+    for k in range(1, n):
+        for a in range(3):
+            du = u[k - 1, a] - u[k, a]
+            tb[k - 1, a] = tau[k, a] + b[k, a] * du
+            fb[k - 1, a] = f[k, a] + fsdd[k, a] * du
+
+
+@_jit
+def row_samples(tau, tb, dtau, s, sd, u, dt, J, c):
+    """The linear models ``tau_j ~ c_j + J_j x_step_j`` of the rows' effort samples:
+    rows 0..n-1 (J_j = dtau_j, the rows' own derivatives), then the values just before
+    rows 1..n-1 (row k + 1's derivatives carried through row k's law over a whole step
+    dt: s = s_k + dt sd_k + dt^2/2 u_k, sd = sd_k + dt u_k) in the state x = (s, sd, u)
+    of row k. J: (2n - 1, 3, 9), c: (2n - 1, 3) (the first 2n - 1 rows written)."""
+    n = s.shape[0]
+    h2 = 0.5 * dt * dt
+    for m_ in range(2 * n - 1):
+        if m_ < n:
+            k = m_
+            src = m_
+            val = tau[k]
+        else:
+            k = m_ - n
+            src = k + 1
+            val = tb[k]
+        for a in range(3):
+            for j in range(3):
+                d0 = dtau[src, a, j]
+                d1 = dtau[src, a, 3 + j]
+                d2 = dtau[src, a, 6 + j]
+                if m_ < n:
+                    J[m_, a, j] = d0
+                    J[m_, a, 3 + j] = d1
+                    J[m_, a, 6 + j] = d2
+                else:
+                    J[m_, a, j] = d0
+                    J[m_, a, 3 + j] = d1 + dt * d0
+                    J[m_, a, 6 + j] = d2 + (h2 * d0 + dt * d1)
+            acc = 0.0
+            for j in range(3):
+                acc += J[m_, a, j] * s[k, j]
+            for j in range(3):
+                acc += J[m_, a, 3 + j] * sd[k, j]
+            for j in range(3):
+                acc += J[m_, a, 6 + j] * u[k, j]
+            c[m_, a] = val[a] - acc
+
+
+@_jit
+def sample_curvature_rows(w, Tss, Tssd, offset, step, out):
+    """out[step_j] += the curvature of ``w_j . tau_j`` (w: (M, 3)) per sample j, in its
+    row's (s, sd, u) per slider (out: (n, 3, 3, 3)): the torques' second derivatives in
+    the sample's own (s_i, sd_i) are ``[[2 sum_a w_a Tss_ai, sum_a w_a Tssd_ai],
+    [., 0]]`` (Tss, Tssd: (M, 3, 3)), carried to the row as in :func:`curvature_rows`."""
+    hss = np.empty((w.shape[0], 3))
+    hsd = np.empty((w.shape[0], 3))
+    for m_ in range(w.shape[0]):
+        for i in range(3):
+            a_ss = 0.0
+            a_sd = 0.0
+            for a in range(3):
+                a_ss += w[m_, a] * Tss[m_, a, i]
+                a_sd += w[m_, a] * Tssd[m_, a, i]
+            hss[m_, i] = 2.0 * a_ss
+            hsd[m_, i] = a_sd
+    curvature_rows(hss, hsd, offset, step, out)
+
+
+@_jit
+def clean_up(z, n, a, margin, rest, dt, s, sd, u):
+    """The SCP's clean-up of a subproblem's solution z (rows' (s, sd, u) in its first
+    9 n entries): accelerations clipped to +-a; at rest, the last row's set to 0 and the
+    minimum-norm correction of the free rows' (|u| < a (1 - margin), not the last)
+    accelerations that brings each slider to rest on the last row, clipped again; then
+    (s, sd) integrated exactly from rest at 0 (s, sd, u: (n, 3), written)."""
+    for k in range(n):
+        for i in range(3):
+            v = z[9 * k + 6 + i]
+            u[k, i] = min(max(v, -a), a)
+    if rest and n > 2:
+        for i in range(3):
+            u[n - 1, i] = 0.0
+        lim = a * (1.0 - margin)
+        for i in range(3):
+            # end state (s, sd) on the last row: E u with E[0, k] = dt^2 (m - 1/2),
+            # E[1, k] = dt, m = n - 1 - k steps to go
+            e0 = 0.0
+            e1 = 0.0
+            g00 = 0.0
+            g01 = 0.0
+            g11 = 0.0
+            count = 0
+            for k in range(n - 1):
+                m = n - 1 - k
+                c0 = dt * dt * (m - 0.5)
+                e0 += c0 * u[k, i]
+                e1 += dt * u[k, i]
+                if abs(u[k, i]) < lim:
+                    g00 += c0 * c0
+                    g01 += c0 * dt
+                    g11 += dt * dt
+                    count += 1
+            if count >= 2:
+                det = g00 * g11 - g01 * g01
+                d0 = (g11 * e0 - g01 * e1) / det
+                d1 = (g00 * e1 - g01 * e0) / det
+                for k in range(n - 1):
+                    if abs(u[k, i]) < lim:
+                        c0 = dt * dt * (n - 1 - k - 0.5)
+                        v = u[k, i] - (c0 * d0 + dt * d1)
+                        u[k, i] = min(max(v, -a), a)
+    integrate_rows(u, dt, s, sd)
+
+
+@_jit
+def integrate_rows(u, dt, s, sd):
+    """(s, sd) (n, 3) of piecewise-constant accelerations u (n, 3) from rest at 0,
+    exactly: sd_k+1 = sd_k + dt u_k, s_k+1 = s_k + dt sd_k + dt^2/2 u_k."""
+    n = u.shape[0]
+    h2 = 0.5 * dt * dt
+    for i in range(3):
+        s[0, i] = 0.0
+        sd[0, i] = 0.0
+    for k in range(1, n):
+        for i in range(3):
+            sd[k, i] = sd[k - 1, i] + dt * u[k - 1, i]
+            s[k, i] = s[k - 1, i] + (dt * sd[k - 1, i] + h2 * u[k - 1, i])
+
+
+@_jit
+def paired_rows(g, c, k):
+    """Whether rows (g, c, k) come in pairs g, -g with one c and one row k (the epigraph's
+    two sides of each torque): :func:`rrr_pin.redundancy.riccati._paired`."""
+    m = g.shape[0]
+    if m % 2:
+        return False
+    for r in range(0, m, 2):
+        if c[r + 1] != c[r] or k[r + 1] != k[r]:
+            return False
+        for i in range(g.shape[1]):
+            if g[r + 1, i] != -g[r, i]:
+                return False
+    return True
+
+
+@_jit
+def dynamics_rows(zs, dt, rest, out):
+    """A z of the stage form's equalities (zs: (n, 9) rows' (s, sd, u)): entries
+    2 (3k + i) and 2 (3k + i) + 1 are slider i's integration of s and sd from row k to
+    k + 1, then the first row's (s, sd) and, at rest, the last row's 9 variables."""
+    n = zs.shape[0]
+    h2 = 0.5 * dt * dt
+    me = 3 * (n - 1)
+    for k in range(n - 1):
+        for i in range(3):
+            r = 2 * (3 * k + i)
+            out[r] = zs[k + 1, i] - zs[k, i] - dt * zs[k, 3 + i] - h2 * zs[k, 6 + i]
+            out[r + 1] = zs[k + 1, 3 + i] - zs[k, 3 + i] - dt * zs[k, 6 + i]
+    for i in range(6):
+        out[2 * me + i] = zs[0, i]
+    if rest:
+        for i in range(9):
+            out[2 * me + 6 + i] = zs[n - 1, i]
+
+
+@_jit
+def dynamics_transpose(v, dt, rest, out):
+    """out (n, 9) += A' v for the equalities of :func:`dynamics_rows`."""
+    n = out.shape[0]
+    h2 = 0.5 * dt * dt
+    me = 3 * (n - 1)
+    for k in range(n - 1):
+        for i in range(3):
+            ys = v[2 * (3 * k + i)]
+            yv = v[2 * (3 * k + i) + 1]
+            out[k + 1, i] += ys
+            out[k + 1, 3 + i] += yv
+            out[k, i] -= ys
+            out[k, 3 + i] -= dt * ys + yv
+            out[k, 6 + i] -= h2 * ys + dt * yv
+    for i in range(6):
+        out[0, i] += v[2 * me + i]
+    if rest:
+        for i in range(9):
+            out[n - 1, i] += v[2 * me + 6 + i]

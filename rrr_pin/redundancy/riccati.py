@@ -575,13 +575,18 @@ def _stage_multipliers(y: np.ndarray, n: int) -> np.ndarray:
 def _paired(st: StageProblem) -> bool:
     """Whether the rows come in pairs g, -g with one c and one row (the epigraph's two
     sides of each torque, as the SCP writes them): then assembled once per pair."""
-    g, c, k = st.g, st.c, st.g_row
-    return bool(
-        g.shape[0] % 2 == 0
-        and np.array_equal(g[1::2], -g[0::2])
-        and np.array_equal(c[1::2], c[0::2])
-        and np.array_equal(k[1::2], k[0::2])
-    )
+    from ._compiled import paired_rows
+
+    # (compiled: ~10 against ~400 us for NumPy's comparisons of the paper run's 16,500
+    # peak rows; asked by the solver and each check of its solution)
+    with interrupts_deferred():
+        return bool(
+            paired_rows(
+                np.ascontiguousarray(st.g, dtype=float),
+                np.ascontiguousarray(st.c, dtype=float),
+                np.ascontiguousarray(st.g_row, dtype=np.int64),
+            )
+        )
 
 
 @functools.lru_cache(maxsize=8)

@@ -615,6 +615,8 @@ def _samples(
 def _compute_samples(
     settings: GlobalSettings, motion: PlatformMotion, plan: SliderPlan, lin: PathLinearisation
 ) -> _Samples:
+    from ._compiled import row_samples
+
     n = plan.s.shape[0]
     dt = settings.dt
     if lin.tau_before is None or lin.f_before is None:
@@ -624,42 +626,56 @@ def _compute_samples(
     k = np.arange(n)
     # just before row k+1: row k+1's state and Jacobian (evaluated there) with u_k,
     # through row k's law over a whole step
-    steps = [k, k[:-1]]
-    offsets = [np.zeros(n), np.full(n - 1, dt)]
-    taus, fs = [lin.tau, tb], [lin.f, fb]
+    ex = motion.extra
+    m_ex = ex.step.size if ex is not None else 0
+    nr = 2 * n - 1
+    M = nr + m_ex
+    step = np.empty(M, np.int64)
+    step[:n], step[n:nr] = k, k[:-1]
+    offset = np.zeros(M)
+    offset[n:nr] = dt
+    weight = np.zeros(M)
+    weight[:nr] = sample_weights(n)
+    tau, f = np.empty((M, 3)), np.empty((M, 3))
+    tau[:n], tau[n:nr] = lin.tau, tb
+    f[:n], f[n:nr] = lin.f, fb
+    J_tau, c_tau = np.empty((M, 3, 9)), np.empty((M, 3))
+    # the rows' samples compiled (their derivatives carried through the step and the
+    # models' constants in one pass: 1.4 -> 0.1 ms per iterate on the paper run)
+    with interrupts_deferred():
+        row_samples(
+            np.ascontiguousarray(lin.tau, dtype=float),
+            np.ascontiguousarray(tb, dtype=float),
+            np.ascontiguousarray(lin.dtau, dtype=float),
+            np.ascontiguousarray(plan.s, dtype=float),
+            np.ascontiguousarray(plan.sd, dtype=float),
+            np.ascontiguousarray(plan.u, dtype=float),
+            float(dt),
+            J_tau,
+            c_tau,
+        )
+    x = np.concatenate([plan.s, plan.sd, plan.u], axis=1)  # (n, 9)
     # the forces' linear model only where the objective counts them (force_weight > 0)
     forces = bool(settings.force_weight)
-    J_taus = [lin.dtau, _chain(lin.dtau[1:], offsets[1])]
-    J_fs = [lin.df, _chain(lin.df[1:], offsets[1])] if forces else []
-    weights = [sample_weights(n)]
-    ex = motion.extra
-    if ex is not None and ex.step.size:
+    J_fs = [lin.df, _chain(lin.df[1:], offset[n:nr])] if forces else []
+    if ex is not None and m_ex:
         st, off = ex.step, ex.offset
         s_, sd_, u_ = step_sample_states(ex, plan)
         t_ex, f_ex = ex.poly.efforts(s_, sd_, u_)
         d_tau, d_f = ex.poly.jacobians(s_, sd_)
-        steps.append(st)
-        offsets.append(off)
-        taus.append(t_ex)
-        fs.append(f_ex)
-        J_taus.append(_chain(d_tau, off))
+        step[nr:], offset[nr:] = st, off
+        tau[nr:], f[nr:] = t_ex, f_ex
+        J_tau[nr:] = _chain(d_tau, off)
+        c_tau[nr:] = t_ex - _sample_products(J_tau[nr:], x, step[nr:])
         if forces:
             J_fs.append(_chain(d_f, off))
-        weights.append(np.zeros(st.shape[0]))
-    step = np.concatenate(steps)
-    tau, f = np.concatenate(taus), np.concatenate(fs)
-    J_tau = np.concatenate(J_taus)
-    x = np.concatenate([plan.s, plan.sd, plan.u], axis=1)  # (n, 9)
-    c_tau = tau - _sample_products(J_tau, x, step)
     if forces:
         J_f = np.concatenate(J_fs)
         c_f = f - _sample_products(J_f, x, step)
     else:  # (read-only zeros: nothing uses them)
         J_f = np.broadcast_to(0.0, J_tau.shape)
         c_f = np.broadcast_to(0.0, tau.shape)
-    return _Samples(
-        step, np.concatenate(offsets), np.concatenate(weights), tau, f, J_tau, J_f, c_tau, c_f
-    )
+    return _Samples(step, offset, weight, tau, f, J_tau, J_f, c_tau, c_f)
 
 
 def _sample_products(J: np.ndarray, x: np.ndarray, step: np.ndarray) -> np.ndarray:
@@ -852,18 +868,18 @@ def curvature(
         weights = weights + multipliers
     if stacked is None:
         stacked = sample_polynomials(poly, motion)
-    H = stacked.curvature(weights)  # (M, 3, 2, 2) in each sample's (s_j, sd_j)
-    hss, hsd = H[..., 0, 0], H[..., 0, 1]  # (its (sd, sd) entry is 0)
+    # each sample's curvature in its own (s_j, sd_j) (stacked.curvature(weights)), then
     # through s = s_k + o sd_k + o^2/2 u_k, sd = sd_k + o u_k: M^T H M, M = [[1, o, o^2/2],
     # [0, 1, o]], in the row's (s_j, sd_j, u_j), summed into the rows (compiled: 0.1
     # against 0.9 ms in NumPy on the paper run)
-    from ._compiled import curvature_rows
+    from ._compiled import sample_curvature_rows
 
     exact = np.zeros((n, 3, 3, 3))
     with interrupts_deferred():
-        curvature_rows(
-            np.ascontiguousarray(hss),
-            np.ascontiguousarray(hsd),
+        sample_curvature_rows(
+            np.ascontiguousarray(weights, dtype=float),
+            np.ascontiguousarray(stacked.Tss, dtype=float),
+            np.ascontiguousarray(stacked.Tssd, dtype=float),
             np.ascontiguousarray(smp.offset, dtype=float),
             np.ascontiguousarray(smp.step),
             exact,
@@ -1143,9 +1159,28 @@ def linearise_poly(poly: PathPolynomials, plan: SliderPlan) -> PathLinearisation
     """Efforts and first derivatives at every row of the plan, and the efforts just
     before the rows, from the effort polynomials (all rows at once; same result as
     :func:`linearise_path`)."""
-    tau, f = poly.efforts(plan.s, plan.sd, plan.u)
-    dtau, df = poly.jacobians(plan.s, plan.sd)
-    tau_before, f_before = efforts_before_rows(tau, f, dtau, df, plan.u)
+    from ._compiled import linearise_rows
+
+    n = plan.s.shape[0]
+    tau, f = np.empty((n, 3)), np.empty((n, 3))
+    dtau, df = np.empty((n, 3, 9)), np.empty((n, 3, 9))
+    tau_before, f_before = np.empty((max(n - 1, 0), 3)), np.empty((max(n - 1, 0), 3))
+    # (compiled: one pass instead of NumPy's ~30 temporaries, 1.0 -> 0.05 ms per call on
+    # the paper run; the same numbers as poly.efforts, poly.jacobians and
+    # efforts_before_rows to round-off, tested)
+    with interrupts_deferred():
+        linearise_rows(
+            *(np.ascontiguousarray(a, dtype=float) for a in poly),
+            np.ascontiguousarray(plan.s, dtype=float),
+            np.ascontiguousarray(plan.sd, dtype=float),
+            np.ascontiguousarray(plan.u, dtype=float),
+            tau,
+            f,
+            dtau,
+            df,
+            tau_before,
+            f_before,
+        )
     return PathLinearisation(tau, f, dtau, df, tau_before, f_before)
 
 
@@ -1412,36 +1447,23 @@ def _equality_products(
     if st is None:
         A: Any = problem.A
         return (lambda x: A @ x), (lambda v: A.T @ v)
-    n, dt, rest = st.Q.shape[0], st.dt, st.rest
+    n, dt, rest = st.Q.shape[0], float(st.dt), bool(st.rest)
     nz, me = 9 * n, 3 * (n - 1)
-    h2 = 0.5 * dt * dt
+    from ._compiled import dynamics_rows, dynamics_transpose
 
+    # (compiled: one pass each instead of NumPy's ~12 temporaries)
     def rows(x: np.ndarray) -> np.ndarray:
-        zs = x[:nz].reshape(n, 9)
         out = np.empty(2 * me + 6 + (9 if rest else 0))
-        nxt, cur = zs[1:], zs[:-1]
-        out[0 : 2 * me : 2] = (
-            nxt[:, 0:3] - cur[:, 0:3] - dt * cur[:, 3:6] - h2 * cur[:, 6:9]
-        ).ravel()
-        out[1 : 2 * me : 2] = (nxt[:, 3:6] - cur[:, 3:6] - dt * cur[:, 6:9]).ravel()
-        out[2 * me : 2 * me + 6] = zs[0, :6]
-        if rest:
-            out[2 * me + 6 :] = zs[n - 1]
+        with interrupts_deferred():
+            dynamics_rows(_rows_view(x, n), dt, rest, out)
         return out
 
     def transpose(v: np.ndarray) -> np.ndarray:
         out = np.zeros(problem.q.shape[0])
-        zs = out[:nz].reshape(n, 9)
-        ys = v[0 : 2 * me : 2].reshape(n - 1, 3)
-        yv = v[1 : 2 * me : 2].reshape(n - 1, 3)
-        zs[1:, 0:3] += ys
-        zs[1:, 3:6] += yv
-        zs[:-1, 0:3] -= ys
-        zs[:-1, 3:6] -= dt * ys + yv
-        zs[:-1, 6:9] -= h2 * ys + dt * yv
-        zs[0, :6] += v[2 * me : 2 * me + 6]
-        if rest:
-            zs[n - 1] += v[2 * me + 6 : 2 * me + 15]
+        with interrupts_deferred():
+            dynamics_transpose(
+                np.ascontiguousarray(v, dtype=float), dt, rest, out[:nz].reshape(n, 9)
+            )
         return out
 
     return rows, transpose
@@ -1802,29 +1824,27 @@ def _feasible(plan: SliderPlan, settings: GlobalSettings) -> bool:
     return bool(ok)
 
 
-def _end_state_map(n: int, dt: float) -> np.ndarray:
-    """(2, n) map from one slider's accelerations to its (s, sd) on the last row."""
-    k = np.arange(n, dtype=float)
-    m = n - 1 - k  # steps from row k's step to the last row
-    return np.vstack([np.where(m > 0, dt * dt * (m - 0.5), 0.0), np.where(m > 0, dt, 0.0)])
-
-
 def _plan_from_solution(z: np.ndarray, n: int, settings: GlobalSettings) -> SliderPlan:
     """The clean-up of the module docstring: clip, correct the end state, re-integrate."""
-    a = settings.sddot_max
-    u = np.clip(z[: 9 * n].reshape(n, 9)[:, 6:9], -a, a)
-    if settings.terminal == "rest" and n > 2:
-        u[-1] = 0.0
-        E = _end_state_map(n, settings.dt)
-        end = E @ u  # (2, 3): s and sd on the last row, per slider
-        # minimum-norm correction du with E du = -end, on the rows not at a bound
-        free = (np.abs(u) < a * (1.0 - LIMIT_MARGIN)) & (np.arange(n) < n - 1)[:, None]
-        for i in range(3):
-            Ei = E[:, free[:, i]]
-            if Ei.shape[1] >= 2:
-                u[free[:, i], i] -= Ei.T @ np.linalg.solve(Ei @ Ei.T, end[:, i])
-        u = np.clip(u, -a, a)
-    return integrate_plan(u, settings.dt)
+    from ._compiled import clean_up
+
+    s, sd, u = np.empty((n, 3)), np.empty((n, 3)), np.empty((n, 3))
+    # (compiled: 0.83 -> 0.02 ms per call on the paper run; the end state's map is
+    # _end_state_map's, and the minimum-norm correction on the rows not at a bound solves
+    # its 2x2 normal equations)
+    with interrupts_deferred():
+        clean_up(
+            np.ascontiguousarray(z, dtype=float),
+            n,
+            float(settings.sddot_max),
+            LIMIT_MARGIN,
+            settings.terminal == "rest",
+            float(settings.dt),
+            s,
+            sd,
+            u,
+        )
+    return SliderPlan(s, sd, u)
 
 
 class _Attempt(NamedTuple):
