@@ -12,10 +12,13 @@ import numpy as np
 __all__ = [
     "backward",
     "block_matvec",
+    "block_quadratic",
+    "bound_complementarity",
     "clean_up",
     "curvature_rows",
     "dynamics_rows",
     "dynamics_transpose",
+    "epigraph_rows",
     "factor",
     "forward",
     "gtv",
@@ -1610,3 +1613,60 @@ def dynamics_transpose(v, dt, rest, out):
     if rest:
         for i in range(9):
             out[n - 1, i] += v[2 * me + 6 + i]
+
+
+@_jit
+def block_quadratic(H, s, sd, u, s0, sd0, u0):
+    """``sum_k,j d_kj' H_kj d_kj`` with d_kj = (s - s0, sd - sd0, u - u0)[k, j] for blocks
+    H (n, 3, 3, 3): :func:`rrr_pin.redundancy.scp_model.quadratic_form` of 3x3 blocks."""
+    acc = 0.0
+    for k in range(H.shape[0]):
+        for j in range(3):
+            d0 = s[k, j] - s0[k, j]
+            d1 = sd[k, j] - sd0[k, j]
+            d2 = u[k, j] - u0[k, j]
+            for a in range(3):
+                da = d0 if a == 0 else (d1 if a == 1 else d2)
+                acc += da * (H[k, j, a, 0] * d0 + H[k, j, a, 1] * d1 + H[k, j, a, 2] * d2)
+    return acc
+
+
+@_jit
+def bound_complementarity(z, lb, ub, zb):
+    """The largest |multiplier x slack| of the bounds lb <= z <= ub whose multiplier
+    zb (its lower bound's part negative, its upper's positive) is active, and 0 if none:
+    a solution's complementarity (:func:`rrr_pin.redundancy.scp.verify_solution`; an
+    infinite slack with an active multiplier gives inf)."""
+    worst = 0.0
+    for i in range(z.shape[0]):
+        m = zb[i]
+        if m < 0.0:
+            v = -m * (z[i] - lb[i])
+        elif m > 0.0:
+            v = m * (ub[i] - z[i])
+        else:
+            continue
+        if v > worst or v != v:
+            worst = v
+    return worst
+
+
+@_jit
+def epigraph_rows(J, c, step, scale, g, g_row, h):
+    """The ``peak`` epigraph's rows in stage form, two per sample m and torque a
+    (r = 3 m + a): ``scale (c + J x) <= t`` and ``-scale (c + J x) <= t`` on the sample's
+    row, i.e. g[2r] = scale J[m, a], g[2r + 1] = -g[2r], h[2r] = -scale c[m, a],
+    h[2r + 1] = -h[2r] (J: (M, 3, 9), c: (M, 3); g: (6M, 9), g_row, h: (6M,))."""
+    for m_ in range(J.shape[0]):
+        k = step[m_]
+        for a in range(3):
+            r = 2 * (3 * m_ + a)
+            for i in range(9):
+                v = scale * J[m_, a, i]
+                g[r, i] = v
+                g[r + 1, i] = -v
+            g_row[r] = k
+            g_row[r + 1] = k
+            ch = scale * c[m_, a]
+            h[r] = -ch
+            h[r + 1] = ch

@@ -577,8 +577,7 @@ def _paired(st: StageProblem) -> bool:
     sides of each torque, as the SCP writes them): then assembled once per pair."""
     from ._compiled import paired_rows
 
-    # (compiled: ~10 against ~400 us for NumPy's comparisons of the paper run's 16,500
-    # peak rows; asked by the solver and each check of its solution)
+    # (compiled: asked by the solver and each check of its solution)
     with interrupts_deferred():
         return bool(
             paired_rows(

@@ -104,7 +104,7 @@ from ..params import OBJECTIVES, TERMINALS
 from ..signals import interrupts_deferred
 from . import solvers
 from .riccati import WarmStart, dual_bound
-from .scp_model import PathPolynomials, path_polynomials, positive_part, quadratic_form
+from .scp_model import PathPolynomials, path_polynomials, positive_part
 
 #: Solvers for the sparse QP that qpsolvers can hand a sparse problem to, with options
 #: tight enough for the 1e-9 limit checks (the solution is then clipped / re-integrated).
@@ -999,32 +999,38 @@ def build_problem(
     lb_z[layout.x_index], ub_z[layout.x_index] = lb, ub
     if peak:
         q[layout.t_index] = 1.0
-        # in the subproblem's units: t' = scale t (1 at the iterate), rows times scale
+        # in the subproblem's units: t' = scale t (1 at the iterate), rows times scale;
+        # the stage form's rows 2r and 2r + 1 are the two sides of torque sample r
+        # (compiled: one pass instead of NumPy's eight, 0.6 -> 0.1 ms on the paper run)
+        from ._compiled import epigraph_rows
+
         m = J.shape[0]
-        Gflat = scale * J.reshape(3 * m, 9)
+        g_st, g_row, h = np.empty((6 * m, 9)), np.empty(6 * m, np.int64), np.empty(6 * m)
+        with interrupts_deferred():
+            epigraph_rows(
+                np.ascontiguousarray(J, dtype=float),
+                np.ascontiguousarray(smp.c_tau, dtype=float),
+                np.ascontiguousarray(smp.step, dtype=np.int64),
+                float(scale),
+                g_st,
+                g_row,
+                h,
+            )
         G_pattern = layout.G_pattern
 
         def G_ineq() -> sp.csc_matrix:  # (built on demand: StagedProblem)
             ones = -np.ones(3 * m)
-            return G_pattern.fill(np.concatenate([Gflat.ravel(), -Gflat.ravel(), ones, ones]))
+            return G_pattern.fill(
+                np.concatenate([g_st[0::2].ravel(), g_st[1::2].ravel(), ones, ones])
+            )
 
-        c_h = scale * smp.c_tau.ravel()
-        h = np.empty(6 * m)
-        h[0::2], h[1::2] = -c_h, c_h
+        c_st, h_st = -np.ones(6 * m), h
+    else:
+        g_st, g_row, c_st, h_st = np.zeros((0, 9)), np.zeros(0, np.int64), np.zeros(0), np.zeros(0)
     # the same problem in stage form for the structured solver (it reads these arrays
     # instead of taking the sparse matrices apart)
     from .riccati import StageProblem
 
-    if peak:
-        m = J.shape[0]
-        g_st = np.empty((3 * m, 2, 9))  # (rows 2c and 2c + 1: g and -g)
-        g_st[:, 0] = Gflat
-        np.negative(Gflat, out=g_st[:, 1])
-        g_st = g_st.reshape(6 * m, 9)
-        g_row = np.repeat(np.repeat(smp.step, 3), 2)
-        c_st, h_st = -np.ones(6 * m), h
-    else:
-        g_st, g_row, c_st, h_st = np.zeros((0, 9)), np.zeros(0, np.int64), np.zeros(0), np.zeros(0)
     stages = StageProblem(
         Q_st,
         q_st,
@@ -1151,7 +1157,16 @@ def model_value(
     val = _sample_objective(settings, tau, f, _targets(settings, motion, smp), smp.weight, n)
     if curv is not None:
         blocks = curv.exact if exact else curv.convex
-        val += 0.5 * quadratic_form(blocks, new.s - plan.s, new.sd - plan.sd, new.u - plan.u)
+        from ._compiled import block_quadratic
+
+        # (compiled quadratic_form: 0.03 against 0.3 ms for the einsum of the steps)
+        with interrupts_deferred():
+            quad = block_quadratic(
+                np.ascontiguousarray(blocks, dtype=float),
+                *(np.ascontiguousarray(a, dtype=float) for a in (new.s, new.sd, new.u)),
+                *(np.ascontiguousarray(a, dtype=float) for a in (plan.s, plan.sd, plan.u)),
+            )
+        val += 0.5 * quad
     return val
 
 
@@ -1346,11 +1361,13 @@ def _verify(problem: qpsolvers.Problem, sol: SubproblemSolution, z0: np.ndarray)
     y, zb = np.asarray(sol.y, float), np.asarray(sol.z_box, float)
     grad = Pz + q + _equality_products(problem)[1](y) + zb
     ref = max(1.0, float(np.max(np.abs(q))), float(np.max(np.abs(Pz))))
-    comp = [0.0]
-    lb_act, ub_act = np.minimum(zb, 0.0), np.maximum(zb, 0.0)
-    with np.errstate(invalid="ignore"):
-        comp.append(float(np.max(np.where(lb_act < 0, -lb_act * (z - problem.lb), 0.0))))
-        comp.append(float(np.max(np.where(ub_act > 0, ub_act * (problem.ub - z), 0.0))))
+    from ._compiled import bound_complementarity
+
+    comp = [
+        bound_complementarity(
+            z, *(np.ascontiguousarray(a, dtype=float) for a in (problem.lb, problem.ub, zb))
+        )
+    ]
     if rows:
         zi = np.asarray(sol.z_ineq, float)
         Gmul, GTmul = _row_products(problem)
