@@ -28,6 +28,7 @@ __all__ = [
     "lagrangian_step",
     "linearise_rows",
     "paired_rows",
+    "point_samples",
     "psd_part_3x3",
     "rank1_terms",
     "rest_multipliers",
@@ -37,6 +38,8 @@ __all__ = [
     "sample_curvature_rows",
     "sample_products",
     "stage_blocks",
+    "stage_bounds",
+    "step_states",
     "weighted_normal_rows",
 ]
 
@@ -1670,3 +1673,63 @@ def epigraph_rows(J, c, step, scale, g, g_row, h):
             ch = scale * c[m_, a]
             h[r] = -ch
             h[r + 1] = ch
+
+
+@_jit
+def step_states(step, offset, s, sd, u, s_out, sd_out, u_out):
+    """The sliders' state at instants ``offset`` [s] into steps ``step`` on the step's
+    law: s = s_k + o sd_k + o^2/2 u_k, sd = sd_k + o u_k, sdd = u_k (outputs (m, 3))."""
+    for m_ in range(step.shape[0]):
+        k = step[m_]
+        o = offset[m_]
+        for i in range(3):
+            s_out[m_, i] = s[k, i] + o * sd[k, i] + 0.5 * o * o * u[k, i]
+            sd_out[m_, i] = sd[k, i] + o * u[k, i]
+            u_out[m_, i] = u[k, i]
+
+
+@_jit
+def point_samples(tau, dtau, offset, step, s, sd, u, J, c):
+    """Linear models ``tau_m ~ c_m + J_m x_step_m`` of effort samples at instants
+    ``offset`` into their steps (tau: (m, 3) their efforts, dtau: (m, 3, 9) derivatives in
+    their own (s, sd, sdd)), in the state x = (s, sd, u) of their step's row: the
+    derivatives carried through the step's law (as :func:`row_samples` does over a whole
+    step). J: (m, 3, 9), c: (m, 3)."""
+    for m_ in range(step.shape[0]):
+        k = step[m_]
+        o = offset[m_]
+        h2 = 0.5 * o * o
+        for a in range(3):
+            for j in range(3):
+                d0 = dtau[m_, a, j]
+                d1 = dtau[m_, a, 3 + j]
+                d2 = dtau[m_, a, 6 + j]
+                J[m_, a, j] = d0
+                J[m_, a, 3 + j] = d1 + o * d0
+                J[m_, a, 6 + j] = d2 + (h2 * d0 + o * d1)
+            acc = 0.0
+            for j in range(3):
+                acc += J[m_, a, j] * s[k, j]
+            for j in range(3):
+                acc += J[m_, a, 3 + j] * sd[k, j]
+            for j in range(3):
+                acc += J[m_, a, 6 + j] * u[k, j]
+            c[m_, a] = tau[m_, a] - acc
+
+
+@_jit
+def stage_bounds(s, sd, radius, l2m, vm, a, lb, ub):
+    """The subproblem's bounds of the rows' (s, sd, u) (lb, ub: (n, 9)): positions within
+    +-l2m and the trust radius about the iterate s, speeds within +-vm, accelerations
+    within +-a; the iterate itself always inside its box (it may sit in the margin band
+    of the limits)."""
+    for k in range(s.shape[0]):
+        for i in range(3):
+            x = s[k, i]
+            lb[k, i] = min(max(-l2m, x - radius), x)
+            ub[k, i] = max(min(l2m, x + radius), x)
+            v = sd[k, i]
+            lb[k, 3 + i] = min(-vm, v)
+            ub[k, 3 + i] = max(vm, v)
+            lb[k, 6 + i] = -a
+            ub[k, 6 + i] = a

@@ -659,16 +659,25 @@ def _compute_samples(
     forces = bool(settings.force_weight)
     J_fs = [lin.df, _chain(lin.df[1:], offset[n:nr])] if forces else []
     if ex is not None and m_ex:
-        st, off = ex.step, ex.offset
+        from ._compiled import point_samples
+
+        step[nr:], offset[nr:] = ex.step, ex.offset
         s_, sd_, u_ = step_sample_states(ex, plan)
-        t_ex, f_ex = ex.poly.efforts(s_, sd_, u_)
-        d_tau, d_f = ex.poly.jacobians(s_, sd_)
-        step[nr:], offset[nr:] = st, off
-        tau[nr:], f[nr:] = t_ex, f_ex
-        J_tau[nr:] = _chain(d_tau, off)
-        c_tau[nr:] = t_ex - _sample_products(J_tau[nr:], x, step[nr:])
+        lin_ex = linearise_poly(ex.poly, SliderPlan(s_, sd_, u_))
+        tau[nr:], f[nr:] = lin_ex.tau, lin_ex.f
+        # (compiled, as the rows' samples)
+        with interrupts_deferred():
+            point_samples(
+                lin_ex.tau,
+                lin_ex.dtau,
+                np.ascontiguousarray(offset[nr:]),
+                np.ascontiguousarray(step[nr:]),
+                *(np.ascontiguousarray(a, dtype=float) for a in (plan.s, plan.sd, plan.u)),
+                J_tau[nr:],
+                c_tau[nr:],
+            )
         if forces:
-            J_fs.append(_chain(d_f, off))
+            J_fs.append(_chain(lin_ex.df, offset[nr:]))
     if forces:
         J_f = np.concatenate(J_fs)
         c_f = f - _sample_products(J_f, x, step)
@@ -694,12 +703,24 @@ def _sample_products(J: np.ndarray, x: np.ndarray, step: np.ndarray) -> np.ndarr
 def _targets(settings: GlobalSettings, motion: PlatformMotion, smp: _Samples) -> np.ndarray:
     """Target torque of every sample: ``lambda taubar`` for ``tracking`` (a row's, and
     the next row's for the value just before it: the platform's state is continuous
-    there), else 0; 0 for the extra samples (no weight in the sums)."""
+    there), else 0; 0 for the extra samples (no weight in the sums). Read-only: the same
+    for every iterate of a run, so the last one is kept (compared by identity, as
+    :func:`_samples`' arguments)."""
+    if _TARGETS_MEMO:
+        a, b, shape, out = _TARGETS_MEMO[0]
+        if a is settings and b is motion and shape == smp.tau.shape:
+            return out  # type: ignore[return-value]
     out = np.zeros_like(smp.tau)
     if settings.objective == "tracking":
         n = motion.taubar.shape[0]
         out[: 2 * n - 1] = settings.lambda_ * _stack_samples(motion.taubar, None)
+    out.flags.writeable = False
+    _TARGETS_MEMO[:] = [(settings, motion, smp.tau.shape, out)]
     return out
+
+
+#: :func:`_targets`' last arguments and result.
+_TARGETS_MEMO: List[Tuple[object, ...]] = []
 
 
 def plan_objective(
@@ -984,15 +1005,23 @@ def build_problem(
     q[layout.x_index] = q_st
     # Bounds: limits, trust region on s.
     l2, v, a_ = settings.l2, settings.sdot_max, settings.sddot_max
+    from ._compiled import stage_bounds
+
     lb = np.empty((n, 9))
     ub = np.empty((n, 9))
     l2m, vm = l2 * (1.0 - LIMIT_MARGIN), v * (1.0 - LIMIT_MARGIN)
     # (the current iterate stays inside its box even if it sits in the margin band)
-    lb[:, 0:3] = np.minimum(np.maximum(-l2m, plan.s - radius), plan.s)
-    ub[:, 0:3] = np.maximum(np.minimum(l2m, plan.s + radius), plan.s)
-    lb[:, 3:6] = np.minimum(-vm, plan.sd)
-    ub[:, 3:6] = np.maximum(vm, plan.sd)
-    lb[:, 6:9], ub[:, 6:9] = -a_, a_
+    with interrupts_deferred():
+        stage_bounds(
+            np.ascontiguousarray(plan.s, dtype=float),
+            np.ascontiguousarray(plan.sd, dtype=float),
+            float(radius),
+            float(l2m),
+            float(vm),
+            float(a_),
+            lb,
+            ub,
+        )
     G_ineq: Optional[Callable[[], sp.csc_matrix]] = None
     h: Optional[np.ndarray] = None
     lb_z, ub_z = np.zeros(layout.nz), np.full(layout.nz, np.inf)  # t >= 0 for peak
@@ -1204,10 +1233,20 @@ def step_sample_states(
 ) -> Tuple[np.ndarray, np.ndarray, np.ndarray]:
     """The sliders' (s, sd, sdd), each (m, 3), at :class:`StepSamples`, on their step's
     law: s = s_k + o sd_k + o^2/2 u_k, sd = sd_k + o u_k, sdd = u_k."""
-    st, o = samples.step, samples.offset[:, None]
-    s_ = plan.s[st] + o * plan.sd[st] + 0.5 * o * o * plan.u[st]
-    sd_ = plan.sd[st] + o * plan.u[st]
-    return s_, sd_, plan.u[st]
+    from ._compiled import step_states
+
+    m = samples.step.shape[0]
+    s_, sd_, u_ = np.empty((m, 3)), np.empty((m, 3)), np.empty((m, 3))
+    with interrupts_deferred():
+        step_states(
+            np.ascontiguousarray(samples.step, dtype=np.int64),
+            np.ascontiguousarray(samples.offset, dtype=float),
+            *(np.ascontiguousarray(a, dtype=float) for a in (plan.s, plan.sd, plan.u)),
+            s_,
+            sd_,
+            u_,
+        )
+    return s_, sd_, u_
 
 
 def step_sample_efforts(samples: StepSamples, plan: SliderPlan) -> Tuple[np.ndarray, np.ndarray]:
