@@ -900,6 +900,43 @@ def test_the_loop_stops_on_the_dual_bound(objective, dyn, monkeypatch):
     assert res.objective == off.objective
 
 
+def test_early_subproblems_are_solved_looser_but_never_stop_the_loop_on_their_gap(dyn, monkeypatch):
+    """The first attempt at a subproblem far from the solution takes EARLY_OPTIONS (the
+    retries keep theirs), and its solution passes the same checks. A step solved so ends
+    the loop only if its prediction plus its gap tolerance is within the tolerance: on
+    the paper run with every subproblem early and no dual bound, a tolerance just above
+    a step's predicted relative decrease but below it plus the gap (by half the gap)
+    does not stop there, one above both (by twice the gap) does. The runs to the default
+    tolerance converge to the default run's objective (1e-6 relative: each stops at a
+    predicted relative decrease <= 1e-5 + 2.5e-7); the one stopped early is within twice
+    its tolerance of it (the model predicts the decrease to ~5 %)."""
+    gap = scp.EARLY_OPTIONS["riccati"]["eps_gap"]
+    early, tight = scp._attempts("riccati", early=True), scp._attempts("riccati")
+    assert early[0].options["eps_gap"] == gap and early[0].options["eps_dual"] == gap
+    assert tight[0].options == scp.SOLVER_OPTIONS["riccati"] and early[1:] == tight[1:]
+    cfg = Config()
+    motion = _motion(cfg)
+    ref = scp.optimise(dyn, motion, _settings(cfg))
+    monkeypatch.setattr(scp, "EARLY_ABOVE", -np.inf)
+    monkeypatch.setattr(scp, "CERTIFY_BELOW", -1.0)
+    base = scp.optimise(dyn, motion, _settings(cfg))
+    assert base.converged and not any(it.dual_bound for it in base.iterations)
+    # the step before the last: its predicted relative decrease sets the tolerances
+    i = len(base.iterations) - 2
+    rel = base.iterations[i].predicted / base.iterations[i - 1].objective
+    assert rel > 2 * gap
+    below = scp.optimise(dyn, motion, _settings(cfg, tolerance=rel + 0.5 * gap))
+    above = scp.optimise(dyn, motion, _settings(cfg, tolerance=rel + 2.0 * gap))
+    assert below.converged and above.converged
+    assert len(below.iterations) > i + 1
+    assert len(above.iterations) == i + 1
+    for r in (base, below):
+        assert abs(r.objective - ref.objective) <= 1e-6 * ref.objective
+    # (stopped a step early, by its looser tolerance: within twice that of the optimum)
+    J = ref.objective
+    assert -1e-6 * J <= above.objective - J <= 2.0 * (rel + 2.0 * gap) * J
+
+
 def test_random_multipliers_never_stop_the_loop_early(short_cfg, short_motion, dyn, monkeypatch):
     """Multipliers that are no subproblem's (the warm starts' bound multipliers replaced
     by random ones of their size, seeded) give bounds above the tolerance's decrease

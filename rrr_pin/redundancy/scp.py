@@ -106,6 +106,18 @@ from . import solvers
 from .riccati import WarmStart, dual_bound
 from .scp_model import PathPolynomials, path_polynomials, positive_part
 
+#: Options of the first attempt at the subproblems far from the solution (the first,
+#: and those after a step that predicted a relative decrease of at least
+#: :data:`EARLY_ABOVE`), for the solvers that take them: there only the step's direction
+#: matters, and a duality gap of 2.5e-7 (the subproblem's objective is 1 at the plan) is
+#: 4x inside the checks' 1e-6 (:data:`DUAL_TOL`). A step solved so may end the loop only
+#: if its prediction plus that gap is within the tolerance. Measured on the paper run:
+#: interior-point iterations 30 -> 27 (tracking), 60 -> 56 (peak), 27 -> 25 (effort),
+#: 1,356 rows 30 -> 28, 77 -> 71, 27 -> 26, objectives within 8e-9 relative.
+EARLY_OPTIONS: Dict[str, Dict[str, Any]] = {"riccati": {"eps_dual": 2.5e-7, "eps_gap": 2.5e-7}}
+EARLY_ABOVE = 3e-2
+
+
 #: Solvers for the sparse QP that qpsolvers can hand a sparse problem to, with options
 #: tight enough for the 1e-9 limit checks (the solution is then clipped / re-integrated).
 SOLVER_OPTIONS: Dict[str, Dict[str, Any]] = {
@@ -1912,12 +1924,16 @@ class _Attempt(NamedTuple):
     label: str
 
 
-def _attempts(solver: str) -> List[_Attempt]:
-    """The retries of a failed subproblem, in order: the configured solver; the same
-    with tighter options; the same on a 4x smaller trust region; every other installed
-    sparse solver that reaches the limits' accuracy (PIQP, Clarabel)."""
+def _attempts(solver: str, early: bool = False) -> List[_Attempt]:
+    """The retries of a failed subproblem, in order: the configured solver (with
+    :data:`EARLY_OPTIONS` if ``early``); the same with tighter options; the same on a
+    4x smaller trust region; every other installed sparse solver that reaches the
+    limits' accuracy (PIQP, Clarabel)."""
+    first = SOLVER_OPTIONS[solver]
+    if early and solver in EARLY_OPTIONS:
+        first = {**first, **EARLY_OPTIONS[solver]}
     out = [
-        _Attempt(solver, SOLVER_OPTIONS[solver], 1.0, solver),
+        _Attempt(solver, first, 1.0, solver),
         _Attempt(
             solver, TIGHT_OPTIONS.get(solver, SOLVER_OPTIONS[solver]), 1.0, f"{solver} (tight)"
         ),
@@ -1945,6 +1961,7 @@ class _Step(NamedTuple):
     solver: Optional[str] = None
     label: Optional[str] = None
     bound: bool = False
+    gap: float = 0.0  # (relative: the solve's duality gap tolerance, for early ones)
 
 
 def _verified_step(
@@ -1962,6 +1979,7 @@ def _verified_step(
     working: Optional[np.ndarray] = None,
     warm: Optional[WarmStart] = None,
     certify: bool = False,
+    early: bool = False,
 ) -> _Step:
     """Solve the subproblem until a solution passes every check (:func:`_attempts`):
     :func:`verify_solution`, the exact limits after the clean-up, and a predicted
@@ -1972,11 +1990,12 @@ def _verified_step(
     first try the dual bound at its multipliers
     (:func:`~rrr_pin.redundancy.riccati.dual_bound`); where that proves that no step
     predicts more than the tolerance's decrease, the step returned has no trial and
-    ``bound`` set, its ``predicted`` that bound."""
+    ``bound`` set, its ``predicted`` that bound. ``early``: the first attempt with
+    :data:`EARLY_OPTIONS` (the step's ``gap`` is then its gap tolerance)."""
     n = plan.s.shape[0]
     z0 = iterate_variables(settings, plan, lin, motion)
     qp_time, failures, infeasible = 0.0, [], 0
-    for k, att in enumerate(_attempts(solver or settings.solver)):
+    for k, att in enumerate(_attempts(solver or settings.solver, early)):
         rad = radius * att.radius_factor
         problem = build_problem(settings, motion, plan, lin, rad, layout, curv)
         t0 = time.perf_counter()
@@ -2028,6 +2047,8 @@ def _verified_step(
             "",
             att.solver,
             att.label,
+            False,
+            float(att.options.get("eps_gap", 0.0)) if early and k == 0 else 0.0,
         )
     return _Step(
         False,
@@ -2163,12 +2184,13 @@ def optimise(
             )
             # from the second subproblem on, the structured solver starts from the last
             # solution's multipliers (WARM_FLOOR_MIN)
-            warm, certify = None, False
+            warm, certify, early = None, False, not history
             if history and history[-1].predicted is not None:
                 rel = history[-1].predicted / max(abs(J_sol), 1e-300)
                 floor = min(max(rel * rel, WARM_FLOOR_MIN), WARM_FLOOR_MAX)
                 warm = warm_start(last_sol, floor, J_sol / J if J > 0 else 1.0)
                 certify = rel <= CERTIFY_BELOW
+                early = rel >= EARLY_ABOVE
             step = _verified_step(
                 settings,
                 motion,
@@ -2184,6 +2206,7 @@ def optimise(
                 working,
                 warm,
                 certify,
+                early,
             )
             if step.sol is not None:
                 last_sol, J_sol = step.sol, J
@@ -2202,7 +2225,9 @@ def optimise(
                 break
             inexact += step.inexact
             radius, trial, predicted, sol = step.radius, step.trial, step.predicted, step.sol
-            if predicted is not None and _within_tolerance(settings, J, predicted):
+            if predicted is not None and _within_tolerance(
+                settings, J, predicted + step.gap * abs(J)
+            ):
                 # converged: a verified step's prediction, or the dual bound of every
                 # step's (then no subproblem was solved)
                 history.append(
