@@ -1438,6 +1438,31 @@ def linearise_rows(tau0, Ts, Tsd, Tss, Tssd, b, f0, fs, fsdd, s, sd, u, tau, f, 
             fb[k - 1, a] = f[k, a] + fsdd[k, a] * du
 
 
+@_inner
+def _sample_model(d, src, o, val, k, s, sd, u, J, c, m_):
+    """J[m_] = the derivatives d[src] (3, 9) in the sliders' own (s, sd, sdd) at ``o`` [s]
+    into step k, carried to row k's state x = (s, sd, u) through the step's law
+    s = s_k + o sd_k + o^2/2 u_k, sd = sd_k + o u_k (o = 0: the row's own, unchanged);
+    c[m_] = val - J[m_] x_k, the linear model's constant."""
+    h2 = 0.5 * o * o
+    for a in range(3):
+        for j in range(3):
+            d0 = d[src, a, j]
+            d1 = d[src, a, 3 + j]
+            d2 = d[src, a, 6 + j]
+            J[m_, a, j] = d0
+            J[m_, a, 3 + j] = d1 + o * d0
+            J[m_, a, 6 + j] = d2 + (h2 * d0 + o * d1)
+        acc = 0.0
+        for j in range(3):
+            acc += J[m_, a, j] * s[k, j]
+        for j in range(3):
+            acc += J[m_, a, 3 + j] * sd[k, j]
+        for j in range(3):
+            acc += J[m_, a, 6 + j] * u[k, j]
+        c[m_, a] = val[a] - acc
+
+
 @_jit
 def row_samples(tau, tb, dtau, s, sd, u, dt, J, c):
     """The linear models ``tau_j ~ c_j + J_j x_step_j`` of the rows' effort samples:
@@ -1446,37 +1471,10 @@ def row_samples(tau, tb, dtau, s, sd, u, dt, J, c):
     dt: s = s_k + dt sd_k + dt^2/2 u_k, sd = sd_k + dt u_k) in the state x = (s, sd, u)
     of row k. J: (2n - 1, 3, 9), c: (2n - 1, 3) (the first 2n - 1 rows written)."""
     n = s.shape[0]
-    h2 = 0.5 * dt * dt
-    for m_ in range(2 * n - 1):
-        if m_ < n:
-            k = m_
-            src = m_
-            val = tau[k]
-        else:
-            k = m_ - n
-            src = k + 1
-            val = tb[k]
-        for a in range(3):
-            for j in range(3):
-                d0 = dtau[src, a, j]
-                d1 = dtau[src, a, 3 + j]
-                d2 = dtau[src, a, 6 + j]
-                if m_ < n:
-                    J[m_, a, j] = d0
-                    J[m_, a, 3 + j] = d1
-                    J[m_, a, 6 + j] = d2
-                else:
-                    J[m_, a, j] = d0
-                    J[m_, a, 3 + j] = d1 + dt * d0
-                    J[m_, a, 6 + j] = d2 + (h2 * d0 + dt * d1)
-            acc = 0.0
-            for j in range(3):
-                acc += J[m_, a, j] * s[k, j]
-            for j in range(3):
-                acc += J[m_, a, 3 + j] * sd[k, j]
-            for j in range(3):
-                acc += J[m_, a, 6 + j] * u[k, j]
-            c[m_, a] = val[a] - acc
+    for m_ in range(n):
+        _sample_model(dtau, m_, 0.0, tau[m_], m_, s, sd, u, J, c, m_)
+    for k in range(n - 1):
+        _sample_model(dtau, k + 1, dt, tb[k], k, s, sd, u, J, c, n + k)
 
 
 @_jit
@@ -1696,25 +1694,7 @@ def point_samples(tau, dtau, offset, step, s, sd, u, J, c):
     derivatives carried through the step's law (as :func:`row_samples` does over a whole
     step). J: (m, 3, 9), c: (m, 3)."""
     for m_ in range(step.shape[0]):
-        k = step[m_]
-        o = offset[m_]
-        h2 = 0.5 * o * o
-        for a in range(3):
-            for j in range(3):
-                d0 = dtau[m_, a, j]
-                d1 = dtau[m_, a, 3 + j]
-                d2 = dtau[m_, a, 6 + j]
-                J[m_, a, j] = d0
-                J[m_, a, 3 + j] = d1 + o * d0
-                J[m_, a, 6 + j] = d2 + (h2 * d0 + o * d1)
-            acc = 0.0
-            for j in range(3):
-                acc += J[m_, a, j] * s[k, j]
-            for j in range(3):
-                acc += J[m_, a, 3 + j] * sd[k, j]
-            for j in range(3):
-                acc += J[m_, a, 6 + j] * u[k, j]
-            c[m_, a] = tau[m_, a] - acc
+        _sample_model(dtau, m_, offset[m_], tau[m_], step[m_], s, sd, u, J, c, m_)
 
 
 @_jit
