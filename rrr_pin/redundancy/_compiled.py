@@ -1,8 +1,12 @@
 """The global method's compiled kernels (numba; compiled on first use and cached on
 disk): the structured interior-point solver of :mod:`rrr_pin.redundancy.riccati` (its
 recursions work in place on preallocated arrays, so an iteration allocates nothing in
-them) and the positive part of symmetric 3x3 blocks (:func:`psd_part_3x3`, for
-:func:`rrr_pin.redundancy.scp_model.positive_part`)."""
+them), the positive part of symmetric 3x3 blocks (:func:`psd_part_3x3`, for
+:func:`rrr_pin.redundancy.scp_model.positive_part`), and the SCP's arithmetic around
+them (:mod:`rrr_pin.redundancy.scp`: the rows' linearisation, the effort samples and
+their linear models, the curvature, the subproblem's blocks, bounds and epigraph rows,
+the clean-up of a solution and the checks' products), each one pass over the rows where
+NumPy took tens of temporaries."""
 
 from __future__ import annotations
 
