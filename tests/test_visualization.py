@@ -409,7 +409,11 @@ def test_animation_moves_at_real_speed(browser, pages, run, tmp_path):
     )
     assert n_play > 300
     assert n_end <= 50  # played to the end and stays on the last row
-    assert 1.5 <= t_mid <= 2.5  # real speed (half or double speed would be far off)
+    # real speed: the page's clock starts while it loads, so the platform runs ahead of
+    # the 2 s by that head start o (measured 0.10-0.17 s on an idle machine, 0.95 s once
+    # under the CI's load); at real speed t_mid = 2 + o, at half speed 1 + o / 2 and at
+    # double speed 4 + 2 o, so for o <= 1 s the window tells them apart
+    assert 1.5 < t_mid <= 3.2
 
 
 class LineReader:
