@@ -249,8 +249,12 @@ def test_clean_up_ends_at_rest_within_the_limits_by_the_least_correction(seed):
     assert np.max(np.abs(plan.u)) <= a
     assert np.max(np.abs(plan.s[-1])) <= 1e-13 and np.max(np.abs(plan.sd[-1])) <= 1e-13
     assert np.all(plan.u[-1] == 0.0)
-    ref = scp.integrate_plan(plan.u, dt)
-    assert np.array_equal(ref.s, plan.s) and np.array_equal(ref.sd, plan.sd)
+    # integrated exactly: NumPy's running sums of the same steps, bit for bit
+    sd_ref = np.concatenate([np.zeros((1, 3)), np.cumsum(plan.u[:-1] * dt, axis=0)])
+    s_ref = np.concatenate(
+        [np.zeros((1, 3)), np.cumsum(sd_ref[:-1] * dt + 0.5 * dt * dt * plan.u[:-1], axis=0)]
+    )
+    assert np.array_equal(sd_ref, plan.sd) and np.array_equal(s_ref, plan.s)
     clipped = np.clip(z[:, 6:9], -a, a)
     clipped[-1] = 0.0
     for i in range(3):

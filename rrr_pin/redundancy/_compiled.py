@@ -1621,18 +1621,18 @@ def dynamics_transpose(v, dt, rest, out):
 
 
 @_jit
-def block_quadratic(H, s, sd, u, s0, sd0, u0):
-    """``sum_k,j d_kj' H_kj d_kj`` with d_kj = (s - s0, sd - sd0, u - u0)[k, j] for blocks
+def block_quadratic(H, d0, d1, d2):
+    """``sum_k,j d_kj' H_kj d_kj`` with d_kj = (d0, d1, d2)[k, j] (each (n, 3)) for blocks
     H (n, 3, 3, 3): :func:`rrr_pin.redundancy.scp_model.quadratic_form` of 3x3 blocks."""
     acc = 0.0
     for k in range(H.shape[0]):
         for j in range(3):
-            d0 = s[k, j] - s0[k, j]
-            d1 = sd[k, j] - sd0[k, j]
-            d2 = u[k, j] - u0[k, j]
+            x0 = d0[k, j]
+            x1 = d1[k, j]
+            x2 = d2[k, j]
             for a in range(3):
-                da = d0 if a == 0 else (d1 if a == 1 else d2)
-                acc += da * (H[k, j, a, 0] * d0 + H[k, j, a, 1] * d1 + H[k, j, a, 2] * d2)
+                xa = x0 if a == 0 else (x1 if a == 1 else x2)
+                acc += xa * (H[k, j, a, 0] * x0 + H[k, j, a, 1] * x1 + H[k, j, a, 2] * x2)
     return acc
 
 

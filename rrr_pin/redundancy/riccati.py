@@ -454,6 +454,13 @@ def solve(
     return run(False, start, warm)
 
 
+def _dot(a: np.ndarray, b: np.ndarray) -> float:
+    """Dot product of two vectors without BLAS: a 1-D ``@`` or ``np.vdot`` above ~10^4
+    entries goes to OpenBLAS, whose threads took ~8 ms per dot product on the busy 2-core
+    machine (measured; 3 us in one thread)."""
+    return float(np.einsum("i,i->", a, b))
+
+
 class DualBound(NamedTuple):
     """Outcome of :func:`dual_bound`.
 
@@ -533,8 +540,8 @@ def dual_bound(problem: qpsolvers.Problem, warm: WarmStart, z0: np.ndarray) -> O
         lin += gt
     elif peak:
         return None
-    const = -float(mu_up[mu_up > 0] @ ub[mu_up > 0]) + float(mu_lo[mu_lo > 0] @ lb[mu_lo > 0])
-    const -= float(mu_g @ st.h)
+    const = -_dot(mu_up[mu_up > 0], ub[mu_up > 0]) + _dot(mu_lo[mu_lo > 0], lb[mu_lo > 0])
+    const -= _dot(mu_g, st.h)
     x0 = z0[:nz].reshape(n, 9)
     qx = np.zeros((n, 9))
     block_matvec(st.Q, x0, qx)
@@ -549,8 +556,8 @@ def dual_bound(problem: qpsolvers.Problem, warm: WarmStart, z0: np.ndarray) -> O
     x = x0 + dz
     qz = np.zeros((n, 9))
     block_matvec(st.Q, x, qz)
-    quad, linear = 0.5 * float(np.vdot(x, qz)), float(np.vdot(lin, x))
-    quad0, linear0 = 0.5 * float(np.vdot(x0, qx)), float(np.vdot(st.q, x0))
+    quad, linear = 0.5 * _dot(x.ravel(), qz.ravel()), _dot(lin.ravel(), x.ravel())
+    quad0, linear0 = 0.5 * _dot(x0.ravel(), qx.ravel()), _dot(st.q.ravel(), x0.ravel())
     f0 = quad0 + linear0 + (st.q_t * z0[nz] if peak else 0.0)
     lagrangian = quad + linear + const
     # round-off: a few ulps of the largest terms summed (the sums run over ~1e4 terms)

@@ -103,8 +103,8 @@ from ..errors import ConfigError, InfeasibleLimitsError, SolverError
 from ..params import OBJECTIVES, TERMINALS
 from ..signals import interrupts_deferred
 from . import solvers
-from .riccati import WarmStart, dual_bound
-from .scp_model import PathPolynomials, path_polynomials, positive_part
+from .riccati import WarmStart, _dot, dual_bound
+from .scp_model import PathPolynomials, path_polynomials, positive_part, quadratic_form
 
 #: Options of the first attempt at the subproblems far from the solution (the first,
 #: and those after a step that predicted a relative decrease of at least
@@ -429,14 +429,16 @@ class Curvature(NamedTuple):
 
 
 def integrate_plan(u: np.ndarray, dt: float) -> SliderPlan:
-    """Exact rows (s, sd) of piecewise-constant accelerations ``u`` (n, 3) from rest at 0."""
-    u = np.asarray(u, float)
-    n = u.shape[0]
-    sd = np.zeros_like(u)
-    s = np.zeros_like(u)
-    if n > 1:
-        sd[1:] = np.cumsum(u[:-1] * dt, axis=0)
-        s[1:] = np.cumsum(sd[:-1] * dt + 0.5 * dt * dt * u[:-1], axis=0)
+    """Exact rows (s, sd) of piecewise-constant accelerations ``u`` (n, 3) from rest at 0
+    (compiled: :func:`rrr_pin.redundancy._compiled.integrate_rows`, which the clean-up of
+    a solution uses too)."""
+    from ._compiled import integrate_rows
+
+    u = np.ascontiguousarray(u, dtype=float)
+    s, sd = np.zeros_like(u), np.zeros_like(u)
+    if u.shape[0]:
+        with interrupts_deferred():
+            integrate_rows(u, float(dt), s, sd)
     return SliderPlan(s, sd, u)
 
 
@@ -666,7 +668,6 @@ def _compute_samples(
             J_tau,
             c_tau,
         )
-    x = np.concatenate([plan.s, plan.sd, plan.u], axis=1)  # (n, 9)
     # the forces' linear model only where the objective counts them (force_weight > 0)
     forces = bool(settings.force_weight)
     J_fs = [lin.df, _chain(lin.df[1:], offset[n:nr])] if forces else []
@@ -692,6 +693,7 @@ def _compute_samples(
             J_fs.append(_chain(lin_ex.df, offset[nr:]))
     if forces:
         J_f = np.concatenate(J_fs)
+        x = np.concatenate([plan.s, plan.sd, plan.u], axis=1)  # (n, 9)
         c_f = f - _sample_products(J_f, x, step)
     else:  # (read-only zeros: nothing uses them)
         J_f = np.broadcast_to(0.0, J_tau.shape)
@@ -1198,16 +1200,7 @@ def model_value(
     val = _sample_objective(settings, tau, f, _targets(settings, motion, smp), smp.weight, n)
     if curv is not None:
         blocks = curv.exact if exact else curv.convex
-        from ._compiled import block_quadratic
-
-        # (compiled quadratic_form: 0.03 against 0.3 ms for the einsum of the steps)
-        with interrupts_deferred():
-            quad = block_quadratic(
-                np.ascontiguousarray(blocks, dtype=float),
-                *(np.ascontiguousarray(a, dtype=float) for a in (new.s, new.sd, new.u)),
-                *(np.ascontiguousarray(a, dtype=float) for a in (plan.s, plan.sd, plan.u)),
-            )
-        val += 0.5 * quad
+        val += 0.5 * quadratic_form(blocks, new.s - plan.s, new.sd - plan.sd, new.u - plan.u)
     return val
 
 
@@ -1535,11 +1528,6 @@ def _equality_products(
         return out
 
     return rows, transpose
-
-
-def _dot(a: np.ndarray, b: np.ndarray) -> float:
-    """Dot product of two vectors without BLAS (see :func:`verify_solution`)."""
-    return float(np.einsum("i,i->", a, b))
 
 
 def _primal_residual(problem: qpsolvers.Problem, x: np.ndarray) -> float:
@@ -1897,9 +1885,8 @@ def _plan_from_solution(z: np.ndarray, n: int, settings: GlobalSettings) -> Slid
     from ._compiled import clean_up
 
     s, sd, u = np.empty((n, 3)), np.empty((n, 3)), np.empty((n, 3))
-    # (compiled: 0.83 -> 0.02 ms per call on the paper run; the end state's map is
-    # _end_state_map's, and the minimum-norm correction on the rows not at a bound solves
-    # its 2x2 normal equations)
+    # (compiled: 0.83 -> 0.02 ms per call on the paper run; the minimum-norm correction
+    # on the rows not at a bound solves its 2x2 normal equations)
     with interrupts_deferred():
         clean_up(
             np.ascontiguousarray(z, dtype=float),
