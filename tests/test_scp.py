@@ -776,7 +776,7 @@ def test_failed_solve_raises_with_the_problem(monkeypatch, short_cfg, short_moti
 
     monkeypatch.setattr(piqp, "SparseSolver", _no_piqp)
 
-    def no_riccati(problem, settings=None, z0=None):
+    def no_riccati(problem, *args, **kwargs):
         raise SolverError("riccati: no solution", problem=problem, solver="riccati")
 
     monkeypatch.setattr(riccati, "solve", no_riccati)
@@ -841,7 +841,7 @@ def _patch_solvers_with_garbage(monkeypatch, kind):
             )()
             return piqp.PIQP_SOLVED
 
-    def riccati_solve(problem, settings=None, z0=None):
+    def riccati_solve(problem, *args, **kwargs):
         x, y, z, zb = _garbage(problem, kind, rng)
         return riccati.IpmResult(x, y, z, zb, True, 1)
 
@@ -1302,7 +1302,8 @@ def test_working_set_solves_the_whole_peak_subproblem(short_cfg, short_motion, d
     violated ones) has the whole problem's optimum: its solution passes
     :func:`scp.verify_solution` on the whole problem, with the same objective as the
     whole solve to the solvers' accuracy (1e-7 of the normalised objective, 1 at the
-    iterate), whether it starts from the peak's neighbourhood or from one row."""
+    iterate), whether it starts from the peak's neighbourhood or from one row, by PIQP
+    and by the structured solver."""
     settings = _settings(short_cfg, objective="peak")
     n = short_motion.pose.shape[0]
     plan = scp.integrate_plan(np.zeros((n, 3)), SHORT.dt)
@@ -1321,8 +1322,9 @@ def test_working_set_solves_the_whole_peak_subproblem(short_cfg, short_motion, d
     one = np.zeros_like(near)
     one[0] = True
     assert 0 < near.sum() < near.size
-    for start in (near, one):
-        sol = scp.solve_working_set(prob, start, "piqp", 1)
-        check = scp.verify_solution(prob, sol, z0)
-        assert check.ok, check.message
-        assert obj(sol.z) == pytest.approx(obj(whole.z), abs=1e-7)
+    for solver in ("piqp", "riccati"):
+        for start in (near, one):
+            sol = scp.solve_working_set(prob, start, solver, 1, start=z0)
+            check = scp.verify_solution(prob, sol, z0)
+            assert check.ok, (solver, check.message)
+            assert obj(sol.z) == pytest.approx(obj(whole.z), abs=1e-7), solver
