@@ -338,6 +338,90 @@ def test_warm_start_on_the_next_subproblem(dyn, motion, objective):
     assert _objective(nxt, warm.z) == pytest.approx(_objective(nxt, ref.x), abs=OBJECTIVE_TOL)
 
 
+def _next_subproblem(dyn, motion, objective, terminal, seed):
+    """A subproblem around the solution of :func:`_subproblem`'s, with that solution's
+    multipliers as the warm start (floor 1e-6)."""
+    settings = scp.GlobalSettings.from_config(
+        Config(trajectory=SHORT), objective=objective, terminal=terminal
+    )
+    prob, z0 = _subproblem(dyn, motion, objective, terminal, seed)
+    first = riccati.solve(prob, z0=z0)
+    plan = scp._plan_from_solution(first.z, motion.pose.shape[0], settings)
+    lin = scp.linearise_path(dyn, motion, plan)
+    nxt = scp.build_problem(settings, motion, plan, lin, 0.4)
+    return nxt, scp.iterate_variables(settings, plan, lin, motion), _warm(first, 1e-6)
+
+
+def _bound_count(prob):
+    return int(np.count_nonzero(np.isfinite(prob.lb)) + np.count_nonzero(np.isfinite(prob.ub)))
+
+
+@pytest.mark.parametrize("objective", ["tracking", "peak", "effort"])
+@pytest.mark.parametrize("terminal", ["rest", "free"])
+def test_screened_bounds_give_the_optimum_of_all(dyn, motion, objective, terminal):
+    """Warm-started with bound_screen 0.2 (the SCP's), most bounds are left out (over
+    3/4 here: 80-97 %) and the solution is still the subproblem's: it passes the SCP's checks,
+    which read every bound (the left-out ones with multiplier 0), at the optimum of the
+    solve with every bound (OBJECTIVE_TOL)."""
+    prob, z1, warm = _next_subproblem(dyn, motion, objective, terminal, 1)
+    every = riccati.solve(prob, riccati.IpmSettings(), z1, warm)
+    screened = riccati.solve(prob, riccati.IpmSettings(bound_screen=0.2), z1, warm)
+    assert every.screened == 0 and every.rounds == 1
+    assert screened.screened > 0.75 * _bound_count(prob)
+    assert _verified(prob, every, z1) and _verified(prob, screened, z1)
+    assert _objective(prob, screened.z) == pytest.approx(
+        _objective(prob, every.z), abs=OBJECTIVE_TOL
+    )
+
+
+def test_a_bound_a_screened_solution_breaks_joins_the_next_round(dyn, motion, monkeypatch):
+    """With nearly every bound left out (bound_screen 1e-9), the first solve's solution
+    breaks bounds (by more than 1e-6 here: the join is needed); they join, the rounds go
+    on from that solution, and the last one passes the checks at the optimum of the
+    solve with every bound (OBJECTIVE_TOL). With BOUND_ROUNDS = 1 the second round has
+    every bound."""
+    from rrr_pin.redundancy import _compiled
+
+    prob, z1, warm = _next_subproblem(dyn, motion, "peak", "rest", 1)
+    real_ipm = _compiled.ipm
+    solutions, kept = [], []
+
+    def recorded(*args):
+        out = real_ipm(*args)
+        solutions.append(args[21].copy())  # (z: the kernel's solution)
+        kept.append(args[2].shape[0])  # (the bounds in the solve)
+        return out
+
+    monkeypatch.setattr(_compiled, "ipm", recorded)
+    every = riccati.solve(prob, riccati.IpmSettings(), z1, warm)
+    all_bounds = kept[-1]
+    solutions.clear()
+    kept.clear()
+    r = riccati.solve(prob, riccati.IpmSettings(bound_screen=1e-9), z1, warm)
+    broken = np.maximum(prob.lb - solutions[0], solutions[0] - prob.ub)
+    assert np.max(broken) > 1e-6
+    assert r.rounds >= 2 and len(solutions) >= 2 and kept[1] > kept[0]
+    assert _verified(prob, r, z1)
+    assert _objective(prob, r.z) == pytest.approx(_objective(prob, every.z), abs=OBJECTIVE_TOL)
+    monkeypatch.setattr(riccati, "BOUND_ROUNDS", 1)
+    kept.clear()
+    capped = riccati.solve(prob, riccati.IpmSettings(bound_screen=1e-9), z1, warm)
+    assert capped.rounds == 2 and capped.screened == 0
+    assert kept[-1] == all_bounds
+    assert _verified(prob, capped, z1)
+
+
+def test_bound_list_order():
+    """The kernel's bound list: by variable, a variable's lower bound first, with each
+    variable's start in the list."""
+    lo = np.array([True, False, True, False])
+    up = np.array([True, True, False, False])
+    var, low, start = riccati._bound_list(lo, up)
+    assert var.tolist() == [0, 0, 1, 2]
+    assert low.tolist() == [True, False, False, True]
+    assert start.tolist() == [0, 2, 3, 4, 4]
+
+
 def test_warm_start_of_another_size_raises(dyn, motion):
     """Multipliers of another problem's size: SolverError with the problem attached
     (the SCP's retries start cold)."""
@@ -424,7 +508,7 @@ def test_the_carried_form_continues_from_the_eliminated_forms_iterate(dyn, motio
         return real_result(problem, st, z, y, lo, up, g, converged and len(calls) > 1, it)
 
     def recorded(*args):
-        calls.append((bool(args[14]), bool(args[-5]), args[21].copy()))  # elim, warm, z
+        calls.append((bool(args[14]), bool(args[-4]), args[21].copy()))  # elim, warm, z
         return real_ipm(*args)
 
     monkeypatch.setattr(riccati, "_result", unconverged_when_eliminated)

@@ -640,10 +640,10 @@ def block_matvec(Q, z, out):
 def ipm(
     Q0,
     q,
-    lb,
-    ub,
-    has_lo,
-    has_up,
+    b_var,
+    b_low,
+    b_val,
+    b_start,
     g,
     g_row,
     c,
@@ -668,60 +668,61 @@ def ipm(
     floor,
     zeta0,
     warm,
-    ze_lo0,
-    ze_up0,
+    ze_b0,
     ze_g0,
     y0,
 ):
     """Mehrotra predictor-corrector on the stage problem (see riccati.solve).
 
     ``z`` (nv,) is the start (overwritten by the solution): the rows' variables, then t
-    (``t_col`` 0) if there is one. Bounds on ``z`` where ``has_lo`` / ``has_up``; rows
-    ``g_r . z_k(r) + c_r t <= h_r``. Stops when the primal residual, the relative dual
-    residual and the total complementarity w . zeta are below eps_p, eps_d, eps_g.
-    Returns the best iterate met (z, and (iteration, status, y, multipliers of the lower
-    and upper bounds and of the rows)): status 0 converged, 1 iteration cap, 2 a Newton
-    system not positive definite.
+    (``t_col`` 0) if there is one. The bounds are a list: bound b is on variable
+    ``b_var[b]``, a lower bound ``z >= b_val[b]`` where ``b_low[b]``, else an upper bound
+    ``z <= b_val[b]``, sorted by variable and a variable's lower bound first; those of
+    variable i are b_start[i] .. b_start[i + 1] - 1 (so a bound left out of the solve
+    costs nothing in its loops). Rows ``g_r . z_k(r) + c_r t <= h_r``. Stops when the
+    primal residual, the relative dual residual and the total complementarity w . zeta
+    are below eps_p, eps_d, eps_g. Returns the best iterate met (z, and (iteration,
+    status, y, multipliers of the bounds and of the rows)): status 0 converged, 1
+    iteration cap, 2 a Newton system not positive definite.
 
-    ``warm``: start the multipliers from ``ze_lo0``, ``ze_up0``, ``ze_g0`` (floored at
-    ``zeta0``) and the dynamics' multipliers from ``y0`` (n - 1, 6) instead of zeta0 and 0
-    (a previous, similar subproblem's solution; the slacks are floored by ``floor`` as in
+    ``warm``: start the multipliers from ``ze_b0`` and ``ze_g0`` (floored at ``zeta0``)
+    and the dynamics' multipliers from ``y0`` (n - 1, 6) instead of zeta0 and 0 (a
+    previous, similar subproblem's solution; the slacks are floored by ``floor`` as in
     a cold start).
 
-    Per iteration the variables are swept five times besides the recursions (measured on
-    the paper run's tracking subproblems, machine otherwise idle: 1.07 -> 0.67 ms per
-    iteration against separate loops per quantity): one pass per row applies the
-    previous step (saving the iterate first where it is the best so far, instead of
-    copying every improving iterate), forms the residuals, the slacks' inverses, Q0 z
-    and the diagonal of the Newton matrix (the off-diagonal entries of rows without
-    rank-1 terms stay Q0's), and the predictor's right-hand side; then the step lengths
-    of each phase (the predictor's with the affine products), the predictor's
-    complementarity at its step, and the corrector's right-hand side. The predictor's
-    multipliers y are not formed. Each quantity is computed by the same operations in
-    the same order as by separate loops, so the iterates are those of that formulation
-    bit for bit."""
+    Per iteration the variables are swept twice and the bounds three times besides the
+    recursions (measured on the paper run's tracking subproblems, machine otherwise
+    idle: 1.07 -> 0.67 ms per iteration against separate loops per quantity, with every
+    bound in): one pass per row applies the previous step (saving the iterate first
+    where it is the best so far, instead of copying every improving iterate), forms the
+    residuals, the slacks' inverses, Q0 z and the diagonal of the Newton matrix (the
+    off-diagonal entries of rows without rank-1 terms stay Q0's), and the predictor's
+    right-hand side; then the step lengths of each phase (the predictor's with the
+    affine products), the predictor's complementarity at its step, and the corrector's
+    right-hand side. The predictor's multipliers y are not formed. Each quantity is
+    computed by the same operations in the same order as by separate loops over every
+    variable with absent bounds at 0, so the iterates are those of that formulation bit
+    for bit."""
     n = Q0.shape[0]
     nz = 9 * n
     nv = z.shape[0]
     peak = t_col >= 0
     mp = Gn.shape[1]
     mg = h.shape[0]
+    mb = b_var.shape[0]
     zs = z[:nz].reshape(n, 9)
-    m_all = 0
-    for i in range(nv):
-        m_all += has_lo[i] + has_up[i]
-    m_all += mg
-    w_lo = np.zeros(nv)
-    w_up = np.zeros(nv)
-    ze_lo = np.zeros(nv)
-    ze_up = np.zeros(nv)
-    for i in range(nv):
-        if has_lo[i]:
-            w_lo[i] = max(z[i] - lb[i], floor * max(1.0, abs(lb[i])))
-            ze_lo[i] = max(zeta0, ze_lo0[i]) if warm else zeta0
-        if has_up[i]:
-            w_up[i] = max(ub[i] - z[i], floor * max(1.0, abs(ub[i])))
-            ze_up[i] = max(zeta0, ze_up0[i]) if warm else zeta0
+    m_all = mb + mg
+    # the bounds' slacks, multipliers, residuals, slack inverses, steps, affine products
+    w_b = np.zeros(mb)
+    ze_b = np.zeros(mb)
+    for b in range(mb):
+        i = b_var[b]
+        bv = b_val[b]
+        if b_low[b]:
+            w_b[b] = max(z[i] - bv, floor * max(1.0, abs(bv)))
+        else:
+            w_b[b] = max(bv - z[i], floor * max(1.0, abs(bv)))
+        ze_b[b] = max(zeta0, ze_b0[b]) if warm else zeta0
     tz = z[nz] if peak else 0.0
     Gz = np.zeros(mg)
     gz(g, g_row, c, zs, tz, Gz, paired)
@@ -757,24 +758,19 @@ def ipm(
     Qz = np.zeros(9)
     ayr = np.zeros(9)
     GT = np.zeros((n, 9))
-    r_lo = np.zeros(nv)
-    r_up = np.zeros(nv)
+    r_b = np.zeros(mb)
     r_g = np.zeros(mg)
     r_d0 = np.zeros(nv)
-    iw_lo = np.zeros(nv)
-    iw_up = np.zeros(nv)
+    iw_b = np.zeros(mb)
     iw_g = np.zeros(mg)
     s_g = np.zeros(mg)
     rhs = np.zeros((n, 9))
     v_g = np.zeros(mg)
-    dw_lo = np.zeros(nv)
-    dw_up = np.zeros(nv)
+    dw_b = np.zeros(mb)
     dw_g = np.zeros(mg)
-    dze_lo = np.zeros(nv)
-    dze_up = np.zeros(nv)
+    dze_b = np.zeros(mb)
     dze_g = np.zeros(mg)
-    a_lo = np.zeros(nv)  # affine products (corrector terms)
-    a_up = np.zeros(nv)
+    a_b = np.zeros(mb)  # affine products (corrector terms)
     a_g = np.zeros(mg)
     Gd = np.zeros(mg)
     qmax = 0.0
@@ -786,8 +782,7 @@ def ipm(
     best_it = 0
     best_z = z.copy()
     best_y = y.copy()
-    best_lo = ze_lo.copy()
-    best_up = ze_up.copy()
+    best_b = ze_b.copy()
     best_g = ze_g.copy()
     a_p = 0.0  # the last step's lengths, applied at the top of the next iteration
     a_d = 0.0
@@ -854,44 +849,32 @@ def ipm(
             for j in range(9):
                 i = 9 * k + j
                 zi = zs[k, j]
-                wl = w_lo[i]
-                zl = ze_lo[i]
-                wu = w_up[i]
-                zu = ze_up[i]
-                rl = 0.0
-                ru = 0.0
-                il = 0.0
-                iu = 0.0
-                vl = 0.0
-                vu = 0.0
-                if has_lo[i]:
+                wl = zl = wu = zu = 0.0
+                rl = ru = il = iu = vl = vu = 0.0
+                for b in range(b_start[i], b_start[i + 1]):
+                    wb = w_b[b]
+                    zb = ze_b[b]
                     if upd:
                         if keep:
-                            best_lo[i] = zl
-                        wl += a_p * dw_lo[i]
-                        zl += a_d * dze_lo[i]
-                        w_lo[i] = wl
-                        ze_lo[i] = zl
-                    rl = -zi + wl + lb[i]
-                    il = 1.0 / wl
-                    vl = (zl * rl - wl * zl) * il
-                if has_up[i]:
-                    if upd:
-                        if keep:
-                            best_up[i] = zu
-                        wu += a_p * dw_up[i]
-                        zu += a_d * dze_up[i]
-                        w_up[i] = wu
-                        ze_up[i] = zu
-                    ru = zi + wu - ub[i]
-                    iu = 1.0 / wu
-                    vu = (zu * ru - wu * zu) * iu
-                r_lo[i] = rl
-                r_up[i] = ru
+                            best_b[b] = zb
+                        wb += a_p * dw_b[b]
+                        zb += a_d * dze_b[b]
+                        w_b[b] = wb
+                        ze_b[b] = zb
+                    ib = 1.0 / wb
+                    iw_b[b] = ib
+                    if b_low[b]:
+                        rl = -zi + wb + b_val[b]
+                        r_b[b] = rl
+                        wl, zl, il = wb, zb, ib
+                        vl = (zl * rl - wl * zl) * il
+                    else:
+                        ru = zi + wb - b_val[b]
+                        r_b[b] = ru
+                        wu, zu, iu = wb, zb, ib
+                        vu = (zu * ru - wu * zu) * iu
                 primal = max(primal, abs(rl), abs(ru))
                 gap += wl * zl + wu * zu
-                iw_lo[i] = il
-                iw_up[i] = iu
                 Qe[k, j, j] = Q0[k, j, j] + (zl * il + zu * iu)
                 # the dual residual
                 qzj = Qz[j]
@@ -910,28 +893,34 @@ def ipm(
                 if keep:
                     best_z[i] = z[i]
                 z[i] += a_p * dz[i]
-            if has_lo[i]:
+            wl = zl = wu = zu = 0.0
+            rl = ru = il = iu = 0.0
+            for b in range(b_start[i], b_start[i + 1]):
                 if upd:
                     if keep:
-                        best_lo[i] = ze_lo[i]
-                    w_lo[i] += a_p * dw_lo[i]
-                    ze_lo[i] += a_d * dze_lo[i]
-                r_lo[i] = -z[i] + w_lo[i] + lb[i]
-                iw_lo[i] = 1.0 / w_lo[i]
-                vl_t = (ze_lo[i] * r_lo[i] - w_lo[i] * ze_lo[i]) * iw_lo[i]
-            if has_up[i]:
-                if upd:
-                    if keep:
-                        best_up[i] = ze_up[i]
-                    w_up[i] += a_p * dw_up[i]
-                    ze_up[i] += a_d * dze_up[i]
-                r_up[i] = z[i] + w_up[i] - ub[i]
-                iw_up[i] = 1.0 / w_up[i]
-                vu_t = (ze_up[i] * r_up[i] - w_up[i] * ze_up[i]) * iw_up[i]
-            primal = max(primal, abs(r_lo[i]), abs(r_up[i]))
-            gap += w_lo[i] * ze_lo[i] + w_up[i] * ze_up[i]
-            sig_t = ze_lo[i] * iw_lo[i] + ze_up[i] * iw_up[i]
-            r_d0[i] = q[i] - ze_lo[i] + ze_up[i] + gt
+                        best_b[b] = ze_b[b]
+                    w_b[b] += a_p * dw_b[b]
+                    ze_b[b] += a_d * dze_b[b]
+                wb = w_b[b]
+                zb = ze_b[b]
+                if b_low[b]:
+                    rl = -z[i] + wb + b_val[b]
+                    il = 1.0 / wb
+                    r_b[b] = rl
+                    iw_b[b] = il
+                    wl, zl = wb, zb
+                    vl_t = (zl * rl - wl * zl) * il
+                else:
+                    ru = z[i] + wb - b_val[b]
+                    iu = 1.0 / wb
+                    r_b[b] = ru
+                    iw_b[b] = iu
+                    wu, zu = wb, zb
+                    vu_t = (zu * ru - wu * zu) * iu
+            primal = max(primal, abs(rl), abs(ru))
+            gap += wl * zl + wu * zu
+            sig_t = zl * il + zu * iu
+            r_d0[i] = q[i] - zl + zu + gt
             dual = max(dual, abs(r_d0[i]))
         vt = 0.0
         if mg > 0:
@@ -984,23 +973,25 @@ def ipm(
                         i = 9 * k + j
                         vl = 0.0
                         vu = 0.0
-                        if has_lo[i]:
-                            rc = w_lo[i] * ze_lo[i] + a_lo[i] - sigma_mu
-                            vl = (ze_lo[i] * r_lo[i] - rc) * iw_lo[i]
-                        if has_up[i]:
-                            rc = w_up[i] * ze_up[i] + a_up[i] - sigma_mu
-                            vu = (ze_up[i] * r_up[i] - rc) * iw_up[i]
+                        for b in range(b_start[i], b_start[i + 1]):
+                            rc = w_b[b] * ze_b[b] + a_b[b] - sigma_mu
+                            v = (ze_b[b] * r_b[b] - rc) * iw_b[b]
+                            if b_low[b]:
+                                vl = v
+                            else:
+                                vu = v
                         rhs[k, j] = r_d0[i] - vl + vu + (GT[k, j] if mg > 0 else 0.0)
                 if peak:
                     i = nz
                     vl_t = 0.0
                     vu_t = 0.0
-                    if has_lo[i]:
-                        rc = w_lo[i] * ze_lo[i] + a_lo[i] - sigma_mu
-                        vl_t = (ze_lo[i] * r_lo[i] - rc) * iw_lo[i]
-                    if has_up[i]:
-                        rc = w_up[i] * ze_up[i] + a_up[i] - sigma_mu
-                        vu_t = (ze_up[i] * r_up[i] - rc) * iw_up[i]
+                    for b in range(b_start[i], b_start[i + 1]):
+                        rc = w_b[b] * ze_b[b] + a_b[b] - sigma_mu
+                        v = (ze_b[b] * r_b[b] - rc) * iw_b[b]
+                        if b_low[b]:
+                            vl_t = v
+                        else:
+                            vu_t = v
             backward(rhs, alpha, beta, L, K, M, first, elim, T3, T2, pv, kk, psi)
             if peak:
                 psi[t_col] += r_d0[nz] - vl_t + vu_t + vt
@@ -1019,39 +1010,25 @@ def ipm(
             # corrector's r_c adds them and - sigma mu)
             a_p = 1.0
             a_d = 1.0
-            for i in range(nv):
-                if has_lo[i]:
-                    wl = w_lo[i]
-                    zl = ze_lo[i]
-                    rc = wl * zl
-                    if corr:
-                        rc = rc + a_lo[i] - sigma_mu
-                    dw = -r_lo[i] + dz[i]
-                    dze = (-rc - zl * dw) * iw_lo[i]
-                    dw_lo[i] = dw
-                    dze_lo[i] = dze
-                    if not corr:
-                        a_lo[i] = dw * dze
-                    if -dw * a_p > wl:
-                        a_p = -wl / dw
-                    if -dze * a_d > zl:
-                        a_d = -zl / dze
-                if has_up[i]:
-                    wu = w_up[i]
-                    zu = ze_up[i]
-                    rc = wu * zu
-                    if corr:
-                        rc = rc + a_up[i] - sigma_mu
-                    dw = -r_up[i] - dz[i]
-                    dze = (-rc - zu * dw) * iw_up[i]
-                    dw_up[i] = dw
-                    dze_up[i] = dze
-                    if not corr:
-                        a_up[i] = dw * dze
-                    if -dw * a_p > wu:
-                        a_p = -wu / dw
-                    if -dze * a_d > zu:
-                        a_d = -zu / dze
+            for b in range(mb):
+                wb = w_b[b]
+                zb = ze_b[b]
+                rc = wb * zb
+                if corr:
+                    rc = rc + a_b[b] - sigma_mu
+                if b_low[b]:
+                    dw = -r_b[b] + dz[b_var[b]]
+                else:
+                    dw = -r_b[b] - dz[b_var[b]]
+                dze = (-rc - zb * dw) * iw_b[b]
+                dw_b[b] = dw
+                dze_b[b] = dze
+                if not corr:
+                    a_b[b] = dw * dze
+                if -dw * a_p > wb:
+                    a_p = -wb / dw
+                if -dze * a_d > zb:
+                    a_d = -zb / dze
             for r in range(mg):
                 rc = w_g[r] * ze_g[r]
                 if corr:
@@ -1068,11 +1045,8 @@ def ipm(
                     a_d = -ze_g[r] / dze
             if phase == 0:
                 gap_aff = 0.0
-                for i in range(nv):
-                    if has_lo[i]:
-                        gap_aff += (w_lo[i] + a_p * dw_lo[i]) * (ze_lo[i] + a_d * dze_lo[i])
-                    if has_up[i]:
-                        gap_aff += (w_up[i] + a_p * dw_up[i]) * (ze_up[i] + a_d * dze_up[i])
+                for b in range(mb):
+                    gap_aff += (w_b[b] + a_p * dw_b[b]) * (ze_b[b] + a_d * dze_b[b])
                 for r in range(mg):
                     gap_aff += (w_g[r] + a_p * dw_g[r]) * (ze_g[r] + a_d * dze_g[r])
                 sigma = (gap_aff / gap) ** 3 if gap > 0.0 else 0.0
@@ -1080,9 +1054,9 @@ def ipm(
         a_p *= tau
         a_d *= tau
     if best_it == it:  # (the last iterate: left in place, not yet stepped from)
-        return best_it, status, y, ze_lo, ze_up, ze_g
+        return best_it, status, y, ze_b, ze_g
     z[:] = best_z
-    return best_it, status, best_y, best_lo, best_up, best_g
+    return best_it, status, best_y, best_b, best_g
 
 
 @_jit

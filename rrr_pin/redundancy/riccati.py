@@ -75,6 +75,11 @@ class IpmSettings(NamedTuple):
         step_fraction: Fraction of the step to the boundary taken [-].
         start_floor: Smallest starting slack, relative to max(1, |bound|) [-].
         start_multiplier: Starting multiplier of every inequality [-].
+        bound_screen: With a warm start, the bounds (of a variable bounded on both
+            sides) whose slack at the start is above this fraction of the variable's
+            range are left out of the iterations; the solution is checked against
+            them, and those it breaks join for another solve (:func:`solve`) [-].
+            0: every bound in from the start.
     """
 
     max_iter: int = 60
@@ -84,6 +89,7 @@ class IpmSettings(NamedTuple):
     step_fraction: float = 0.995
     start_floor: float = 1e-2
     start_multiplier: float = 0.1
+    bound_screen: float = 0.0
 
 
 class StageProblem(NamedTuple):
@@ -157,6 +163,9 @@ class IpmResult(NamedTuple):
         iterations: Interior-point iterations.
         eliminated: Whether the eliminated end at rest gave it (False: the carried form,
             or an end without rest).
+        screened: Bounds left out of the last solve (``bound_screen``; the solution
+            keeps them, with multiplier 0).
+        rounds: Solves of the bounds' working set (1 without ``bound_screen``).
     """
 
     z: np.ndarray
@@ -166,6 +175,8 @@ class IpmResult(NamedTuple):
     converged: bool
     iterations: int
     eliminated: bool = False
+    screened: int = 0
+    rounds: int = 1
 
 
 def dynamics_matrix(dt: float) -> np.ndarray:
@@ -299,6 +310,10 @@ def stage_problem(problem: qpsolvers.Problem) -> StageProblem:
 #: tried: 1e-10 gave solutions that failed the SCP's checks).
 CONTINUATION_FLOOR = 1e-8
 
+#: Rounds of the bounds' working set (``IpmSettings.bound_screen``) before every bound
+#: joins.
+BOUND_ROUNDS = 3
+
 
 def solve(
     problem: qpsolvers.Problem,
@@ -367,10 +382,18 @@ def solve(
 
     first_start = multipliers(warm)
 
-    def run(elim: bool, z_start: np.ndarray, w: Optional[WarmStart]) -> IpmResult:
+    def run(
+        elim: bool, z_start: np.ndarray, w: Optional[WarmStart], lo: np.ndarray, up: np.ndarray
+    ) -> IpmResult:
         # the end at rest eliminated (elim) or its 6 multipliers carried as parameters;
-        # from z_start and the multipliers of w (a cold start if None)
+        # from z_start and the multipliers of w (a cold start if None); the bounds where
+        # lo / up
         ze_lo0, ze_up0, ze_g0, y0 = first_start if w is warm else multipliers(w)
+        b_var, b_low, b_start = _bound_list(lo, up)
+        b_val = np.where(b_low, lb[b_var], ub[b_var])
+        ze_b0 = np.zeros(0)
+        if w is not None:
+            ze_b0 = np.where(b_low, ze_lo0[b_var], ze_up0[b_var])
         if w is None:
             floor, zeta0 = settings.start_floor, settings.start_multiplier
         else:
@@ -382,13 +405,13 @@ def solve(
         T3, T2, Winv = _rest_maps(dt) if elim else (np.zeros((9, 6)),) * 2 + (np.zeros((12, 12)),)
         z = z_start.copy()
         with interrupts_deferred():  # (see rrr_pin.signals)
-            it, status, y, ze_lo, ze_up, ze_g = ipm(
+            it, status, y, ze_b, ze_g = ipm(
                 st.Q,
                 q,
-                np.where(has_lo, lb, 0.0),
-                np.where(has_up, ub, 0.0),
-                has_lo,
-                has_up,
+                b_var,
+                b_low,
+                b_val,
+                b_start,
                 st.g,
                 st.g_row,
                 st.c,
@@ -413,11 +436,14 @@ def solve(
                 floor,
                 zeta0,
                 w is not None,
-                ze_lo0,
-                ze_up0,
+                ze_b0,
                 ze_g0,
                 y0,
             )
+        ze_lo = np.zeros(q.shape[0])
+        ze_up = np.zeros(q.shape[0])
+        ze_lo[b_var[b_low]] = ze_b[b_low]
+        ze_up[b_var[~b_low]] = ze_b[~b_low]
         if status == 2 and it <= 1:
             raise SolverError(
                 "riccati: the first Newton system is not positive definite",
@@ -432,26 +458,72 @@ def solve(
         r = _result(problem, st, z, y, ze_lo, ze_up, ze_g, status == 0, int(it))
         return r._replace(eliminated=elim)
 
-    if rest and n >= 5 and eliminate:
-        # the eliminated end first (a third cheaper per iteration); where it did not
-        # converge, the carried multipliers, which keep definiteness longer (measured on
-        # the 8,696-row peak path: the eliminated form broke down at iteration 12, its
-        # best iterate 8.5e-5 from dual feasibility; continued by the carried form, 6 more
-        # iterations to the caller's checks)
-        try:
-            r = run(True, start, warm)
-        except SolverError:
-            r = None
-        if r is not None and r.converged:
-            return r
-        if r is not None:
-            # the carried form continues from the eliminated form's best iterate (where
-            # that fails at once, it starts again as given)
+    def attempt(
+        z_start: np.ndarray, w: Optional[WarmStart], lo: np.ndarray, up: np.ndarray
+    ) -> IpmResult:
+        if rest and n >= 5 and eliminate:
+            # the eliminated end first (a third cheaper per iteration); where it did not
+            # converge, the carried multipliers, which keep definiteness longer (measured
+            # on the 8,696-row peak path: the eliminated form broke down at iteration 12,
+            # its best iterate 8.5e-5 from dual feasibility; continued by the carried
+            # form, 6 more iterations to the caller's checks)
             try:
-                return run(False, r.z, WarmStart(r.y, r.z_ineq, r.z_box, CONTINUATION_FLOOR))
+                r = run(True, z_start, w, lo, up)
             except SolverError:
-                pass
-    return run(False, start, warm)
+                r = None
+            if r is not None and r.converged:
+                return r
+            if r is not None:
+                # the carried form continues from the eliminated form's best iterate
+                # (where that fails at once, it starts again as given)
+                try:
+                    cont = WarmStart(r.y, r.z_ineq, r.z_box, CONTINUATION_FLOOR)
+                    return run(False, r.z, cont, lo, up)
+                except SolverError:
+                    pass
+        return run(False, z_start, w, lo, up)
+
+    if warm is None or not settings.bound_screen > 0.0:
+        return attempt(start, warm, has_lo, has_up)
+    # the bounds' working set: those near the start, and those a solution breaks
+    span = np.where(has_lo & has_up, ub - lb, np.inf)
+    margin = settings.bound_screen * span
+
+    def near(z: np.ndarray) -> Tuple[np.ndarray, np.ndarray]:
+        return has_lo & ~(z - lb > margin), has_up & ~(ub - z > margin)
+
+    lo, up = near(start)
+    if not (np.any(lo) or np.any(up) or mg):
+        lo, up = has_lo, has_up  # (the kernel needs an inequality)
+    z_start, w, iterations, rounds = start, warm, 0, 0
+    while True:  # (ends: with every bound in, none is left to break)
+        rounds += 1
+        r = attempt(z_start, w, lo, up)
+        iterations += r.iterations
+        out_lo, out_up = has_lo & ~lo, has_up & ~up
+        if not (np.any(out_lo & (r.z < lb)) or np.any(out_up & (r.z > ub))):
+            left_out = int(np.count_nonzero(out_lo) + np.count_nonzero(out_up))
+            return r._replace(iterations=iterations, screened=left_out, rounds=rounds)
+        if rounds < BOUND_ROUNDS:
+            near_lo, near_up = near(r.z)
+            lo, up = lo | near_lo, up | near_up
+        else:
+            lo, up = has_lo, has_up
+        # on from the solution and its multipliers (the bounds that join start at the
+        # warm start's floor)
+        z_start, w = r.z, WarmStart(r.y, r.z_ineq, r.z_box, warm.floor)
+
+
+def _bound_list(lo: np.ndarray, up: np.ndarray) -> Tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """The kernel's list of the bounds where ``lo`` / ``up`` (per variable): their
+    variables (int64), whether each is a lower bound, and where each variable's bounds
+    start in the list (nv + 1), sorted by variable, a variable's lower bound first."""
+    both = np.stack([lo, up], axis=1)  # (nv, 2): the list's order, row by row
+    var, side = np.nonzero(both)
+    counts = both.sum(axis=1)
+    b_start = np.zeros(lo.shape[0] + 1, np.int64)
+    np.cumsum(counts, out=b_start[1:])
+    return var.astype(np.int64), side == 0, b_start
 
 
 def _dot(a: np.ndarray, b: np.ndarray) -> float:
