@@ -413,13 +413,21 @@ def test_a_bound_a_screened_solution_breaks_joins_the_next_round(dyn, motion, mo
 
 def test_bound_list_order():
     """The kernel's bound list: by variable, a variable's lower bound first, with each
-    variable's start in the list."""
+    variable's start in the list, the bounds' values and (warm) multipliers."""
+    from rrr_pin.redundancy._compiled import bound_list
+
     lo = np.array([True, False, True, False])
     up = np.array([True, True, False, False])
-    var, low, start = riccati._bound_list(lo, up)
+    lb, ub = np.array([-1.0, -2.0, -3.0, -4.0]), np.array([1.0, 2.0, 3.0, 4.0])
+    ze_lo, ze_up = np.array([0.1, 0.2, 0.3, 0.4]), np.array([0.5, 0.6, 0.7, 0.8])
+    var, low, val, start, ze = bound_list(lo, up, lb, ub, ze_lo, ze_up)
     assert var.tolist() == [0, 0, 1, 2]
     assert low.tolist() == [True, False, False, True]
+    assert val.tolist() == [-1.0, 1.0, 2.0, -3.0]
     assert start.tolist() == [0, 2, 3, 4, 4]
+    assert ze.tolist() == [0.1, 0.5, 0.6, 0.3]
+    cold = bound_list(lo, up, lb, ub, np.zeros(0), np.zeros(0))
+    assert cold[4].shape == (0,) and cold[0].tolist() == var.tolist()
 
 
 def test_warm_start_of_another_size_raises(dyn, motion):

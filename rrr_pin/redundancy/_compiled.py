@@ -18,6 +18,7 @@ __all__ = [
     "block_matvec",
     "block_quadratic",
     "bound_complementarity",
+    "bound_list",
     "clean_up",
     "curvature_rows",
     "dynamics_rows",
@@ -1057,6 +1058,43 @@ def ipm(
         return best_it, status, y, ze_b, ze_g
     z[:] = best_z
     return best_it, status, best_y, best_b, best_g
+
+
+@_jit
+def bound_list(lo, up, lb, ub, ze_lo, ze_up):
+    """:func:`ipm`'s list of the bounds where ``lo`` / ``up`` (per variable): their
+    variables, whether each is a lower bound, their values, each variable's start in
+    the list (nv + 1), and their multipliers from ``ze_lo`` / ``ze_up`` (empty: none,
+    a cold start)."""
+    nv = lo.shape[0]
+    mb = 0
+    for i in range(nv):
+        mb += lo[i] + up[i]
+    b_var = np.empty(mb, np.int64)
+    b_low = np.empty(mb, np.bool_)
+    b_val = np.empty(mb)
+    b_start = np.empty(nv + 1, np.int64)
+    warm = ze_lo.shape[0] > 0
+    ze_b = np.empty(mb if warm else 0)
+    b = 0
+    for i in range(nv):
+        b_start[i] = b
+        if lo[i]:
+            b_var[b] = i
+            b_low[b] = True
+            b_val[b] = lb[i]
+            if warm:
+                ze_b[b] = ze_lo[i]
+            b += 1
+        if up[i]:
+            b_var[b] = i
+            b_low[b] = False
+            b_val[b] = ub[i]
+            if warm:
+                ze_b[b] = ze_up[i]
+            b += 1
+    b_start[nv] = b
+    return b_var, b_low, b_val, b_start, ze_b
 
 
 @_jit

@@ -345,7 +345,7 @@ def solve(
         st = stage_problem(problem)
     n, dt, rest = st.Q.shape[0], st.dt, st.rest
     try:
-        from ._compiled import ipm
+        from ._compiled import bound_list, ipm
     except ImportError as e:  # numba is a dependency; a broken install lands here
         raise SolverError(
             f"the riccati solver needs numba ({e}): pip install numba", solver="riccati"
@@ -389,11 +389,7 @@ def solve(
         # from z_start and the multipliers of w (a cold start if None); the bounds where
         # lo / up
         ze_lo0, ze_up0, ze_g0, y0 = first_start if w is warm else multipliers(w)
-        b_var, b_low, b_start = _bound_list(lo, up)
-        b_val = np.where(b_low, lb[b_var], ub[b_var])
-        ze_b0 = np.zeros(0)
-        if w is not None:
-            ze_b0 = np.where(b_low, ze_lo0[b_var], ze_up0[b_var])
+        b_var, b_low, b_val, b_start, ze_b0 = bound_list(lo, up, lb, ub, ze_lo0, ze_up0)
         if w is None:
             floor, zeta0 = settings.start_floor, settings.start_multiplier
         else:
@@ -512,18 +508,6 @@ def solve(
         # on from the solution and its multipliers (the bounds that join start at the
         # warm start's floor)
         z_start, w = r.z, WarmStart(r.y, r.z_ineq, r.z_box, warm.floor)
-
-
-def _bound_list(lo: np.ndarray, up: np.ndarray) -> Tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """The kernel's list of the bounds where ``lo`` / ``up`` (per variable): their
-    variables (int64), whether each is a lower bound, and where each variable's bounds
-    start in the list (nv + 1), sorted by variable, a variable's lower bound first."""
-    both = np.stack([lo, up], axis=1)  # (nv, 2): the list's order, row by row
-    var, side = np.nonzero(both)
-    counts = both.sum(axis=1)
-    b_start = np.zeros(lo.shape[0] + 1, np.int64)
-    np.cumsum(counts, out=b_start[1:])
-    return var.astype(np.int64), side == 0, b_start
 
 
 def _dot(a: np.ndarray, b: np.ndarray) -> float:
