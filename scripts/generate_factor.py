@@ -91,6 +91,12 @@ def generate() -> str:
                 out.append(f"{i4}aa{a}{b} = {names[0]}[{a}] * {names[0]}[{b}]")
                 out.append(f"{i4}bb{a}{b} = {names[1]}[{a}] * {names[1]}[{b}]")
             out.append(f"{i4}ab{a}{b} = {names[0]}[{a}] * {names[1]}[{b}]")
+    # one parameter (peak's t; measured on the paper run's peak subproblems: 0.25 ->
+    # 0.16 ms per factorisation against the loops over parameters)
+    out.append(f"{i4}# one parameter: its Gam column and Psi in locals, carried row to row")
+    out.append(f"{i4}psi00 = 0.0")
+    for a in range(6):
+        out.append(f"{i4}g{a} = Gam[first + 1, {a}, 0] if mp == 1 else 0.0")
     out.append(f"{i4}for k in range(first, -1, -1):")
     out.append(f"{i8}Pp = P[k + 1]")
     out.append(f"{i8}Gp = Gam[k + 1]")
@@ -151,6 +157,18 @@ def generate() -> str:
             if a != b:
                 out.append(f"{i8}P[k, {b}, {a}] = acc")
     out.append(f"{i8}# the parameters: Z = C_k + F' Gam', M = -Huu^-1 Zu, Gam = Zx + Hxu M")
+    out.append(f"{i8}if mp == 1:")
+    for u in range(9):
+        a, i = divmod(u, 3)
+        out.append(f"{i12}z{u} = C[k, {u}, 0] + alpha[{a}] * g{i} + beta[{a}] * g{3 + i}")
+    out += _solve3(["z6", "z7", "z8"], i12)
+    for r in range(3):
+        out.append(f"{i12}M[k, {r}, 0] = -v{r}")
+    for a in range(6):
+        out.append(f"{i12}g{a} = z{a} - {_h(a, 6)} * v0 - {_h(a, 7)} * v1 - {_h(a, 8)} * v2")
+        out.append(f"{i12}Gam[k, {a}, 0] = g{a}")
+    out.append(f"{i12}psi00 += z6 * -v0 + z7 * -v1 + z8 * -v2")
+    out.append(f"{i12}continue")
     out.append(f"{i8}for q_ in range(mp):")
     for u in range(9):
         a, i = divmod(u, 3)
@@ -172,6 +190,8 @@ def generate() -> str:
         f"{i16}Psi[q_, r_] += (",
         f"{i16}    Z[6, q_] * M[k, 0, r_] + Z[7, q_] * M[k, 1, r_] + Z[8, q_] * M[k, 2, r_]",
         f"{i16})",
+        f"{i4}if mp == 1:",
+        f"{i8}Psi[0, 0] = psi00",
         f"{i4}return -1",
     ]
     return BEGIN + "\n\n" + "\n".join(out) + "\n\n\n" + END

@@ -120,6 +120,14 @@ def factor(Q, C, alpha, beta, first, Gn, elim, T3, T2, L, K, M, P, Gam, Psi, Z):
     aa22 = alpha[2] * alpha[2]
     bb22 = beta[2] * beta[2]
     ab22 = alpha[2] * beta[2]
+    # one parameter: its Gam column and Psi in locals, carried row to row
+    psi00 = 0.0
+    g0 = Gam[first + 1, 0, 0] if mp == 1 else 0.0
+    g1 = Gam[first + 1, 1, 0] if mp == 1 else 0.0
+    g2 = Gam[first + 1, 2, 0] if mp == 1 else 0.0
+    g3 = Gam[first + 1, 3, 0] if mp == 1 else 0.0
+    g4 = Gam[first + 1, 4, 0] if mp == 1 else 0.0
+    g5 = Gam[first + 1, 5, 0] if mp == 1 else 0.0
     for k in range(first, -1, -1):
         Pp = P[k + 1]
         Gp = Gam[k + 1]
@@ -348,6 +356,39 @@ def factor(Q, C, alpha, beta, first, Gn, elim, T3, T2, L, K, M, P, Gam, Psi, Z):
         acc = h55 + h56 * k05 + h57 * k15 + h58 * k25
         P[k, 5, 5] = acc
         # the parameters: Z = C_k + F' Gam', M = -Huu^-1 Zu, Gam = Zx + Hxu M
+        if mp == 1:
+            z0 = C[k, 0, 0] + alpha[0] * g0 + beta[0] * g3
+            z1 = C[k, 1, 0] + alpha[0] * g1 + beta[0] * g4
+            z2 = C[k, 2, 0] + alpha[0] * g2 + beta[0] * g5
+            z3 = C[k, 3, 0] + alpha[1] * g0 + beta[1] * g3
+            z4 = C[k, 4, 0] + alpha[1] * g1 + beta[1] * g4
+            z5 = C[k, 5, 0] + alpha[1] * g2 + beta[1] * g5
+            z6 = C[k, 6, 0] + alpha[2] * g0 + beta[2] * g3
+            z7 = C[k, 7, 0] + alpha[2] * g1 + beta[2] * g4
+            z8 = C[k, 8, 0] + alpha[2] * g2 + beta[2] * g5
+            v0 = z6 * i00
+            v1 = (z7 - l10 * v0) * i11
+            v2 = (z8 - l20 * v0 - l21 * v1) * i22
+            v2 = v2 * i22
+            v1 = (v1 - l21 * v2) * i11
+            v0 = (v0 - l10 * v1 - l20 * v2) * i00
+            M[k, 0, 0] = -v0
+            M[k, 1, 0] = -v1
+            M[k, 2, 0] = -v2
+            g0 = z0 - h06 * v0 - h07 * v1 - h08 * v2
+            Gam[k, 0, 0] = g0
+            g1 = z1 - h16 * v0 - h17 * v1 - h18 * v2
+            Gam[k, 1, 0] = g1
+            g2 = z2 - h26 * v0 - h27 * v1 - h28 * v2
+            Gam[k, 2, 0] = g2
+            g3 = z3 - h36 * v0 - h37 * v1 - h38 * v2
+            Gam[k, 3, 0] = g3
+            g4 = z4 - h46 * v0 - h47 * v1 - h48 * v2
+            Gam[k, 4, 0] = g4
+            g5 = z5 - h56 * v0 - h57 * v1 - h58 * v2
+            Gam[k, 5, 0] = g5
+            psi00 += z6 * -v0 + z7 * -v1 + z8 * -v2
+            continue
         for q_ in range(mp):
             z0 = C[k, 0, q_] + alpha[0] * Gp[0, q_] + beta[0] * Gp[3, q_]
             z1 = C[k, 1, q_] + alpha[0] * Gp[1, q_] + beta[0] * Gp[4, q_]
@@ -381,6 +422,8 @@ def factor(Q, C, alpha, beta, first, Gn, elim, T3, T2, L, K, M, P, Gam, Psi, Z):
                 Psi[q_, r_] += (
                     Z[6, q_] * M[k, 0, r_] + Z[7, q_] * M[k, 1, r_] + Z[8, q_] * M[k, 2, r_]
                 )
+    if mp == 1:
+        Psi[0, 0] = psi00
     return -1
 
 
