@@ -411,6 +411,39 @@ def test_a_bound_a_screened_solution_breaks_joins_the_next_round(dyn, motion, mo
     assert _verified(prob, capped, z1)
 
 
+@pytest.mark.parametrize("objective", ["tracking", "effort"])
+@pytest.mark.parametrize("terminal", ["rest", "free"])
+def test_cold_screen_from_the_free_minimiser(dyn, motion, objective, terminal):
+    """Cold-started with bound_screen 0.2, the bounds kept are those near the start or
+    near the objective's minimiser over the equalities alone: here over 80 % are left
+    out in one round, and the solution passes the checks at the optimum of the solve
+    with every bound (OBJECTIVE_TOL). A screen of 1e-9 keeps fewer, one of these
+    subproblems needs a second round (measured: 4-7 more iterations), and it still
+    ends at that optimum."""
+    prob, z0 = _subproblem(dyn, motion, objective, terminal, 1)
+    every = riccati.solve(prob, z0=z0)
+    screened = riccati.solve(prob, riccati.IpmSettings(bound_screen=0.2), z0=z0)
+    assert screened.screened > 0.8 * _bound_count(prob) and screened.rounds == 1
+    assert _verified(prob, screened, z0)
+    assert _objective(prob, screened.z) == pytest.approx(
+        _objective(prob, every.z), abs=OBJECTIVE_TOL
+    )
+    tight = riccati.solve(prob, riccati.IpmSettings(bound_screen=1e-9), z0=z0)
+    assert tight.screened > screened.screened
+    assert _verified(prob, tight, z0)
+    assert _objective(prob, tight.z) == pytest.approx(_objective(prob, every.z), abs=OBJECTIVE_TOL)
+    if terminal == "free":
+        assert tight.rounds == 2
+
+
+def test_no_cold_screen_for_peak(dyn, motion):
+    """peak has no minimiser over the equalities alone (t is unbounded below without the
+    rows): a cold start keeps every bound."""
+    prob, z0 = _subproblem(dyn, motion, "peak", "rest", 1)
+    r = riccati.solve(prob, riccati.IpmSettings(bound_screen=0.2), z0=z0)
+    assert r.screened == 0 and r.rounds == 1 and _verified(prob, r, z0)
+
+
 def test_bound_list_order():
     """The kernel's bound list: by variable, a variable's lower bound first, with each
     variable's start in the list, the bounds' values and (warm) multipliers."""

@@ -40,7 +40,7 @@ solver's.
 from __future__ import annotations
 
 import functools
-from typing import NamedTuple, Optional, Tuple
+from typing import List, NamedTuple, Optional, Tuple
 
 import numpy as np
 import qpsolvers
@@ -75,11 +75,12 @@ class IpmSettings(NamedTuple):
         step_fraction: Fraction of the step to the boundary taken [-].
         start_floor: Smallest starting slack, relative to max(1, |bound|) [-].
         start_multiplier: Starting multiplier of every inequality [-].
-        bound_screen: With a warm start, the bounds (of a variable bounded on both
-            sides) whose slack at the start is above this fraction of the variable's
-            range are left out of the iterations; the solution is checked against
-            them, and those it breaks join for another solve (:func:`solve`) [-].
-            0: every bound in from the start.
+        bound_screen: The bounds (of a variable bounded on both sides) farther than
+            this fraction of the variable's range from the start (and, cold-started,
+            from the objective's minimiser over the equalities alone, where there is
+            one) are left out of the iterations; the solution is checked against them,
+            and those it breaks join for another solve (:func:`solve`) [-]. 0: every
+            bound in from the start.
     """
 
     max_iter: int = 60
@@ -313,6 +314,9 @@ CONTINUATION_FLOOR = 1e-8
 #: Rounds of the bounds' working set (``IpmSettings.bound_screen``) before every bound
 #: joins.
 BOUND_ROUNDS = 3
+#: The floor of the slacks and multipliers of a round after a cold-started one (the
+#: bounds that join start there; a warm start's rounds keep its floor).
+COLD_ROUND_FLOOR = 1e-4
 
 
 def solve(
@@ -479,18 +483,27 @@ def solve(
                     pass
         return run(False, z_start, w, lo, up)
 
-    if warm is None or not settings.bound_screen > 0.0:
+    # the bounds' working set: those near the start (warm) or near the minimiser of the
+    # objective over the equalities alone (cold, where it exists: not for peak, whose t
+    # is unbounded below without the rows), and those a solution breaks
+    points: List[np.ndarray] = []
+    if settings.bound_screen > 0.0:
+        points = [start] if warm is not None else _free_minimiser(problem, st, start)
+    if not points:
         return attempt(start, warm, has_lo, has_up)
-    # the bounds' working set: those near the start, and those a solution breaks
     span = np.where(has_lo & has_up, ub - lb, np.inf)
     margin = settings.bound_screen * span
 
     def near(z: np.ndarray) -> Tuple[np.ndarray, np.ndarray]:
         return has_lo & ~(z - lb > margin), has_up & ~(ub - z > margin)
 
-    lo, up = near(start)
+    lo, up = near(points[0])
+    for p in points[1:]:
+        p_lo, p_up = near(p)
+        lo, up = lo | p_lo, up | p_up
     if not (np.any(lo) or np.any(up) or mg):
         lo, up = has_lo, has_up  # (the kernel needs an inequality)
+    floor = warm.floor if warm is not None else COLD_ROUND_FLOOR
     z_start, w, iterations, rounds = start, warm, 0, 0
     while True:  # (ends: with every bound in, none is left to break)
         rounds += 1
@@ -507,7 +520,21 @@ def solve(
             lo, up = has_lo, has_up
         # on from the solution and its multipliers (the bounds that join start at the
         # warm start's floor)
-        z_start, w = r.z, WarmStart(r.y, r.z_ineq, r.z_box, warm.floor)
+        z_start, w = r.z, WarmStart(r.y, r.z_ineq, r.z_box, floor)
+
+
+def _free_minimiser(
+    problem: qpsolvers.Problem, st: StageProblem, start: np.ndarray
+) -> List[np.ndarray]:
+    """[start, the minimiser of the objective over the equalities alone], or [] where
+    that has no minimum (peak; an accelerations' block not positive definite): the
+    Lagrangian at zero multipliers, by :func:`dual_bound`."""
+    if st.peak:
+        return []
+    n = st.Q.shape[0]
+    zero = WarmStart(np.zeros(6 * n + (9 if st.rest else 0)), None, np.zeros(9 * n), 0.0)
+    free = dual_bound(problem, zero, start)
+    return [] if free is None else [start, free.z]
 
 
 def _dot(a: np.ndarray, b: np.ndarray) -> float:

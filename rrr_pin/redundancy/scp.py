@@ -140,10 +140,11 @@ SOLVER_OPTIONS: Dict[str, Dict[str, Any]] = {
     # run takes 30 against 34 interior-point iterations (tracking), 60 against 64
     # (peak), 27 against 31 (effort), at objectives within 4e-10 relative (long paths:
     # 34 against 38-39 for tracking, 37-44 against 42-49 for effort, peak's within 7e-7).
-    # Warm-started subproblems leave out the bounds farther than a fifth of their range
-    # from the start (near the solution ~97 % of them; riccati.IpmSettings.bound_screen):
-    # on the paper run no solution broke one, the interior point's iterations cost
-    # 26 % less for tracking, and peak took 55 against 56 iterations
+    # The subproblems leave out the bounds farther than a fifth of their range from the
+    # start (warm; cold: and from the minimiser over the equalities; ~95 % of them;
+    # riccati.IpmSettings.bound_screen): on the paper grids and the long paths no
+    # solution broke one; paper run, medians interleaved: tracking 60.6 -> 45.9 ms
+    # (warm ones only), peak 129.9 -> 103.0 ms (55 against 56 iterations)
     "riccati": {"eps_dual": 1e-8, "eps_gap": 1e-8, "bound_screen": 0.2},
     "piqp": {
         "eps_abs": 1e-9,
