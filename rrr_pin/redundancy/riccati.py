@@ -655,10 +655,11 @@ def dual_bound(problem: qpsolvers.Problem, warm: WarmStart, z0: np.ndarray) -> O
 def _stage_multipliers(y: np.ndarray, n: int) -> np.ndarray:
     """The dynamics' multipliers (n - 1, 6) from the problem's order (inverse of
     :func:`_result`'s)."""
-    rows_s = (2 * (3 * np.arange(n - 1)[:, None] + np.arange(3)[None, :])).ravel()
+    # (row 2 (3k + i) is slider i's s at step k, the next one its sd)
+    pairs = np.asarray(y[: 6 * (n - 1)], float).reshape(n - 1, 3, 2)
     out = np.empty((n - 1, 6))
-    out[:, :3] = y[rows_s].reshape(n - 1, 3)
-    out[:, 3:] = y[rows_s + 1].reshape(n - 1, 3)
+    out[:, :3] = pairs[:, :, 0]
+    out[:, 3:] = pairs[:, :, 1]
     return out
 
 
@@ -720,11 +721,10 @@ def _result(
 ) -> IpmResult:
     """The iterate's multipliers in the problem's order and conventions."""
     n = st.Q.shape[0]
-    yd = np.zeros(6 * (n - 1))
-    k_ = np.arange(n - 1)[:, None]
-    rows_s = (2 * (3 * k_ + np.arange(3)[None, :])).ravel()
-    yd[rows_s] = y[:, :3].ravel()
-    yd[rows_s + 1] = y[:, 3:].ravel()
+    pairs = np.empty((n - 1, 3, 2))  # (rows 2 (3k + i) and 2 (3k + i) + 1: s, sd)
+    pairs[:, :, 0] = y[:, :3]
+    pairs[:, :, 1] = y[:, 3:]
+    yd = pairs.ravel()
     z_box = ze_up - ze_lo
     z_ineq = None if problem.h is None else np.asarray(ze_g, float).copy()
     # the fixed variables' rows (the first row's state; with rest, the last row): their
