@@ -892,10 +892,22 @@ def ipm(
                         ayr[3 * a + i0] -= alpha[a] * y[k, i0] + beta[a] * y[k, 3 + i0]
             for j in range(9):
                 i = 9 * k + j
+                qzj = Qz[j]
+                pzmax = max(pzmax, abs(qzj))
+                b0, b1 = b_start[i], b_start[i + 1]
+                if b0 == b1:
+                    # no bound: the terms below with the bounds' at 0 (Qe's diagonal
+                    # stays Q0's; primal and gap do not move)
+                    rd = qzj + q[i] - 0.0 + 0.0 + (GT[k, j] if mg > 0 else 0.0)
+                    r_d0[i] = rd
+                    if free[i]:
+                        dual = max(dual, abs(rd + ayr[j]))
+                    rhs[k, j] = rd - 0.0 + 0.0
+                    continue
                 zi = zs[k, j]
                 wl = zl = wu = zu = 0.0
                 rl = ru = il = iu = vl = vu = 0.0
-                for b in range(b_start[i], b_start[i + 1]):
+                for b in range(b0, b1):
                     wb = w_b[b]
                     zb = ze_b[b]
                     if upd:
@@ -921,10 +933,8 @@ def ipm(
                 gap += wl * zl + wu * zu
                 Qe[k, j, j] = Q0[k, j, j] + (zl * il + zu * iu)
                 # the dual residual
-                qzj = Qz[j]
                 rd = qzj + q[i] - zl + zu + (GT[k, j] if mg > 0 else 0.0)
                 r_d0[i] = rd
-                pzmax = max(pzmax, abs(qzj))
                 if free[i]:
                     dual = max(dual, abs(rd + ayr[j]))
                 rhs[k, j] = rd - vl + vu
@@ -1015,9 +1025,13 @@ def ipm(
                 for k in range(n):
                     for j in range(9):
                         i = 9 * k + j
+                        b0, b1 = b_start[i], b_start[i + 1]
+                        if b0 == b1:
+                            rhs[k, j] = r_d0[i] - 0.0 + 0.0 + (GT[k, j] if mg > 0 else 0.0)
+                            continue
                         vl = 0.0
                         vu = 0.0
-                        for b in range(b_start[i], b_start[i + 1]):
+                        for b in range(b0, b1):
                             rc = w_b[b] * ze_b[b] + a_b[b] - sigma_mu
                             v = (ze_b[b] * r_b[b] - rc) * iw_b[b]
                             if b_low[b]:
