@@ -9,7 +9,10 @@ Prints the median over ``--repeat`` runs of the optimisation time (effort polyno
 and SCP iterations; the path's kinematics and baseline excluded) and its QP share, the
 iterations, the objective and whether it converged, the relative objective gap between
 the solvers, the growth ratio time(1,356 rows) / time(679 rows) per objective, and the
-load average (the machine is shared: compare figures of one run).
+load average. The cases run round-robin, one run of each per round after an untimed
+warm-up round (numba's cache loaded, first calls), so that the shared
+machine's drifting load falls alike on all of them (the growth ratios compare runs taken
+side by side); still, compare figures of one run.
 """
 
 from __future__ import annotations
@@ -19,7 +22,7 @@ import os
 import statistics
 import sys
 import time
-from typing import Dict, Tuple
+from typing import Dict, List, Tuple
 
 from rrr_pin.dynamics import RRRDynamics
 from rrr_pin.errors import RRRError
@@ -75,12 +78,14 @@ def main() -> int:
     times: Dict[Tuple[str, str, str], float] = {}
     try:
         dyn = RRRDynamics()
+        # every case built first, then run round-robin (one run of each case per round),
+        # so the machine's load drifts alike over all of them and the growth ratios
+        # compare runs taken side by side
+        cases = []
         for path in paths:
             cfg0 = Config(trajectory=TrajectoryParams(**PATHS[path]))
             motion = motion_of(cfg0)
-            n = motion.pose.shape[0]
             for objective in objectives:
-                values = {}
                 for solver in solvers:
                     cfg = Config(
                         trajectory=cfg0.trajectory,
@@ -90,28 +95,36 @@ def main() -> int:
                     )
                     settings = scp.GlobalSettings.from_config(cfg)
                     mo = for_objective(motion, cfg, objective)
-                    opt, qp, res = [], [], None
-                    for _ in range(args.repeat):
-                        t0 = time.perf_counter()
-                        res = scp.optimise(dyn, mo, settings)
-                        opt.append(time.perf_counter() - t0)
-                        qp.append(sum(it.qp_time_s for it in res.iterations))
-                    times[(path, objective, solver)] = statistics.median(opt)
-                    values[solver] = res.objective
-                    print(
-                        f"{path:<15s} {n:6d} {objective:<9s} {solver:<9s} "
-                        f"{statistics.median(opt):12.3f} {statistics.median(qp):8.3f} "
-                        f"{len(res.iterations):10d} {res.objective:16.10g}  "
-                        f"{res.converged}{'' if res.converged else ' (' + res.reason + ')'}"
-                        f"{'  WORSE THAN HELD MASSES' if res.worse_than_held else ''}",
-                        flush=True,
-                    )
-                if len(values) > 1:
-                    ref = values[solvers[0]]
-                    gap = max(abs(v - ref) / abs(ref) for v in values.values())
-                    print(
-                        f"{'':<15s} {'':>6s} {objective:<9s} solvers agree to {gap:.1e} (relative)"
-                    )
+                    cases.append((path, motion.pose.shape[0], objective, solver, mo, settings))
+        opt: Dict[Tuple[str, str, str], List[float]] = {(c[0], c[2], c[3]): [] for c in cases}
+        qp: Dict[Tuple[str, str, str], List[float]] = {key: [] for key in opt}
+        result: Dict[Tuple[str, str, str], scp.GlobalResult] = {}
+        for round_ in range(args.repeat + 1):
+            for path, _n, objective, solver, mo, settings in cases:
+                t0 = time.perf_counter()
+                res = scp.optimise(dyn, mo, settings)
+                if round_ == 0:
+                    continue  # (the warm-up round: compiled kernels loaded, first calls)
+                key = (path, objective, solver)
+                opt[key].append(time.perf_counter() - t0)
+                qp[key].append(sum(it.qp_time_s for it in res.iterations))
+                result[key] = res
+        for path, n, objective, solver, _mo, _settings in cases:
+            key = (path, objective, solver)
+            res = result[key]
+            times[key] = statistics.median(opt[key])
+            print(
+                f"{path:<15s} {n:6d} {objective:<9s} {solver:<9s} "
+                f"{statistics.median(opt[key]):12.3f} {statistics.median(qp[key]):8.3f} "
+                f"{len(res.iterations):10d} {res.objective:16.10g}  "
+                f"{res.converged}{'' if res.converged else ' (' + res.reason + ')'}"
+                f"{'  WORSE THAN HELD MASSES' if res.worse_than_held else ''}",
+                flush=True,
+            )
+            if solver == solvers[-1] and len(solvers) > 1:
+                values = [result[(path, objective, s_)].objective for s_ in solvers]
+                gap = max(abs(v - values[0]) / abs(values[0]) for v in values)
+                print(f"{'':<15s} {'':>6s} {objective:<9s} solvers agree to {gap:.1e} (relative)")
         if "paper" in paths and "paper-dt0.0025" in paths:
             for objective in objectives:
                 for solver in solvers:
