@@ -1136,20 +1136,15 @@ def bound_list(lo, up, lb, ub, ze_lo, ze_up):
     b = 0
     for i in range(nv):
         b_start[i] = b
-        if lo[i]:
-            b_var[b] = i
-            b_low[b] = True
-            b_val[b] = lb[i]
-            if warm:
-                ze_b[b] = ze_lo[i]
-            b += 1
-        if up[i]:
-            b_var[b] = i
-            b_low[b] = False
-            b_val[b] = ub[i]
-            if warm:
-                ze_b[b] = ze_up[i]
-            b += 1
+        for side in range(2):  # (the lower bound first)
+            low = side == 0
+            if lo[i] if low else up[i]:
+                b_var[b] = i
+                b_low[b] = low
+                b_val[b] = lb[i] if low else ub[i]
+                if warm:
+                    ze_b[b] = ze_lo[i] if low else ze_up[i]
+                b += 1
     b_start[nv] = b
     return b_var, b_low, b_val, b_start, ze_b
 
