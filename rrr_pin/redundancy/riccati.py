@@ -30,6 +30,16 @@ the square of the previous step's predicted relative decrease instead of a cold 
 1e-2 and 0.1 (paper run: 40 against 48 iterations for ``tracking``, 69 against 101 for
 ``peak``); a warm start that fails is retried cold.
 
+Most bounds are far from active (near the SCP's solution ~97 % have a slack above a
+fifth of their range), and each costs the same in every iteration as an active one. So
+the kernel takes the bounds as a list, and with ``IpmSettings.bound_screen`` a solve
+leaves out those far from the start (warm) or from both the start and the objective's
+minimiser over the equalities alone (cold; ``peak`` has none, and keeps every bound):
+the solution is checked against them, and those it breaks join for another round from
+it, every bound after :data:`BOUND_ROUNDS` (measured on the paper run's warm
+``tracking`` subproblems: 1.07-1.13 -> 0.57-0.59 ms per iteration, the same iterations,
+no second round).
+
 The kernels are compiled by numba (cached on disk after the first run). The solver reads
 the subproblem from the ``qpsolvers.Problem`` the SCP builds, checks that it has this
 structure (:func:`stage_problem`) and returns the solution with multipliers in that
@@ -337,8 +347,9 @@ def solve(
         eliminate: Try the eliminated end at rest first (False: the carried form only).
 
     Returns:
-        The last iterate and its multipliers; ``converged`` says whether it met the
-        tolerances (the caller verifies it either way).
+        The last iterate and its multipliers (a bound left out of the solve by
+        ``settings.bound_screen`` holds at it, with multiplier 0); ``converged`` says
+        whether it met the tolerances (the caller verifies it either way).
 
     Raises:
         SolverError: The problem is not in stage form, or a Newton system is not
@@ -518,8 +529,8 @@ def solve(
             lo, up = lo | near_lo, up | near_up
         else:
             lo, up = has_lo, has_up
-        # on from the solution and its multipliers (the bounds that join start at the
-        # warm start's floor)
+        # on from the solution and its multipliers (the bounds that join start at
+        # `floor`: the warm start's, or COLD_ROUND_FLOOR)
         z_start, w = r.z, WarmStart(r.y, r.z_ineq, r.z_box, floor)
 
 
