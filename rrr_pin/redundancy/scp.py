@@ -1161,21 +1161,30 @@ def problem_scale(
     lin: PathLinearisation,
     motion: PlatformMotion,
     plan: SliderPlan,
+    objective: Optional[float] = None,
 ) -> float:
     """Factor of the subproblem's objective: 1 / (objective at the iterate ``plan``), so
-    that the QP's objective is 1 at the current plan (for a zero objective: 1)."""
-    return 1.0 / _positive(plan_objective(settings, motion, plan, lin))
+    that the QP's objective is 1 at the current plan (for a zero objective: 1).
+    ``objective``: that objective where the caller has it (:func:`plan_objective`'s
+    value; computed if None)."""
+    if objective is None:
+        objective = plan_objective(settings, motion, plan, lin)
+    return 1.0 / _positive(objective)
 
 
 def iterate_variables(
-    settings: GlobalSettings, plan: SliderPlan, lin: PathLinearisation, motion: PlatformMotion
+    settings: GlobalSettings,
+    plan: SliderPlan,
+    lin: PathLinearisation,
+    motion: PlatformMotion,
+    objective: Optional[float] = None,
 ) -> np.ndarray:
     """The current plan as the subproblem's variables z (with ``t' = scale max |tau|``
-    over every sample for ``peak``, :func:`problem_scale`): a feasible point of every
-    subproblem built around it."""
+    over every sample for ``peak``, :func:`problem_scale`; ``objective`` as there): a
+    feasible point of every subproblem built around it."""
     z = np.concatenate([plan.s, plan.sd, plan.u], axis=1).ravel()
     if settings.objective == "peak":
-        scale = problem_scale(settings, lin, motion, plan)
+        scale = problem_scale(settings, lin, motion, plan, objective)
         smp = _samples(settings, motion, plan, lin)
         z = np.append(z, scale * float(np.max(np.abs(smp.tau))))
     return z
@@ -1985,7 +1994,7 @@ def _verified_step(
     ``bound`` set, its ``predicted`` that bound. ``early``: the first attempt with
     :data:`EARLY_OPTIONS` (the step's ``gap`` is then its gap tolerance)."""
     n = plan.s.shape[0]
-    z0 = iterate_variables(settings, plan, lin, motion)
+    z0 = iterate_variables(settings, plan, lin, motion, J)
     qp_time, failures, infeasible = 0.0, [], 0
     for k, att in enumerate(_attempts(solver or settings.solver, early)):
         rad = radius * att.radius_factor
