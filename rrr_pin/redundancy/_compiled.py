@@ -19,7 +19,9 @@ __all__ = [
     "block_quadratic",
     "bound_complementarity",
     "bound_list",
+    "bound_terms",
     "clean_up",
+    "corrector_terms",
     "curvature_rows",
     "dynamics_rows",
     "dynamics_transpose",
@@ -680,6 +682,57 @@ def block_matvec(Q, z, out):
             out[k, i] = acc
 
 
+@_inner
+def bound_terms(
+    b0, b1, zi, upd, keep, a_p, a_d, b_low, b_val, w_b, ze_b, dw_b, dze_b, iw_b, r_b, best_b
+):
+    """:func:`ipm`'s main pass over one variable's bounds b0 .. b1 - 1 at its value zi:
+    applies the last step to their slacks and multipliers (``upd``; saving the
+    multipliers first where ``keep``), stores their slack inverses and residuals, and
+    returns (w, zeta, 1 / w, residual, v) of the lower bound, then of the upper one (0
+    where there is none), v = (zeta r - w zeta) / w."""
+    wl = zl = il = rl = vl = 0.0
+    wu = zu = iu = ru = vu = 0.0
+    for b in range(b0, b1):
+        wb = w_b[b]
+        zb = ze_b[b]
+        if upd:
+            if keep:
+                best_b[b] = zb
+            wb += a_p * dw_b[b]
+            zb += a_d * dze_b[b]
+            w_b[b] = wb
+            ze_b[b] = zb
+        ib = 1.0 / wb
+        iw_b[b] = ib
+        if b_low[b]:
+            rl = -zi + wb + b_val[b]
+            r_b[b] = rl
+            wl, zl, il = wb, zb, ib
+            vl = (zl * rl - wl * zl) * il
+        else:
+            ru = zi + wb - b_val[b]
+            r_b[b] = ru
+            wu, zu, iu = wb, zb, ib
+            vu = (zu * ru - wu * zu) * iu
+    return wl, zl, il, rl, vl, wu, zu, iu, ru, vu
+
+
+@_inner
+def corrector_terms(b0, b1, sigma_mu, b_low, w_b, ze_b, a_b, r_b, iw_b):
+    """The corrector's v = (zeta r - r_c) / w of one variable's bounds b0 .. b1 - 1,
+    r_c = w zeta + affine product - sigma mu: (lower, upper), 0 where there is none."""
+    vl = vu = 0.0
+    for b in range(b0, b1):
+        rc = w_b[b] * ze_b[b] + a_b[b] - sigma_mu
+        v = (ze_b[b] * r_b[b] - rc) * iw_b[b]
+        if b_low[b]:
+            vl = v
+        else:
+            vu = v
+    return vl, vu
+
+
 @_jit
 def ipm(
     Q0,
@@ -904,31 +957,24 @@ def ipm(
                         dual = max(dual, abs(rd + ayr[j]))
                     rhs[k, j] = rd - 0.0 + 0.0
                     continue
-                zi = zs[k, j]
-                wl = zl = wu = zu = 0.0
-                rl = ru = il = iu = vl = vu = 0.0
-                for b in range(b0, b1):
-                    wb = w_b[b]
-                    zb = ze_b[b]
-                    if upd:
-                        if keep:
-                            best_b[b] = zb
-                        wb += a_p * dw_b[b]
-                        zb += a_d * dze_b[b]
-                        w_b[b] = wb
-                        ze_b[b] = zb
-                    ib = 1.0 / wb
-                    iw_b[b] = ib
-                    if b_low[b]:
-                        rl = -zi + wb + b_val[b]
-                        r_b[b] = rl
-                        wl, zl, il = wb, zb, ib
-                        vl = (zl * rl - wl * zl) * il
-                    else:
-                        ru = zi + wb - b_val[b]
-                        r_b[b] = ru
-                        wu, zu, iu = wb, zb, ib
-                        vu = (zu * ru - wu * zu) * iu
+                wl, zl, il, rl, vl, wu, zu, iu, ru, vu = bound_terms(
+                    b0,
+                    b1,
+                    zs[k, j],
+                    upd,
+                    keep,
+                    a_p,
+                    a_d,
+                    b_low,
+                    b_val,
+                    w_b,
+                    ze_b,
+                    dw_b,
+                    dze_b,
+                    iw_b,
+                    r_b,
+                    best_b,
+                )
                 primal = max(primal, abs(rl), abs(ru))
                 gap += wl * zl + wu * zu
                 Qe[k, j, j] = Q0[k, j, j] + (zl * il + zu * iu)
@@ -947,30 +993,24 @@ def ipm(
                 if keep:
                     best_z[i] = z[i]
                 z[i] += a_p * dz[i]
-            wl = zl = wu = zu = 0.0
-            rl = ru = il = iu = 0.0
-            for b in range(b_start[i], b_start[i + 1]):
-                if upd:
-                    if keep:
-                        best_b[b] = ze_b[b]
-                    w_b[b] += a_p * dw_b[b]
-                    ze_b[b] += a_d * dze_b[b]
-                wb = w_b[b]
-                zb = ze_b[b]
-                if b_low[b]:
-                    rl = -z[i] + wb + b_val[b]
-                    il = 1.0 / wb
-                    r_b[b] = rl
-                    iw_b[b] = il
-                    wl, zl = wb, zb
-                    vl_t = (zl * rl - wl * zl) * il
-                else:
-                    ru = z[i] + wb - b_val[b]
-                    iu = 1.0 / wb
-                    r_b[b] = ru
-                    iw_b[b] = iu
-                    wu, zu = wb, zb
-                    vu_t = (zu * ru - wu * zu) * iu
+            wl, zl, il, rl, vl_t, wu, zu, iu, ru, vu_t = bound_terms(
+                b_start[i],
+                b_start[i + 1],
+                z[i],
+                upd,
+                keep,
+                a_p,
+                a_d,
+                b_low,
+                b_val,
+                w_b,
+                ze_b,
+                dw_b,
+                dze_b,
+                iw_b,
+                r_b,
+                best_b,
+            )
             primal = max(primal, abs(rl), abs(ru))
             gap += wl * zl + wu * zu
             sig_t = zl * il + zu * iu
@@ -1029,27 +1069,13 @@ def ipm(
                         if b0 == b1:
                             rhs[k, j] = r_d0[i] - 0.0 + 0.0 + (GT[k, j] if mg > 0 else 0.0)
                             continue
-                        vl = 0.0
-                        vu = 0.0
-                        for b in range(b0, b1):
-                            rc = w_b[b] * ze_b[b] + a_b[b] - sigma_mu
-                            v = (ze_b[b] * r_b[b] - rc) * iw_b[b]
-                            if b_low[b]:
-                                vl = v
-                            else:
-                                vu = v
+                        vl, vu = corrector_terms(b0, b1, sigma_mu, b_low, w_b, ze_b, a_b, r_b, iw_b)
                         rhs[k, j] = r_d0[i] - vl + vu + (GT[k, j] if mg > 0 else 0.0)
                 if peak:
                     i = nz
-                    vl_t = 0.0
-                    vu_t = 0.0
-                    for b in range(b_start[i], b_start[i + 1]):
-                        rc = w_b[b] * ze_b[b] + a_b[b] - sigma_mu
-                        v = (ze_b[b] * r_b[b] - rc) * iw_b[b]
-                        if b_low[b]:
-                            vl_t = v
-                        else:
-                            vu_t = v
+                    vl_t, vu_t = corrector_terms(
+                        b_start[i], b_start[i + 1], sigma_mu, b_low, w_b, ze_b, a_b, r_b, iw_b
+                    )
             backward(rhs, alpha, beta, L, K, M, first, elim, T3, T2, pv, kk, psi)
             if peak:
                 psi[t_col] += r_d0[nz] - vl_t + vu_t + vt
