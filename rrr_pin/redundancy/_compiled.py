@@ -683,14 +683,14 @@ def block_matvec(Q, z, out):
 
 
 @_inner
-def bound_terms(
-    b0, b1, zi, upd, keep, a_p, a_d, b_low, b_val, w_b, ze_b, dw_b, dze_b, iw_b, r_b, best_b
-):
-    """:func:`ipm`'s main pass over one variable's bounds b0 .. b1 - 1 at its value zi:
-    applies the last step to their slacks and multipliers (``upd``; saving the
-    multipliers first where ``keep``), stores their slack inverses and residuals, and
-    returns (w, zeta, 1 / w, residual, v) of the lower bound, then of the upper one (0
-    where there is none), v = (zeta r - w zeta) / w."""
+def bound_terms(b0, b1, zi, upd, keep, a_p, a_d, bounds):
+    """:func:`ipm`'s main pass over one variable's bounds b0 .. b1 - 1 at its value zi
+    (``bounds``: the list's sides and values and the kernel's arrays per bound): applies
+    the last step to their slacks and multipliers (``upd``; saving the multipliers first
+    where ``keep``), stores their slack inverses and residuals, and returns (w, zeta,
+    1 / w, residual, v) of the lower bound, then of the upper one (0 where there is
+    none), v = (zeta r - w zeta) / w."""
+    b_low, b_val, w_b, ze_b, dw_b, dze_b, iw_b, r_b, best_b = bounds
     wl = zl = il = rl = vl = 0.0
     wu = zu = iu = ru = vu = 0.0
     for b in range(b0, b1):
@@ -880,6 +880,7 @@ def ipm(
     best_z = z.copy()
     best_y = y.copy()
     best_b = ze_b.copy()
+    bounds = (b_low, b_val, w_b, ze_b, dw_b, dze_b, iw_b, r_b, best_b)  # (bound_terms)
     best_g = ze_g.copy()
     a_p = 0.0  # the last step's lengths, applied at the top of the next iteration
     a_d = 0.0
@@ -958,22 +959,7 @@ def ipm(
                     rhs[k, j] = rd - 0.0 + 0.0
                     continue
                 wl, zl, il, rl, vl, wu, zu, iu, ru, vu = bound_terms(
-                    b0,
-                    b1,
-                    zs[k, j],
-                    upd,
-                    keep,
-                    a_p,
-                    a_d,
-                    b_low,
-                    b_val,
-                    w_b,
-                    ze_b,
-                    dw_b,
-                    dze_b,
-                    iw_b,
-                    r_b,
-                    best_b,
+                    b0, b1, zs[k, j], upd, keep, a_p, a_d, bounds
                 )
                 primal = max(primal, abs(rl), abs(ru))
                 gap += wl * zl + wu * zu
@@ -994,22 +980,7 @@ def ipm(
                     best_z[i] = z[i]
                 z[i] += a_p * dz[i]
             wl, zl, il, rl, vl_t, wu, zu, iu, ru, vu_t = bound_terms(
-                b_start[i],
-                b_start[i + 1],
-                z[i],
-                upd,
-                keep,
-                a_p,
-                a_d,
-                b_low,
-                b_val,
-                w_b,
-                ze_b,
-                dw_b,
-                dze_b,
-                iw_b,
-                r_b,
-                best_b,
+                b_start[i], b_start[i + 1], z[i], upd, keep, a_p, a_d, bounds
             )
             primal = max(primal, abs(rl), abs(ru))
             gap += wl * zl + wu * zu
