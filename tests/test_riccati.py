@@ -219,6 +219,30 @@ def test_rows_not_in_pairs(dyn, motion):
     assert _objective(sub, r.z) == pytest.approx(_objective(sub, ref.x), abs=OBJECTIVE_TOL)
 
 
+def test_paired_memo(dyn, motion, monkeypatch):
+    """Whether the rows are paired is scanned once per stage problem (the memo, by
+    identity); a problem with other rows (a new tuple) is scanned anew, and the answer
+    is each one's own."""
+    from rrr_pin.redundancy import _compiled
+
+    prob, _ = _subproblem(dyn, motion, "peak", "rest", 1)
+    st = prob.stages
+    scans = []
+    real = _compiled.paired_rows
+    monkeypatch.setattr(_compiled, "paired_rows", lambda *a: scans.append(1) or real(*a))
+    monkeypatch.setattr(riccati, "_PAIRED_MEMO", [])
+    assert riccati._paired(st) and riccati._paired(st)
+    assert len(scans) == 1
+    keep = np.arange(st.g.shape[0]) != 7
+    odd = st._replace(g=st.g[keep], g_row=st.g_row[keep], c=st.c[keep], h=st.h[keep])
+    assert not riccati._paired(odd) and not riccati._paired(odd)
+    assert riccati._paired(st)
+    assert len(scans) == 2
+    for _ in range(riccati.PAIRED_MEMO_SIZE):  # other problems push it out
+        riccati._paired(st._replace(h=st.h.copy()))
+    assert riccati._paired(st) and len(scans) == 3 + riccati.PAIRED_MEMO_SIZE
+
+
 def _dense_riccati(Q, C, alpha, beta, first, Gn):
     """The backward Riccati pass written densely in NumPy (9x9 blocks, the 6x9 dynamics
     matrix, np.linalg.cholesky / solve): the reference of the compiled kernel."""

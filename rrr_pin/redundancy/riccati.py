@@ -674,20 +674,36 @@ def _stage_multipliers(y: np.ndarray, n: int) -> np.ndarray:
     return out
 
 
+#: The last :data:`PAIRED_MEMO_SIZE` answers of :func:`_paired`, by the identity of the
+#: stage problem: the solver, its working-set rounds, the dual bound and each check of
+#: a solution ask it of one problem (measured on the paper run's ``peak``: 16 scans of
+#: its 8,250 rows per run, ~3 ms of ~100, against 5). The tuple is immutable and its
+#: entry keeps it alive, so an identity is not reused by another problem; a problem
+#: with other rows is another tuple (``_replace``). Its arrays are never written after
+#: they are built.
+_PAIRED_MEMO: List[Tuple[StageProblem, bool]] = []
+PAIRED_MEMO_SIZE = 4
+
+
 def _paired(st: StageProblem) -> bool:
     """Whether the rows come in pairs g, -g with one c and one row (the epigraph's two
     sides of each torque, as the SCP writes them): then assembled once per pair."""
     from ._compiled import paired_rows
 
-    # (compiled: asked by the solver and each check of its solution)
+    for known, answer in tuple(_PAIRED_MEMO):  # (a copy: other threads may insert)
+        if known is st:
+            return answer
+    # (compiled)
     with interrupts_deferred():
-        return bool(
+        answer = bool(
             paired_rows(
                 np.ascontiguousarray(st.g, dtype=float),
                 np.ascontiguousarray(st.c, dtype=float),
                 np.ascontiguousarray(st.g_row, dtype=np.int64),
             )
         )
+    _PAIRED_MEMO[:] = [(st, answer), *_PAIRED_MEMO[: PAIRED_MEMO_SIZE - 1]]
+    return answer
 
 
 @functools.lru_cache(maxsize=8)

@@ -1401,7 +1401,11 @@ def _verify(problem: qpsolvers.Problem, sol: SubproblemSolution, z0: np.ndarray)
     nan = float("nan")
     if z.shape != q.shape or not np.all(np.isfinite(z)):
         return Verification(False, nan, nan, nan, nan, "no finite solution")
-    primal = max(_primal_residual(problem, z), 0.0)
+    rows = problem.h is not None
+    # (G z once: the primal residual and the complementarity both use it)
+    Gmul, GTmul = _row_products(problem) if rows else (_no_rows, _no_rows)
+    Gz = Gmul(z)
+    primal = max(_primal_residual(problem, z, Gz if rows else None), 0.0)
 
     Pmul = _hessian_product(problem)
 
@@ -1413,7 +1417,6 @@ def _verify(problem: qpsolvers.Problem, sol: SubproblemSolution, z0: np.ndarray)
     Pz = Pmul(z)  # (once: the objective and the dual residual both use it)
     obj0 = obj(z0, Pmul(z0))
     excess = obj(z, Pz) - obj0
-    rows = problem.h is not None
     if any(m is None for m in (sol.y, sol.z_box)) or (rows and sol.z_ineq is None):
         return Verification(False, primal, nan, nan, excess, "no multipliers")
     y, zb = np.asarray(sol.y, float), np.asarray(sol.z_box, float)
@@ -1428,9 +1431,8 @@ def _verify(problem: qpsolvers.Problem, sol: SubproblemSolution, z0: np.ndarray)
     ]
     if rows:
         zi = np.asarray(sol.z_ineq, float)
-        Gmul, GTmul = _row_products(problem)
         grad = grad + GTmul(zi)
-        comp.append(float(np.max(np.abs(zi * (problem.h - Gmul(z))))))
+        comp.append(float(np.max(np.abs(zi * (problem.h - Gz)))))
         comp.append(float(max(0.0, -np.min(zi))))
     dual = float(np.max(np.abs(grad))) / ref
     compl = max(comp) / ref
@@ -1506,6 +1508,11 @@ def _row_products(
     return rows, transpose
 
 
+def _no_rows(x: np.ndarray) -> np.ndarray:
+    """The product by an absent G (no rows)."""
+    return np.zeros(0)
+
+
 def _rows_view(x: np.ndarray, n: int) -> np.ndarray:
     """The rows' variables of z as a contiguous (n, 9) array (a view where possible)."""
     return np.ascontiguousarray(x[: 9 * n], dtype=float).reshape(n, 9)
@@ -1544,7 +1551,11 @@ def _equality_products(
     return rows, transpose
 
 
-def _primal_residual(problem: qpsolvers.Problem, x: np.ndarray) -> float:
+def _primal_residual(
+    problem: qpsolvers.Problem, x: np.ndarray, Gx: Optional[np.ndarray] = None
+) -> float:
+    """The largest violation of the equalities, the bounds and the rows at ``x``
+    (``Gx``: G x, if formed)."""
     res = [
         0.0,
         float(np.max(np.abs(_equality_products(problem)[0](x) - problem.b))),
@@ -1552,7 +1563,9 @@ def _primal_residual(problem: qpsolvers.Problem, x: np.ndarray) -> float:
         float(np.max(x - problem.ub)),
     ]
     if problem.h is not None:
-        res.append(float(np.max(_row_products(problem)[0](x) - problem.h)))
+        if Gx is None:
+            Gx = _row_products(problem)[0](x)
+        res.append(float(np.max(Gx - problem.h)))
     return max(res)
 
 
