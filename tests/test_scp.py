@@ -150,6 +150,28 @@ def test_problem_equalities_hold_for_integrated_plans(short_cfg, short_motion, d
         assert np.all(prob.G @ z <= prob.h + 1e-12)
 
 
+@pytest.mark.parametrize("objective", ["tracking", "peak"])
+def test_problem_takes_the_plans_objective(short_cfg, short_motion, dyn, objective):
+    """build_problem and iterate_variables given the plan's objective (which the loop
+    has) build the same problem and start bit for bit as computing it; the value is
+    used: twice the objective halves the subproblem's objective terms."""
+    n = short_motion.pose.shape[0]
+    u = np.random.default_rng(4).uniform(-1, 1, (n, 3))
+    plan = scp.integrate_plan(u, SHORT.dt)
+    settings = _settings(short_cfg, objective=objective)
+    lin = scp.linearise_path(dyn, short_motion, plan)
+    J = scp.plan_objective(settings, short_motion, plan, lin)
+    a = scp.build_problem(settings, short_motion, plan, lin, 0.1)
+    b = scp.build_problem(settings, short_motion, plan, lin, 0.1, objective=J)
+    for x, y in zip(a.stages, b.stages, strict=True):
+        assert np.array_equal(x, y)
+    assert np.array_equal(a.q, b.q)
+    z = scp.iterate_variables(settings, plan, lin, short_motion)
+    assert np.array_equal(z, scp.iterate_variables(settings, plan, lin, short_motion, J))
+    c = scp.build_problem(settings, short_motion, plan, lin, 0.1, objective=2.0 * J)
+    np.testing.assert_allclose(c.stages.Q, 0.5 * a.stages.Q, rtol=1e-15, atol=0)
+
+
 def test_effort_polynomials_are_the_inverse_dynamics(short_motion, dyn):
     """The per-row polynomials (read off two linearisations, or the batched backend)
     give Pinocchio's closed-loop inverse dynamics at random slider states (positions up

@@ -945,6 +945,7 @@ def build_problem(
     radius: float,
     layout: Optional[_Layout] = None,
     curv: Optional[Curvature] = None,
+    objective: Optional[float] = None,
 ) -> qpsolvers.Problem:
     """The convex subproblem around ``plan`` as a sparse ``qpsolvers.Problem``.
 
@@ -958,6 +959,8 @@ def build_problem(
         layout: Index structure (built if omitted).
         curv: Second-order term (:func:`curvature`; its convex part is used), or None
             for the first-order model.
+        objective: :func:`plan_objective` at ``plan``, if the caller has it (it sets
+            the scale; computed if omitted).
 
     Returns:
         The QP in z (see :class:`_Layout`). Its objective is the model divided by the
@@ -973,7 +976,9 @@ def build_problem(
     smp = _samples(settings, motion, plan, lin)
     w_tau, w_f = _weights(settings, n)
     target = _targets(settings, motion, smp)
-    scale = 1.0 / _positive(_sample_objective(settings, smp.tau, smp.f, target, smp.weight, n))
+    if objective is None:
+        objective = _sample_objective(settings, smp.tau, smp.f, target, smp.weight, n)
+    scale = 1.0 / _positive(objective)
     # sum_j weight_j (w_tau ||c_j - target_j + J_j x_j||^2 + w_f ||d_j + D_j x_j||^2),
     # summed into the rows' blocks
     J, D = smp.J_tau, smp.J_f
@@ -2011,7 +2016,7 @@ def _verified_step(
     qp_time, failures, infeasible = 0.0, [], 0
     for k, att in enumerate(_attempts(solver or settings.solver, early)):
         rad = radius * att.radius_factor
-        problem = build_problem(settings, motion, plan, lin, rad, layout, curv)
+        problem = build_problem(settings, motion, plan, lin, rad, layout, curv, J)
         t0 = time.perf_counter()
         w = warm if k == 0 else None
         if w is not None and certify:
