@@ -1741,9 +1741,14 @@ DUAL_BOUND = "dual bound"
 #: solution the subproblems differ by about the previous step, so the start's
 #: complementarity is set at the size of the next decrease (quadratic convergence);
 #: measured on the paper run (floors 1e-2 .. 1e-8 tried): a fixed floor of 1e-4 saved
-#: iterations late and cost them on the second subproblem, this rule did neither.
+#: iterations late and cost them on the second subproblem, this rule did neither. The
+#: cap, 1e-3 before the bounds' working set (``bound_screen``), is 3e-4 since (caps 1e-2
+#: .. 1e-4 tried; interior-point iterations, 1e-3 -> 3e-4: the paper run 26 -> 25
+#: ``tracking``, 55 -> 44 ``peak``, 24 ``effort``; 1,356 rows 27 -> 26, 59 -> 58, 25; the
+#: 8,696- and 12,943-row paths 32 -> 29 and 32 -> 30 ``tracking``, ``peak`` alike, 31 ->
+#: 30 and 36 -> 35 ``effort``; 5e-4 and 2e-4 were between, 1e-4 cost ``effort`` 2).
 WARM_FLOOR_MIN = 1e-8
-WARM_FLOOR_MAX = 1e-3
+WARM_FLOOR_MAX = 3e-4
 
 
 def warm_start(
