@@ -8,6 +8,8 @@ which the Riccati recursion never reads.
 
 from __future__ import annotations
 
+import gc
+
 import numpy as np
 import pytest
 import qpsolvers
@@ -220,9 +222,9 @@ def test_rows_not_in_pairs(dyn, motion):
 
 
 def test_paired_memo(dyn, motion, monkeypatch):
-    """Whether the rows are paired is scanned once per stage problem (the memo, by
-    identity); a problem with other rows (a new tuple) is scanned anew, and the answer
-    is each one's own."""
+    """Whether the rows are paired is scanned once per stage problem (the memo, by the
+    identity of its rows' arrays); a problem with other rows is scanned anew, and the
+    answer is each one's own; the memo holds no problem alive."""
     from rrr_pin.redundancy import _compiled
 
     prob, _ = _subproblem(dyn, motion, "peak", "rest", 1)
@@ -238,9 +240,17 @@ def test_paired_memo(dyn, motion, monkeypatch):
     assert not riccati._paired(odd) and not riccati._paired(odd)
     assert riccati._paired(st)
     assert len(scans) == 2
-    for _ in range(riccati.PAIRED_MEMO_SIZE):  # other problems push it out
-        riccati._paired(st._replace(h=st.h.copy()))
+    for _ in range(riccati.PAIRED_MEMO_SIZE):  # other rows push it out
+        riccati._paired(st._replace(g=st.g.copy()))
     assert riccati._paired(st) and len(scans) == 3 + riccati.PAIRED_MEMO_SIZE
+    # the memo keeps no rows alive: once a problem is gone, so is its entry's array
+    other = st._replace(g=st.g.copy())
+    riccati._paired(other)
+    ref = riccati._PAIRED_MEMO[0][0][0]
+    assert ref() is other.g
+    del other
+    gc.collect()
+    assert ref() is None
 
 
 def _dense_riccati(Q, C, alpha, beta, first, Gn):

@@ -50,6 +50,7 @@ solver's.
 from __future__ import annotations
 
 import functools
+import weakref
 from typing import List, NamedTuple, Optional, Tuple
 
 import numpy as np
@@ -675,13 +676,14 @@ def _stage_multipliers(y: np.ndarray, n: int) -> np.ndarray:
 
 
 #: The last :data:`PAIRED_MEMO_SIZE` answers of :func:`_paired`, by the identity of the
-#: stage problem: the solver, its working-set rounds, the dual bound and each check of
-#: a solution ask it of one problem (measured on the paper run's ``peak``: 16 scans of
-#: its 8,250 rows per run, ~3 ms of ~100, against 5). The tuple is immutable and its
-#: entry keeps it alive, so an identity is not reused by another problem; a problem
-#: with other rows is another tuple (``_replace``). Its arrays are never written after
-#: they are built.
-_PAIRED_MEMO: List[Tuple[StageProblem, bool]] = []
+#: rows' arrays (g, c, g_row): the solver, its working-set rounds, the dual bound and
+#: each check of a solution ask it of one problem (measured on the paper run's
+#: ``peak``: 16 scans of its 8,250 rows per run, ~3 ms of ~100, against 8, one per
+#: subproblem and per working set). Weak references, so that the memo keeps no problem
+#: alive (a long path's rows are ~10 MB) and an identity is not mistaken for that of a
+#: later array; a problem with other rows has other arrays (``_replace``). The arrays
+#: are never written after they are built.
+_PAIRED_MEMO: List[Tuple[Tuple[weakref.ref[np.ndarray], ...], bool]] = []
 PAIRED_MEMO_SIZE = 4
 
 
@@ -690,8 +692,9 @@ def _paired(st: StageProblem) -> bool:
     sides of each torque, as the SCP writes them): then assembled once per pair."""
     from ._compiled import paired_rows
 
-    for known, answer in tuple(_PAIRED_MEMO):  # (a copy: other threads may insert)
-        if known is st:
+    rows = (st.g, st.c, st.g_row)
+    for refs, answer in tuple(_PAIRED_MEMO):  # (a copy: other threads may insert)
+        if all(ref() is a for ref, a in zip(refs, rows, strict=True)):
             return answer
     # (compiled)
     with interrupts_deferred():
@@ -702,7 +705,11 @@ def _paired(st: StageProblem) -> bool:
                 np.ascontiguousarray(st.g_row, dtype=np.int64),
             )
         )
-    _PAIRED_MEMO[:] = [(st, answer), *_PAIRED_MEMO[: PAIRED_MEMO_SIZE - 1]]
+    try:
+        entry = (tuple(weakref.ref(a) for a in rows), answer)
+    except TypeError:  # (not arrays: not remembered)
+        return answer
+    _PAIRED_MEMO[:] = [entry, *_PAIRED_MEMO[: PAIRED_MEMO_SIZE - 1]]
     return answer
 
 
