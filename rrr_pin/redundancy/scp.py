@@ -1407,10 +1407,11 @@ def _verify(problem: qpsolvers.Problem, sol: SubproblemSolution, z0: np.ndarray)
     if z.shape != q.shape or not np.all(np.isfinite(z)):
         return Verification(False, nan, nan, nan, nan, "no finite solution")
     rows = problem.h is not None
-    # (G z once: the primal residual and the complementarity both use it)
-    Gmul, GTmul = _row_products(problem) if rows else (_no_rows, _no_rows)
-    Gz = Gmul(z)
-    primal = max(_primal_residual(problem, z, Gz if rows else None), 0.0)
+    Gz: Optional[np.ndarray] = None  # (once: the primal residual and the complementarity)
+    if rows:
+        Gmul, GTmul = _row_products(problem)
+        Gz = Gmul(z)
+    primal = max(_primal_residual(problem, z, Gz), 0.0)
 
     Pmul = _hessian_product(problem)
 
@@ -1434,7 +1435,7 @@ def _verify(problem: qpsolvers.Problem, sol: SubproblemSolution, z0: np.ndarray)
             z, *(np.ascontiguousarray(a, dtype=float) for a in (problem.lb, problem.ub, zb))
         )
     ]
-    if rows:
+    if Gz is not None:
         zi = np.asarray(sol.z_ineq, float)
         grad = grad + GTmul(zi)
         comp.append(float(np.max(np.abs(zi * (problem.h - Gz)))))
@@ -1511,11 +1512,6 @@ def _row_products(
         return out
 
     return rows, transpose
-
-
-def _no_rows(x: np.ndarray) -> np.ndarray:
-    """The product by an absent G (no rows)."""
-    return np.zeros(0)
 
 
 def _rows_view(x: np.ndarray, n: int) -> np.ndarray:
