@@ -7,7 +7,9 @@ folder writer holds SIGINT, SIGTERM and SIGHUP back while it swaps a result in
 :func:`signal_handlers`. The global method's compiled kernels run with the interrupts
 deferred too: a SIGTERM whose handler raised while a numba kernel was being entered or
 left crashed `rrr-pin run --method global` with a segmentation fault (2 of 14 tries, the
-signal 0.9-1.4 s into the run) where it must exit with status 143.
+signal 0.9-1.4 s into the run) where it must exit with status 143. So does numba's
+import and the building of each kernel: a handler raising inside one of llvmlite's
+constructors left a half-built object that failed again at exit.
 
 Python delivers signals only to the main thread, and :func:`signal.signal` may only be
 called there, so outside it :func:`signal_handlers` installs nothing (the block runs with

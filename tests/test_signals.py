@@ -4,7 +4,10 @@ real signals (SIGUSR1, SIGUSR2: nothing else in the test process uses them)."""
 
 from __future__ import annotations
 
+import json
 import signal
+import subprocess
+import sys
 import threading
 
 import pytest
@@ -183,3 +186,56 @@ def test_nested_interrupts_deferred_wait_for_the_outer_block(term_recorded):
         signal.raise_signal(signal.SIGTERM)
         assert term_recorded == [signal.SIGTERM]
     assert term_recorded == [signal.SIGTERM] * 2
+
+
+_AUDIT = r"""
+import collections, json, sys
+import llvmlite.binding.ffi as ffi
+import numba.core.dispatcher as dispatcher
+from rrr_pin import signals
+from rrr_pin.cli import main
+
+seen = collections.Counter()
+open_ = collections.Counter()
+
+def audited(cls, name):
+    original = getattr(cls, name)
+    def wrapper(self, *args, **kw):
+        key = f"{cls.__name__}.{name}" if name == "compile" else type(self).__name__
+        seen[key] += 1
+        if signals._deferring[0] == 0:
+            open_[key] += 1
+        return original(self, *args, **kw)
+    setattr(cls, name, wrapper)
+
+audited(ffi.ObjectRef, "__init__")
+audited(dispatcher.Dispatcher, "compile")
+for objective in ("tracking", "peak", "effort"):
+    status = main(["run", "--method", "global", "--objective", objective,
+                   "--no-figures", "--out", sys.argv[1] + "/" + objective])
+    assert status == 0, status
+print(json.dumps({"seen": seen, "open": open_}))
+"""
+
+
+def test_numba_builds_nothing_with_interrupts_open(tmp_path):
+    """Every LLVM object numba builds (at its import, the first dispatcher's target
+    context, each kernel's first call: compiled or loaded from the cache) is built with
+    SIGINT / SIGTERM / SIGHUP deferred, through global runs of the three objectives in a
+    fresh process. A handler raising inside one of those constructors left a half-built
+    object whose ``__del__`` failed at exit (once in CI, after ``rrr-pin run: terminated
+    (SIGTERM)``); timing a signal into that window is not repeatable, so the test checks
+    the window is closed. It counts the constructions it saw, so it fails if its own
+    instrumentation stops seeing them."""
+    out = subprocess.run(
+        [sys.executable, "-c", _AUDIT, str(tmp_path)],
+        capture_output=True,
+        text=True,
+        timeout=600,
+        check=False,
+    )
+    assert out.returncode == 0, out.stderr[-2000:]
+    counts = json.loads(out.stdout.strip().splitlines()[-1])
+    assert counts["seen"].get("Dispatcher.compile", 0) > 10, counts
+    assert counts["seen"].get("TargetMachine", 0) >= 1, counts
+    assert counts["open"] == {}, counts
