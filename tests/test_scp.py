@@ -1319,6 +1319,52 @@ def test_peak_plan_bounds_its_continuous_time_peak():
     assert cont <= sampled * (1.0 + 1e-3)
 
 
+def test_working_set_holds_the_breakpoints_steps(short_cfg, dyn):
+    """The working set of a peak subproblem holds every torque sampled at the steps of
+    the trajectory's breakpoints and the steps after them, including ones far below
+    the fraction of the peak that selects the others (the test checks that some are)."""
+    motion = platform_motion(short_cfg, "peak")
+    assert motion.extra is not None and motion.extra.step.size
+    settings = _settings(short_cfg, objective="peak")
+    n = motion.pose.shape[0]
+    plan = scp.integrate_plan(np.zeros((n, 3)), SHORT.dt)
+    poly = scp.path_polynomials(dyn, motion.pose, motion.twist, motion.acc, motion.kin)
+    lin = scp.linearise_poly(poly, plan)
+    keep = scp.working_components(settings, motion, plan, lin).reshape(-1, 3)
+    smp = scp._samples(settings, motion, plan, lin)
+    at = np.isin(smp.step, np.r_[motion.extra.step, motion.extra.step + 1])
+    assert keep[at].all()
+    mag = np.abs(smp.tau)
+    low = mag < scp.WORKING_SET_FRACTION * mag.max()
+    assert (at[:, None] & low).any()  # kept by the breakpoint rule alone
+    assert not keep[low & ~at[:, None]].any()  # the rest: the fraction rule
+
+
+@pytest.mark.parametrize("share, restricted", [(0.0, False), (1.0, True)])
+def test_large_working_set_is_solved_whole(short_cfg, dyn, monkeypatch, share, restricted):
+    """Where a peak subproblem's working set would hold more than
+    ``WORKING_SET_MAX_SHARE`` of the components, the subproblem is solved whole; the
+    plan is the same optimum either way (1e-6 relative: the SCP's tolerance 1e-5 on a
+    predicted decrease bounds the distance to the optimum's objective)."""
+    motion = platform_motion(short_cfg, "peak")
+    settings = _settings(short_cfg, objective="peak")
+    calls = []
+    real = scp.solve_working_set
+
+    def spy(*a, **k):
+        calls.append(np.mean(a[1]))
+        return real(*a, **k)
+
+    monkeypatch.setattr(scp, "solve_working_set", spy)
+    monkeypatch.setattr(scp, "WORKING_SET_MAX_SHARE", share)
+    res = scp.optimise(dyn, motion, settings)
+    assert res.converged
+    assert bool(calls) == restricted
+    monkeypatch.setattr(scp, "WORKING_SET_MAX_SHARE", 1.0 - share)
+    other = scp.optimise(dyn, motion, settings)
+    assert other.objective == pytest.approx(res.objective, rel=1e-6)
+
+
 def test_working_set_solves_the_whole_peak_subproblem(short_cfg, short_motion, dyn):
     """A peak subproblem solved on a working set of its epigraph rows (grown by the
     violated ones) has the whole problem's optimum: its solution passes

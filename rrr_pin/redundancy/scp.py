@@ -1719,6 +1719,14 @@ def solve_working_set(
 #: run's last subproblem: 509 of 4,125 components, one round, 42 against 81 ms.
 WORKING_SET_FRACTION = 0.5
 
+#: A ``peak`` subproblem is solved whole where its working set would hold more than this
+#: share of the components: the restriction then saves less per interior-point
+#: iteration than its extra rounds cost (measured: on a CAD drawing, 30-34 % of the
+#: components kept, 103 iterations in 8 solves against 64 in 4 whole, 149 against
+#: 128 ms; the waypoint example, 42-51 %, 443 in 28 against 208 in 13, 550 against
+#: 372 ms; the paper run keeps 11-12 %).
+WORKING_SET_MAX_SHARE = 0.25
+
 
 #: The loop tries the dual bound of a subproblem (:func:`_dual_certificate`) where the
 #: previous step predicted at most this relative decrease: near the solution the SCP
@@ -1776,10 +1784,26 @@ def working_components(
 ) -> np.ndarray:
     """The epigraph components a ``peak`` subproblem around ``plan`` starts from
     (:func:`solve_working_set`): the torques within :data:`WORKING_SET_FRACTION` of the
-    peak, and those whose constraint was active (multiplier above 1e-6 of the largest)
-    in the previous subproblem's solution ``sol``."""
-    mag = np.abs(_samples(settings, motion, plan, lin).tau).ravel()
+    peak, those at the steps of the trajectory's breakpoints and the steps after them
+    (:attr:`PlatformMotion.extra`), and those whose constraint was active (multiplier
+    above 1e-6 of the largest) in the previous subproblem's solution ``sol``.
+
+    At a breakpoint the platform's acceleration jumps, and so do the torques; one
+    slider law per step has to keep both sides under the peak, so those samples can
+    reach it from far below (measured on the paper square at dt 0.0025 s: two
+    components at a breakpoint's step, at 2 % of the peak, went to twice the
+    subproblem's peak in the second subproblem's first round, left out of it: a second
+    round, 58 against 47 interior-point iterations in all)."""
+    smp = _samples(settings, motion, plan, lin)
+    mag = np.abs(smp.tau).ravel()
     keep = mag >= WORKING_SET_FRACTION * float(np.max(mag))
+    ex = motion.extra
+    if ex is not None and ex.step.size:
+        n = plan.s.shape[0]
+        at = np.zeros(n, bool)
+        at[ex.step] = True
+        at[np.minimum(ex.step + 1, n - 1)] = True
+        keep |= np.repeat(at[smp.step], smp.tau.shape[1])
     if sol is not None and sol.z_ineq is not None and sol.z_ineq.shape[0] == 2 * mag.shape[0]:
         zi = np.asarray(sol.z_ineq, float)
         act = zi[0::2] + zi[1::2]
@@ -2202,6 +2226,8 @@ def optimise(
                 if settings.objective == "peak" and it > 0
                 else None
             )
+            if working is not None and np.mean(working) > WORKING_SET_MAX_SHARE:
+                working = None
             # from the second subproblem on, the structured solver starts from the last
             # solution's multipliers (WARM_FLOOR_MIN)
             warm, certify, early = None, False, not history
