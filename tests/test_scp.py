@@ -6,6 +6,7 @@ import dataclasses
 import json
 import subprocess
 import sys
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -15,7 +16,7 @@ from hypothesis import strategies as st
 
 from rrr_pin.dynamics import RRRDynamics
 from rrr_pin.errors import ConfigError, InfeasibleLimitsError, SolverError
-from rrr_pin.params import Config, RedundancyParams, TrajectoryParams
+from rrr_pin.params import Config, RedundancyParams, TrajectoryParams, load_config
 from rrr_pin.redundancy import riccati, scp, scp_model
 from rrr_pin.redundancy.global_planner import platform_motion
 from rrr_pin.redundancy.limits import integrate
@@ -23,6 +24,7 @@ from rrr_pin.run import CSV_COLUMNS, run
 from rrr_pin.trajectory import from_params
 
 #: A short path: a 0.1 m square with 0.02 m corners on a 0.01 s grid (~200 rows).
+EXAMPLES = Path(__file__).resolve().parent.parent / "examples"
 SHORT = TrajectoryParams(side=0.1, corner_radius=0.02, dt=0.01)
 #: Limits are linear constraints of every QP and every iterate is re-integrated exactly
 #: from clipped accelerations: only solver round-off (~1e-12 measured) separates the plan
@@ -485,6 +487,65 @@ def test_second_order_model_error_is_third_order(objective, short_cfg, short_mot
     assert scp.model_value(settings, short_motion, plan, lin, new, curv) >= scp.model_value(
         settings, short_motion, plan, lin, new, curv, exact=True
     )
+
+
+def test_model_error_is_the_exact_quadratic_term(short_cfg, dyn):
+    """:func:`scp.model_error` (the torque samples at a trial minus their linear model,
+    the shift of a second-order correction) is the whole second-order term: the
+    efforts are quadratic in the sliders' state, so along a step eps d it is exactly
+    eps^2 times the error at eps = 1, for the rows, the values before them and the
+    breakpoint samples. The trials' torques are Pinocchio's inverse dynamics
+    (independent of the polynomials the model comes from); 1e-9 N m: their round-off
+    (~1e-13 relative of torques ~10 N m) times the 16 of eps = 1/4, with room."""
+    motion = platform_motion(short_cfg, "peak")
+    settings = _settings(short_cfg, objective="peak")
+    poly = scp.path_polynomials(dyn, motion.pose, motion.twist, motion.acc, motion.kin)
+    n = motion.pose.shape[0]
+    u = 2.0 * np.sin(np.linspace(0, 6, n))[:, None] * np.array([1.0, -0.5, 0.8])
+    plan = scp.integrate_plan(u, SHORT.dt)
+    lin = scp.linearise_poly(poly, plan)
+    d = np.cos(np.linspace(0, 9, n))[:, None] * np.array([3.0, 1.0, -2.0])
+
+    def error(eps):
+        trial = scp.integrate_plan(u + eps * d, SHORT.dt)
+        lin_trial = scp.linearise_path(dyn, motion, trial)
+        return scp.model_error(settings, motion, plan, lin, trial, lin_trial)
+
+    full = error(1.0)
+    assert full.shape == (2 * n - 1 + motion.extra.step.size, 3)
+    assert np.max(np.abs(full)) > 1e-3  # (a real second-order term to compare)
+    for eps in (0.5, 0.25):
+        np.testing.assert_allclose(error(eps) / eps**2, full, rtol=0, atol=1e-9 / eps**2)
+
+
+@pytest.mark.slow
+def test_rejected_peak_steps_are_corrected(dyn, monkeypatch):
+    """On the waypoint example (peak, free end) steps the model over-promised are
+    corrected by :func:`scp.corrected_trial` instead of shrinking the radius: the run
+    reports corrected steps, takes fewer SCP iterations (measured 7 against 23) and ends
+    at the same optimum as without the correction (1e-5 relative: both stop where a
+    verified step predicts at most the tolerance 1e-5), within every limit."""
+    cfg = load_config(EXAMPLES / "waypoints.toml")
+    cfg = dataclasses.replace(
+        cfg,
+        redundancy=dataclasses.replace(
+            cfg.redundancy, method="global", objective="peak", terminal="free"
+        ),
+    )
+    motion = platform_motion(cfg, "peak")
+    settings = _settings(cfg)
+    with_fix = scp.optimise(dyn, motion, settings)
+    monkeypatch.setattr(scp, "SECOND_ORDER_CORRECTION", False)
+    without = scp.optimise(dyn, motion, settings)
+    assert with_fix.converged and without.converged
+    assert any(h.corrected for h in with_fix.iterations)
+    assert not any(h.corrected for h in without.iterations)
+    for h in with_fix.iterations:
+        if h.corrected:
+            assert h.accepted and h.actual >= scp.ACCEPT_RATIO * h.predicted
+    assert len(with_fix.iterations) < len(without.iterations)
+    assert with_fix.objective == pytest.approx(without.objective, rel=1e-5)
+    assert max(with_fix.violations.values()) <= 1e-9
 
 
 # ------------------------------------------------------------------ convergence, limits
