@@ -1642,7 +1642,12 @@ class PiqpSession:
 
 
 #: Working-set rounds of :func:`solve_working_set` before it solves the whole problem.
-WORKING_SET_ROUNDS = 4
+#: One: where a round breaks left-out rows, the next rounds broke others again (measured
+#: on the CAD drawing with a free end: 781 -> 897 -> 989 -> 1,035 components in its
+#: second subproblem, 4 rounds and the whole, 161 interior-point iterations; 66 for one
+#: round and the whole; 222 -> 125 in the run). The paper grids, the long paths and the
+#: examples at rest need no second round.
+WORKING_SET_ROUNDS = 1
 
 
 def solve_working_set(
