@@ -68,7 +68,10 @@ below, the exact limits and a predicted decrease no more negative than
 every attempt fails the loop stops with ``converged = False`` and the reason, keeping
 the last accepted plan. The step is accepted when the true objective drops by at least
 :data:`ACCEPT_RATIO` of the predicted decrease; the radius doubles after a good step
-that reached it and shrinks after a poor one.
+that reached it and shrinks after a poor one. A rejected ``peak`` step first gets one
+second-order correction (:func:`corrected_trial`: the subproblem again with each torque
+sample's linear model shifted by its exact error at the rejected trial), taken on the
+same test against the rejected step's prediction.
 
 Convergence: only when a verified subproblem's step predicts a relative decrease of at
 most ``tolerance`` (default 1e-5; the model has the exact value and gradient at the
