@@ -1295,14 +1295,17 @@ def test_long_paths_tracking_converge_and_solvers_agree(speed, long_motions, dyn
 
 
 @pytest.mark.slow
-def test_long_path_peak_below_the_held_mass_plan(long_motions, dyn):
-    """The peak plan on the 8,696-row path: converged (on a verified step or the dual
-    bound), within the limits, its objective and its largest torque below the held-mass
-    plan's (which is feasible), and the two solvers agree to 1e-4 relative."""
-    motion = long_motions[0.015]
+@pytest.mark.parametrize("speed", [0.015, 0.01])
+def test_long_path_peak_below_the_held_mass_plan(speed, long_motions, dyn):
+    """The peak plan on the 8,696- and 12,943-row paths: converged (on a verified step or
+    the dual bound), within the limits, its objective and its largest torque below the
+    held-mass plan's (which is feasible), and the two solvers agree to 1e-4 relative
+    (measured 2.8e-6 on the longer path; Clarabel takes ~40 s there)."""
+    motion = long_motions[speed]
+    assert motion.pose.shape[0] == LONG_PATHS[speed]
     out = {}
     for solver in ("riccati", "clarabel"):
-        settings, _ = _long_settings(0.015, objective="peak", solver=solver)
+        settings, _ = _long_settings(speed, objective="peak", solver=solver)
         res = scp.optimise(dyn, motion, settings)
         assert res.converged, (solver, res.reason)
         assert res.max_violation <= LIMIT_TOL
