@@ -546,6 +546,13 @@ def test_rejected_peak_steps_are_corrected(dyn, monkeypatch):
     assert len(with_fix.iterations) < len(without.iterations)
     assert with_fix.objective == pytest.approx(without.objective, rel=1e-5)
     assert max(with_fix.violations.values()) <= 1e-9
+    # a correction that fails (its solve, its checks or the limits: None) leaves the
+    # rejection as it was without the correction, iteration for iteration
+    monkeypatch.setattr(scp, "SECOND_ORDER_CORRECTION", True)
+    monkeypatch.setattr(scp, "corrected_trial", lambda *a, **k: None)
+    failed = scp.optimise(dyn, motion, settings)
+    assert [h.objective for h in failed.iterations] == [h.objective for h in without.iterations]
+    assert failed.objective == without.objective
 
 
 # ------------------------------------------------------------------ convergence, limits
