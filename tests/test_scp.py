@@ -521,7 +521,7 @@ def test_model_error_is_the_exact_quadratic_term(short_cfg, dyn):
 @pytest.mark.slow
 def test_rejected_peak_steps_are_corrected(dyn, monkeypatch):
     """On the waypoint example (peak, free end) steps the model over-promised are
-    corrected by :func:`scp.corrected_trial` instead of shrinking the radius: the run
+    corrected by :func:`scp._corrected_trial` instead of shrinking the radius: the run
     reports corrected steps, takes fewer SCP iterations (measured 7 against 23) and ends
     at the same optimum as without the correction (1e-5 relative: both stop where a
     verified step predicts at most the tolerance 1e-5), within every limit."""
@@ -549,7 +549,7 @@ def test_rejected_peak_steps_are_corrected(dyn, monkeypatch):
     # a correction that fails (its solve, its checks or the limits: None) leaves the
     # rejection as it was without the correction, iteration for iteration
     monkeypatch.setattr(scp, "SECOND_ORDER_CORRECTION", True)
-    monkeypatch.setattr(scp, "corrected_trial", lambda *a, **k: None)
+    monkeypatch.setattr(scp, "_corrected_trial", lambda *a, **k: None)
     failed = scp.optimise(dyn, motion, settings)
     assert [h.objective for h in failed.iterations] == [h.objective for h in without.iterations]
     assert failed.objective == without.objective

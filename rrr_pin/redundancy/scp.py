@@ -69,7 +69,7 @@ every attempt fails the loop stops with ``converged = False`` and the reason, ke
 the last accepted plan. The step is accepted when the true objective drops by at least
 :data:`ACCEPT_RATIO` of the predicted decrease; the radius doubles after a good step
 that reached it and shrinks after a poor one. A rejected ``peak`` step first gets one
-second-order correction (:func:`corrected_trial`: the subproblem again with each torque
+second-order correction (:func:`_corrected_trial`: the subproblem again with each torque
 sample's linear model shifted by its exact error at the rejected trial), taken on the
 same test against the rejected step's prediction.
 
@@ -373,7 +373,7 @@ class Iteration(NamedTuple):
             (:func:`rrr_pin.redundancy.riccati.dual_bound`): ``predicted`` is that bound
             of every step's predicted decrease, and no subproblem was solved.
         corrected: The step taken is the second-order correction of a rejected one
-            (:func:`corrected_trial`; ``actual`` is its decrease, ``predicted`` the
+            (:func:`_corrected_trial`; ``actual`` is its decrease, ``predicted`` the
             rejected step's, ``qp_time_s`` counts both solves).
     """
 
@@ -1977,8 +1977,53 @@ def _plan_from_solution(z: np.ndarray, n: int, settings: GlobalSettings) -> Slid
     return SliderPlan(s, sd, u)
 
 
+class _Iterate(NamedTuple):
+    """The plan a subproblem is built around, with what building it takes
+    (:func:`build_problem`): ``J`` is :func:`plan_objective` at ``plan``, ``curv`` the
+    second-order term (None: first-order)."""
+
+    settings: GlobalSettings
+    motion: PlatformMotion
+    plan: SliderPlan
+    lin: PathLinearisation
+    J: float
+    layout: _Layout
+    curv: Optional[Curvature]
+
+    def problem(self, radius: float, tau_shift: Optional[np.ndarray] = None) -> qpsolvers.Problem:
+        """The subproblem on trust radius ``radius`` [m] (:func:`build_problem`)."""
+        return build_problem(
+            self.settings,
+            self.motion,
+            self.plan,
+            self.lin,
+            radius,
+            self.layout,
+            self.curv,
+            self.J,
+            tau_shift,
+        )
+
+
+def _solve(
+    problem: qpsolvers.Problem,
+    working: Optional[np.ndarray],
+    solver: str,
+    iteration: int,
+    options: Dict,
+    session: Optional[PiqpSession],
+    start: np.ndarray,
+    warm: Optional[WarmStart],
+) -> SubproblemSolution:
+    """:func:`solve_working_set` from ``working`` where the problem has epigraph rows and
+    a working set is given, else :func:`solve_problem`."""
+    if problem.h is not None and working is not None:
+        return solve_working_set(problem, working, solver, iteration, options, session, start, warm)
+    return solve_problem(problem, solver, iteration, options, session, start, warm)
+
+
 #: A rejected ``peak`` step gets one second-order correction before the trust radius
-#: shrinks (:func:`corrected_trial`). The efforts are exact quadratics in the sliders'
+#: shrinks (:func:`_corrected_trial`). The efforts are exact quadratics in the sliders'
 #: state, so the linear model's error at the trial is known exactly; the peak's
 #: curvature in the model comes only from the rows active in the previous subproblem,
 #: and a long step can raise another row past the peak (measured on the waypoint
@@ -1988,8 +2033,8 @@ def _plan_from_solution(z: np.ndarray, n: int, settings: GlobalSettings) -> Slid
 SECOND_ORDER_CORRECTION = True
 
 
-class Correction(NamedTuple):
-    """A corrected trial step (:func:`corrected_trial`).
+class _Correction(NamedTuple):
+    """A corrected trial step (:func:`_corrected_trial`).
 
     Attributes:
         trial: The corrected plan.
@@ -2025,16 +2070,10 @@ def model_error(
     )
 
 
-def corrected_trial(
-    settings: GlobalSettings,
-    motion: PlatformMotion,
+def _corrected_trial(
+    at: _Iterate,
     poly: PathPolynomials,
-    plan: SliderPlan,
-    lin: PathLinearisation,
-    J: float,
     radius: float,
-    layout: _Layout,
-    curv: Optional[Curvature],
     trial: SliderPlan,
     lin_trial: PathLinearisation,
     rejected: SubproblemSolution,
@@ -2042,7 +2081,7 @@ def corrected_trial(
     solver: str,
     working: Optional[np.ndarray] = None,
     session: Optional[PiqpSession] = None,
-) -> Optional[Correction]:
+) -> Optional[_Correction]:
     """A second-order correction of a rejected ``peak`` step: the same subproblem with
     each torque sample's linear model shifted by its error at the rejected trial
     (:func:`model_error`), solved from the rejected solution's multipliers. Returns
@@ -2050,24 +2089,21 @@ def corrected_trial(
     clean-up breaks a limit (the caller then shrinks the radius as without it).
 
     Args:
-        settings, motion, plan, lin, J, radius, layout, curv: As the rejected step's
-            subproblem (:func:`build_problem`); ``J`` the objective at ``plan``.
+        at: The iterate of the rejected step's subproblem.
         poly: Effort polynomials of the path (to linearise the corrected plan).
+        radius: The rejected step's trust radius [m].
         trial, lin_trial: The rejected trial and its efforts.
         rejected: The rejected subproblem's solution.
         iteration, solver, working, session: As :func:`solve_working_set`.
     """
-    shift = model_error(settings, motion, plan, lin, trial, lin_trial)
-    problem = build_problem(settings, motion, plan, lin, radius, layout, curv, J, shift)
-    z0 = iterate_variables(settings, plan, lin, motion, J)
+    settings, plan = at.settings, at.plan
+    shift = model_error(settings, at.motion, plan, at.lin, trial, lin_trial)
+    problem = at.problem(radius, shift)
+    z0 = iterate_variables(settings, plan, at.lin, at.motion, at.J)
     warm = warm_start(rejected, WARM_FLOOR_MAX)
-    options = SOLVER_OPTIONS[solver]
     t0 = time.perf_counter()
     try:
-        if problem.h is not None and working is not None:
-            sol = solve_working_set(problem, working, solver, iteration, options, session, z0, warm)
-        else:
-            sol = solve_problem(problem, solver, iteration, options, session, z0, warm)
+        sol = _solve(problem, working, solver, iteration, SOLVER_OPTIONS[solver], session, z0, warm)
     except SolverError:
         return None
     qp_time = time.perf_counter() - t0
@@ -2077,8 +2113,8 @@ def corrected_trial(
     if not _feasible(fixed, settings):
         return None
     lin_fixed = linearise_poly(poly, fixed)
-    return Correction(
-        fixed, lin_fixed, plan_objective(settings, motion, fixed, lin_fixed), sol, qp_time
+    return _Correction(
+        fixed, lin_fixed, plan_objective(settings, at.motion, fixed, lin_fixed), sol, qp_time
     )
 
 
@@ -2132,14 +2168,8 @@ class _Step(NamedTuple):
 
 
 def _verified_step(
-    settings: GlobalSettings,
-    motion: PlatformMotion,
-    plan: SliderPlan,
-    lin: PathLinearisation,
-    J: float,
+    at: _Iterate,
     radius: float,
-    layout: _Layout,
-    curv: Optional[Curvature],
     iteration: int,
     session: Optional[PiqpSession] = None,
     solver: Optional[str] = None,
@@ -2159,12 +2189,13 @@ def _verified_step(
     predicts more than the tolerance's decrease, the step returned has no trial and
     ``bound`` set, its ``predicted`` that bound. ``early``: the first attempt with
     :data:`EARLY_OPTIONS` (the step's ``gap`` is then its gap tolerance)."""
+    settings, motion, plan, lin, J, _, curv = at
     n = plan.s.shape[0]
     z0 = iterate_variables(settings, plan, lin, motion, J)
     qp_time, failures, infeasible = 0.0, [], 0
     for k, att in enumerate(_attempts(solver or settings.solver, early)):
         rad = radius * att.radius_factor
-        problem = build_problem(settings, motion, plan, lin, rad, layout, curv, J)
+        problem = at.problem(rad)
         t0 = time.perf_counter()
         w = warm if k == 0 else None
         if w is not None and certify:
@@ -2175,12 +2206,7 @@ def _verified_step(
                     True, None, bound, rad, None, qp_time, 0, 0, False, "", None, DUAL_BOUND, True
                 )
         try:
-            if problem.h is not None and working is not None:
-                sol = solve_working_set(
-                    problem, working, att.solver, iteration, att.options, session, z0, w
-                )
-            else:
-                sol = solve_problem(problem, att.solver, iteration, att.options, session, z0, w)
+            sol = _solve(problem, working, att.solver, iteration, att.options, session, z0, w)
         except SolverError as e:
             qp_time += time.perf_counter() - t0
             failures.append(f"{att.label}: {e}")
@@ -2360,22 +2386,9 @@ def optimise(
                 warm = warm_start(last_sol, floor, J_sol / J if J > 0 else 1.0)
                 certify = rel <= CERTIFY_BELOW
                 early = rel >= EARLY_ABOVE
+            at = _Iterate(settings, motion, plan, lin, J, layout, curv)
             step = _verified_step(
-                settings,
-                motion,
-                plan,
-                lin,
-                J,
-                radius,
-                layout,
-                curv,
-                it + 1,
-                session,
-                solver,
-                working,
-                warm,
-                certify,
-                early,
+                at, radius, it + 1, session, solver, working, warm, certify, early
             )
             if step.sol is not None:
                 last_sol, J_sol = step.sol, J
@@ -2431,16 +2444,10 @@ def optimise(
             accepted = ratio >= ACCEPT_RATIO
             corrected = False
             if not accepted and SECOND_ORDER_CORRECTION and settings.objective == "peak":
-                fix = corrected_trial(
-                    settings,
-                    motion,
+                fix = _corrected_trial(
+                    at,
                     poly,
-                    plan,
-                    lin,
-                    J,
                     step.radius,
-                    layout,
-                    curv,
                     trial,
                     lin_trial,
                     sol,
@@ -2509,7 +2516,6 @@ def optimise(
 
 
 __all__ = [
-    "Correction",
     "Curvature",
     "GlobalResult",
     "GlobalSettings",
@@ -2528,7 +2534,6 @@ __all__ = [
     "breakpoint_samples",
     "build_problem",
     "check_solver",
-    "corrected_trial",
     "curvature",
     "effort_maps",
     "efforts_before_rows",
