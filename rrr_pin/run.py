@@ -138,6 +138,7 @@ def run(
         if dyn.robot != config.robot:
             raise ValueError("run(): the dynamics given are not of config.robot")
     planner.check(config)
+    planner.prepare()
     n_grid = traj.time_grid().shape[0]
 
     t_start = time.perf_counter()

@@ -86,6 +86,11 @@ class GlobalPlanner(Planner):
     def check(self, config: Config) -> None:
         check_global_solver(config.redundancy.global_solver)
 
+    def prepare(self) -> None:
+        from . import _compiled
+
+        _compiled.load()
+
     def progress_label(self, config: Config) -> Tuple[str, str]:
         return f"global {config.redundancy.objective} (SCP, stops when converged)", "iteration"
 

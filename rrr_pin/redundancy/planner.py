@@ -416,6 +416,11 @@ class Planner(abc.ABC):
         """Raise a :class:`~rrr_pin.errors.ConfigError` for a configuration this planner
         cannot run (e.g. its solver is not installed), before any row is computed."""
 
+    def prepare(self) -> None:  # noqa: B027 (a hook: nothing to prepare by default)
+        """The process's one-time set-up for this planner (e.g. loading compiled code),
+        done before a run's clock starts: ``wall_time_s`` and ``optimise_time_s`` leave
+        it out, as they leave out imports and model loading."""
+
     def progress_label(self, config: Config) -> Tuple[str, str]:
         """(description, unit) of the progress bar over :meth:`plan`'s loop."""
         return "run", "step"

@@ -1,0 +1,79 @@
+"""The global method's compiled kernels (:mod:`rrr_pin.redundancy._compiled`): loaded
+before a run's clock starts, for exactly the argument types the runs call them with."""
+
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+from pathlib import Path
+
+EXAMPLES = Path(__file__).resolve().parents[1] / "examples"
+
+# A fresh process (numba keeps what it compiled for the process's life, and other tests
+# call the kernels with their own types): global runs over the objectives, end conditions,
+# path kinds and solvers, counting every compile a call triggers (numba's lazy path,
+# Dispatcher._compile_for_args: a call whose argument types no loaded version takes).
+_AUDIT = r"""
+import json, sys
+from numba.core import dispatcher
+from rrr_pin.params import load_config
+from rrr_pin.redundancy import _compiled
+from rrr_pin.run import run
+
+lazy = []
+original = dispatcher.Dispatcher._compile_for_args
+
+
+def counted(self, *args, **kws):
+    lazy.append(self.py_func.__name__)
+    return original(self, *args, **kws)
+
+
+dispatcher.Dispatcher._compile_for_args = counted
+cases = [
+    (None, {"objective": "tracking"}),
+    (None, {"objective": "peak"}),
+    (None, {"objective": "effort", "terminal": "free"}),
+    (None, {"objective": "tracking", "global_solver": "piqp"}),
+    (sys.argv[1] + "/waypoints.toml", {"objective": "peak", "terminal": "free"}),
+    (sys.argv[1] + "/dxf_part.toml", {"objective": "peak", "terminal": "free"}),
+]
+history = []
+for path, red in cases:
+    cfg = load_config(path, {"redundancy": {"method": "global", **red}})
+    summary = run(cfg).summary
+    history.append([h["corrected"] for h in summary["global"]["history"]])
+    assert summary["converged"], (path, red)
+kernels = {k.py_func.__name__: [list(map(str, s)) for s in k.signatures] for k, _ in
+           _compiled._KERNELS}
+declared = {k.py_func.__name__: list(map(str, s)) for k, s in _compiled._KERNELS}
+print(json.dumps({"lazy": lazy, "kernels": kernels, "declared": declared,
+                  "corrected": history}))
+"""
+
+
+def test_runs_call_only_the_loaded_kernels(tmp_path):
+    """Every global run calls each cached kernel only with the argument types
+    :func:`~rrr_pin.redundancy._compiled.load` loaded it for before the run's clock
+    started (planner ``prepare``): no call compiles or loads code inside the timed run
+    (numba's first load in a process costs ~0.5 s, which ``optimise_time_s`` showed as
+    0.6 s for a 0.02 s plan), and no kernel holds a second version. The cases cover the
+    three objectives, both end conditions, a qpsolvers solver, a drawing and waypoints
+    with corrected steps (checked: the audit fails if those stop being exercised)."""
+    out = subprocess.run(
+        [sys.executable, "-c", _AUDIT, str(EXAMPLES)],
+        capture_output=True,
+        text=True,
+        timeout=900,
+        check=False,
+        cwd=tmp_path,  # (the installed package, not the source tree)
+    )
+    assert out.returncode == 0, out.stderr[-3000:]
+    report = json.loads(out.stdout.strip().splitlines()[-1])
+    assert report["lazy"] == [], report["lazy"]
+    assert len(report["declared"]) >= 20
+    for name, signature in report["declared"].items():
+        assert report["kernels"][name] == [signature], name
+    # the second-order correction's path ran (its solves call the same kernels)
+    assert any(any(h) for h in report["corrected"]), report["corrected"]
