@@ -15,8 +15,9 @@ EXAMPLES = Path(__file__).resolve().parents[1] / "examples"
 # path kinds and solvers, counting every compile a call triggers (numba's lazy path,
 # Dispatcher._compile_for_args: a call whose argument types no loaded version takes).
 _AUDIT = r"""
-import json, sys
+import json, sys, time
 from numba.core import dispatcher
+import rrr_pin.run as rrr_run
 from rrr_pin.params import load_config
 from rrr_pin.redundancy import _compiled
 from rrr_pin.run import run
@@ -31,6 +32,25 @@ def counted(self, *args, **kws):
 
 
 dispatcher.Dispatcher._compile_for_args = counted
+
+# the order of the kernels' load and the run's clock (run.py's time.perf_counter)
+events = []
+load = _compiled.load
+
+
+def logged_load():
+    events.append("load")
+    load()
+
+
+class Clock:
+    def perf_counter(self):
+        events.append("clock")
+        return time.perf_counter()
+
+
+_compiled.load = logged_load
+rrr_run.time = Clock()
 cases = [
     (None, {"objective": "tracking"}),
     (None, {"objective": "peak"}),
@@ -49,7 +69,7 @@ kernels = {k.py_func.__name__: [list(map(str, s)) for s in k.signatures] for k, 
            _compiled._KERNELS}
 declared = {k.py_func.__name__: list(map(str, s)) for k, s in _compiled._KERNELS}
 print(json.dumps({"lazy": lazy, "kernels": kernels, "declared": declared,
-                  "corrected": history}))
+                  "corrected": history, "events": events}))
 """
 
 
@@ -72,6 +92,7 @@ def test_runs_call_only_the_loaded_kernels(tmp_path):
     assert out.returncode == 0, out.stderr[-3000:]
     report = json.loads(out.stdout.strip().splitlines()[-1])
     assert report["lazy"] == [], report["lazy"]
+    assert report["events"][:2] == ["load", "clock"], report["events"]
     assert len(report["declared"]) >= 20
     for name, signature in report["declared"].items():
         assert report["kernels"][name] == [signature], name
