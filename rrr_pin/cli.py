@@ -43,13 +43,14 @@ def _path(text: str) -> Path:
     return Path(text)
 
 
-def _progress(iterable, total: int, desc: str, unit: str = "step"):
-    """A tqdm progress bar on a terminal, the bare iterable otherwise."""
+def _progress(iterable, total: int, desc: str, unit: str = "step", delay: float = 0.0):
+    """A tqdm progress bar on a terminal (shown once ``delay`` seconds have passed), the
+    bare iterable otherwise."""
     if not sys.stderr.isatty():
         return iterable
     from tqdm import tqdm
 
-    return tqdm(iterable, total=total, desc=desc, unit=unit, leave=False)
+    return tqdm(iterable, total=total, desc=desc, unit=unit, leave=False, delay=delay)
 
 
 def _first_bad_row(robot, motion, path) -> InputFileError:
@@ -139,7 +140,14 @@ def cmd_run(args: argparse.Namespace) -> int:
                 key=f"redundancy.{name} ({flag})",
             )
     desc, unit = planner.progress_label(cfg)
-    result = run(cfg, progress=lambda it, n: _progress(it, n, desc, unit))
+    # the planner's set-up has its own bar: on the first run after an install the global
+    # method compiles its kernels (~40 s); a load from the cache (~0.5 s) shows none
+    setup = "compiling the global method's kernels (once after an install)"
+    result = run(
+        cfg,
+        progress=lambda it, n: _progress(it, n, desc, unit),
+        setup_progress=lambda it, n: _progress(it, n, setup, "kernel", delay=1.0),
+    )
 
     figures = None
     if not args.no_figures:

@@ -106,6 +106,7 @@ def run(
     progress: Optional[Callable[[Iterable, int], Iterable]] = None,
     *,
     dynamics: Optional[RRRDynamics] = None,
+    setup_progress: Optional[Callable[[Iterable, int], Iterable]] = None,
 ) -> RunResult:
     """Run the configured trajectory with the configured redundancy resolution.
 
@@ -116,6 +117,10 @@ def run(
         dynamics: A model of ``config.robot`` already built, for the methods that use
             one (``slsqp``, ``global``; sweeps build one per worker); built here if
             omitted.
+        setup_progress: Optional wrapper ``progress(iterable, total)`` over the planner's
+            one-time set-up (:meth:`~rrr_pin.redundancy.planner.Planner.prepare`: the
+            global method loads its compiled kernels, compiling them on the first run
+            after an install), done after the checks and before the clock starts.
 
     Returns:
         The columns and the summary (``wall_time_s`` covers the trajectory computation
@@ -138,7 +143,7 @@ def run(
         if dyn.robot != config.robot:
             raise ValueError("run(): the dynamics given are not of config.robot")
     planner.check(config)
-    planner.prepare()
+    planner.prepare(setup_progress)
     n_grid = traj.time_grid().shape[0]
 
     t_start = time.perf_counter()

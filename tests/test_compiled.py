@@ -38,9 +38,9 @@ events = []
 load = _compiled.load
 
 
-def logged_load():
+def logged_load(*args):
     events.append("load")
-    load()
+    load(*args)
 
 
 class Clock:
@@ -98,3 +98,34 @@ def test_runs_call_only_the_loaded_kernels(tmp_path):
         assert report["kernels"][name] == [signature], name
     # the second-order correction's path ran (its solves call the same kernels)
     assert any(any(h) for h in report["corrected"]), report["corrected"]
+
+
+def _recorder(calls):
+    def progress(iterable, total):
+        calls.append(total)
+        for item in iterable:
+            calls.append(item)
+            yield item
+
+    return progress
+
+
+def test_run_hands_its_setup_progress_to_the_kernels_load():
+    """``run(..., setup_progress=)`` reaches the planner's set-up: the global method
+    loads every kernel through it (the CLI's bar on a first run after an install, when
+    they compile); the per-step method has no set-up and never calls it."""
+    from rrr_pin.params import Config, RedundancyParams, TrajectoryParams
+    from rrr_pin.redundancy import _compiled
+    from rrr_pin.run import run
+
+    short = TrajectoryParams(side=0.1, corner_radius=0.02, dt=0.01)
+    calls: list = []
+    run(
+        Config(trajectory=short, redundancy=RedundancyParams(method="global")),
+        setup_progress=_recorder(calls),
+    )
+    assert calls[0] == len(_compiled._KERNELS) >= 20
+    assert calls[1:] == _compiled._KERNELS
+    none: list = []
+    run(Config(trajectory=short), setup_progress=_recorder(none))
+    assert none == []

@@ -10,7 +10,7 @@ NumPy took tens of temporaries."""
 
 from __future__ import annotations
 
-from typing import Any, Callable, List, Tuple
+from typing import Any, Callable, Iterable, List, Optional, Tuple
 
 import numpy as np
 
@@ -104,15 +104,24 @@ def _jit(*signature: Any) -> Callable[[Callable[..., Any]], Any]:
     return decorate
 
 
-def load() -> None:
+def load(progress: Optional[Callable[[Iterable[Any], int], Iterable[Any]]] = None) -> None:
     """Load every cached kernel for the argument types of the global method's calls, from
-    numba's cache (compiled on the first run after an install, ~20 s). A run calls it
-    before its clock starts: the first load in a process costs ~0.5 s (numba's typing
-    registries, then each kernel's object code), which is start-up, not the plan's time,
-    and would otherwise fall on whichever kernel a run calls first. Each kernel loads
-    with the interrupts deferred (a half-built LLVM object fails at exit), so a signal
-    waits for one kernel, not for all. A kernel already loaded returns at once."""
-    for kernel, signature in _KERNELS:
+    numba's cache (compiled on the first run after an install: ~40 s for all of them on
+    the 2-core test machine). A run calls it before its clock starts: the first load in a
+    process costs ~0.5 s (numba's typing registries, then each kernel's object code),
+    which is start-up, not the plan's time, and would otherwise fall on whichever kernel
+    a run calls first. Each kernel loads with the interrupts deferred (a half-built LLVM
+    object fails at exit), so a signal waits for one kernel, not for all. A kernel
+    already loaded returns at once.
+
+    Args:
+        progress: Optional wrapper ``progress(iterable, total)`` over the kernels (the
+            CLI's bar, shown only when loading is slow: a compile).
+    """
+    kernels: Iterable[Tuple[Any, Tuple[Any, ...]]] = _KERNELS
+    if progress is not None:
+        kernels = progress(_KERNELS, len(_KERNELS))
+    for kernel, signature in kernels:
         with interrupts_deferred():
             kernel.compile(signature)
 

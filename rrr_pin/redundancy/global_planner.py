@@ -86,10 +86,10 @@ class GlobalPlanner(Planner):
     def check(self, config: Config) -> None:
         check_global_solver(config.redundancy.global_solver)
 
-    def prepare(self) -> None:
+    def prepare(self, progress: Optional[Progress] = None) -> None:
         from . import _compiled
 
-        _compiled.load()
+        _compiled.load(progress)
 
     def progress_label(self, config: Config) -> Tuple[str, str]:
         return f"global {config.redundancy.objective} (SCP, stops when converged)", "iteration"

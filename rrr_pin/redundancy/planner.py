@@ -416,10 +416,14 @@ class Planner(abc.ABC):
         """Raise a :class:`~rrr_pin.errors.ConfigError` for a configuration this planner
         cannot run (e.g. its solver is not installed), before any row is computed."""
 
-    def prepare(self) -> None:  # noqa: B027 (a hook: nothing to prepare by default)
+    def prepare(self, progress: Optional[Progress] = None) -> None:  # noqa: B027 (a hook)
         """The process's one-time set-up for this planner (e.g. loading compiled code),
         done before a run's clock starts: ``wall_time_s`` and ``optimise_time_s`` leave
-        it out, as they leave out imports and model loading."""
+        it out, as they leave out imports and model loading. A second call costs nothing.
+
+        Args:
+            progress: Optional wrapper ``progress(iterable, total)`` over its steps.
+        """
 
     def progress_label(self, config: Config) -> Tuple[str, str]:
         """(description, unit) of the progress bar over :meth:`plan`'s loop."""
