@@ -2438,10 +2438,7 @@ def optimise(
                 raise SolverError(f"global SCP iteration {it + 1}: a verified step without a plan")
             lin_trial = linearise_poly(poly, trial)
             J_trial = plan_objective(settings, motion, trial, lin_trial)
-            actual = J - J_trial
-            ratio = actual / predicted
-            dist = float(np.max(np.abs(trial.s - plan.s)))
-            accepted = ratio >= ACCEPT_RATIO
+            accepted = (J - J_trial) / predicted >= ACCEPT_RATIO
             corrected = False
             if not accepted and SECOND_ORDER_CORRECTION and settings.objective == "peak":
                 fix = _corrected_trial(
@@ -2461,11 +2458,12 @@ def optimise(
                     # judged against the rejected step's prediction (the model at plan)
                     if (J - fix.objective) / predicted >= ACCEPT_RATIO:
                         trial, lin_trial, J_trial, sol = fix.trial, fix.lin, fix.objective, fix.sol
-                        actual = J - J_trial
-                        ratio = actual / predicted
-                        dist = float(np.max(np.abs(trial.s - plan.s)))
                         accepted = corrected = True
                         last_sol = sol
+            # (of the step taken: the corrected trial where it was)
+            actual = J - J_trial
+            ratio = actual / predicted
+            dist = float(np.max(np.abs(trial.s - plan.s)))
             if accepted:
                 plan, lin, J = trial, lin_trial, J_trial
                 if settings.objective == "peak" and sol.z_ineq is not None:
