@@ -1,4 +1,4 @@
-"""The typed summary: the same summary.json bytes as the dict it replaced, round trips."""
+"""The typed summary: the same summary.json as the dict it replaced (as numbers), round trips."""
 
 from __future__ import annotations
 
@@ -8,6 +8,7 @@ import re
 from pathlib import Path
 
 import pytest
+from reference import RTOL, assert_json_matches
 from summary_cases import CASES
 
 from rrr_pin.results import write_run
@@ -23,6 +24,25 @@ def _untimed(text: str) -> str:
     return _TIMING.sub(r"\g<1>0", text)
 
 
+def is_timing(key: str) -> bool:
+    """The keys whose values are wall-clock times (different in any two runs)."""
+    return key.endswith("time_s") or key == "planning_max_s"
+
+
+#: Relative tolerance of each reference's floats on a machine other than the one that
+#: wrote it (tests/reference.py explains the default, RTOL = 1e-11: the closed form, the
+#: active-set and interior-point solves carry a few ulps of another CPU's SIMD rounding,
+#: measured below 1e-13). SLSQP is the exception: it stops when a step's objective
+#: changes by less than its ftol, 1e-12 (N m)^2, which fixes each step's torques only to
+#: ~sqrt(1e-12) = 1e-6 N m of torques of 1-20 N m; another BLAS kernel (or OpenBLAS
+#: thread count) changes its finite-difference gradients in the last bits and so where it
+#: stops (measured up to 2.0e-8 relative): 1e-6 relative.
+CASE_RTOL = {name: 1e-6 if name.startswith("slsqp") else RTOL for name in CASES}
+#: A global run's per-iteration predicted and actual decreases are differences of two
+#: objective values: their round-off scales with the iteration's objective.
+DECREASES = {"predicted": "objective", "actual": "objective"}
+
+
 @pytest.fixture(scope="module")
 def runs():
     return {name: run(cfg) for name, cfg in CASES.items()}
@@ -31,13 +51,26 @@ def runs():
 @pytest.mark.parametrize("name", sorted(CASES))
 def test_summary_json_bytes_unchanged(runs, name, tmp_path):
     """summary.json as written by write_run, against the file the dict-built summary
-    wrote for the same run (tests/data/summary/generate.py): same keys, same order, same
-    numbers (json writes floats by repr, so any change of a value shows)."""
+    wrote for the same run (tests/data/summary/generate.py): the same keys in the same
+    order, the same strings and integers, the same floats to the case's tolerance
+    (:data:`CASE_RTOL`), every timing present."""
     write_run(tmp_path / "r", runs[name].columns, runs[name].summary, CSV_COLUMNS)
     new = (tmp_path / "r" / "summary.json").read_text(encoding="utf-8")
-    old = (REF / f"{name}.json").read_text(encoding="utf-8")
-    assert _TIMING.search(old)  # the normalisation finds the timings it blanks
-    assert _untimed(new) == _untimed(old)
+    assert _TIMING.search(new)  # the timings the comparison leaves out are there
+    assert_json_matches(
+        new, REF / f"{name}.json", rtol=CASE_RTOL[name], relative_to=DECREASES, ignore=is_timing
+    )
+
+
+def test_summary_json_same_bytes_in_one_process(runs, tmp_path):
+    """Bit for bit where it holds: the same run twice in one process writes the same
+    summary.json, timings aside (the global method's, with every part of the record)."""
+    again = run(CASES["global_peak_free"])
+    texts = []
+    for k, result in enumerate((runs["global_peak_free"], again)):
+        write_run(tmp_path / str(k), result.columns, result.summary, CSV_COLUMNS)
+        texts.append(_untimed((tmp_path / str(k) / "summary.json").read_text(encoding="utf-8")))
+    assert texts[0] == texts[1]
 
 
 @pytest.mark.parametrize("name", sorted(CASES))
