@@ -5,7 +5,7 @@ VENV ?= .venv
 BIN := $(VENV)/bin
 OUT ?= results
 
-.PHONY: demo test test-fast lint bench clean
+.PHONY: demo test test-fast lint lint-newest bench clean
 
 # `make` alone runs the fast tests.
 .DEFAULT_GOAL := test-fast
@@ -27,6 +27,10 @@ demo: $(BIN)/python
 INSTALLED := $(VENV)/.installed
 PACKAGED := pyproject.toml $(shell find rrr_pin models -name '*.py' -o -name '*.urdf' -o -name py.typed)
 PYTEST := cd tests && ../$(BIN)/python -m pytest -c ../pyproject.toml --rootdir=..
+# Parallel workers (pytest-xdist): one per core; each test module runs on one worker, so
+# its module fixtures (a run, a browser page) are built once. JOBS=0 runs in-process.
+JOBS ?= auto
+XDIST := -n $(JOBS) --dist loadscope
 
 # (the stamp takes the time the install started, so an edit made meanwhile reinstalls)
 $(INSTALLED): $(BIN)/python $(PACKAGED)
@@ -36,12 +40,12 @@ $(INSTALLED): $(BIN)/python $(PACKAGED)
 
 # Every test (what .ci/run runs).
 test: $(INSTALLED)
-	$(PYTEST) $(PYTEST_ARGS) .
+	$(PYTEST) $(XDIST) $(PYTEST_ARGS) .
 
 # The developer's default: every test not marked `slow` (about a minute at most on a
 # 2-core machine).
 test-fast: $(INSTALLED)
-	$(PYTEST) -m "not slow" $(PYTEST_ARGS) .
+	$(PYTEST) $(XDIST) -m "not slow" $(PYTEST_ARGS) .
 
 # The pinned ruff and mypy (the `lint` extra) with the package's dependencies, whose
 # types mypy reads; again only when pyproject.toml changed since.
@@ -60,6 +64,19 @@ lint: $(LINT_INSTALLED)
 	$(BIN)/mypy || status=1; \
 	exit $$status
 
+# The newest ruff and mypy from the registry, in a venv of their own (.venv-lint-newest),
+# on the same configuration: what moving the `lint` pins would take.
+LINT_NEWEST := .venv-lint-newest
+lint-newest:
+	$(PYTHON) -m venv $(LINT_NEWEST)
+	$(LINT_NEWEST)/bin/python -m pip install --quiet --upgrade pip ruff mypy .
+	$(LINT_NEWEST)/bin/ruff --version; $(LINT_NEWEST)/bin/mypy --version
+	status=0; \
+	$(LINT_NEWEST)/bin/ruff check . || status=1; \
+	$(LINT_NEWEST)/bin/ruff format --check . || status=1; \
+	$(LINT_NEWEST)/bin/mypy || status=1; \
+	exit $$status
+
 bench: $(BIN)/python
 	$(BIN)/python -m pip install --quiet .
 	$(BIN)/python scripts/bench_dynamics.py
@@ -67,4 +84,4 @@ bench: $(BIN)/python
 	$(BIN)/python scripts/bench_global.py
 
 clean:
-	rm -rf $(VENV) build *.egg-info
+	rm -rf $(VENV) $(LINT_NEWEST) build *.egg-info

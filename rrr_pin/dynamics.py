@@ -309,9 +309,9 @@ class RRRDynamics:
         self._idx_MT = []
         for rows in (cid.passive, cid.actuated):
             idx = np.empty((3, rows.size), dtype=np.intp)
-            for r, i in enumerate(rows):
+            for r, row in enumerate(rows.tolist()):
                 for k, j in enumerate(self.v_slider):
-                    lo, hi = min(int(i), int(j)), max(int(i), int(j))
+                    lo, hi = min(row, int(j)), max(row, int(j))
                     idx[k, r] = lo * nv + hi
             self._idx_MT.append(idx)
         self._rhsT_p = np.zeros((4, cid.passive.size))

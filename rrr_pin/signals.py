@@ -11,6 +11,10 @@ signal 0.9-1.4 s into the run) where it must exit with status 143. So does numba
 import and the building of each kernel: a handler raising inside one of llvmlite's
 constructors left a half-built object that failed again at exit.
 
+A signal that is ignored (SIG_IGN) when a block starts stays ignored inside it: POSIX
+manners, so ``nohup rrr-pin run`` (SIGHUP ignored) or a job that a shell started in the
+background (SIGINT ignored) is not ended by the signal its starter chose to ignore.
+
 Python delivers signals only to the main thread, and :func:`signal.signal` may only be
 called there, so outside it :func:`signal_handlers` installs nothing (the block runs with
 whatever the process has). Signals the platform lacks (SIGHUP on Windows) are skipped.
@@ -70,7 +74,8 @@ def signal_handlers(
         only_over_default: Names whose handler is installed only if the signal still has
             Python's default one (``signal.default_int_handler`` for SIGINT, SIG_DFL for
             the others): a handler set by whoever called us (an embedding program, a test
-            runner) is left in place.
+            runner) is left in place. A signal set to be ignored is never replaced,
+            whether named here or not.
 
     Yields:
         Signal number -> the handler it had before, for each signal whose handler was
@@ -85,6 +90,8 @@ def signal_handlers(
                     continue
                 previous = _getsignal(sig)
                 # (==: the raw functions give SIG_DFL / SIG_IGN as plain ints)
+                if previous == signal.SIG_IGN:
+                    continue
                 if name in only_over_default and previous != _python_default(sig):
                     continue
                 # recorded before the swap, so a signal arriving between these two lines

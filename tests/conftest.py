@@ -7,6 +7,8 @@ change what another test sees.
 
 from __future__ import annotations
 
+import sys
+
 import numpy as np
 import pytest
 from hypothesis import strategies as st
@@ -15,6 +17,22 @@ from rrr_pin.dynamics import RRRDynamics
 from rrr_pin.errors import KinematicsError
 from rrr_pin.kinematics import inverse_kinematics
 from rrr_pin.params import Config, RobotParams
+
+
+def _become_subreaper() -> None:
+    """Make this test process the reaper of its orphans (Linux PR_SET_CHILD_SUBREAPER):
+    a process a test's child left behind is reparented here instead of to init, so
+    ``children.descendants(os.getpid())`` sees everything this run started, and nothing
+    that another run or user has running on the machine."""
+    if not sys.platform.startswith("linux"):
+        return
+    import ctypes
+
+    pr_set_child_subreaper = 36
+    ctypes.CDLL(None, use_errno=True).prctl(pr_set_child_subreaper, 1, 0, 0, 0)
+
+
+_become_subreaper()
 
 #: A robot unlike the paper's: other lengths, masses, explicit inertias, mixed modes.
 OTHER_ROBOT = RobotParams(

@@ -375,31 +375,28 @@ def test_sigkilled_viz_leaves_no_meshcat_server(tmp_path, paper_run):
     import signal
     import time
 
+    from children import LineReader, descendants, kill_group, live, spawn
+
     from rrr_pin.visualization import server_processes
 
-    before = set(server_processes())
     exe = Path(sys.executable).with_name("rrr-pin")
-    p = subprocess.Popen(
+    p = spawn(
         [str(exe), "viz", str(paper_run)], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True
     )
     try:
-        deadline = time.monotonic() + 120
-        mine = set()
-        while time.monotonic() < deadline and not mine:
-            line = p.stdout.readline()
-            if line.startswith("open "):
-                mine = set(server_processes()) - before
-            assert line or p.poll() is None, p.stderr.read()
+        LineReader(p.stdout).until("open ", 120)
+        # its own server (a descendant of the child), never another viewer on the machine
+        servers = set(server_processes())
+        mine = {q for q in descendants(p.pid) if q[0] in servers}
         assert mine, "no meshcat server seen"
         p.send_signal(signal.SIGKILL)
         p.wait(timeout=60)
         deadline = time.monotonic() + 30
-        while time.monotonic() < deadline and mine & set(server_processes()):
+        while time.monotonic() < deadline and live(mine):
             time.sleep(0.05)
-        assert not mine & set(server_processes()), "the meshcat server outlived viz"
+        assert not live(mine), "the meshcat server outlived viz"
     finally:
-        if p.poll() is None:
-            p.kill()
+        kill_group(p)
 
 
 @pytest.mark.parametrize(

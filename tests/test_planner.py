@@ -38,7 +38,9 @@ def test_params_does_not_import_the_planners():
         "import sys, rrr_pin.params; "
         "print(any(m.startswith('rrr_pin.redundancy') for m in sys.modules))"
     )
-    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
+    out = subprocess.run(
+        [sys.executable, "-c", code], capture_output=True, text=True, check=True, timeout=120
+    )
     assert out.stdout.strip() == "False"
 
 

@@ -20,6 +20,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from children import default_signals, handles, read_all
 
 from rrr_pin import results
 from rrr_pin.errors import OutputError
@@ -83,15 +84,11 @@ def popen(
         stdout=subprocess.PIPE,
         stderr=subprocess.PIPE,
         text=True,
-        preexec_fn=_default_sigint,
+        # a job started in the background by a non-interactive shell inherits SIGINT
+        # ignored (and Python keeps it so); a user's terminal delivers it
+        preexec_fn=default_signals,
         **kw,
     )
-
-
-def _default_sigint() -> None:
-    # a job started in the background by a non-interactive shell inherits SIGINT ignored
-    # (and Python keeps it so); a user's terminal delivers it
-    signal.signal(signal.SIGINT, signal.SIG_DFL)
 
 
 def rrr_pin_pid(proc: subprocess.Popen) -> int:
@@ -114,14 +111,6 @@ def rrr_pin_pid(proc: subprocess.Popen) -> int:
                     return int(kid)
         time.sleep(0.01)
     raise AssertionError("strace started no rrr-pin child")
-
-
-def handles(pid: int, sig: int) -> bool:
-    """Whether process ``pid`` has installed a handler for ``sig`` (/proc SigCgt)."""
-    for line in Path(f"/proc/{pid}/status").read_text().splitlines():
-        if line.startswith("SigCgt:"):
-            return bool(int(line.split()[1], 16) >> (sig - 1) & 1)
-    return False
 
 
 def wait_for(cond, timeout=TIMEOUT, what="condition"):
@@ -607,7 +596,7 @@ def test_closed_output_pipe_ends_quietly(tmp_path):
     d = tmp_path / "D"
     p = popen("run", "--no-figures", "--out", str(d))
     p.stdout.close()  # the reader leaves at once
-    err = p.stderr.read()
+    err = read_all(p.stderr, TIMEOUT)
     p.wait(timeout=TIMEOUT)
     assert p.returncode == 141, err
     assert err == ""
@@ -617,8 +606,8 @@ def test_closed_output_pipe_ends_quietly(tmp_path):
 def test_temp_file_of_a_killed_writer_is_removed(tmp_path):
     """A single-file writer killed by SIGKILL leaves ``.<name>.<pid>.<hex>.tmp``; the
     next write of that file removes it (only if that process is gone)."""
-    dead = subprocess.Popen([sys.executable, "-c", "pass"])
-    dead.wait()
+    dead = subprocess.Popen([sys.executable, "-c", "pass"], preexec_fn=default_signals)
+    dead.wait(timeout=TIMEOUT)
     stale = tmp_path / f".out.csv.{dead.pid}.0123456789ab.tmp"
     live = tmp_path / f".out.csv.{os.getpid()}.0123456789ab.tmp"
     other = tmp_path / f".other.csv.{dead.pid}.0123456789ab.tmp"

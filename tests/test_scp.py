@@ -1154,6 +1154,7 @@ def test_cli_global_peak_writes_the_contract(tmp_path):
         ],
         capture_output=True,
         text=True,
+        timeout=600,
     )
     assert p.returncode == 0, p.stderr
     assert "global peak: objective" in p.stdout and "converged" in p.stdout
@@ -1167,6 +1168,7 @@ def test_cli_global_peak_writes_the_contract(tmp_path):
         [sys.executable, "-m", "rrr_pin", "validate", str(out), "--engine", "pinocchio"],
         capture_output=True,
         text=True,
+        timeout=600,
     )
     assert p.returncode == 0, p.stdout + p.stderr
     report = json.loads((out / "validation.json").read_text())
@@ -1189,6 +1191,7 @@ def test_cli_global_peak_writes_the_contract(tmp_path):
         ],
         capture_output=True,
         text=True,
+        timeout=600,
     )
     assert p.returncode == 2
     assert "redundancy.max_iterations" in p.stderr and len(p.stderr.strip().splitlines()) == 1
@@ -1243,6 +1246,7 @@ def test_cli_global_flags_need_the_global_method(tmp_path):
         ],
         capture_output=True,
         text=True,
+        timeout=600,
     )
     assert p.returncode == 2
     assert "--objective applies to --method global only (method is 'qp')" in p.stderr

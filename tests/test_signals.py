@@ -239,3 +239,75 @@ def test_numba_builds_nothing_with_interrupts_open(tmp_path):
     assert counts["seen"].get("Dispatcher.compile", 0) > 10, counts
     assert counts["seen"].get("TargetMachine", 0) >= 1, counts
     assert counts["open"] == {}, counts
+
+
+def test_an_ignored_signal_stays_ignored(usr_handlers):
+    """POSIX manners: what the process's starter set to be ignored (nohup's SIGHUP, a
+    background job's SIGINT) is not replaced, named or not in ``only_over_default``."""
+    ours = _record([])
+    signal.signal(signal.SIGUSR1, signal.SIG_IGN)
+    with signal_handlers({"SIGUSR1": ours, "SIGUSR2": ours}) as replaced:
+        assert signal.getsignal(signal.SIGUSR1) == signal.SIG_IGN
+        assert signal.getsignal(signal.SIGUSR2) is ours
+        assert signal.SIGUSR1 not in replaced
+        signal.raise_signal(signal.SIGUSR1)  # ignored: nothing happens
+    assert signal.getsignal(signal.SIGUSR1) == signal.SIG_IGN
+    with interrupts_deferred():  # the deferral does not take over an ignored signal
+        assert signal.getsignal(signal.SIGUSR1) == signal.SIG_IGN
+
+
+def _ignoring(*sigs):
+    def preexec():
+        for s in (signal.SIGINT, signal.SIGTERM, signal.SIGHUP):
+            signal.signal(s, signal.SIG_IGN if s in sigs else signal.SIG_DFL)
+
+    return preexec
+
+
+@pytest.mark.slow
+def test_cli_under_nohup_keeps_the_ignored_signals_ignored(tmp_path):
+    """``nohup rrr-pin run &`` (SIGHUP and SIGINT ignored by its starter) runs to the end
+    through both signals; SIGTERM, which nobody ignored, still ends it with 143 and one
+    line."""
+    import os
+    import time
+    from pathlib import Path
+
+    from children import handles, kill_group, read_all, spawn
+
+    exe = str(Path(sys.executable).with_name("rrr-pin"))
+    cfg = tmp_path / "c.toml"
+    # a run of ~1 s here: long enough for the signals to arrive during it
+    cfg.write_text("[trajectory]\nside = 0.3\ndt = 0.001\n")
+    out = tmp_path / "out"
+    for sigs, last, status in (
+        ((signal.SIGHUP, signal.SIGINT), None, 0),
+        ((signal.SIGHUP, signal.SIGINT), signal.SIGTERM, 143),
+    ):
+        p = spawn(
+            [exe, "run", "--config", str(cfg), "--no-figures", "--out", str(out)],
+            stdout=subprocess.PIPE,
+            stderr=subprocess.PIPE,
+            text=True,
+            preexec_fn=_ignoring(*sigs),
+        )
+        try:
+            # into the run: once the command line has set up its handlers (before that a
+            # SIGTERM ends the process as the system's default, with nothing written)
+            deadline = time.monotonic() + 120
+            while not handles(p.pid, signal.SIGTERM) and time.monotonic() < deadline:
+                time.sleep(0.01)
+            assert handles(p.pid, signal.SIGTERM)
+            for s in sigs:
+                os.kill(p.pid, s)
+            if last is not None:
+                os.kill(p.pid, last)
+            assert p.wait(timeout=300) == status, read_all(p.stderr, 10)
+            err = read_all(p.stderr, 10)
+        finally:
+            kill_group(p)
+        assert "Traceback" not in err
+        if status:
+            assert err.strip() == "rrr-pin run: terminated (SIGTERM)"
+        else:
+            assert (out / "summary.json").is_file()

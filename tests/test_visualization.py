@@ -26,9 +26,8 @@ import signal
 import subprocess
 import sys
 import tempfile
-import time
 from pathlib import Path
-from typing import List, Optional, Sequence, Tuple
+from typing import Sequence, Tuple
 
 import numpy as np
 import pytest
@@ -39,6 +38,7 @@ from rrr_pin.kinematics import inverse_kinematics
 pytestmark = pytest.mark.slow
 
 pytest.importorskip("meshcat", reason="meshcat is not installed (pip install 'rrr-pin[viz]')")
+from children import LineReader, descendants, kill_group, live, read_all, spawn  # noqa: E402
 from PIL import Image  # noqa: E402  (a meshcat dependency)
 
 from rrr_pin import visualization as viz  # noqa: E402
@@ -81,12 +81,18 @@ def browser() -> str:
     pytest.skip("chromium is not installed (apt-get install -y chromium)")
 
 
+def own_servers(pid: int = os.getpid()) -> set:
+    """The meshcat servers among the descendants of ``pid`` (this test process by
+    default): never another install's viewer, or another test's, on the machine."""
+    servers = set(viz.server_processes())
+    return {p for p in descendants(pid) if p[0] in servers}
+
+
 @pytest.fixture(scope="module", autouse=True)
 def no_server_left():
-    """No meshcat server started during this module outlives it."""
-    before = set(viz.server_processes())
+    """No meshcat server this module started (in this process or below it) outlives it."""
     yield
-    left = {p: c for p, c in viz.server_processes().items() if p not in before}
+    left = own_servers()
     assert not left, f"meshcat server(s) left running: {left}"
 
 
@@ -107,10 +113,10 @@ def run(run_dir):
 def pages(run, run_dir, tmp_path_factory):
     """Static pages: the CLI's (playing), an empty scene, and stills at T1 and T2."""
     d = tmp_path_factory.mktemp("pages")
-    before = set(viz.server_processes())
     r = rrr_pin("viz", str(run_dir), "--html", str(d / "run.html"))
     assert r.returncode == 0, r.stderr
-    assert not set(viz.server_processes()) - before, "rrr-pin viz --html left a server"
+    # (a server the child left is reparented to this process: conftest's subreaper)
+    assert not own_servers(), "rrr-pin viz --html left a server"
     out = {"run": d / "run.html", "cli_stdout": r.stdout}
     scenes = {
         "empty": dict(show_robot=False, show_path=False, torque_markers=False),
@@ -163,15 +169,12 @@ def screenshot(
             f"--screenshot={png}",
             url,
         ]
-        proc = subprocess.Popen(
-            cmd, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, start_new_session=True
-        )
+        proc = spawn(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
         try:
             _, stderr = proc.communicate(timeout=timeout_s)
             err = stderr.decode("utf-8", "replace")[-2000:]
         except subprocess.TimeoutExpired:
-            os.killpg(proc.pid, signal.SIGKILL)  # chromium and its helpers: our session
-            proc.communicate()
+            kill_group(proc)  # chromium and its helpers: our session
             err = f"timed out after {timeout_s} s"
             continue
         finally:
@@ -416,66 +419,22 @@ def test_animation_moves_at_real_speed(browser, pages, run, tmp_path):
     assert 1.5 < t_mid <= 3.2
 
 
-class LineReader:
-    """Collects a process's stdout lines on a thread (no blocking reads in the test)."""
-
-    def __init__(self, stream):
-        import queue
-        import threading
-
-        self.lines: List[str] = []
-        self._q: queue.Queue[Optional[str]] = queue.Queue()
-        self._thread = threading.Thread(target=self._pump, args=(stream,), daemon=True)
-        self._thread.start()
-
-    def _pump(self, stream) -> None:
-        for line in stream:
-            self._q.put(line)
-        self._q.put(None)
-
-    def until(self, needle: str, timeout_s: float) -> str:
-        """The first line containing ``needle``, waiting up to ``timeout_s``."""
-        import queue
-
-        end = time.monotonic() + timeout_s
-        while True:
-            try:
-                line = self._q.get(timeout=max(0.01, end - time.monotonic()))
-            except queue.Empty:
-                break
-            if line is None:
-                break
-            self.lines.append(line)
-            if needle in line:
-                return line
-        raise AssertionError(f"no {needle!r} from rrr-pin viz; got {self.lines!r}")
-
-    def rest(self, timeout_s: float = 30.0) -> str:
-        """Everything after the lines read so far, once the stream closes."""
-        self._thread.join(timeout_s)
-        while not self._q.empty():
-            line = self._q.get()
-            if line is not None:
-                self.lines.append(line)
-        return "".join(self.lines)
-
-
 def test_live_server_serves_and_stops_on_ctrl_c(browser, pages, run, run_dir, tmp_path):
-    before = set(viz.server_processes())
     servers: set = set()
     exe = Path(sys.executable).with_name("rrr-pin")
-    proc = subprocess.Popen(
+    # default signal dispositions in the child: a suite run under nohup or by a CI
+    # runner has SIGINT ignored, which the child would inherit and keep
+    proc = spawn(
         [str(exe), "viz", str(run_dir)],
         stdout=subprocess.PIPE,
         stderr=subprocess.PIPE,
         text=True,
-        start_new_session=True,
     )
     try:
         reader = LineReader(proc.stdout)
         url = reader.until("Ctrl-C", 120).split()[1]
         assert url.startswith("http://") and url.endswith("/static/")
-        servers = set(viz.server_processes()) - before
+        servers = own_servers(proc.pid)
         assert len(servers) == 1
         cam = Camera(run)
         empty = screenshot(browser, pages["empty"].as_uri(), tmp_path / "empty.png")
@@ -488,42 +447,34 @@ def test_live_server_serves_and_stops_on_ctrl_c(browser, pages, run, run_dir, tm
             assert differs(window(live, cam, g), window(empty, cam, g)).any()
         assert proc.poll() is None  # still serving
         proc.send_signal(signal.SIGINT)  # what Ctrl-C in its terminal sends
-        err = proc.stderr.read()
-        assert proc.wait(timeout=60) == 0, err
+        assert proc.wait(timeout=60) == 0, read_all(proc.stderr, 10)
         assert "stopped" in reader.rest()
-        assert not servers & set(viz.server_processes()), "server left after Ctrl-C"
+        assert not live(servers), "server left after Ctrl-C"
     finally:
-        if proc.poll() is None:
-            os.killpg(proc.pid, signal.SIGKILL)
-            proc.communicate()
-        for pid in servers & set(viz.server_processes()):  # its server, if orphaned
+        kill_group(proc)
+        for pid, _ in live(servers):  # its server, if orphaned (by its pid, never a name)
             os.kill(pid, signal.SIGKILL)
 
 
 def test_live_server_sigterm_leaves_no_server(run_dir):
-    before = set(viz.server_processes())
     servers: set = set()
     exe = Path(sys.executable).with_name("rrr-pin")
-    proc = subprocess.Popen(
+    proc = spawn(
         [str(exe), "viz", str(run_dir), "--no-markers"],
         stdout=subprocess.PIPE,
         stderr=subprocess.PIPE,
         text=True,
-        start_new_session=True,
     )
     try:
         reader = LineReader(proc.stdout)
         reader.until("Ctrl-C", 120)
-        servers = set(viz.server_processes()) - before
+        servers = own_servers(proc.pid)
         assert len(servers) == 1
         proc.terminate()
-        err = proc.stderr.read()
-        assert proc.wait(timeout=60) == 0, err
+        assert proc.wait(timeout=60) == 0, read_all(proc.stderr, 10)
         assert "torque markers" not in reader.rest()
-        assert not servers & set(viz.server_processes()), "server left after SIGTERM"
+        assert not live(servers), "server left after SIGTERM"
     finally:
-        if proc.poll() is None:
-            os.killpg(proc.pid, signal.SIGKILL)
-            proc.communicate()
-        for pid in servers & set(viz.server_processes()):
+        kill_group(proc)
+        for pid, _ in live(servers):
             os.kill(pid, signal.SIGKILL)
