@@ -21,7 +21,15 @@ keys in file order, the last key varying fastest). Every case is validated with
 function :func:`run_case` from a configuration dictionary to a result row; the rows go
 to ``DIR/sweep.csv`` (see :data:`METRIC_COLUMNS`), which is rewritten atomically as
 cases finish so that a killed sweep resumes where it stopped: a case whose row in an
-existing ``sweep.csv`` has status ``ok`` is not run again and its row is kept verbatim.
+existing ``sweep.csv`` has status ``ok`` and the case's ``inputs_sha256`` (the SHA-256 of
+its configuration and of the bytes of every file it names, :func:`inputs_key`) is not run
+again and its row is kept verbatim; a row computed from other inputs (a motion file edited
+under the same name) is recomputed.
+
+One sweep at a time writes a folder: the sweep holds :func:`~rrr_pin.results.folder_lock`
+on DIR from reading the earlier sweep.csv to writing the heat map, so a second sweep into
+DIR waits for it (at most :data:`~rrr_pin.results.LOCK_TIMEOUT_S`, then exit status 7)
+and then resumes from its table, as a run waits for another run's folder.
 
 Case identity: ``case`` is the first 12 hex digits of the SHA-256 of the canonical JSON
 of ``Config.to_dict()`` (keys sorted, no whitespace, every integer written as a float so
@@ -58,9 +66,21 @@ from typing import (
 
 from .errors import ConfigError, MissingExtraError, OutputError, RRRError, SweepEngineError
 from .sweep_heatmap import HEATMAP_NAME, heatmap_keys, heatmap_table, torque_ratio, write_heatmap
-from .sweep_spec import Case, SweepSpec, case_hash, expand_cases, load_spec, spec_from_dict
+from .sweep_spec import (
+    MAX_CASES,
+    Case,
+    SweepSpec,
+    case_hash,
+    expand_cases,
+    file_digest,
+    input_files,
+    inputs_key,
+    load_spec,
+    spec_from_dict,
+)
 from .sweep_table import (
     CSV_NAME,
+    INPUTS_COLUMN,
     METRIC_COLUMNS,
     STATUS_OK,
     _cell,
@@ -77,6 +97,8 @@ __all__ = [
     "Case",
     "CaseResult",
     "HEATMAP_NAME",
+    "INPUTS_COLUMN",
+    "MAX_CASES",
     "MAX_CHUNK",
     "METRIC_COLUMNS",
     "MIN_CHUNK",
@@ -99,6 +121,7 @@ __all__ = [
     "header",
     "heatmap_keys",
     "heatmap_table",
+    "inputs_key",
     "load_spec",
     "read_sweep_csv",
     "run_case",
@@ -139,9 +162,12 @@ class SweepOutcome(NamedTuple):
         csv_path: The written sweep.csv.
         rows: Every case's row as CSV text cells, in case order.
         ran: Cases run now.
-        skipped: Cases taken from an earlier sweep.csv (status ok).
+        skipped: Cases taken from an earlier sweep.csv (status ok, same inputs).
         failed: Cases whose status is not ok.
         wall_time_s: Wall time of the engine part [s] (submission to last result).
+        changed: Cases run again although an earlier sweep.csv had them with status ok,
+            because their inputs differ (``inputs_sha256``: a file they name was edited,
+            or the row predates the column and the case names a file); part of ``ran``.
     """
 
     csv_path: Path
@@ -150,6 +176,7 @@ class SweepOutcome(NamedTuple):
     skipped: int
     failed: int
     wall_time_s: float
+    changed: int = 0
 
 
 # --------------------------------------------------------------------------- one case
@@ -211,8 +238,9 @@ def run_case(
 
     Returns:
         The row (``status``, ``peak_tau1..3`` [N m], ``rms_tau1..3`` [N m],
-        ``peak_taubar1..3`` [N m], ``limit_active_fraction`` [-], ``wall_time_s`` [s])
-        and, if asked for, the run.
+        ``peak_taubar1..3`` [N m], ``limit_active_fraction`` [-], ``wall_time_s`` [s],
+        ``inputs_sha256``: :func:`inputs_key` of the configuration and of the files as
+        the run read them) and, if asked for, the run.
     """
     from .params import config_from_dict
     from .redundancy.planners import get_planner
@@ -227,8 +255,10 @@ def run_case(
             result = run(cfg)
     except Exception as e:  # a failing case never stops the sweep
         row["status"] = _one_line(e)
+        row[INPUTS_COLUMN] = inputs_key(config, _digests(config))
         return CaseResult(row, None)
     sm = result.report
+    row[INPUTS_COLUMN] = inputs_key(config, _digests(config, sm.motion))
     for i in range(3):
         row[f"peak_tau{i + 1}"] = float(sm.peak_tau[i])
         row[f"rms_tau{i + 1}"] = float(sm.rms_tau[i])
@@ -236,6 +266,43 @@ def run_case(
     row["limit_active_fraction"] = float(sm.limit_active_fraction)
     row["wall_time_s"] = float(sm.wall_time_s)
     return CaseResult(row, result if keep_run else None)
+
+
+#: The run's ``motion`` kind -> the file key whose file it read (summary.json's
+#: ``motion.sha256`` is the digest of the bytes it read).
+_READ_BY_KIND = {"file": "trajectory.motion", "dxf": "trajectory.file"}
+
+
+def _digests(
+    config: Mapping[str, Any],
+    motion: Optional[Mapping[str, Any]] = None,
+    cache: Optional[Dict[str, str]] = None,
+) -> Dict[str, str]:
+    """SHA-256 of every file the configuration names: the digest the run reported for
+    the file it read (so a row's key is that of the bytes its numbers came from), the
+    file's bytes now for the others.
+
+    Args:
+        config: ``Config.to_dict()``-shaped configuration.
+        motion: The run's ``motion`` description, if it ran.
+        cache: Path -> digest already computed (filled in).
+    """
+    read: Dict[str, str] = {}
+    if isinstance(motion, Mapping) and isinstance(motion.get("sha256"), str):
+        key = _READ_BY_KIND.get(str(motion.get("kind")))
+        if key is not None:
+            read[key] = motion["sha256"]
+    out: Dict[str, str] = {}
+    for key, path in input_files(config).items():
+        if key in read:
+            out[key] = read[key]
+        elif cache is not None:
+            if path not in cache:
+                cache[path] = file_digest(path)
+            out[key] = cache[path]
+        else:
+            out[key] = file_digest(path)
+    return out
 
 
 def run_cases(configs: Sequence[Mapping[str, Any]], keep_run: bool = False) -> List[CaseResult]:
@@ -405,6 +472,39 @@ def dask_client(scheduler: Optional[str] = None, workers: Optional[int] = None) 
                 cluster.close()
 
 
+def _out_folder(out_dir: Union[str, Path]) -> Tuple[Path, List[Path]]:
+    """The output folder, created with its missing parents.
+
+    Returns:
+        The folder and the folders created (outermost first), removed again by
+        :func:`_remove_created` if the sweep writes nothing.
+
+    Raises:
+        OutputError: Empty path, or the folder cannot be created.
+    """
+    from .results import _make_parents
+
+    if str(out_dir) == "":
+        raise OutputError("the output folder path is empty")
+    out = Path(out_dir)
+    try:
+        created = _make_parents(out)
+    except OSError as e:
+        raise OutputError(f"cannot create {out}: {e.strerror or e}") from e
+    if not out.is_dir():
+        raise OutputError(f"{out} exists and is not a directory")
+    return out, created
+
+
+def _remove_created(created: Sequence[Path]) -> None:
+    """Remove the folders :func:`_out_folder` created, innermost first, if still empty."""
+    for d in reversed(created):
+        try:
+            os.rmdir(d)
+        except OSError:
+            break
+
+
 def run_sweep(
     spec: SweepSpec,
     out_dir: Union[str, Path],
@@ -415,14 +515,18 @@ def run_sweep(
     progress: Optional[Callable[[Iterable, int], Iterable]] = None,
     checkpoint_s: float = 0.5,
     chunk_size: Optional[int] = None,
+    lock_timeout_s: Optional[float] = None,
 ) -> SweepOutcome:
     """Run the cases not finished yet on a Dask client and write ``out_dir/sweep.csv``.
 
     sweep.csv is rewritten atomically as cases finish (at most every ``checkpoint_s``)
     and once at the end, also when interrupted; rows are in case order. Rows of an earlier
-    sweep.csv with status ok are kept verbatim and their cases skipped (with
-    ``save_runs``, only if ``runs/<case>/summary.json`` exists too); rows of cases not in
-    this sweep are dropped.
+    sweep.csv with status ok and this case's ``inputs_sha256`` (the configuration and the
+    bytes of every file it names, :func:`inputs_key`) are kept verbatim and their cases
+    skipped (with ``save_runs``, only if ``runs/<case>/summary.json`` exists too); a row
+    with another key (an input file edited since) is recomputed; rows of cases not in this
+    sweep are dropped. The whole call holds :func:`~rrr_pin.results.folder_lock` on
+    ``out_dir``: a second sweep into it waits, then resumes from this one's table.
 
     Args:
         spec: The sweep specification.
@@ -436,6 +540,8 @@ def run_sweep(
         checkpoint_s: Minimum time between two intermediate rewrites of sweep.csv [s].
         chunk_size: Cases per Dask task (default :func:`default_chunks` for the
             client's worker threads: shrinking chunks); 1 submits every case on its own.
+        lock_timeout_s: Longest wait for another sweep writing ``out_dir`` [s] (default
+            :data:`~rrr_pin.results.LOCK_TIMEOUT_S`).
 
     Returns:
         The outcome (rows as written, counts).
@@ -443,37 +549,77 @@ def run_sweep(
     Raises:
         ConfigError: A case is invalid (before anything runs).
         InputFileError: An existing sweep.csv cannot be read.
-        OutputError: The output folder cannot be written.
+        OutputError: The output folder cannot be written, or another sweep held it for
+            ``lock_timeout_s``.
     """
+    from .results import LOCK_TIMEOUT_S, folder_lock
+
+    out, created = _out_folder(out_dir)
+    try:
+        timeout = LOCK_TIMEOUT_S if lock_timeout_s is None else lock_timeout_s
+        with folder_lock(out, str(out_dir), timeout):
+            return _run_sweep_locked(
+                spec, out, client, cases, save_runs, progress, checkpoint_s, chunk_size
+            )
+    except BaseException:
+        _remove_created(created)
+        raise
+
+
+def _expected_keys(cases: Iterable[Case]) -> Dict[str, str]:
+    """Case id -> :func:`inputs_key` of its configuration and of its files' bytes now
+    (each file read once)."""
+    cache: Dict[str, str] = {}
+    return {c.case_id: inputs_key(c.config, _digests(c.config, cache=cache)) for c in cases}
+
+
+def _run_sweep_locked(
+    spec: SweepSpec,
+    out: Path,
+    client: Any,
+    cases: Optional[Sequence[Case]],
+    save_runs: bool,
+    progress: Optional[Callable[[Iterable, int], Iterable]],
+    checkpoint_s: float,
+    chunk_size: Optional[int],
+) -> SweepOutcome:
+    """:func:`run_sweep` with the folder's lock held."""
     as_completed = _require_distributed().as_completed
 
     from .results import write_run
     from .run_folder import CSV_COLUMNS
 
     all_cases = list(spec.cases() if cases is None else cases)
-    out = Path(out_dir)
-    try:
-        out.mkdir(parents=True, exist_ok=True)
-    except OSError as e:
-        raise OutputError(f"cannot create {out}: {e.strerror or e}") from e
     csv_path = out / CSV_NAME
     head = header(spec)
     earlier = read_sweep_csv(csv_path)
 
+    candidates = [
+        c
+        for c in all_cases
+        if c.case_id in earlier
+        and _finished(earlier[c.case_id])
+        and (not save_runs or (out / RUNS_DIR / c.case_id / "summary.json").exists())
+    ]
+    expected = _expected_keys(candidates)
     done: Dict[str, Dict[str, str]] = {}
     todo: List[Case] = []
+    changed = 0
     for case in all_cases:
         old = earlier.get(case.case_id)
-        if (
-            old is not None
-            and _finished(old)
-            and (not save_runs or (out / RUNS_DIR / case.case_id / "summary.json").exists())
-        ):
-            # verbatim, with the grid cells of this spec (same configuration, same values)
-            grid_cells = {k: _cell(v) for k, v in zip(spec.keys, case.values, strict=True)}
-            done[case.case_id] = {**old, **grid_cells}
-        else:
-            todo.append(case)
+        key = expected.get(case.case_id)
+        if old is not None and key is not None:
+            old_key = old.get(INPUTS_COLUMN) or ""
+            # a row from before the column: its case id is the configuration's hash, so
+            # without files it has the same inputs
+            legacy = INPUTS_COLUMN not in old and not input_files(case.config)
+            if old_key == key or legacy:
+                # verbatim, with the grid cells of this spec (same configuration, same values)
+                grid_cells = {k: _cell(v) for k, v in zip(spec.keys, case.values, strict=True)}
+                done[case.case_id] = {**old, **grid_cells, INPUTS_COLUMN: key}
+                continue
+            changed += 1
+        todo.append(case)
     skipped = len(done)
 
     def write() -> None:
@@ -530,7 +676,7 @@ def run_sweep(
                 fut.cancel()
         write()
     rows = [done[c.case_id] for c in all_cases]
-    return SweepOutcome(csv_path, rows, len(todo), skipped, failed, wall)
+    return SweepOutcome(csv_path, rows, len(todo), skipped, failed, wall, changed)
 
 
 # --------------------------------------------------------------------------- top level
@@ -559,11 +705,16 @@ def sweep(
     save_runs: bool = False,
     heatmap: Optional[Sequence[str]] = None,
     progress: Optional[Callable[[Iterable, int], Iterable]] = None,
+    lock_timeout_s: Optional[float] = None,
 ) -> SweepReport:
     """``rrr-pin sweep``: load and validate the spec, run it on Dask, write CSV and heat map.
 
     Everything is validated (spec, every case, the heat map keys) before the engine
-    starts; the cluster is closed at the end, also on error or Ctrl-C.
+    starts; the cluster is closed at the end, also on error or Ctrl-C. The output folder's
+    lock (:func:`~rrr_pin.results.folder_lock`) is taken before the engine starts and held
+    to the heat map: a second sweep into the same folder waits (without a cluster), then
+    resumes from this one's sweep.csv. A heat map not drawn this time (fewer than two
+    multi-valued axes) removes an earlier sweep's ``heatmap.png``.
 
     Args:
         spec_path: Sweep specification TOML.
@@ -573,26 +724,48 @@ def sweep(
         save_runs: Also write ``out_dir/runs/<case>/``.
         heatmap: Two grid keys for the heat map, or None for the default choice.
         progress: Optional progress wrapper over finishing cases.
+        lock_timeout_s: Longest wait for another sweep writing ``out_dir`` [s] (default
+            :data:`~rrr_pin.results.LOCK_TIMEOUT_S`).
 
     Raises:
         ConfigError: Bad specification, case or heat map keys (exit status 2).
         SweepDependencyError: dask[distributed] is missing.
         SweepEngineError: The engine cannot start.
         InputFileError: An existing sweep.csv cannot be read.
-        OutputError: The output cannot be written.
+        OutputError: The output cannot be written, or another sweep held the folder for
+            ``lock_timeout_s`` (exit status 7).
     """
+    from .results import LOCK_TIMEOUT_S, folder_lock
+
     spec = load_spec(spec_path)
     cases = spec.cases()
     keys = heatmap_keys(spec, heatmap)
     if workers is not None and workers < 1:
         raise ConfigError(f"must be >= 1, got {workers}", key="--workers")
     _require_distributed()
-    read_sweep_csv(Path(out_dir) / CSV_NAME)  # fail on a bad earlier file before starting
-    with dask_client(scheduler, workers) as client:
-        outcome = run_sweep(
-            spec, out_dir, client, cases=cases, save_runs=save_runs, progress=progress
-        )
-    path = None
-    if keys is not None:
-        path = write_heatmap(spec, cases, outcome.rows, Path(out_dir) / HEATMAP_NAME, keys)
+    out, created = _out_folder(out_dir)
+    try:
+        timeout = LOCK_TIMEOUT_S if lock_timeout_s is None else lock_timeout_s
+        with folder_lock(out, str(out_dir), timeout):
+            read_sweep_csv(out / CSV_NAME)  # fail on a bad earlier file before starting
+            with dask_client(scheduler, workers) as client:
+                outcome = _run_sweep_locked(
+                    spec, out, client, cases, save_runs, progress, 0.5, None
+                )
+            path = None
+            if keys is not None:
+                path = write_heatmap(spec, cases, outcome.rows, out / HEATMAP_NAME, keys)
+            else:
+                # no heat map of this grid: an earlier grid's would be read as this one's
+                try:
+                    os.unlink(out / HEATMAP_NAME)
+                except FileNotFoundError:
+                    pass
+                except OSError as e:
+                    raise OutputError(
+                        f"cannot remove the earlier {out / HEATMAP_NAME}: {e.strerror or e}"
+                    ) from e
+    except BaseException:
+        _remove_created(created)
+        raise
     return SweepReport(outcome, path, keys)

@@ -18,7 +18,12 @@ keys in file order, the last key varying fastest). Every case is validated with
 Case identity: ``case`` is the first 12 hex digits of the SHA-256 of the canonical JSON
 of ``Config.to_dict()`` (keys sorted, no whitespace, every integer written as a float so
 that ``ms = 3`` and ``ms = 3.0`` are the same case). Two grid points giving the same
-configuration are a specification error.
+configuration are a specification error. A case's inputs are more than its configuration:
+the files it names (``trajectory.motion``, ``trajectory.file``) are read when it runs, so
+:func:`inputs_key` (sweep.csv's ``inputs_sha256``) digests the configuration together
+with the SHA-256 of every such file's bytes; a resumed row is kept only when it is equal.
+
+A grid has at most :data:`MAX_CASES` cases, counted before any is built.
 
 The engine that runs the cases is :mod:`rrr_pin.sweep`.
 """
@@ -30,21 +35,34 @@ import hashlib
 import itertools
 import json
 import math
+import os
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Dict, List, Mapping, NamedTuple, Optional, Sequence, Tuple, Union
 
 from .errors import ConfigError
-from .params import read_toml
+from .params import FILE_KEYS, read_toml
 
 __all__ = [
     "Case",
+    "MAX_CASES",
     "SweepSpec",
     "case_hash",
     "expand_cases",
+    "file_digest",
+    "input_files",
+    "inputs_key",
     "load_spec",
     "spec_from_dict",
 ]
+
+#: Most cases of a grid (the product of its value lists' lengths, counted before any case
+#: is built). Each case is validated before the sweep starts (about 0.1 ms), takes one row
+#: of sweep.csv (about 250 bytes) and a run of several milliseconds (6-7 ms for the
+#: shortest in scripts/bench_sweep.py, far more for a paper-sized global run): 100,000
+#: cases are already about 10 s of validation and hours of runs, so a grid past it is a
+#: mistake (more keys or longer lists than meant), refused at once.
+MAX_CASES = 100_000
 
 _SPEC_TABLES = ("base", "grid")
 _CONFIG_TABLES = ("robot", "trajectory", "redundancy")
@@ -118,6 +136,55 @@ def case_hash(config_dict: Mapping[str, Any]) -> str:
         _canonical(config_dict), sort_keys=True, separators=(",", ":"), allow_nan=False
     )
     return hashlib.sha256(text.encode("utf-8")).hexdigest()[:12]
+
+
+def input_files(config_dict: Mapping[str, Any]) -> Dict[str, str]:
+    """The files a configuration names: dotted key -> path, for every non-empty
+    ``[trajectory]`` file key (:data:`~rrr_pin.params.FILE_KEYS`).
+
+    Args:
+        config_dict: ``Config.to_dict()`` output (file names absolute).
+    """
+    table = config_dict.get("trajectory")
+    if not isinstance(table, Mapping):
+        return {}
+    return {
+        f"trajectory.{k}": table[k] for k in FILE_KEYS if isinstance(table.get(k), str) and table[k]
+    }
+
+
+def file_digest(path: Union[str, Path]) -> str:
+    """SHA-256 (hex) of a file's bytes, read in blocks; for a file that cannot be read,
+    ``"unreadable: <reason>"`` (a key no run's digest equals, so its row is recomputed).
+
+    Args:
+        path: The file.
+    """
+    h = hashlib.sha256()
+    try:
+        with open(os.fspath(path), "rb") as fh:
+            for block in iter(lambda: fh.read(1 << 20), b""):
+                h.update(block)
+    except OSError as e:
+        return f"unreadable: {e.strerror or e}"
+    return h.hexdigest()
+
+
+def inputs_key(config_dict: Mapping[str, Any], digests: Mapping[str, str]) -> str:
+    """SHA-256 (hex) of everything a case's result depends on: the canonical JSON of its
+    configuration (as in :func:`case_hash`) and the digest of each file it names.
+
+    Args:
+        config_dict: ``Config.to_dict()`` output.
+        digests: Dotted file key (:func:`input_files`) -> SHA-256 of the file's bytes.
+    """
+    text = json.dumps(
+        {"config": _canonical(config_dict), "files": dict(digests)},
+        sort_keys=True,
+        separators=(",", ":"),
+        allow_nan=False,
+    )
+    return hashlib.sha256(text.encode("utf-8")).hexdigest()
 
 
 def _merge(base: Dict[str, Any], over: Mapping[str, Any]) -> Dict[str, Any]:
@@ -239,18 +306,26 @@ def expand_cases(spec: SweepSpec) -> List[Case]:
     one case (the base).
 
     Raises:
-        ConfigError: A case's configuration is invalid (the message names the case
-            number, its grid values and the key; ``key`` is the offending dotted key),
-            or two cases are the same configuration.
+        ConfigError: More than :data:`MAX_CASES` cases (counted first); a case's
+            configuration is invalid (the message names the case number, its grid values
+            and the key; ``key`` is the offending dotted key); or two cases are the same
+            configuration.
     """
     from .params import config_from_dict
 
     keys = spec.keys
     ranges = [range(len(v)) for _, v in spec.grid]
+    total = math.prod(len(r) for r in ranges) if ranges else 1
+    if total > MAX_CASES:
+        sizes = " x ".join(str(len(r)) for r in ranges)
+        raise ConfigError(
+            f"{sizes} = {total:,} cases; at most {MAX_CASES:,}: shorten the value lists",
+            key="grid",
+            source=spec.source,
+        )
     cases: List[Case] = []
     seen: Dict[str, int] = {}
     bad: List[Tuple[int, ConfigError, Tuple[Any, ...]]] = []
-    total = math.prod(len(r) for r in ranges) if ranges else 1
     for n, idx in enumerate(itertools.product(*ranges), start=1):
         values = tuple(spec.grid[j][1][i] for j, i in enumerate(idx))
         data = copy.deepcopy(dict(spec.base))

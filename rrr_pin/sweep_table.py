@@ -1,10 +1,12 @@
 """sweep.csv: its columns, its rows as text cells, and reading an earlier one to resume.
 
-``DIR/sweep.csv`` has the columns ``case``, the grid keys, ``status`` and
-:data:`METRIC_COLUMNS`, one row per case in case order; floats are written in round-trip
-form. The engine (:mod:`rrr_pin.sweep`) rewrites it atomically as cases finish, so that a
-killed sweep resumes where it stopped: a case whose row in an existing ``sweep.csv`` has
-status ``ok`` (and finite metrics) is not run again and its row is kept verbatim.
+``DIR/sweep.csv`` has the columns ``case``, the grid keys, ``status``,
+:data:`METRIC_COLUMNS` and :data:`INPUTS_COLUMN`, one row per case in case order; floats
+are written in round-trip form. The engine (:mod:`rrr_pin.sweep`) rewrites it atomically
+as cases finish, so that a killed sweep resumes where it stopped: a case whose row in an
+existing ``sweep.csv`` has status ``ok`` (and finite metrics) and was computed from the
+same inputs (its ``inputs_sha256``, :func:`~rrr_pin.sweep_spec.inputs_key`, equals the
+case's now) is not run again and its row is kept verbatim.
 """
 
 from __future__ import annotations
@@ -25,6 +27,7 @@ from .sweep_spec import Case, SweepSpec
 
 __all__ = [
     "CSV_NAME",
+    "INPUTS_COLUMN",
     "METRIC_COLUMNS",
     "STATUS_OK",
     "case_row",
@@ -39,6 +42,9 @@ METRIC_COLUMNS: Tuple[str, ...] = (
     + tuple(f"peak_taubar{i}" for i in (1, 2, 3))
     + ("limit_active_fraction", "wall_time_s")
 )
+#: Last column: SHA-256 of the case's configuration and of every file it names, as the
+#: run read them (:func:`~rrr_pin.sweep_spec.inputs_key`); resume compares it.
+INPUTS_COLUMN = "inputs_sha256"
 #: Status of a case that ran to the end.
 STATUS_OK = "ok"
 #: File names inside the output folder.
@@ -46,8 +52,9 @@ CSV_NAME = "sweep.csv"
 
 
 def header(spec: SweepSpec) -> List[str]:
-    """sweep.csv header: ``case``, the grid keys, ``status``, :data:`METRIC_COLUMNS`."""
-    return ["case", *spec.keys, "status", *METRIC_COLUMNS]
+    """sweep.csv header: ``case``, the grid keys, ``status``, :data:`METRIC_COLUMNS`,
+    :data:`INPUTS_COLUMN`."""
+    return ["case", *spec.keys, "status", *METRIC_COLUMNS, INPUTS_COLUMN]
 
 
 def _cell(value: Any) -> str:
@@ -70,7 +77,7 @@ def case_row(spec: SweepSpec, case: Case, result_row: Mapping[str, Any]) -> Dict
     """The sweep.csv row of a case, as text cells."""
     cells = {"case": case.case_id}
     cells.update({k: _cell(v) for k, v in zip(spec.keys, case.values, strict=True)})
-    cells.update({c: _cell(result_row.get(c)) for c in ("status", *METRIC_COLUMNS)})
+    cells.update({c: _cell(result_row.get(c)) for c in ("status", *METRIC_COLUMNS, INPUTS_COLUMN)})
     return cells
 
 

@@ -182,6 +182,7 @@ def test_dask_sweep_equals_serial_cases(tmp_path, client):
         "redundancy.sdot_max",
         "status",
         *sw.METRIC_COLUMNS,
+        "inputs_sha256",  # added after the metrics: the earlier columns stay in place
     ]
     assert rows == outcome.rows
     assert [r["case"] for r in rows] == [c.case_id for c in cases]
@@ -440,3 +441,164 @@ def test_cli_end_to_end(tmp_path):
     assert r.stderr.strip().count("\n") == 0
     assert "case 1 of 4" in r.stderr and "robot.mss: unknown key" in r.stderr
     assert not (tmp_path / "none").exists()
+
+
+# ------------------------------------------------------------------ trust: resume keys
+
+
+def _line_motion_csv(path: Path, turn: float) -> Path:
+    """A rest-to-rest line of 61 rows of 0.01 s with the platform turning by ``turn``
+    [rad] (min-jerk in time): a motion file a case names."""
+    lines = ["t,x,y,phi"]
+    for k in range(61):
+        u = k / 60
+        sig = u**3 * (10 - 15 * u + 6 * u * u)
+        lines.append(f"{k * 0.01!r},{1.0 - 0.06 * sig!r},{0.4 + 0.08 * sig!r},{turn * sig!r}")
+    path.write_text("\n".join(lines) + "\n", encoding="utf-8")
+    return path
+
+
+def _motion_spec(tmp_path: Path) -> Path:
+    a = _line_motion_csv(tmp_path / "a.csv", 0.3)
+    b = _line_motion_csv(tmp_path / "b.csv", 0.3)
+    return write_toml(
+        tmp_path / "spec.toml",
+        f'[grid]\n"trajectory.motion" = ["{a}", "{b}"]\n"robot.ms" = [1.5, 3.0]\n',
+    )
+
+
+@pytest.mark.slow
+def test_resume_recomputes_the_cases_whose_motion_file_changed(tmp_path):
+    """Case 1: a sweep, then the motion file it names edited under the same name, then
+    the same command: the rows of that file's cases are recomputed, the others kept."""
+    import hashlib
+
+    spec_path = _motion_spec(tmp_path)
+    out = tmp_path / "out"
+    r = rrr_pin("sweep", str(spec_path), "--out", str(out), "--workers", "1")
+    assert r.returncode == 0, r.stderr
+    assert "4 cases: 4 run, 0 kept" in r.stdout
+    first = read_rows(out / "sweep.csv")
+    assert all(row["status"] == "ok" for row in first)
+
+    _line_motion_csv(tmp_path / "b.csv", 0.6)  # same name, twice the turn
+    r = rrr_pin("sweep", str(spec_path), "--out", str(out), "--workers", "1")
+    assert r.returncode == 0, r.stderr
+    assert "4 cases: 2 run, 2 kept" in r.stdout
+    second = read_rows(out / "sweep.csv")
+    cases = sw.load_spec(spec_path).cases()
+    assert [row["case"] for row in second] == [c.case_id for c in cases]
+    for case, before, after in zip(cases, first, second, strict=True):
+        motion = case.config["trajectory"]["motion"]
+        digest = hashlib.sha256(Path(motion).read_bytes()).hexdigest()
+        # the key is the configuration and the bytes the run read, now b.csv's new bytes
+        assert after["inputs_sha256"] == sw.inputs_key(case.config, {"trajectory.motion": digest})
+        if motion.endswith("a.csv"):
+            assert after == before  # kept verbatim
+        else:
+            assert after["inputs_sha256"] != before["inputs_sha256"]
+            # recomputed from the new file: turning twice as far takes other torques
+            assert after["peak_tau1"] != before["peak_tau1"]
+    r = rrr_pin("sweep", str(spec_path), "--out", str(out), "--workers", "1")
+    assert r.returncode == 0, r.stderr
+    assert "4 cases: 0 run, 4 kept" in r.stdout
+    assert read_rows(out / "sweep.csv") == second
+
+
+@pytest.mark.slow
+def test_rows_from_before_the_inputs_column(tmp_path, client):
+    """A sweep.csv written before ``inputs_sha256`` existed: a row of a case that names
+    no file is kept (its case id is its configuration's hash); one that names a file is
+    recomputed (nothing says which bytes it came from)."""
+    plain = make_spec({"robot.ms": [1.5, 3.0]})
+    sw.run_sweep(plain, tmp_path / "plain", client)
+    files = sw.load_spec(_motion_spec(tmp_path))
+    sw.run_sweep(files, tmp_path / "files", client)
+    for folder, spec, expected in (("plain", plain, (0, 2, 0)), ("files", files, (4, 0, 4))):
+        path = tmp_path / folder / "sweep.csv"
+        rows = read_rows(path)
+        legacy = [{k: v for k, v in r.items() if k != "inputs_sha256"} for r in rows]
+        with path.open("w", newline="") as fh:
+            w = csv.DictWriter(fh, fieldnames=list(legacy[0]), lineterminator="\n")
+            w.writeheader()
+            w.writerows(legacy)
+        outcome = sw.run_sweep(spec, tmp_path / folder, client)
+        assert (outcome.ran, outcome.skipped, outcome.changed) == expected
+        again = read_rows(path)
+        assert [r["inputs_sha256"] for r in again] == [r["inputs_sha256"] for r in rows]
+
+
+# ------------------------------------------------------------------ trust: one writer
+
+
+def test_a_locked_folder_is_refused_after_the_timeout(tmp_path, client):
+    from rrr_pin.errors import OutputError
+    from rrr_pin.results import folder_lock
+
+    out = tmp_path / "out"
+    out.mkdir()
+    with folder_lock(out), pytest.raises(OutputError) as e:
+        sw.run_sweep(make_spec({"robot.ms": [1.5]}), out, client, lock_timeout_s=0.2)
+    assert e.value.exit_code == 7
+    assert "another rrr-pin process has been writing" in str(e.value)
+    assert os.listdir(out) == []
+
+
+@pytest.mark.slow
+def test_two_sweeps_into_one_folder_take_turns(tmp_path):
+    """Case 2: two sweeps of different grids started at once into one --out: one runs,
+    the other waits for the folder's lock, then resumes from the first one's table (it
+    keeps the shared case); sweep.csv is one whole grid, never a mix."""
+    text = SPEC_TEXT.replace('"redundancy.sdot_max" = [1.0, 1.2]\n', "")
+    specs = {
+        "a": write_toml(tmp_path / "a.toml", text),
+        "b": write_toml(tmp_path / "b.toml", text.replace("[1.5, 3.0]", "[1.5, 4.5]")),
+    }
+    out = tmp_path / "out"
+    exe = str(Path(sys.executable).with_name("rrr-pin"))
+    procs = {
+        k: subprocess.Popen(
+            [exe, "sweep", str(p), "--out", str(out), "--workers", "1"],
+            stdout=subprocess.PIPE,
+            stderr=subprocess.PIPE,
+            text=True,
+        )
+        for k, p in specs.items()
+    }
+    results = {}
+    try:
+        for k, proc in procs.items():
+            results[k] = (*proc.communicate(timeout=300), proc.returncode)
+    finally:
+        for proc in procs.values():
+            if proc.poll() is None:
+                proc.kill()
+                proc.wait(timeout=30)
+    for _stdout, stderr, code in results.values():
+        assert code == 0, stderr
+    rows = read_rows(out / "sweep.csv")
+    ids = {k: [c.case_id for c in sw.load_spec(p).cases()] for k, p in specs.items()}
+    last = next(k for k, v in ids.items() if [r["case"] for r in rows] == v)
+    first = "b" if last == "a" else "a"
+    assert all(r["status"] == "ok" for r in rows)
+    assert "2 cases: 2 run, 0 kept" in results[first][0]
+    assert "2 cases: 1 run, 1 kept" in results[last][0]  # ms = 1.5: the other's row
+
+
+# ------------------------------------------------------------------ trust: bounds
+
+
+@pytest.mark.slow
+def test_a_grid_past_the_case_bound_is_refused_before_any_case(tmp_path):
+    """Case 11 (grid): 50 x 50 x 50 = 125,000 cases are counted, not built: exit 2."""
+    values = ", ".join(f"{1.0 + k / 100!r}" for k in range(50))
+    spec = write_toml(
+        tmp_path / "big.toml",
+        f'[grid]\n"robot.ms" = [{values}]\n"robot.me" = [{values}]\n'
+        f'"redundancy.sdot_max" = [{values}]\n',
+    )
+    r = rrr_pin("sweep", str(spec), "--out", str(tmp_path / "out"), "--workers", "1")
+    assert r.returncode == 2
+    assert r.stderr.strip().count("\n") == 0
+    assert "grid: 50 x 50 x 50 = 125,000 cases; at most 100,000" in r.stderr
+    assert not (tmp_path / "out").exists()
