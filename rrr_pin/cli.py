@@ -310,11 +310,12 @@ def cmd_track(args: argparse.Namespace) -> int:
 
 def cmd_study_torque_limit(args: argparse.Namespace) -> int:
     """Largest cruise speed per actuator rating (bare, per-step, global peak)."""
-    from .studies.torque_limit import run_command
+    from .studies.torque_limit import check_counts, run_command
 
     def progress(it, n, desc):
         return _progress(it, n, desc, "run" if desc == "bisection" else "speed")
 
+    check_counts(args.speeds, args.tau_max, args.refine)  # before an engine starts
     with _study_engine(args) as client:
         run_command(
             args.speeds,
@@ -330,11 +331,12 @@ def cmd_study_torque_limit(args: argparse.Namespace) -> int:
 
 def cmd_study_tracking(args: argparse.Namespace) -> int:
     """Path error of the torque-limited robots against speed (bare, per-step, global)."""
-    from .studies.tracking import run_command
+    from .studies.tracking import check_counts, run_command
     from .tracking import TrackingParams
 
     # flags checked before an engine starts
     TrackingParams(tau_max=1.0, kp=args.kp, kd=args.kd, f_max=args.f_max, substeps=args.substeps)
+    check_counts(args.speeds, args.tau_max)
     with _study_engine(args) as client:
         run_command(
             args.speeds,
@@ -627,14 +629,14 @@ def build_parser() -> argparse.ArgumentParser:
     )
     q.add_argument(
         "--refine",
-        type=_arg_type(_nonnegative_int, "refine"),
+        type=_arg_type(tls.refine_steps, "refine"),
         default=tls.DEFAULT_REFINE,
         metavar="N",
         help=f"bisection steps per case and rating (default {tls.DEFAULT_REFINE}; 0: grid only)",
     )
     q.add_argument(
         "--out",
-        type=Path,
+        type=_path,
         default=Path("results/torque_limit_study"),
         metavar="DIR",
         help="output directory (default results/torque_limit_study)",
@@ -674,7 +676,7 @@ def build_parser() -> argparse.ArgumentParser:
         + ",".join(f"{v:g}" for v in trs.DEFAULT_TAU_MAX)
         + ")",
     )
-    q.add_argument("--out", type=Path, required=True, metavar="DIR", help="output directory")
+    q.add_argument("--out", type=_path, required=True, metavar="DIR", help="output directory")
     q.add_argument(
         "--kp",
         type=float,

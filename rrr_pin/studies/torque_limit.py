@@ -34,6 +34,19 @@ per-actuator peaks, wall times and error messages), ``speeds.csv`` (the inversio
 per tau_max) and ``speed_vs_tau_max.png`` (speed against tau_max, and peak torque against
 speed). The median wall time of a run per method is printed.
 
+Bounds, checked before anything is built or run (a configuration error, exit status 2,
+naming the limit): a range of ``--speeds`` or ``--tau-max`` has at most
+:data:`MAX_GRID_VALUES` values (counted from MIN, MAX and STEP before the list is made),
+``--refine`` at most :data:`MAX_REFINE` steps, the study at most :data:`MAX_RUNS` runs
+(2 per grid speed and 2 per rating and bisection step), and the lowest grid speed at
+most :data:`~rrr_pin.params.MAX_ROWS` rows (the run's own bound on its time grid).
+
+The files are written as one set (:func:`rrr_pin.studies.write_study_files`: built aside
+and swapped in whole under the folder's lock); ``--no-figure`` removes an earlier
+``speed_vs_tau_max.png``. A case (bare, per-step, global) with no completed run at any grid
+speed ends the command with exit status 10 (:class:`~rrr_pin.errors.FailedCasesError`)
+after the files are written: its column is only error messages.
+
 Command line: ``rrr-pin study torque-limit [--speeds MIN,MAX,STEP] [--tau-max LIST]
 [--refine N] [--out DIR] [--no-figure]`` (:func:`run_command`).
 """
@@ -60,7 +73,7 @@ from typing import (
 
 import numpy as np
 
-from ..errors import ConfigError, KinematicsError, RRRError
+from ..errors import ConfigError, FailedCasesError, KinematicsError, RRRError, format_value
 from ..params import Config
 from ..results import csv_text
 from ..run import run
@@ -74,7 +87,11 @@ __all__ = [
     "DEFAULT_REFINE",
     "DEFAULT_SPEEDS",
     "DEFAULT_TAU_MAX",
+    "FIGURE_NAME",
     "Inversion",
+    "MAX_GRID_VALUES",
+    "MAX_REFINE",
+    "MAX_RUNS",
     "Outcome",
     "RunRecord",
     "Runner",
@@ -82,7 +99,10 @@ __all__ = [
     "StudyResult",
     "bisect_speed",
     "case_config",
+    "check_counts",
+    "check_speed_rows",
     "draw_figure",
+    "failed_cases",
     "grid_record",
     "invert",
     "max_feasible_index",
@@ -90,6 +110,7 @@ __all__ = [
     "peaks_csv_text",
     "peaks_table_text",
     "rating_list",
+    "refine_steps",
     "run_command",
     "speed_grid",
     "speeds_csv_text",
@@ -114,6 +135,21 @@ DEFAULT_TAU_MAX = tuple(float(v) for v in range(2, 21))
 DEFAULT_REFINE = 4
 #: Decimals speeds are rounded to (grid generation and cache keys) [m/s].
 SPEED_DECIMALS = 12
+#: Most values of a ``--speeds`` or ``--tau-max`` range (counted before the list is made).
+#: Each grid speed costs two runs (0.01-1 s each), so 10,000 speeds are already hours; a
+#: range past it is a slip (a STEP of 1e-12), refused at once instead of exhausting memory.
+MAX_GRID_VALUES = 10_000
+#: Most bisection steps. A bracket is at most one grid step wide, and a grid step at most
+#: 1e3 m/s (the largest trajectory.speed): after 50 halvings it is below 1e-12 m/s, the
+#: resolution speeds are rounded to (:data:`SPEED_DECIMALS`), so further midpoints repeat.
+MAX_REFINE = 50
+#: Most runs of a study (2 per grid speed, at most 2 per rating and bisection step: the
+#: bare case shares the per-step run). Every run's record is kept (about 3 kB): 100,000
+#: runs are about 300 MB and hours of planning.
+MAX_RUNS = 100_000
+#: File names of the output set in ``--out DIR``.
+FIGURE_NAME = "speed_vs_tau_max.png"
+_TABLES = ("peaks.csv", "speeds.csv")
 
 
 class Outcome(NamedTuple):
@@ -483,7 +519,14 @@ def study(
 
     Returns:
         The :class:`StudyResult`.
+
+    Raises:
+        ConfigError: Too many speeds, ratings, bisection steps or runs
+            (:func:`check_counts`), or the lowest speed gives too many rows
+            (:func:`check_speed_rows`); before anything runs.
     """
+    check_counts(speeds, tau_max, refine)
+    check_speed_rows(base, speeds)
     prog = progress or _no_progress
     runner = Runner(base)
     speeds = [float(v) for v in speeds]
@@ -764,12 +807,13 @@ def draw_figure(res: StudyResult):
 
 
 def write_outputs(res: StudyResult, out_dir: Path, figure: bool = True) -> List[Path]:
-    """Write ``peaks.csv``, ``speeds.csv`` and ``speed_vs_tau_max.png`` atomically.
+    """Write ``peaks.csv``, ``speeds.csv`` and ``speed_vs_tau_max.png`` as one set
+    (:func:`~rrr_pin.studies.write_study_files`: the earlier set is replaced whole).
 
     Args:
         res: The study.
         out_dir: Output directory (created if missing).
-        figure: Also draw the PNG.
+        figure: Also draw the PNG (else an earlier one is removed).
 
     Returns:
         The paths written.
@@ -780,18 +824,42 @@ def write_outputs(res: StudyResult, out_dir: Path, figure: bool = True) -> List[
     return write_study_files(
         out_dir,
         {"peaks.csv": peaks_csv_text(res), "speeds.csv": speeds_csv_text(res)},
-        ("speed_vs_tau_max.png", lambda: draw_figure(res)) if figure else None,
+        (FIGURE_NAME, lambda: draw_figure(res)) if figure else None,
+        files=(*_TABLES, FIGURE_NAME),
     )
 
 
 # ----------------------------------------------------------------------------- CLI
 
 
-def speed_grid(text: str) -> List[float]:
-    """Parse ``MIN,MAX,STEP`` [m/s] into the grid MIN, MIN + STEP, ... <= MAX.
+def _range_count(text: str, lo: float, hi: float, step: float, what: str) -> int:
+    """Values MIN, MIN + STEP, ... <= MAX of a range, counted (not listed) and bounded.
 
     Raises:
-        ValueError: Not three finite numbers with 0 < MIN <= MAX and STEP > 0.
+        ValueError: More than :data:`MAX_GRID_VALUES` values.
+    """
+    span = (hi - lo) / step  # finite numbers, STEP > 0: inf only on overflow
+    if not math.isfinite(span) or span + 1 > MAX_GRID_VALUES:
+        count = f"{math.floor(span) + 1:,}" if math.isfinite(span) else "too many"
+        raise ValueError(
+            f"{text} gives {count} {what}; at most {MAX_GRID_VALUES:,}: raise STEP "
+            "or narrow MIN..MAX"
+        )
+    return int(math.floor(span + 1e-9)) + 1
+
+
+def speed_grid(text: str, base: Optional[Config] = None) -> List[float]:
+    """Parse ``MIN,MAX,STEP`` [m/s] into the grid MIN, MIN + STEP, ... <= MAX.
+
+    Args:
+        text: The argument.
+        base: Configuration the study runs from, for the row bound (default: the
+            defaults, as the command line runs).
+
+    Raises:
+        ValueError: Not three finite numbers with 0 < MIN <= MAX and STEP > 0; more than
+            :data:`MAX_GRID_VALUES` speeds; or a run at MIN would have more than
+            :data:`~rrr_pin.params.MAX_ROWS` rows (:func:`check_speed_rows`).
     """
     parts = text.split(",")
     if len(parts) != 3:
@@ -801,15 +869,21 @@ def speed_grid(text: str) -> List[float]:
         raise ValueError(f"values must be finite, got {text!r}")
     if not (lo > 0 and hi >= lo and step > 0):
         raise ValueError(f"needs 0 < MIN <= MAX and STEP > 0, got {text!r}")
-    n = int(math.floor((hi - lo) / step + 1e-9)) + 1
-    return [round(lo + k * step, SPEED_DECIMALS) for k in range(n)]
+    n = _range_count(text, lo, hi, step, "speeds")
+    speeds = [round(lo + k * step, SPEED_DECIMALS) for k in range(n)]
+    try:
+        check_speed_rows(Config() if base is None else base, speeds)
+    except ConfigError as e:
+        raise ValueError(str(e).removeprefix("--speeds: ")) from None
+    return speeds
 
 
 def rating_list(text: str) -> List[float]:
     """Parse ``A,B,C`` or ``MIN:MAX:STEP`` [N m] into sorted distinct ratings > 0.
 
     Raises:
-        ValueError: Not numbers, or a value not finite and > 0.
+        ValueError: Not numbers, a value not finite and > 0, or more than
+            :data:`MAX_GRID_VALUES` values.
     """
     if ":" in text:
         parts = text.split(":")
@@ -824,15 +898,87 @@ def rating_list(text: str) -> List[float]:
             and hi >= lo
         ):
             raise ValueError(f"needs MAX >= MIN and STEP > 0, got {text!r}")
-        n = int(math.floor((hi - lo) / step + 1e-9)) + 1
+        n = _range_count(text, lo, hi, step, "ratings")
         values = [round(lo + k * step, 12) for k in range(n)]
     else:
-        values = [float(p) for p in text.split(",") if p.strip()]
+        parts = text.split(",")
+        if len(parts) > MAX_GRID_VALUES:
+            raise ValueError(f"{len(parts):,} ratings; at most {MAX_GRID_VALUES:,}")
+        values = [float(p) for p in parts if p.strip()]
     if not values:
         raise ValueError("no rating given")
     if not all(math.isfinite(v) and v > 0 for v in values):
         raise ValueError(f"ratings must be finite and > 0, got {text!r}")
     return sorted(set(values))
+
+
+def refine_steps(text: str) -> int:
+    """Parse ``--refine N``: an integer in [0, :data:`MAX_REFINE`].
+
+    Raises:
+        ValueError: Not an integer, or outside the range.
+    """
+    v = int(text)
+    if not 0 <= v <= MAX_REFINE:
+        raise ValueError(f"must be in [0, {MAX_REFINE}] (bisection steps), got {v}")
+    return v
+
+
+def check_counts(speeds: Sequence[float], ratings: Sequence[float], refine: int) -> None:
+    """Bound the study's size before anything runs.
+
+    Args:
+        speeds: Grid speeds [m/s].
+        ratings: Actuator ratings [N m].
+        refine: Bisection steps.
+
+    Raises:
+        ConfigError: More than :data:`MAX_GRID_VALUES` speeds or ratings, ``refine``
+            outside [0, :data:`MAX_REFINE`], or more than :data:`MAX_RUNS` runs (2 per grid
+            speed, up to 2 per rating and bisection step).
+    """
+    for key, values in (("--speeds", speeds), ("--tau-max", ratings)):
+        if len(values) > MAX_GRID_VALUES:
+            raise ConfigError(f"{len(values):,} values; at most {MAX_GRID_VALUES:,}", key=key)
+    if not (isinstance(refine, int) and 0 <= refine <= MAX_REFINE):
+        raise ConfigError(
+            f"must be an integer in [0, {MAX_REFINE}], got {refine!r}", key="--refine"
+        )
+    runs = 2 * len(speeds) + 2 * len(ratings) * refine
+    if runs > MAX_RUNS:
+        raise ConfigError(
+            f"{len(speeds):,} speeds x 2 + {len(ratings):,} ratings x {refine} bisection "
+            f"steps x 2 = up to {runs:,} runs; at most {MAX_RUNS:,}",
+            key="--refine" if refine else "--speeds",
+        )
+
+
+def check_speed_rows(base: Config, speeds: Sequence[float]) -> None:
+    """Refuse a grid whose low speeds give runs past the configuration's row bound
+    (:data:`~rrr_pin.params.MAX_ROWS`, checked by the configuration itself), before any
+    run: the lowest speeds have the most rows, so the check stops at the first that fits.
+    A speed outside ``trajectory.speed``'s range is left to its run (infeasible there).
+
+    Args:
+        base: Configuration every run starts from.
+        speeds: Grid speeds [m/s].
+
+    Raises:
+        ConfigError: A speed's run would have more than MAX_ROWS rows (key ``--speeds``).
+    """
+    for v in sorted(float(x) for x in speeds):
+        try:
+            dataclasses.replace(base.trajectory, speed=v)
+        except ConfigError as e:
+            if e.key != "trajectory.dt":  # not the row bound: the run reports it
+                continue
+            raise ConfigError(f"speed {format_value(v)} m/s: {e}", key="--speeds") from None
+        return
+
+
+def failed_cases(res: StudyResult) -> List[str]:
+    """The cases with no completed run at any grid speed (their columns are only errors)."""
+    return [c for c in CASES if not any(o.ok for o in res.grid[c])]
 
 
 def run_command(
@@ -861,7 +1007,10 @@ def run_command(
         The files written.
 
     Raises:
+        ConfigError: The study is too large (:func:`check_counts`, :func:`check_speed_rows`).
         OutputError: A file cannot be written.
+        FailedCasesError: A case has no completed run at any grid speed (after the files
+            are written; exit status 10).
     """
     t0 = time.perf_counter()
     res = study(base or Config(), speeds, ratings, refine, progress=progress, client=client)
@@ -888,4 +1037,13 @@ def run_command(
         )
     paths = write_outputs(res, Path(out), figure=figure)
     print(f"study {total:.1f} s; wrote " + ", ".join(str(p) for p in paths))
+    bad = failed_cases(res)
+    if bad:
+        labels = ", ".join(CASE_LABELS[c] for c in bad)
+        raise FailedCasesError(
+            f"no run of {labels} completed at any of the {len(res.speeds)} grid speeds "
+            f"(the *_error columns of {Path(out) / _TABLES[0]} say why)",
+            len(bad),
+            len(CASES),
+        )
     return paths

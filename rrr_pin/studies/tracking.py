@@ -22,7 +22,17 @@ inversion of :mod:`rrr_pin.studies.torque_limit`); ``-`` when the lowest speed f
 
 Outputs in ``--out DIR``: ``tracking_study.csv`` (one row per speed and rating),
 ``tracking_limits.csv`` (one row per rating) and ``tracking_study.png`` (maximum path
-error against speed, one panel per rating).
+error against speed, one panel per rating), written as one set
+(:func:`rrr_pin.studies.write_study_files`: built aside and swapped in whole under the
+folder's lock; ``--no-figure`` removes an earlier ``tracking_study.png``).
+
+Bounds, checked before anything runs (exit status 2, naming the limit): the ranges as in
+:mod:`rrr_pin.studies.torque_limit` (:data:`~rrr_pin.studies.torque_limit.MAX_GRID_VALUES`
+values each, the lowest speed within :data:`~rrr_pin.params.MAX_ROWS` rows) and at most
+:data:`~rrr_pin.studies.torque_limit.MAX_RUNS` runs and simulations (2 runs per speed, 3
+simulations per speed and rating). A case (bare, per-step, global) simulated at no speed
+and rating ends the command with exit status 10
+(:class:`~rrr_pin.errors.FailedCasesError`) after the files are written.
 """
 
 from __future__ import annotations
@@ -45,7 +55,7 @@ from typing import (
 
 import numpy as np
 
-from ..errors import ConfigError, RRRError
+from ..errors import ConfigError, FailedCasesError, RRRError
 from ..params import Config, config_from_dict
 from ..results import csv_text
 from ..run import run
@@ -58,7 +68,13 @@ from ..tracking import (
     run_robot,
 )
 from . import write_study_files
-from .torque_limit import case_config, max_feasible_index
+from .torque_limit import (
+    MAX_GRID_VALUES,
+    MAX_RUNS,
+    case_config,
+    check_speed_rows,
+    max_feasible_index,
+)
 
 __all__ = [
     "CASES",
@@ -68,8 +84,11 @@ __all__ = [
     "DEFAULT_SUBSTEPS",
     "DEFAULT_TAU_MAX",
     "DEFAULT_THRESHOLD_M",
+    "FIGURE_NAME",
     "TrackingStudy",
+    "check_counts",
     "draw_figure",
+    "failed_cases",
     "limits_csv_text",
     "limits_table_text",
     "run_command",
@@ -94,6 +113,9 @@ DEFAULT_THRESHOLD_M = 1e-3
 #: Default RK4 substeps per dt of the study: the tracking errors differ from 8 substeps'
 #: by far less than the errors themselves (see the README's figures).
 DEFAULT_SUBSTEPS = 4
+#: File names of the output set in ``--out DIR``.
+FIGURE_NAME = "tracking_study.png"
+_TABLES = ("tracking_study.csv", "tracking_limits.csv")
 
 
 class CaseResult(NamedTuple):
@@ -188,9 +210,13 @@ def study_tracking(
             (:func:`speed_task`); None runs them here, in order. Same numbers either way.
 
     Raises:
-        ConfigError: Bad gains, limits, substeps or threshold.
+        ConfigError: Bad gains, limits, substeps or threshold; too many speeds, ratings
+            or simulations (:func:`check_counts`), or the lowest speed gives too many
+            rows (:func:`~rrr_pin.studies.torque_limit.check_speed_rows`).
     """
     t0 = time.perf_counter()
+    check_counts(speeds, tau_max)
+    check_speed_rows(base, speeds)
     if not (math.isfinite(threshold_m) and threshold_m > 0):
         raise ConfigError(f"must be a finite number > 0, got {threshold_m!r}", key="--threshold")
     ratings = [float(t) for t in tau_max]
@@ -224,6 +250,35 @@ def study_tracking(
     return TrackingStudy(
         speeds, ratings, params[0], float(threshold_m), results, steps, time.perf_counter() - t0
     )
+
+
+def check_counts(speeds: Sequence[float], ratings: Sequence[float]) -> None:
+    """Bound the study's size before anything runs.
+
+    Args:
+        speeds: Grid speeds [m/s].
+        ratings: Actuator ratings [N m].
+
+    Raises:
+        ConfigError: More than :data:`~rrr_pin.studies.torque_limit.MAX_GRID_VALUES`
+            speeds or ratings, or more than :data:`~rrr_pin.studies.torque_limit.MAX_RUNS`
+            runs and simulations (2 runs per speed, 3 simulations per speed and rating).
+    """
+    for key, values in (("--speeds", speeds), ("--tau-max", ratings)):
+        if len(values) > MAX_GRID_VALUES:
+            raise ConfigError(f"{len(values):,} values; at most {MAX_GRID_VALUES:,}", key=key)
+    work = 2 * len(speeds) + 3 * len(speeds) * len(ratings)
+    if work > MAX_RUNS:
+        raise ConfigError(
+            f"{len(speeds):,} speeds x (2 runs + {len(ratings):,} ratings x 3 simulations) "
+            f"= {work:,} runs and simulations; at most {MAX_RUNS:,}",
+            key="--tau-max",
+        )
+
+
+def failed_cases(study: TrackingStudy) -> List[str]:
+    """The cases simulated at no speed and rating (their columns are only errors)."""
+    return [c for c in CASES if not any(r.ok for row in study.results[c] for r in row)]
 
 
 def speed_task(
@@ -411,6 +466,10 @@ def draw_figure(study: TrackingStudy):
     FigureCanvasAgg(fig)
     axes = np.atleast_1d(fig.subplots(1, n, sharey=True))
     sp = np.asarray(study.speeds, float)
+    if not any(r.ok for c in CASES for row in study.results[c] for r in row):
+        # nothing simulated: no data to scale the shared axis to (fixed before plotting)
+        axes[0].set_yscale("log")
+        axes[0].set_ylim(1e-9, max(1.0, 10 * study.threshold_m))
     for i, (ax, t) in enumerate(zip(axes, study.tau_max, strict=True)):
         for c in CASES:
             e = np.array([r.max_path_error_m for r in study.results[c][i]], float)
@@ -430,7 +489,9 @@ def draw_figure(study: TrackingStudy):
 
 
 def write_outputs(study: TrackingStudy, out_dir: Path, figure: bool = True) -> List[Path]:
-    """Write the CSVs and the PNG atomically into ``out_dir`` (created if missing).
+    """Write the CSVs and the PNG as one set into ``out_dir`` (created if missing;
+    :func:`~rrr_pin.studies.write_study_files`: the earlier set is replaced whole, its
+    PNG removed when ``figure`` is False).
 
     Raises:
         OutputError: The directory or a file cannot be written.
@@ -441,7 +502,8 @@ def write_outputs(study: TrackingStudy, out_dir: Path, figure: bool = True) -> L
             "tracking_study.csv": study_csv_text(study),
             "tracking_limits.csv": limits_csv_text(study),
         },
-        ("tracking_study.png", lambda: draw_figure(study)) if figure else None,
+        (FIGURE_NAME, lambda: draw_figure(study)) if figure else None,
+        files=(*_TABLES, FIGURE_NAME),
     )
 
 
@@ -463,6 +525,12 @@ def run_command(
 
     Returns:
         The files written.
+
+    Raises:
+        ConfigError: Bad settings, or the study is too large (:func:`check_counts`).
+        OutputError: A file cannot be written.
+        FailedCasesError: A case was simulated at no speed and rating (after the files
+            are written; exit status 10).
     """
     st = study_tracking(
         base or Config(), speeds, ratings, kp, kd, f_max, substeps, threshold_m, progress, client
@@ -476,4 +544,14 @@ def run_command(
     print(limits_table_text(st))
     paths = write_outputs(st, Path(out), figure=figure)
     print(f"study {st.wall_time_s:.1f} s; wrote " + ", ".join(str(p) for p in paths))
+    bad = failed_cases(st)
+    if bad:
+        names = ", ".join(CASE_LABELS[c] for c in bad)
+        raise FailedCasesError(
+            f"{names} simulated at none of the {len(st.speeds)} speeds x "
+            f"{len(st.tau_max)} ratings (the *_error columns of {Path(out) / _TABLES[0]} "
+            "say why)",
+            len(bad),
+            len(CASES),
+        )
     return paths
