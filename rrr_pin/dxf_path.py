@@ -35,12 +35,22 @@ from typing import Any, Dict, List, NamedTuple, Optional, Sequence, Tuple
 
 import numpy as np
 
-from .errors import ConfigError, InputFileError, MissingExtraError
+from .errors import ConfigError, InputFileError, MissingExtraError, format_value
 from .fillets import round_corners
-from .params import RobotParams, TrajectoryParams
-from .trajectory import Arc, Path, Piece, Segment, SpeedProfile, Trajectory, check_path_reachable
+from .params import BOUNDS, MAX_ROWS, RobotParams, TrajectoryParams
+from .paths import JOIN_TOL
+from .trajectory import (
+    Arc,
+    Path,
+    Piece,
+    Segment,
+    SpeedProfile,
+    Trajectory,
+    check_path_reachable,
+)
 
 __all__ = [
+    "COORD_LIMIT",
     "Drawing",
     "DxfMissingError",
     "INSTALL_HINT",
@@ -56,6 +66,9 @@ __all__ = [
 INSTALL_HINT = "ezdxf is not installed: pip install 'rrr-pin[dxf]'"
 #: Supported entity types.
 SUPPORTED = ("LINE", "ARC", "CIRCLE", "LWPOLYLINE", "POLYLINE")
+#: Largest |coordinate| of a drawing (points, centres, radii) after scaling [m]: the
+#: configuration's range of positions, which keeps every product far from overflow.
+COORD_LIMIT = BOUNDS["trajectory.placement"].hi
 #: Metres per drawing unit, by $INSUNITS code, with the unit's name.
 UNITS: Dict[int, Tuple[float, str]] = {
     1: (0.0254, "inch"),
@@ -99,47 +112,91 @@ class Drawing(NamedTuple):
         strands: One per entity, in drawing order.
         units: $INSUNITS code.
         sha256: SHA-256 of the file's bytes.
+        absorbed: Names of the entities left out as no longer than the join tolerance.
     """
 
     path: str
     strands: Tuple[Strand, ...]
     units: int
     sha256: str
+    absorbed: Tuple[str, ...] = ()
 
 
-def _bulge_piece(p: np.ndarray, q: np.ndarray, bulge: float) -> Piece:
-    """Segment (bulge 0) or arc from p to q with included angle 4 atan(bulge)."""
-    if bulge == 0.0:
-        return Segment(tuple(p), tuple(q))
+def _bulge_piece(
+    p: np.ndarray, q: np.ndarray, bulge: float, bd: _Bounds, where: str, path: str
+) -> Optional[Piece]:
+    """The edge from p to q with included angle 4 atan(bulge), in drawing units.
+
+    None for an edge no longer than the tolerance ``bd.tol`` (absorbed); a straight
+    segment for a bulge whose sagitta |bulge| |q - p| / 2 is at most ``bd.tol``, so a
+    near-zero bulge never becomes an arc whose radius swamps the arithmetic.
+
+    Raises:
+        InputFileError: An arc of more than half a circle whose radius is past the
+            drawing's range ``bd.limit``, or an arc that cannot be computed within the
+            tolerance (its end points, recomputed from centre and radius, miss the
+            vertices by more).
+    """
+    tol = bd.tol
+    chord = float(np.linalg.norm(q - p))
+    # |b| c / 2 is the sagitta (b = tan(theta / 4)); a bulge past 1 is more than half a
+    # circle, whose sagitta exceeds the half chord, so the product cannot overflow first
+    if bulge == 0.0 or (abs(bulge) <= 1.0 and 0.5 * chord * abs(bulge) <= tol):
+        return Segment(tuple(p), tuple(q)) if chord > tol else None
+    if chord == 0.0:
+        return None  # a bulge on coincident vertices: no arc
     theta = 4.0 * math.atan(bulge)
-    chord = q - p
-    length = float(np.linalg.norm(chord))
-    left = np.array([-chord[1], chord[0]]) / length
-    center = 0.5 * (p + q) + left * (0.5 * length * (1.0 - bulge * bulge) / (2.0 * bulge))
+    left = np.array([-(q - p)[1], (q - p)[0]]) / chord
+    # the centre lies c (1 - b^2) / (4 b) from the chord's middle; past half a circle
+    # (|b| > 1) the arc reaches about twice that from the chord, so that distance is held
+    # to the drawing's range (which also keeps b^2 from overflowing)
+    offset = 0.5 * chord * (1.0 - bulge * bulge) / (2.0 * bulge)
+    if abs(bulge) > 1.0 and not abs(offset) + 0.5 * chord <= bd.limit:
+        raise InputFileError(
+            f"{where}: the bulge {format_value(bulge)} makes an arc of radius about "
+            f"{0.25 * chord * abs(bulge):.3g} {bd.unit}, out of range (a drawing lies "
+            f"within +-{bd.limit:g} {bd.unit} of its origin, +-{COORD_LIMIT:g} m)",
+            path=path,
+        )
+    if not math.isfinite(offset):
+        raise _flat(where, bulge, path)
+    center = 0.5 * (p + q) + left * offset
     radius = float(np.linalg.norm(p - center))
+    if radius * abs(theta) <= tol:
+        return None
     a0 = math.atan2(p[1] - center[1], p[0] - center[0])
-    return Arc(tuple(center), radius, a0, theta)
+    arc = Arc(tuple(center), radius, a0, theta)
+    if not max(math.dist(arc.start, p), math.dist(arc.end, q)) <= tol:
+        raise _flat(where, bulge, path)
+    return arc
+
+
+def _flat(where: str, bulge: float, path: str) -> InputFileError:
+    return InputFileError(
+        f"{where}: the arc of bulge {format_value(bulge)} cannot be computed within "
+        f"join_tolerance (its centre lies too far away for the arithmetic); redraw the edge",
+        path=path,
+    )
 
 
 def _vertices_pieces(
-    name: str, pts: Sequence[Tuple[float, float, float]], closed: bool, path: str
+    name: str, pts: Sequence[Tuple[float, float, float]], closed: bool, path: str, bd: _Bounds
 ) -> Tuple[Piece, ...]:
+    """A polyline's edges; an edge no longer than ``tol`` is absorbed (the next edge starts
+    where it started), so a repeated vertex is no corner."""
     n = len(pts)
     if n < 2:
         raise InputFileError(f"{name} has {n} vertex: nothing to follow", path=path)
     pieces: List[Piece] = []
     last = n if closed else n - 1
+    p = np.array(pts[0][:2], float)
     for i in range(last):
-        x0, y0, b = pts[i]
-        x1, y1, _ = pts[(i + 1) % n]
-        p, q = np.array([x0, y0], float), np.array([x1, y1], float)
-        if np.all(p == q):
-            if closed and i == n - 1:
-                continue  # closing vertex repeated
-            raise InputFileError(
-                f"{name}: vertices {i} and {i + 1} coincide at ({x0:g}, {y0:g})", path=path
-            )
-        pieces.append(_bulge_piece(p, q, float(b)))
+        b = pts[i][2]
+        q = np.array(pts[(i + 1) % n][:2], float)
+        piece = _bulge_piece(p, q, float(b), bd, f"{name} edge {i}", path)
+        if piece is not None:
+            pieces.append(piece)
+            p = q
     return tuple(pieces)
 
 
@@ -153,14 +210,8 @@ def _check_plane(entity, name: str, path: str) -> None:
         )
 
 
-def read_drawing(path: str) -> Drawing:
-    """Read a DXF file's model space into strands (drawing units).
-
-    Raises:
-        DxfMissingError: ezdxf is not installed.
-        InputFileError: Unreadable or malformed file, unsupported entity (type and
-            handle), degenerate entity, no entity.
-    """
+def _open(path: str) -> Tuple[Any, int, str]:
+    """The parsed document, its $INSUNITS and the SHA-256 of the file's bytes."""
     ezdxf = _import_ezdxf()
     p = FilePath(path)
     try:
@@ -173,69 +224,173 @@ def read_drawing(path: str) -> Drawing:
         doc = ezdxf.readfile(str(p))
     except (OSError, ezdxf.DXFError) as e:
         raise InputFileError(f"not a readable DXF drawing ({e})", path=str(p)) from e
-    units = int(doc.header.get("$INSUNITS", 0))
+    return doc, int(doc.header.get("$INSUNITS", 0)), hashlib.sha256(raw).hexdigest()
+
+
+class _Bounds(NamedTuple):
+    """The reader's limits in drawing units: coordinates and the join tolerance."""
+
+    limit: float
+    tol: float
+    unit: str
+    metres: float
+
+    def check(self, name: str, path: str, values: Sequence[float]) -> None:
+        """Every coordinate finite and within ``limit`` (before any arithmetic on it)."""
+        for v in values:
+            if not (math.isfinite(v) and abs(v) <= self.limit):
+                raise InputFileError(
+                    f"{name}: coordinate {format_value(float(v))} {self.unit} is out of "
+                    f"range: a drawing lies within +-{self.limit:g} {self.unit} of its "
+                    f"origin (+-{COORD_LIMIT:g} m)",
+                    path=path,
+                )
+
+
+def _entity_pieces(
+    ent, kind: str, name: str, path: str, bd: _Bounds
+) -> Tuple[Tuple[Piece, ...], bool]:
+    """One entity's pieces in drawing units (none when it is absorbed: no longer than
+    the tolerance) and whether it is closed by itself."""
+    if kind == "LINE":
+        a, b = ent.dxf.start, ent.dxf.end
+        bd.check(name, path, (a[0], a[1], b[0], b[1]))
+        if math.hypot(b[0] - a[0], b[1] - a[1]) <= bd.tol:
+            return (), False
+        return (Segment((a[0], a[1]), (b[0], b[1])),), False
+    if kind in ("ARC", "CIRCLE"):
+        c, r = ent.dxf.center, float(ent.dxf.radius)
+        bd.check(name, path, (c[0], c[1], r))
+        if not r > 0.0:
+            raise InputFileError(f"{name} has radius {format_value(r)}", path=path)
+        if kind == "CIRCLE":
+            start, sweep = 0.0, 2.0 * math.pi
+        else:
+            a0, a1 = float(ent.dxf.start_angle), float(ent.dxf.end_angle)
+            if not (math.isfinite(a0) and math.isfinite(a1)):
+                raise InputFileError(
+                    f"{name} has the angles {format_value(a0)}, {format_value(a1)} deg", path=path
+                )
+            # an angle past a turn (in degrees) is reduced first: its radians would carry
+            # no precision left for the point's position
+            start = math.radians(a0 if abs(a0) <= 360.0 else a0 % 360.0)
+            sweep = math.radians((a1 - a0) % 360.0) or 2.0 * math.pi
+        if r * sweep <= bd.tol:
+            return (), False
+        return (Arc((c[0], c[1]), r, start, sweep),), kind == "CIRCLE"
+    if kind == "LWPOLYLINE":
+        pts = [(float(x), float(y), float(b)) for x, y, b in ent.get_points("xyb")]
+        closed = bool(ent.closed)
+    else:
+        pts = [
+            (
+                float(v.dxf.location[0]),
+                float(v.dxf.location[1]),
+                float(v.dxf.get("bulge", 0.0)),
+            )
+            for v in ent.vertices
+        ]
+        closed = bool(ent.is_closed)
+    for i, (x, y, b) in enumerate(pts):
+        bd.check(f"{name} vertex {i}", path, (x, y))
+        if not math.isfinite(b):
+            raise InputFileError(f"{name} vertex {i} has the bulge {format_value(b)}", path=path)
+    return _vertices_pieces(name, pts, closed, path, bd), closed
+
+
+def _strands(doc, path: str, bd: _Bounds) -> Tuple[List[Strand], List[str]]:
+    """The model space's strands and the names of the entities absorbed."""
     strands: List[Strand] = []
+    absorbed: List[str] = []
     for ent in doc.modelspace():
         kind = ent.dxftype()
         name = f"{kind} #{ent.dxf.handle}"
         if kind not in SUPPORTED:
             raise InputFileError(
-                f"unsupported entity {name} (supported: {', '.join(SUPPORTED)})", path=str(p)
+                f"unsupported entity {name} (supported: {', '.join(SUPPORTED)})", path=path
             )
         if kind == "POLYLINE" and not ent.is_2d_polyline:
             raise InputFileError(
                 f"unsupported entity {name}: a 3-D polyline or mesh (only 2-D polylines)",
-                path=str(p),
+                path=path,
             )
-        _check_plane(ent, name, str(p))
+        _check_plane(ent, name, path)
         try:
-            if kind == "LINE":
-                a, b = ent.dxf.start, ent.dxf.end
-                if a[0] == b[0] and a[1] == b[1]:
-                    raise InputFileError(f"{name} has zero length", path=str(p))
-                pieces: Tuple[Piece, ...] = (Segment((a[0], a[1]), (b[0], b[1])),)
-                closed = False
-            elif kind in ("ARC", "CIRCLE"):
-                c, r = ent.dxf.center, float(ent.dxf.radius)
-                if not r > 0.0:
-                    raise InputFileError(f"{name} has radius {r!r}", path=str(p))
-                if kind == "CIRCLE":
-                    start, sweep = 0.0, 2.0 * math.pi
-                else:
-                    start = math.radians(float(ent.dxf.start_angle))
-                    sweep = (
-                        math.radians(
-                            (float(ent.dxf.end_angle) - float(ent.dxf.start_angle)) % 360.0
-                        )
-                        or 2.0 * math.pi
-                    )
-                pieces = (Arc((c[0], c[1]), r, start, sweep),)
-                closed = kind == "CIRCLE"
-            elif kind == "LWPOLYLINE":
-                pts = [(float(x), float(y), float(b)) for x, y, b in ent.get_points("xyb")]
-                closed = bool(ent.closed)
-                pieces = _vertices_pieces(name, pts, closed, str(p))
-            else:
-                pts = [
-                    (
-                        float(v.dxf.location[0]),
-                        float(v.dxf.location[1]),
-                        float(v.dxf.get("bulge", 0.0)),
-                    )
-                    for v in ent.vertices
-                ]
-                closed = bool(ent.is_closed)
-                pieces = _vertices_pieces(name, pts, closed, str(p))
+            pieces, closed = _entity_pieces(ent, kind, name, path, bd)
         except ConfigError as err:  # degenerate geometry from the piece constructors
-            raise InputFileError(f"{name}: {err}", path=str(p)) from err
+            raise InputFileError(f"{name}: {err}", path=path) from err
+        if not pieces:
+            absorbed.append(name)
+            continue
         strands.append(Strand(name, pieces, closed))
     if not strands:
         raise InputFileError(
             "the drawing is empty (no LINE, ARC, CIRCLE, LWPOLYLINE or "
-            "POLYLINE in its model space)",
-            path=str(p),
+            "POLYLINE in its model space" + _absorbed_note(absorbed) + ")",
+            path=path,
         )
-    return Drawing(str(p), tuple(strands), units, hashlib.sha256(raw).hexdigest())
+    return strands, absorbed
+
+
+def _absorbed_note(absorbed: Sequence[str]) -> str:
+    if not absorbed:
+        return ""
+    return f"; absorbed as no longer than join_tolerance: {', '.join(absorbed[:5])}" + (
+        f" and {len(absorbed) - 5} more" if len(absorbed) > 5 else ""
+    )
+
+
+def _metres_per_unit(units: int, scale: Optional[float], path: str) -> Tuple[float, str]:
+    """Metres per drawing unit and the unit's name, from $INSUNITS and ``scale``."""
+    if units == 0:
+        if scale is None:
+            raise ConfigError(
+                f"{path} has no units ($INSUNITS = 0): give trajectory.scale [m per drawing unit]",
+                key="trajectory.scale",
+            )
+        return scale, "unit"
+    if units in UNITS:
+        if scale is not None:
+            raise ConfigError(
+                f"{path} is drawn in {UNITS[units][1]} "
+                f"($INSUNITS = {units}): trajectory.scale applies to "
+                f"unitless drawings only; remove it",
+                key="trajectory.scale",
+            )
+        return UNITS[units]
+    raise InputFileError(
+        f"unsupported drawing units $INSUNITS = {units} "
+        f"(supported: 0 with trajectory.scale, "
+        f"{', '.join(f'{k} {v[1]}' for k, v in UNITS.items())})",
+        path=path,
+    )
+
+
+def read_drawing(path: str, scale: Optional[float] = None, join_tolerance: float = 0.0) -> Drawing:
+    """Read a DXF file's model space into strands (drawing units).
+
+    Args:
+        path: The file.
+        scale: Metres per drawing unit of a unitless drawing ($INSUNITS = 0); a drawing
+            with units must not have one. Unset for a unitless drawing: coordinates are
+            bounded as if in metres.
+        join_tolerance: Entities and polyline edges no longer than this are absorbed,
+            bulges whose sagitta is at most this are straight [m].
+
+    Raises:
+        DxfMissingError: ezdxf is not installed.
+        ConfigError: ``scale`` given for a drawing with units.
+        InputFileError: Unreadable or malformed file, unsupported entity (type and
+            handle), degenerate entity, a coordinate out of range, no entity.
+    """
+    doc, units, sha = _open(path)
+    if units == 0 and scale is None:
+        metres, unit = 1.0, "unit"
+    else:
+        metres, unit = _metres_per_unit(units, scale, path)
+    bd = _Bounds(COORD_LIMIT / metres, join_tolerance / metres, unit, metres)
+    strands, absorbed = _strands(doc, path, bd)
+    return Drawing(path, tuple(strands), units, sha, tuple(absorbed))
 
 
 # ------------------------------------------------------------------ placement and chain
@@ -286,8 +441,38 @@ class _Placed(NamedTuple):
         return _Placed(self.name, tuple(_reverse(pc) for pc in reversed(self.pieces)), self.closed)
 
 
-def chain(strands: Sequence[_Placed], tol: float, path: str) -> Tuple[List[Piece], List[str], bool]:
+def _join(pieces: List[Piece], names: List[str], nxt: Piece, name: str) -> Piece:
+    """Close the gap between the last piece and ``nxt`` (within the join tolerance).
+
+    A segment's end point is moved onto the other piece; between two arcs (whose ends
+    cannot move without leaving their circles) a gap of more than :data:`JOIN_TOL` gets a
+    bridging segment, so the path never jumps.
+
+    Returns:
+        ``nxt``, or the segment that replaces it.
+    """
+    prev = pieces[-1]
+    gap = math.dist(prev.end, nxt.start)
+    if gap == 0.0:
+        return nxt
+    if isinstance(prev, Segment) or isinstance(nxt, Segment):
+        pieces[-1], nxt = _snap(prev, nxt)
+    elif gap > JOIN_TOL:
+        pieces.append(Segment(prev.end, nxt.start))
+        names.append(f"the line bridging the {gap:.3g} m gap between {names[-1]} and {name}")
+    return nxt
+
+
+def chain(
+    strands: Sequence[_Placed], tol: float, path: str, absorbed: Sequence[str] = ()
+) -> Tuple[List[Piece], List[str], bool]:
     """Chain the placed strands into one contour (module docstring).
+
+    Args:
+        strands: The entities, placed [m].
+        tol: Join tolerance [m].
+        path: The file, for messages.
+        absorbed: Entities left out as shorter than ``tol``, named in the messages.
 
     Returns:
         ``(pieces, names, closed)``: the pieces in path order, the entity name of each,
@@ -296,6 +481,7 @@ def chain(strands: Sequence[_Placed], tol: float, path: str) -> Tuple[List[Piece
     Raises:
         InputFileError: Branch, gap, several contours (naming entities and points).
     """
+    note = _absorbed_note(absorbed)
     from scipy.spatial import cKDTree
 
     ends = [
@@ -318,7 +504,7 @@ def chain(strands: Sequence[_Placed], tol: float, path: str) -> Tuple[List[Piece
         if len(others) >= 2:
             met = ", ".join(f"{strands[ends[j][0]].name} {ends[j][1]}" for j in others)
             raise InputFileError(
-                f"the drawing branches at {fmt(q)}: {strands[k].name} {which} meets {met}",
+                f"the drawing branches at {fmt(q)}: {strands[k].name} {which} meets {met}" + note,
                 path=path,
             )
     closed_alone = [st for st in strands if st.closed]
@@ -326,7 +512,7 @@ def chain(strands: Sequence[_Placed], tol: float, path: str) -> Tuple[List[Piece
         raise InputFileError(
             f"{closed_alone[0].name} is a closed contour by itself, and "
             f"the drawing has {len(strands) - 1} other entities: one "
-            f"contour per drawing",
+            f"contour per drawing{note}",
             path=path,
         )
     used = [False] * len(strands)
@@ -381,21 +567,42 @@ def chain(strands: Sequence[_Placed], tol: float, path: str) -> Tuple[List[Piece
         raise InputFileError(
             f"the drawing is not one contour: {', '.join(missing)} not connected to "
             f"{strands[0].name}; the nearest gap is {d:.3g} m between the contour's end "
-            f"{fmt(q)} and {name} {w} {fmt(r)} (join_tolerance {tol:g} m)",
+            f"{fmt(q)} and {name} {w} {fmt(r)} (join_tolerance {tol:g} m){note}",
             path=path,
         )
     pieces: List[Piece] = []
     names: List[str] = []
     for st in order:
         for pc in st.pieces:
-            if pieces and math.dist(pieces[-1].end, pc.start) > 0.0:
-                pieces[-1], pc = _snap(pieces[-1], pc)
+            if pieces:
+                pc = _join(pieces, names, pc, st.name)
             pieces.append(pc)
             names.append(st.name)
-    if closed and len(pieces) > 1 and math.dist(pieces[-1].end, pieces[0].start) > 0.0:
+    gap = math.dist(pieces[-1].end, pieces[0].start)
+    if closed and gap > 0.0:  # back onto the first point, which stays where it is drawn
         if isinstance(pieces[-1], Segment):
             pieces[-1] = Segment(pieces[-1].start, pieces[0].start)
+        elif gap > JOIN_TOL:
+            pieces.append(Segment(pieces[-1].end, pieces[0].start))
+            names.append(
+                f"the line bridging the {gap:.3g} m gap between {names[-1]} and {names[0]}"
+            )
     return pieces, names, closed
+
+
+def _check_rows(length: float, params: TrajectoryParams, path: str) -> None:
+    """The run's row count, from the chained path's length (the rounded path is no
+    longer), bounded by :data:`~rrr_pin.params.MAX_ROWS` before anything is sampled."""
+    duration = length / params.speed + params.ramp_time
+    rows = duration / params.dt + 2.0
+    if not rows <= MAX_ROWS:
+        raise ConfigError(
+            f"{path}: the drawing's path is {length:.6g} m long, {duration:.6g} s at "
+            f"{format_value(params.speed)} m/s: dt = {format_value(params.dt)} s gives "
+            f"about {rows:,.0f} rows; at most {MAX_ROWS:,} rows: increase trajectory.dt "
+            f"or trajectory.speed",
+            key="trajectory.dt",
+        )
 
 
 def dxf_trajectory(params: TrajectoryParams, robot: Optional[RobotParams] = None) -> Trajectory:
@@ -415,43 +622,25 @@ def dxf_trajectory(params: TrajectoryParams, robot: Optional[RobotParams] = None
         ConfigError: Units and ``scale``, or a corner radius that does not fit.
         KinematicsError: ``robot`` given and a point is out of reach.
     """
-    drawing = read_drawing(params.file)
-    if drawing.units == 0:
-        if params.scale is None:
-            raise ConfigError(
-                f"{drawing.path} has no units ($INSUNITS = 0): give "
-                f"trajectory.scale [m per drawing unit]",
-                key="trajectory.scale",
-            )
-        scale, unit = params.scale, "unit"
-    elif drawing.units in UNITS:
-        if params.scale is not None:
-            raise ConfigError(
-                f"{drawing.path} is drawn in {UNITS[drawing.units][1]} "
-                f"($INSUNITS = {drawing.units}): trajectory.scale applies to "
-                f"unitless drawings only; remove it",
-                key="trajectory.scale",
-            )
-        scale, unit = UNITS[drawing.units]
-    else:
-        raise InputFileError(
-            f"unsupported drawing units $INSUNITS = {drawing.units} "
-            f"(supported: 0 with trajectory.scale, "
-            f"{', '.join(f'{k} {v[1]}' for k, v in UNITS.items())})",
-            path=drawing.path,
-        )
+    file = str(FilePath(params.file))
+    doc, units, sha = _open(file)
+    scale, unit = _metres_per_unit(units, params.scale, file)
+    bounds = _Bounds(COORD_LIMIT / scale, params.join_tolerance / scale, unit, scale)
+    strands, absorbed = _strands(doc, file, bounds)
+    drawing = Drawing(file, tuple(strands), units, sha, tuple(absorbed))
     offset = np.asarray(params.placement, float)
-    placed = [
-        _Placed(
-            st.name,
-            tuple(_transform_piece(pc, scale, params.rotation, offset) for pc in st.pieces),
-            st.closed,
-        )
-        for st in drawing.strands
-    ]
-    pieces, names, closed = chain(placed, params.join_tolerance, drawing.path)
+    placed = []
+    for st in drawing.strands:
+        try:
+            moved = tuple(_transform_piece(pc, scale, params.rotation, offset) for pc in st.pieces)
+        except ConfigError as err:  # a piece degenerate once placed (round-off)
+            raise InputFileError(f"{st.name}: {err}", path=file) from err
+        placed.append(_Placed(st.name, moved, st.closed))
+    pieces, names, closed = chain(placed, params.join_tolerance, file, drawing.absorbed)
+    _check_rows(math.fsum(pc.length for pc in pieces), params, file)
     rounded = round_corners(pieces, params.corner_radius, names)
-    path = Path(tuple(r.piece for r in rounded), tol=params.join_tolerance)
+    # every join is now within JOIN_TOL (snapped or bridged)
+    path = Path(tuple(r.piece for r in rounded), tol=max(params.join_tolerance, JOIN_TOL))
     profile = SpeedProfile(
         path.length, params.speed, params.ramp_time, params.ramp, key="trajectory.file"
     )
