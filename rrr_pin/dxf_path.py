@@ -6,14 +6,29 @@ segment to the next vertex a circular arc of included angle 4 atan(b), counter-c
 for b > 0). Any other entity (SPLINE, ELLIPSE, TEXT, DIMENSION, ...) is an error that
 names its type and handle.
 
+Reading (tolerances after scaling): every coordinate (points, centres, radii) must be
+finite and within +-:data:`COORD_LIMIT` (1e3 m), checked before any arithmetic on it;
+past that the entity is an error naming it. An entity, or a polyline edge, no longer
+than ``join_tolerance`` is absorbed (left out; a polyline's next edge starts where the
+absorbed one started), and the errors of the chaining name the absorbed entities. A
+bulge whose sagitta (|b| times half the chord) is within ``join_tolerance`` is a
+straight edge, exactly; an arc whose end points, computed from its centre and radius,
+would miss its vertices by more than the tolerance, or whose radius (past a half circle)
+leaves the drawing's range, is an error naming the entity and edge.
+
 Chaining: entities are chained end to start within ``join_tolerance`` [m, after
 scaling], an entity reversed where its drawn direction runs the other way. The path
 starts with the first entity of the drawing in its drawn direction: for a closed contour
 at that entity's start point, for an open one at the free end reached by walking back
-from it. A segment's end point is snapped onto the neighbouring piece, so only arc-to-arc
-joins keep their (sub-tolerance) gap. Gaps (an end with no neighbour within tolerance
-while entities remain), branches (an end shared by three or more entities), several
-contours, and empty drawings are errors of the file (exit status 6).
+from it. At a join with a gap, a segment's end point is moved onto the neighbouring
+piece; between two arcs a gap of more than :data:`~rrr_pin.paths.JOIN_TOL` (1 nm) gets a
+bridging segment (named "the line bridging the ... gap between ... and ..."), so the
+platform never jumps, and the path stays within half the gap of the drawing there. Gaps
+(an end with no neighbour within tolerance while entities remain), branches (an end
+shared by three or more entities), several contours, and empty drawings are errors of
+the file (exit status 6). The run's row count, from the chained path's length, is
+bounded by :data:`~rrr_pin.params.MAX_ROWS` before anything is sampled (a configuration
+error naming ``trajectory.dt``, exit status 2).
 
 Units: the drawing's ``$INSUNITS`` (1 inch, 4 mm, 5 cm, 6 m); a unitless drawing (0)
 needs ``scale`` [m per drawing unit], which is an error for a drawing with units.
