@@ -21,9 +21,11 @@ scaling], an entity reversed where its drawn direction runs the other way. The p
 starts with the first entity of the drawing in its drawn direction: for a closed contour
 at that entity's start point, for an open one at the free end reached by walking back
 from it. At a join with a gap, a segment's end point is moved onto the neighbouring
-piece; between two arcs a gap of more than :data:`~rrr_pin.paths.JOIN_TOL` (1 nm) gets a
-bridging segment (named "the line bridging the ... gap between ... and ..."), so the
-platform never jumps, and the path stays within half the gap of the drawing there. Gaps
+piece. Between two arcs, a gap of more than :data:`~rrr_pin.paths.JOIN_TOL` (1 nm) is
+closed on their circles where they cross (or coincide) within ``join_tolerance`` of both
+ends (inside the path; the first point stays where it is drawn), else by a bridging
+segment (named "the line bridging the ... gap between ... and ..."). So the platform
+never jumps, and the path stays within ``join_tolerance`` of the drawing there. Gaps
 (an end with no neighbour within tolerance while entities remain), branches (an end
 shared by three or more entities), several contours, and empty drawings are errors of
 the file (exit status 6). The run's row count, from the chained path's length, is
@@ -456,15 +458,52 @@ class _Placed(NamedTuple):
         return _Placed(self.name, tuple(_reverse(pc) for pc in reversed(self.pieces)), self.closed)
 
 
-def _join(pieces: List[Piece], names: List[str], nxt: Piece, name: str) -> Piece:
+def _meet(a: Arc, b: Arc, tol: float) -> Optional[Tuple[Arc, Arc]]:
+    """Arc ``a``'s end and ``b``'s start moved along their circles onto a common point
+    within ``tol`` of both: a crossing of the two circles, or ``b``'s start when both lie
+    on one circle. None when there is no such point (or a sweep would leave (0, 2 pi])."""
+    ca, cb = np.asarray(a.center, float), np.asarray(b.center, float)
+    end, start = np.asarray(a.end, float), np.asarray(b.start, float)
+    d = float(np.linalg.norm(cb - ca))
+    if d + abs(a.radius - b.radius) <= JOIN_TOL:
+        points = [start]
+    elif d == 0.0 or d > a.radius + b.radius or d < abs(a.radius - b.radius):
+        return None
+    else:  # the two crossings of the circles
+        x = (a.radius**2 - b.radius**2 + d * d) / (2.0 * d)
+        h = math.sqrt(max(a.radius**2 - x * x, 0.0))
+        e = (cb - ca) / d
+        m = ca + x * e
+        n = np.array([-e[1], e[0]])
+        points = [m + h * n, m - h * n]
+    near = [q for q in points if max(math.dist(q, end), math.dist(q, start)) <= tol]
+    if not near:
+        return None
+    q = min(near, key=lambda q: math.dist(q, end) + math.dist(q, start))
+    da = math.remainder(
+        math.atan2(q[1] - ca[1], q[0] - ca[0]) - (a.start_angle + a.sweep), 2.0 * math.pi
+    )
+    db = math.remainder(math.atan2(q[1] - cb[1], q[0] - cb[0]) - b.start_angle, 2.0 * math.pi)
+    sweep_a, sweep_b = a.sweep + da, b.sweep - db
+    for old, new in ((a.sweep, sweep_a), (b.sweep, sweep_b)):
+        if not (new * old > 0.0 and abs(new) <= 2.0 * math.pi):
+            return None
+    return (
+        Arc(a.center, a.radius, a.start_angle, sweep_a),
+        Arc(b.center, b.radius, b.start_angle + db, sweep_b),
+    )
+
+
+def _join(pieces: List[Piece], names: List[str], nxt: Piece, name: str, tol: float) -> Piece:
     """Close the gap between the last piece and ``nxt`` (within the join tolerance).
 
-    A segment's end point is moved onto the other piece; between two arcs (whose ends
-    cannot move without leaving their circles) a gap of more than :data:`JOIN_TOL` gets a
-    bridging segment, so the path never jumps.
+    A segment's end point is moved onto the other piece. Between two arcs a gap of more
+    than :data:`JOIN_TOL` is closed on their circles where they cross (or coincide)
+    within ``tol`` of both ends (:func:`_meet`), else by a bridging segment; so the path
+    never jumps.
 
     Returns:
-        ``nxt``, or the segment that replaces it.
+        ``nxt``, or the piece that replaces it.
     """
     prev = pieces[-1]
     gap = math.dist(prev.end, nxt.start)
@@ -473,8 +512,12 @@ def _join(pieces: List[Piece], names: List[str], nxt: Piece, name: str) -> Piece
     if isinstance(prev, Segment) or isinstance(nxt, Segment):
         pieces[-1], nxt = _snap(prev, nxt)
     elif gap > JOIN_TOL:
-        pieces.append(Segment(prev.end, nxt.start))
-        names.append(f"the line bridging the {gap:.3g} m gap between {names[-1]} and {name}")
+        met = _meet(prev, nxt, tol)
+        if met is not None:
+            pieces[-1], nxt = met
+        else:
+            pieces.append(Segment(prev.end, nxt.start))
+            names.append(f"the line bridging the {gap:.3g} m gap between {names[-1]} and {name}")
     return nxt
 
 
@@ -590,7 +633,7 @@ def chain(
     for st in order:
         for pc in st.pieces:
             if pieces:
-                pc = _join(pieces, names, pc, st.name)
+                pc = _join(pieces, names, pc, st.name, tol)
             pieces.append(pc)
             names.append(st.name)
     gap = math.dist(pieces[-1].end, pieces[0].start)

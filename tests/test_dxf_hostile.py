@@ -115,7 +115,7 @@ GAP = 3.0  # [mm]
 
 def _half_circles(msp):
     """Two half circles of radius 30 mm, the second 3 mm below the first: 3 mm gaps at
-    both joins, each crossed along the circles' common tangent."""
+    both joins, along the circles' common tangent."""
     a = msp.add_arc((0, 0), 30, 0, 180).dxf.handle
     b = msp.add_arc((0, -GAP), 30, 180, 360).dxf.handle
     return a, b
@@ -129,23 +129,50 @@ def _half_circle_distance(points):
     )
 
 
-def test_gap_between_arcs_is_bridged(tmp_path):
+def test_gaps_between_arcs_are_closed(tmp_path):
     path, (a, b) = _write(tmp_path, _half_circles)
     traj = from_params(_traj(path, join_tolerance=0.005, corner_radius=0.004))
     pieces = traj.path.pieces
-    assert traj.path.kinds == ("arc", "segment", "arc", "segment") and traj.info["closed"]
-    # every join is continuous (the bridges start and end on the arcs' computed ends)
+    # inside the path the two circles cross 1.5 mm from both drawn ends: the arcs meet
+    # there (a 0.088 rad corner, rounded); the closing join keeps the path's start where
+    # it is drawn, so a 3 mm line bridges it
+    assert traj.path.kinds == ("arc", "arc", "arc", "segment") and traj.info["closed"]
+    c0 = PLACEMENT
+    c1 = (PLACEMENT[0], PLACEMENT[1] - GAP * 1e-3)
+    assert (pieces[0].center, pieces[0].radius) == (c0, 0.03)
+    assert (pieces[2].center, pieces[2].radius) == (c1, 0.03)
+    assert pieces[1].radius == 0.004  # the fillet
+    assert pieces[3].length == pytest.approx(GAP * 1e-3, abs=1e-12)
+    # every join is continuous (to JOIN_TOL: arc ends are computed from their angles)
     for k in range(len(pieces)):
         assert math.dist(pieces[k - 1].end, pieces[k].start) <= JOIN_TOL
-    for bridge in (pieces[1], pieces[3]):
-        assert bridge.length == pytest.approx(GAP * 1e-3, abs=1e-12)
-    # the path lies on the drawing but on the bridges, whose points are at most half the
-    # gap from the drawn ends (1e-12 m: round-off of the placement and arc arithmetic)
-    pts = traj.path.evaluate(np.linspace(0.0, traj.path.length, 20001)).p
-    d = _half_circle_distance(pts)
-    assert np.max(d) <= 0.5 * GAP * 1e-3 + 1e-12
-    on_arcs = np.asarray(traj.path.is_arc(np.linspace(0.0, traj.path.length, 20001)))
-    assert np.max(d[on_arcs]) <= 1e-12
+    # the path lies within half the gap of the drawing: the crossing is 1.5 mm from both
+    # drawn ends (by symmetry), the bridge's points at most that from one of them, the
+    # fillet inside the corner; 1e-12 m is round-off
+    u = np.linspace(0.0, traj.path.length, 20001)
+    pts = traj.path.evaluate(u).p
+    assert np.max(_half_circle_distance(pts)) <= 0.5 * GAP * 1e-3 + 1e-12
+    on = np.isin(traj.path.piece_index(u), [0, 2])
+    on_circle = np.minimum(
+        np.abs(np.linalg.norm(pts - c0, axis=1) - 0.03),
+        np.abs(np.linalg.norm(pts - c1, axis=1) - 0.03),
+    )
+    assert np.max(on_circle[on]) <= 1e-12
+
+
+def test_gap_along_one_circle_is_closed_on_it(tmp_path):
+    # one circle drawn as two arcs with a 3 degree (1.6 mm) gap between them: the first
+    # arc is extended along the circle to the second, the path is the whole circle
+    def build(msp):
+        msp.add_arc((0, 0), 30, 0, 170)
+        msp.add_arc((0, 0), 30, 173, 360)
+
+    path, _ = _write(tmp_path, build)
+    traj = from_params(_traj(path, join_tolerance=0.002, corner_radius=0.004))
+    assert traj.path.kinds == ("arc", "arc") and traj.info["corners_rounded"] == 0
+    assert traj.path.length == pytest.approx(2 * math.pi * 0.03, abs=1e-12)
+    pts = traj.path.evaluate(np.linspace(0.0, traj.path.length, 2001)).p
+    assert np.max(np.abs(np.linalg.norm(pts - PLACEMENT, axis=1) - 0.03)) <= 1e-12
 
 
 def test_bridge_too_short_for_the_corners_is_named(tmp_path):
@@ -175,10 +202,10 @@ def test_cli_gap_run_is_continuous(tmp_path):
     # are at most speed * dt apart; 1e-9 m covers the joins left unbridged (<= JOIN_TOL)
     # and round-off. Before the fix one step was 3.5 mm (the 3 mm gap plus 0.5 mm)
     assert np.max(step) <= speed * dt + 1e-9
-    # every row within half the gap of the drawing (the bridge), the rest on it
+    # every row within half the gap of the drawing (see test_gaps_between_arcs_are_closed)
     d = _half_circle_distance(xy)
     assert np.max(d) <= 0.5 * GAP * 1e-3 + 1e-12
-    assert np.count_nonzero(d > 1e-12) >= 3  # rows do cross the two 3 mm bridges
+    assert np.count_nonzero(d > 1e-12) >= 3  # rows do cross both gaps
 
 
 # --------------------------------------------------------------- case 6: near-zero bulges
