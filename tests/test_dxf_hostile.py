@@ -478,3 +478,13 @@ def test_cli_tiny_bulge_is_straight(tmp_path):
     xy = _rows(out)
     first = _first_edge(xy)
     assert np.max(np.abs(xy[first, 1] - PLACEMENT[1])) <= 1e-12  # the drawn chord (case 6)
+
+
+def test_read_drawing_reports_absorbed_entities(tmp_path):
+    # the public reader applies the same rules in drawing units, from a tolerance in m
+    path, handle = _write(tmp_path, _with_tiny_line(5e-4))
+    drawing = dxf_path.read_drawing(str(path), join_tolerance=1e-6)
+    assert drawing.absorbed == (f"LINE #{handle}",) and len(drawing.strands) == 2
+    assert dxf_path.read_drawing(str(path)).absorbed == ()  # no tolerance: all kept
+    with pytest.raises(ConfigError, match="unitless drawings only"):
+        dxf_path.read_drawing(str(path), scale=0.01)
