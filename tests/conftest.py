@@ -51,6 +51,18 @@ OTHER_ROBOT = RobotParams(
 )
 
 
+@pytest.fixture
+def terminal_sigint():
+    """SIGINT handled as in a terminal user's Python (``default_int_handler``) for a test
+    that sends it to this process: a suite started in the background (``nohup``, a CI
+    runner) inherits it ignored, and the command line keeps an ignored signal ignored."""
+    import signal
+
+    saved = signal.signal(signal.SIGINT, signal.default_int_handler)
+    yield
+    signal.signal(signal.SIGINT, saved)
+
+
 @pytest.fixture(scope="session")
 def paper_dynamics() -> RRRDynamics:
     return RRRDynamics()

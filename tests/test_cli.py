@@ -407,7 +407,7 @@ def test_sigkilled_viz_leaves_no_meshcat_server(tmp_path, paper_run):
     ],
 )
 def test_signal_turned_into_another_exception_still_ends_as_the_signal(
-    monkeypatch, capsys, tmp_path, sig, code, line
+    monkeypatch, capsys, tmp_path, sig, code, line, terminal_sigint
 ):
     """A signal whose exception lands inside a C++ extension's argument conversion comes
     out as another exception (seen: matplotlib's Agg gave a TypeError): the command still

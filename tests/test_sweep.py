@@ -15,6 +15,8 @@ from hypothesis import strategies as st
 
 distributed = pytest.importorskip("distributed")
 
+from children import kill_group, spawn  # noqa: E402
+
 from rrr_pin import sweep as sw  # noqa: E402
 from rrr_pin.errors import ConfigError  # noqa: E402
 from rrr_pin.params import Config, config_from_dict  # noqa: E402
@@ -557,7 +559,7 @@ def test_two_sweeps_into_one_folder_take_turns(tmp_path):
     out = tmp_path / "out"
     exe = str(Path(sys.executable).with_name("rrr-pin"))
     procs = {
-        k: subprocess.Popen(
+        k: spawn(
             [exe, "sweep", str(p), "--out", str(out), "--workers", "1"],
             stdout=subprocess.PIPE,
             stderr=subprocess.PIPE,
@@ -571,9 +573,7 @@ def test_two_sweeps_into_one_folder_take_turns(tmp_path):
             results[k] = (*proc.communicate(timeout=300), proc.returncode)
     finally:
         for proc in procs.values():
-            if proc.poll() is None:
-                proc.kill()
-                proc.wait(timeout=30)
+            kill_group(proc)
     for _stdout, stderr, code in results.values():
         assert code == 0, stderr
     rows = read_rows(out / "sweep.csv")
