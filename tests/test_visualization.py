@@ -438,13 +438,13 @@ def test_live_server_serves_and_stops_on_ctrl_c(browser, pages, run, run_dir, tm
         assert len(servers) == 1
         cam = Camera(run)
         empty = screenshot(browser, pages["empty"].as_uri(), tmp_path / "empty.png")
-        live = screenshot(browser, url, tmp_path / "live.png")
+        shot = screenshot(browser, url, tmp_path / "live.png")
         rows, cols = cam.box(viz.workspace_points(run))
-        n_live = int(differs(live, empty)[rows, cols].sum())
+        n_live = int(differs(shot, empty)[rows, cols].sum())
         print(f"live page: {n_live} pixels differ from the empty scene in the robot's box")
         assert n_live > 3000
         for g in run.robot.base_points:
-            assert differs(window(live, cam, g), window(empty, cam, g)).any()
+            assert differs(window(shot, cam, g), window(empty, cam, g)).any()
         assert proc.poll() is None  # still serving
         proc.send_signal(signal.SIGINT)  # what Ctrl-C in its terminal sends
         assert proc.wait(timeout=60) == 0, read_all(proc.stderr, 10)
