@@ -55,13 +55,21 @@ from typing import Any, Dict, List, Mapping, NamedTuple, Optional, Tuple, Union
 import numpy as np
 from numpy.typing import NDArray
 
-from .errors import InputFileError, KinematicsError, ParallelSingularityError
-from .params import RobotParams, TrajectoryParams
+from .errors import (
+    ConfigError,
+    InputFileError,
+    KinematicsError,
+    ParallelSingularityError,
+    format_value,
+)
+from .params import MAX_ROWS, RobotParams, TrajectoryParams
 from .run_folder import numeric_cells
 from .trajectory import TrajectoryPoint, TrajectorySamples, grid_steps
 
 __all__ = [
+    "CHECK_SAMPLES",
     "DERIVATIVE_COLUMNS",
+    "DERIVATIVE_TOL",
     "FILE_PHASES",
     "INTERPOLATION",
     "MotionTrajectory",
@@ -102,6 +110,24 @@ INTERPOLATION = (
 UNIFORM_TOL = 1e-9
 #: Largest |velocity| accepted at the last row [m/s, rad/s].
 REST_TOL = 1e-9
+#: Largest drift of a given derivative column, as a fraction of the range it is compared
+#: with (:func:`check_derivatives`). Measured (largest drift / range): examples/motion.csv
+#: 1.3e-3 (velocities and accelerations); a run's own trajectory.csv 4e-5 (velocities) and
+#: 0.037 (accelerations, the paper run: they jump at the ramp ends and corners, inside
+#: steps), 0.042 on the waypoint example, 0.25 on a square at the coarsest dt accepted
+#: (dt = ramp_time / 2, each jump of the acceleration inside a step); a column in mm/s
+#: drifts by about 1000, an acceleration column of zeros by 1, a wrong sign by 2.
+DERIVATIVE_TOL = 0.5
+#: Smallest range the drift is compared with [m, rad; m/s, rad/s]: a coordinate that does
+#: not move (or a velocity that does not change) tolerates round-off, not a motion.
+DERIVATIVE_FLOOR = 1e-6
+#: Equal parts each file interval is cut into to check the kinematics between rows
+#: (:func:`check_reachable`): the points are the times at which ``rrr-pin validate``
+#: (8 substeps per step, each evaluated at its ends and midpoint) evaluates the efforts
+#: of a run on the file's rows.
+CHECK_SAMPLES = 16
+#: Samples per batch of that check (bounds its memory: about 1 kB per sample).
+_CHECK_CHUNK = 1 << 16
 
 
 class PlatformMotion(NamedTuple):
@@ -134,7 +160,7 @@ def _read(path: Union[str, Path]) -> Tuple[Dict[str, FloatArray], Optional[List[
     from .run_folder import read_csv_table
 
     p = Path(path)
-    header, table = read_csv_table(p, "motion")
+    header, table = read_csv_table(p, "motion", max_rows=MAX_ROWS)
     dup = sorted({c for c in header if header.count(c) > 1})
     if dup:
         raise InputFileError(f"duplicate column(s) {', '.join(dup)}", path=str(p))
@@ -249,6 +275,7 @@ def read_platform_motion(path: Union[str, Path]) -> PlatformMotion:
                 column=c,
             )
     given = tuple(c for c in DERIVATIVE_COLUMNS if c in cols)
+    check_derivatives(t, pose, deriv[:, :3], deriv[:, 3:], given, str(p))
     return PlatformMotion(
         str(p),
         t,
@@ -259,6 +286,77 @@ def read_platform_motion(path: Union[str, Path]) -> PlatformMotion:
         None if phase is None else np.array(phase, dtype=str),
         hashlib.sha256(raw).hexdigest(),
     )
+
+
+def _integrated(t: FloatArray, y: FloatArray, dy: FloatArray) -> Tuple[FloatArray, FloatArray]:
+    """Y, the trapezoid-rule integral of dy over t from y_0 (N, 3), and the range each
+    column's drift is measured against (3,): max |y_k - y_0|, x and y sharing the larger
+    of theirs, at least :data:`DERIVATIVE_FLOOR`."""
+    h = np.diff(t)[:, None]
+    steps = 0.5 * h * (dy[:-1] + dy[1:])
+    integral = y[0] + np.vstack([np.zeros((1, 3)), np.cumsum(steps, axis=0)])
+    span = np.max(np.abs(y - y[0]), axis=0)
+    scale = np.maximum(np.array([max(span[0], span[1])] * 2 + [span[2]]), DERIVATIVE_FLOOR)
+    return integral, scale
+
+
+def check_derivatives(
+    t: FloatArray,
+    pose: FloatArray,
+    twist: FloatArray,
+    acc: FloatArray,
+    given: Tuple[str, ...],
+    path: str,
+) -> None:
+    """Refuse derivative columns that contradict the positions (wrong units, wrong sign).
+
+    A given velocity column, integrated over t by the trapezoid rule from the first row,
+    must give back its pose coordinate at every row to within :data:`DERIVATIVE_TOL` of
+    that coordinate's range (x and y: the larger of their ranges; at least
+    :data:`DERIVATIVE_FLOOR`); a given acceleration column, the same way, the velocity
+    (given or computed). The drift is measured against the motion's range, not row by
+    row, so an acceleration that jumps inside an interval (a ramp's end) costs only that
+    interval's share, and a file that samples its motion too coarsely for the trapezoid
+    rule is refused too.
+
+    Args:
+        t: Row times (N,) [s].
+        pose: (N, 3) [m, m, rad].
+        twist: (N, 3) velocities in use [m/s, m/s, rad/s].
+        acc: (N, 3) accelerations in use [m/s^2, m/s^2, rad/s^2].
+        given: The derivative columns read from the file (the others are not checked).
+        path: The file, for the message.
+
+    Raises:
+        InputFileError: Naming the file, the first row past the tolerance and the column.
+    """
+    unit = ("m", "m", "rad", "m/s", "m/s", "rad/s", "m/s^2", "m/s^2", "rad/s^2")
+    checks = (
+        (DERIVATIVE_COLUMNS[:3], POSE_COLUMNS[1:], pose, twist, unit[0:3], unit[3:6]),
+        (DERIVATIVE_COLUMNS[3:], DERIVATIVE_COLUMNS[:3], twist, acc, unit[3:6], unit[6:9]),
+    )
+    for names, of, y, dy, units, own in checks:
+        if not any(c in given for c in names):
+            continue
+        integral, scale = _integrated(t, y, dy)
+        drift = np.abs(y - integral) / scale
+        for j, c in enumerate(names):
+            if c not in given:
+                continue
+            bad = np.flatnonzero(~(drift[:, j] <= DERIVATIVE_TOL))
+            if bad.size:
+                k = int(bad[0])
+                span = f"{of[0]} and {of[1]}" if j < 2 else of[2]
+                raise InputFileError(
+                    f"{c} contradicts {of[j]}: integrated over t (trapezoid rule) from row "
+                    f"1 it gives {of[j]} = {float(integral[k, j]):.6g} {units[j]} here, the "
+                    f"file has {float(y[k, j]):.6g} {units[j]}: a drift of "
+                    f"{float(drift[k, j]):.3g} times the range of {span} (at most "
+                    f"{DERIVATIVE_TOL:g}); is it in {own[j]}?",
+                    path=path,
+                    row=k + 1,
+                    column=c,
+                )
 
 
 def _hermite_coeffs(h: FloatArray, p0, v0, a0, p1, v1, a1) -> FloatArray:
@@ -272,6 +370,27 @@ def _hermite_coeffs(h: FloatArray, p0, v0, a0, p1, v1, a1) -> FloatArray:
     c4 = (-15.0 * dp + 7.0 * dv - da) / h**4
     c5 = (6.0 * dp - 3.0 * dv + 0.5 * da) / h**5
     return np.stack([c3, c4, c5], axis=-1)
+
+
+def _coefficients(m: PlatformMotion) -> FloatArray:
+    """The quintic Hermite coefficients of every interval of the motion (N - 1, 3, 3)."""
+    return _hermite_coeffs(
+        np.diff(m.t), m.pose[:-1], m.twist[:-1], m.acc[:-1], m.pose[1:], m.twist[1:], m.acc[1:]
+    )
+
+
+def _hermite(
+    m: PlatformMotion, coeffs: FloatArray, jj: NDArray[np.int_], s: FloatArray
+) -> Tuple[FloatArray, FloatArray, FloatArray]:
+    """Pose, twist and acceleration (M, 3) of interval jj at s [s] after its first row."""
+    s = s[:, None]
+    c = coeffs[jj]
+    p0, v0, a0 = m.pose[jj], m.twist[jj], m.acc[jj]
+    c3, c4, c5 = c[..., 0], c[..., 1], c[..., 2]
+    pose = p0 + s * (v0 + s * (0.5 * a0 + s * (c3 + s * (c4 + s * c5))))
+    twist = v0 + s * (a0 + s * (3.0 * c3 + s * (4.0 * c4 + s * 5.0 * c5)))
+    acc = a0 + s * (6.0 * c3 + s * (12.0 * c4 + s * 20.0 * c5))
+    return pose, twist, acc
 
 
 @dataclass(frozen=True)
@@ -300,14 +419,18 @@ class MotionTrajectory:
     def __post_init__(self) -> None:
         m = self.motion
         if not (math.isfinite(self.dt) and self.dt > 0):
-            from .errors import ConfigError
-
             raise ConfigError(f"must be a finite number > 0, got {self.dt!r}", key="trajectory.dt")
-        h = np.diff(m.t)
-        coeffs = _hermite_coeffs(
-            h, m.pose[:-1], m.twist[:-1], m.acc[:-1], m.pose[1:], m.twist[1:], m.acc[1:]
-        )
-        object.__setattr__(self, "_coeffs", coeffs)
+        spacing = self.duration / (m.t.shape[0] - 1)
+        # 1e-9 relative: the file's own step, rounded to 12 digits (time_step), is accepted
+        if self.dt > spacing * (1.0 + 1e-9):
+            raise ConfigError(
+                f"{format_value(self.dt)} s is coarser than the motion file's rows "
+                f"({m.t.shape[0]} rows over {self.duration:.6g} s, one every "
+                f"{spacing:.6g} s on average): the run's rows would skip the motion "
+                f"between them; give dt <= {spacing:.6g} s (or none: the file's rows)",
+                key="trajectory.dt",
+            )
+        object.__setattr__(self, "_coeffs", _coefficients(m))
 
     @property
     def duration(self) -> float:
@@ -338,8 +461,6 @@ class MotionTrajectory:
         """
         step = self.dt if dt is None else float(dt)
         if not (math.isfinite(step) and step > 0):
-            from .errors import ConfigError
-
             raise ConfigError(f"must be a finite number > 0, got {dt!r}", key="trajectory.dt")
         # bounded (the row count is limited; no loop on huge quotients)
         return np.arange(grid_steps(self.duration - UNIFORM_TOL, step) + 1, dtype=float) * step
@@ -369,17 +490,11 @@ class MotionTrajectory:
         m = self.motion
         n_rows = m.t.shape[0]
         j = self._rows(tt)
-        last = j == n_rows - 1
-        after = tt > self.duration + UNIFORM_TOL
+        after = tt > self.duration
+        last = (j == n_rows - 1) & ~after
         before = tt < -UNIFORM_TOL
         jj = np.minimum(j, n_rows - 2)
-        s = (tt - m.t[jj])[:, None]
-        c = self._coeffs[jj]
-        p0, v0, a0 = m.pose[jj], m.twist[jj], m.acc[jj]
-        c3, c4, c5 = c[..., 0], c[..., 1], c[..., 2]
-        pose = p0 + s * (v0 + s * (0.5 * a0 + s * (c3 + s * (c4 + s * c5))))
-        twist = v0 + s * (a0 + s * (3.0 * c3 + s * (4.0 * c4 + s * 5.0 * c5)))
-        acc = a0 + s * (6.0 * c3 + s * (12.0 * c4 + s * 20.0 * c5))
+        pose, twist, acc = _hermite(m, self._coeffs, jj, tt - m.t[jj])
         pose[last], twist[last], acc[last] = m.pose[-1], m.twist[-1], m.acc[-1]
         pose[after], twist[after], acc[after] = m.pose[-1], 0.0, 0.0
         pose[before], twist[before], acc[before] = m.pose[0], 0.0, 0.0
@@ -415,37 +530,91 @@ class MotionTrajectory:
         return self.sample_many(self.time_grid(dt))
 
 
+def _checked_rows(robot: RobotParams, motion: PlatformMotion, pose, twist, acc, times, rows):
+    """batch.platform_rows of the samples, an error re-raised naming the file and where:
+    ``rows[k]`` is the row of sample k, or -1 - j for a sample inside interval j."""
+    from .batch import platform_rows
+
+    try:
+        return platform_rows(robot, pose, twist, acc, times=times, check_crossing=False)
+    except KinematicsError as e:
+        bad = np.flatnonzero(times == e.time) if e.time is not None else np.zeros(0, int)
+        # (without a time, the error is about a non-finite state: the first one)
+        k = int(bad[0]) if bad.size else int(np.argmin(np.isfinite(pose).all(1)))
+        r = int(rows[k])
+        where = f"row {r + 1}" if r >= 0 else f"between rows {-r} and {-r + 1}"
+        raise type(e)(
+            f"motion file {motion.path}, {where}: {e._message}",
+            leg=e.leg,
+            pose=pose[k],
+            time=float(times[k]),
+        ) from e
+
+
 def check_reachable(motion: PlatformMotion, robot: RobotParams) -> None:
-    """Inverse kinematics of every row, and no parallel singularity crossed between rows.
+    """The kinematics of every row and between rows: no pose out of reach or singular,
+    no parallel singularity crossed.
+
+    The rows first, then every interval cut into :data:`CHECK_SAMPLES` equal parts: at
+    each cut the Hermite motion (:data:`INTERPOLATION`) must pass the checks of
+    :func:`rrr_pin.batch.platform_rows` (reach, serial singularity, conditioning of the
+    platform Jacobian), and the sign of det A_p must not change from a row or cut to the
+    next (a crossing of the parallel singularity, which the rows alone miss when the
+    motion crosses it and comes back between two of them). Batched in chunks of
+    intervals, so the memory is bounded whatever the file's length.
 
     Raises:
-        KinematicsError: The first bad row (its error type and leg; the message names the
-            file and the row, the error its time).
+        KinematicsError: The first bad row, else the first bad stretch between rows (its
+            error type and leg; the message names the file and the row or rows, the error
+            its time).
     """
-    from .kinematics import inverse_kinematics, platform_det, platform_jacobians, singular_leg
+    from .kinematics import inverse_kinematics, platform_jacobians, singular_leg
 
-    prev = 0.0
-    for k in range(motion.t.shape[0]):
-        pose, tk = motion.pose[k], float(motion.t[k])
-        try:
-            kin = inverse_kinematics(robot, pose, motion.twist[k], motion.acc[k])
-        except KinematicsError as e:
-            raise type(e)(
-                f"motion file {motion.path}, row {k + 1}: {e._message}",
-                leg=e.leg,
-                pose=pose,
-                time=tk,
-            ) from e
-        sign = math.copysign(1.0, platform_det(robot, pose, kin))
-        if k > 0 and sign != prev:
+    m = motion
+    n = m.t.shape[0]
+    for i0 in range(0, n, _CHECK_CHUNK):
+        k = np.arange(i0, min(i0 + _CHECK_CHUNK, n))
+        _checked_rows(robot, m, m.pose[k], m.twist[k], m.acc[k], m.t[k], k)
+    coeffs = _coefficients(m)
+    parts = CHECK_SAMPLES
+    per = max(1, _CHECK_CHUNK // parts)  # intervals per chunk
+    prev, prev_t = 0.0, 0.0  # sign of det A_p at the last sample of the previous chunk, time
+    for j0 in range(0, n - 1, per):
+        j = np.arange(j0, min(j0 + per, n - 1))
+        # per interval: its first row, then its parts - 1 cuts; the last row at the end
+        cut = np.tile(np.arange(parts), j.shape[0])
+        jj = np.repeat(j, parts)
+        if j[-1] == n - 2:
+            cut, jj = np.append(cut, parts), np.append(jj, n - 2)
+        s = cut / parts * (m.t[jj + 1] - m.t[jj])
+        pose, twist, acc = _hermite(m, coeffs, jj, s)
+        # the rows exactly as the file gives them (the Hermite reproduces them to round-off)
+        row = np.where(cut == parts, jj + 1, jj)
+        at_row = (cut == 0) | (cut == parts)
+        pose[at_row], twist[at_row], acc[at_row] = (
+            m.pose[row[at_row]],
+            m.twist[row[at_row]],
+            m.acc[row[at_row]],
+        )
+        times = np.where(at_row, m.t[row], m.t[jj] + s)
+        kin = _checked_rows(robot, m, pose, twist, acc, times, np.where(at_row, row, -1 - jj))
+        sign = np.sign(kin.det)
+        flips = np.flatnonzero(np.concatenate([[prev], sign[:-1]]) * sign < 0)
+        if flips.size:
+            f = int(flips[0])
+            # the change is inside interval jj[f] (at a cut) or the one before (at its row)
+            i = int(jj[f]) if cut[f] > 0 else int(jj[f]) - 1
+            t0 = float(times[f - 1]) if f > 0 else prev_t
+            kin_f = inverse_kinematics(robot, pose[f], check_singularity=False)
             raise ParallelSingularityError(
-                f"motion file {motion.path}, rows {k} and {k + 1}: the motion crosses a "
-                f"parallel singularity (det of the platform Jacobian changes sign)",
-                leg=singular_leg(platform_jacobians(robot, pose, kin)[0]),
-                pose=pose,
-                time=tk,
+                f"motion file {m.path}, between rows {i + 1} and {i + 2}: the motion crosses "
+                f"a parallel singularity between t = {t0:.6g} s and t = {float(times[f]):.6g} s "
+                f"(det of the platform Jacobian changes sign)",
+                leg=singular_leg(platform_jacobians(robot, pose[f], kin_f)[0]),
+                pose=pose[f],
+                time=float(times[f]),
             )
-        prev = sign
+        prev, prev_t = float(sign[-1]), float(times[-1])
 
 
 def motion_trajectory(
