@@ -3,28 +3,40 @@
 File format: a header and one row per instant. Columns ``t, x, y, phi`` [s, m, m, rad] are
 required; ``xd, yd, phid`` [m/s, m/s, rad/s], ``xdd, ydd, phidd`` [m/s^2, m/s^2, rad/s^2]
 and ``phase`` are optional; other columns are ignored (so a run's own trajectory.csv is a
-valid motion file). ``t`` starts at 0 and increases strictly.
+valid motion file). ``t`` starts at 0 and increases strictly. A cell is a plain decimal
+number (:func:`rrr_pin.run_folder.parse_cell`: not ``1_000``, not ``nan``); a file has
+at most :data:`~rrr_pin.params.MAX_ROWS` data rows, counted before it is parsed.
 
 Derivatives
     A missing derivative column is computed, at the rows, from a quintic interpolating
     spline of that pose coordinate over t (:data:`SPLINE_METHOD`: scipy's
     ``make_interp_spline`` with ``k = 5``, clamped: zero velocity and acceleration at the
     first and last rows; the motion starts and ends at rest, as every run). A quintic is
-    C4, more than the continuous acceleration the dynamics need.
+    C4, more than the continuous acceleration the dynamics need. A given column must
+    agree with the positions (:func:`check_derivatives`: integrated over t by the
+    trapezoid rule it gives back the coordinate, or the velocity, to within
+    :data:`DERIVATIVE_TOL` of its range), which refuses wrong units (mm/s) or signs.
 
 Between rows
     The platform follows, on each interval, the quintic Hermite polynomial that matches
     the position, velocity and acceleration of both end rows (:data:`INTERPOLATION`). The
     motion is C2 and reproduces every row exactly; this is what the run samples, and what
-    ``rrr-pin validate`` integrates between rows.
+    ``rrr-pin validate`` integrates between rows. Its kinematics is checked at the rows
+    and at :data:`CHECK_SAMPLES` equal parts of every interval (:func:`check_reachable`),
+    so a parallel singularity crossed and crossed back between two rows is refused.
 
 Time grid
     Without ``[trajectory] dt`` the run's rows are the file's rows: ``t`` must be uniform,
     ``|t_k - k dt| <= 1e-9 s`` (:data:`UNIFORM_TOL`), and dt is the file's step
     (:func:`time_step`, rounded to 12 significant digits when that still fits the rows).
     With ``dt`` given, the Hermite motion is resampled on ``t_k = k dt`` (t may then be
-    non-uniform). After the last row (time T) the platform rests at the last pose, so the
-    last row's velocity must be zero (within :data:`REST_TOL`).
+    non-uniform); dt may not exceed the file's mean row spacing ``T / (N - 1)`` (the run
+    then has at least as many rows over the motion as the file: a coarser dt would step
+    over the motion, e.g. a 0.4 s motion at dt = 1 s is two rows at rest). After the last
+    row (time T) the platform rests at the last pose, so the last row's velocity must be
+    zero (within :data:`REST_TOL`); its acceleration may be nonzero, and jumps to zero
+    just after T (every time t > T is at rest: the one-sided values ``rrr-pin validate``
+    evaluates on either side of T are those of the motion and of the rest).
 
 Optimised rows (phases)
     With a ``phase`` column, its labels: ``ramp`` and ``corner`` rows are optimised;
@@ -37,11 +49,14 @@ Optimised rows (phases)
     straight at constant speed, so without a ``phase`` column a larger threshold (or the
     column) may be wanted.
 
-Errors: a malformed file (missing column, cell not a finite number, non-increasing or
-non-uniform t, a motion that does not end at rest) raises
-:class:`~rrr_pin.errors.InputFileError` naming the row and column (exit status 6); a row
-out of reach or singular raises the :class:`~rrr_pin.errors.KinematicsError` of the
-inverse kinematics naming the row (exit status 3).
+Errors: a malformed file (missing column, cell not a finite plain number, too many rows,
+non-increasing or non-uniform t, a motion that does not end at rest, a derivative column
+that contradicts the positions) raises :class:`~rrr_pin.errors.InputFileError` naming
+the file, row and column (exit status 6); a dt coarser than the file's rows raises
+:class:`~rrr_pin.errors.ConfigError` naming ``trajectory.dt`` (exit status 2); a row, or
+a stretch between rows, out of reach or singular raises the
+:class:`~rrr_pin.errors.KinematicsError` of the inverse kinematics naming the row or rows
+(exit status 3).
 """
 
 from __future__ import annotations
@@ -69,6 +84,7 @@ from .trajectory import TrajectoryPoint, TrajectorySamples, grid_steps
 __all__ = [
     "CHECK_SAMPLES",
     "DERIVATIVE_COLUMNS",
+    "DERIVATIVE_FLOOR",
     "DERIVATIVE_TOL",
     "FILE_PHASES",
     "INTERPOLATION",
@@ -79,6 +95,7 @@ __all__ = [
     "REST_TOL",
     "SPLINE_METHOD",
     "UNIFORM_TOL",
+    "check_derivatives",
     "check_reachable",
     "motion_trajectory",
     "read_platform_motion",
@@ -191,12 +208,14 @@ def _read(path: Union[str, Path]) -> Tuple[Dict[str, FloatArray], Optional[List[
     cols = {c: values[:, k].copy() for k, c in enumerate(names)}
     t = cols["t"]
     if abs(t[0]) > UNIFORM_TOL:
-        raise InputFileError(f"t must start at 0, got {t[0]!r}", path=str(p), row=1, column="t")
+        raise InputFileError(
+            f"t must start at 0, got {format_value(t[0])}", path=str(p), row=1, column="t"
+        )
     bad = np.nonzero(np.diff(t) <= 0.0)[0]
     if bad.size:
         r = int(bad[0]) + 2
         raise InputFileError(
-            f"t = {t[r - 1]!r} does not increase (previous {t[r - 2]!r})",
+            f"t = {format_value(t[r - 1])} does not increase (previous {format_value(t[r - 2])})",
             path=str(p),
             row=r,
             column="t",
@@ -215,7 +234,7 @@ def _uniform_step(t: FloatArray, path: str) -> float:
             return dt
     r = int(np.argmax(off > UNIFORM_TOL)) + 1
     raise InputFileError(
-        f"t = {t[r - 1]!r} is off the uniform grid k dt (dt = {raw:.12g} s) by "
+        f"t = {format_value(t[r - 1])} is off the uniform grid k dt (dt = {raw:.12g} s) by "
         f"{off[r - 1]:.3g} s > {UNIFORM_TOL:g} s: give trajectory.dt to resample the motion",
         path=path,
         row=r,
@@ -269,7 +288,7 @@ def read_platform_motion(path: Union[str, Path]) -> PlatformMotion:
         if abs(deriv[-1, j]) > REST_TOL:
             raise InputFileError(
                 f"the motion must end at rest (the platform stays at the last pose after "
-                f"it): {c} = {deriv[-1, j]!r}",
+                f"it): {c} = {format_value(deriv[-1, j])}",
                 path=str(p),
                 row=t.shape[0],
                 column=c,
@@ -419,7 +438,9 @@ class MotionTrajectory:
     def __post_init__(self) -> None:
         m = self.motion
         if not (math.isfinite(self.dt) and self.dt > 0):
-            raise ConfigError(f"must be a finite number > 0, got {self.dt!r}", key="trajectory.dt")
+            raise ConfigError(
+                f"must be a finite number > 0, got {format_value(self.dt)}", key="trajectory.dt"
+            )
         spacing = self.duration / (m.t.shape[0] - 1)
         # 1e-9 relative: the file's own step, rounded to 12 digits (time_step), is accepted
         if self.dt > spacing * (1.0 + 1e-9):
@@ -461,7 +482,9 @@ class MotionTrajectory:
         """
         step = self.dt if dt is None else float(dt)
         if not (math.isfinite(step) and step > 0):
-            raise ConfigError(f"must be a finite number > 0, got {dt!r}", key="trajectory.dt")
+            raise ConfigError(
+                f"must be a finite number > 0, got {format_value(dt)}", key="trajectory.dt"
+            )
         # bounded (the row count is limited; no loop on huge quotients)
         return np.arange(grid_steps(self.duration - UNIFORM_TOL, step) + 1, dtype=float) * step
 
