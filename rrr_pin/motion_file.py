@@ -270,8 +270,10 @@ def read_platform_motion(path: Union[str, Path]) -> PlatformMotion:
     """Read a platform motion file and complete its derivatives (module docstring).
 
     Raises:
-        InputFileError: Missing or malformed file, non-increasing t, a motion that does
-            not end at rest (naming row and column).
+        InputFileError: Missing or malformed file (a cell that is not a finite plain
+            number, more than :data:`~rrr_pin.params.MAX_ROWS` data rows), non-increasing
+            t, a motion that does not end at rest, a derivative column that contradicts
+            the positions (:func:`check_derivatives`; naming row and column).
     """
     p = Path(path)
     cols, phase, raw = _read(p)

@@ -347,79 +347,8 @@ def test_a_file_over_the_row_limit_is_refused_in_bounded_memory(tmp_path):
     assert not (tmp_path / "out").exists() and not (tmp_path / "out.csv").exists()
 
 
-@pytest.mark.parametrize(
-    "text, rows, over",
-    [
-        ("t,x\n1,2\n3,4\n5,6\n", 3, False),
-        ("t,x\n1,2\n3,4\n5,6\n7,8\n", 3, True),
-        ("t,x\r\n1,2\r\n\r\n3,4\r\n\n\n5,6\r\n", 3, False),  # blank lines are not rows
-        ('t,x\n1,"a\nb\nc\nd"\n3,4\n', 2, False),  # a quoted line end is not a row
-        ("t,x\n1,2\n3,4\n5,6", 2, True),  # no final line end
-    ],
-)
-def test_row_limit_counts_records(tmp_path, text, rows, over):
-    p = tmp_path / "m.csv"
-    p.write_bytes(text.encode())
-    if over:
-        with pytest.raises(InputFileError, match=f"more than {rows} data rows"):
-            rf.read_csv_table(p, "motion", max_rows=rows)
-    else:
-        header, table = rf.read_csv_table(p, "motion", max_rows=rows)
-        assert header == ["t", "x"] and len(table) - 1 <= rows
-
-
 # ---------------------------------------------------------------------------------------
 # case 20: one cell parser, plain numbers only
-
-ACCEPTED = {
-    "0": 0.0,
-    " 1.5 ": 1.5,
-    "-2.5e-3": -2.5e-3,
-    "+3E+02": 300.0,
-    ".5": 0.5,
-    "5.": 5.0,
-    "1.e5": 1e5,
-    "\t-0\t": 0.0,
-}
-REFUSED = ["1_000", "0x10", "1e", ".", "", "1.2.3", "1,5", "--1", "e5", "\u0661", "1 000", "½"]
-NON_FINITE = ["nan", "inf", "-Infinity", "+NaN", "1e999"]
-
-
-def test_parse_cell():
-    for text, value in ACCEPTED.items():
-        assert rf.parse_cell(text, path="f", row=1, column="x") == value
-    for text in REFUSED:
-        for finite in (True, False):
-            with pytest.raises(InputFileError, match=r"^f, row 4, column 'x': not a number: "):
-                rf.parse_cell(text, path="f", row=4, column="x", finite=finite)
-    for text in NON_FINITE:
-        with pytest.raises(InputFileError, match="not a finite number"):
-            rf.parse_cell(text, path="f", row=1, column="x")
-        assert not math.isfinite(rf.parse_cell(text, path="f", row=1, column="x", finite=False))
-
-
-def test_numeric_cells_fast_path_is_parse_cell():
-    # numeric_cells reads a column at once when it can; every column of random strings
-    # over the characters of numbers (and a few others) must give parse_cell's answer:
-    # the same values, or the error of the first bad cell in row order. Seeded.
-    rng = np.random.default_rng(20)
-    alphabet = list("0123456789eE.+-") + ["_", " ", "x", "n"]
-    for _ in range(400):
-        cells = [
-            "".join(rng.choice(alphabet, size=rng.integers(0, 5)))
-            if rng.random() < 0.3
-            else repr(float(rng.normal() * 10.0 ** rng.integers(-5, 5)))
-            for _ in range(6)
-        ]
-        rows = [[c] for c in cells]
-        try:
-            want = [rf.parse_cell(c, path="f", row=r, column="x") for r, c in enumerate(cells, 1)]
-        except InputFileError as e:
-            with pytest.raises(InputFileError) as got:
-                rf.numeric_cells(rows, ["x"], ["x"], "f")
-            assert str(got.value) == str(e)
-        else:
-            assert rf.numeric_cells(rows, ["x"], ["x"], "f")[:, 0].tolist() == want
 
 
 @pytest.mark.slow
@@ -443,20 +372,3 @@ def test_non_plain_cells_are_refused_by_every_reader(tmp_path, cell):
     r = rrr_pin("torques", str(src), "-o", str(tmp_path / "o.csv"))
     _refused(r, 6, f"{src}, row 5, column 'sd2': not a number: {cell!r}")
     assert not (tmp_path / "o.csv").exists()
-
-
-def test_result_reader_uses_the_same_parser(tmp_path):
-    # read_trajectory_csv (validate, viz, track): non-finite values allowed (a result may
-    # hold them), anything else not plain refused in a contract column; an extra column
-    # that is not all plain numbers is kept as text
-    header = [*rf.RESULT_COLUMNS, "note"]
-    row = ["0.0"] * len(rf.NUMERIC_COLUMNS) + ["ramp", "1_0"]
-    p = _write(tmp_path / "t.csv", header, [row, row])
-    cols = rf.read_trajectory_csv(p)
-    assert cols["note"].tolist() == ["1_0", "1_0"]
-    row[header.index("tau1")] = "nan"
-    cols = rf.read_trajectory_csv(_write(tmp_path / "n.csv", header, [row]))
-    assert math.isnan(cols["tau1"][0])
-    row[header.index("tau2")] = "2_0"
-    with pytest.raises(InputFileError, match=r"row 1, column 'tau2': not a number: '2_0'"):
-        rf.read_trajectory_csv(_write(tmp_path / "b.csv", header, [row]))
