@@ -555,7 +555,15 @@ class MotionTrajectory:
         return self.sample_many(self.time_grid(dt))
 
 
-def _checked_rows(robot: RobotParams, motion: PlatformMotion, pose, twist, acc, times, rows):
+def _checked_rows(
+    robot: RobotParams,
+    motion: PlatformMotion,
+    pose: FloatArray,
+    twist: FloatArray,
+    acc: FloatArray,
+    times: FloatArray,
+    rows: NDArray[np.int_],
+) -> Any:
     """batch.platform_rows of the samples, an error re-raised naming the file and where:
     ``rows[k]`` is the row of sample k, or -1 - j for a sample inside interval j."""
     from .batch import platform_rows
