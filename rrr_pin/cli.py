@@ -21,14 +21,111 @@ from pathlib import Path
 from typing import Dict, List, Optional, Sequence, Tuple, Union
 
 from . import __version__
-from .errors import InputFileError, Interrupted, KinematicsError, RRRError
-from .params import METHODS, OBJECTIVES, RETURN_RULES, TERMINALS
+from .errors import (
+    ConfigError,
+    InputFileError,
+    Interrupted,
+    KinematicsError,
+    RRRError,
+    format_value,
+)
+from .params import BOUNDS, METHODS, OBJECTIVES, RETURN_RULES, TERMINALS, Bound, check_number
 from .signals import TERMINATION_SIGNALS, Handler, signal_handlers
 
 __all__ = [
+    "OPTION_BOUNDS",
     "build_parser",
     "main",
 ]
+
+#: Most integration substeps per dt of ``validate`` and ``track`` (a run of 1000 rows at
+#: 64 substeps takes tens of seconds; the default 8 reproduces a plan to ~1e-12 m).
+MAX_SUBSTEPS = 64
+_SUBSTEPS = Bound(1, MAX_SUBSTEPS, "", positive=True, integer=True)
+_WORKERS = Bound(1, 4096, "", positive=True, integer=True)
+_TAU = Bound(1e-9, 1e12, "N m")
+_FORCE = Bound(1e-9, 1e12, "N")
+# Gains: the integrator's stability bounds them further for the run's dt and the substeps
+# (rrr_pin.tracking.check_gains, refused with the stable range once the run is read).
+_KP = Bound(0.0, 1e12, "1/s^2", positive=False)
+_KD = Bound(0.0, 1e6, "1/s", positive=False)
+
+#: The range of every numeric option of every command: (command, flag) -> its
+#: :class:`~rrr_pin.params.Bound`. argparse refuses a value outside it in one line naming
+#: the option and the range (status 2); the options that override a configuration key
+#: take the key's bound (:data:`rrr_pin.params.BOUNDS`). A list option (``--speeds``,
+#: ``--tau-max`` of the studies) bounds each of its values. A new numeric option gets its
+#: entry here (tests/test_cli.py walks the parser).
+OPTION_BOUNDS: Dict[Tuple[str, str], Bound] = {
+    ("run", "--lambda"): BOUNDS["redundancy.lambda"],
+    ("run", "--sdot-max"): BOUNDS["redundancy.sdot_max"],
+    ("run", "--sddot-max"): BOUNDS["redundancy.sddot_max"],
+    ("run", "--force-weight"): BOUNDS["redundancy.force_weight"],
+    ("run", "--max-iterations"): BOUNDS["redundancy.max_iterations"],
+    ("validate", "--substeps"): _SUBSTEPS,
+    ("sweep", "--workers"): _WORKERS,
+    ("track", "--tau-max"): _TAU,
+    ("track", "--kp"): _KP,
+    ("track", "--kd"): _KD,
+    ("track", "--f-max"): _FORCE,
+    ("track", "--substeps"): _SUBSTEPS,
+    ("study torque-limit", "--speeds"): BOUNDS["trajectory.speed"],
+    ("study torque-limit", "--tau-max"): _TAU,
+    ("study torque-limit", "--refine"): Bound(0, 60, "", positive=False, integer=True),
+    ("study torque-limit", "--workers"): _WORKERS,
+    ("study tracking", "--speeds"): BOUNDS["trajectory.speed"],
+    ("study tracking", "--tau-max"): _TAU,
+    ("study tracking", "--kp"): _KP,
+    ("study tracking", "--kd"): _KD,
+    ("study tracking", "--f-max"): _FORCE,
+    ("study tracking", "--substeps"): _SUBSTEPS,
+    ("study tracking", "--threshold"): Bound(1e-12, 1.0, "m"),
+    ("study tracking", "--workers"): _WORKERS,
+}
+
+
+def _check_option(command: str, flag: str, value: object) -> None:
+    """Check one value of an option against its bound (ArgumentTypeError, without the
+    flag: argparse names it)."""
+    try:
+        check_number(flag, value, OPTION_BOUNDS[(command, flag)])
+    except ConfigError as e:
+        raise argparse.ArgumentTypeError(str(e).split(": ", 1)[-1]) from None
+
+
+def _bounded(command: str, flag: str):
+    """The argparse type of a numeric option: a number within its OPTION_BOUNDS entry."""
+    bound = OPTION_BOUNDS[(command, flag)]
+
+    def convert(text: str):
+        try:
+            value = int(text) if bound.integer else float(text)
+        except ValueError:
+            kind = "an integer" if bound.integer else "a number"
+            raise argparse.ArgumentTypeError(f"must be {kind}, got {text!r}") from None
+        _check_option(command, flag, value)
+        return value
+
+    convert.__name__ = "integer" if bound.integer else "number"
+    convert.option_bound = (command, flag)  # type: ignore[attr-defined]
+    return convert
+
+
+def _bounded_list(command: str, flag: str, parse, what: str):
+    """The argparse type of a list option: ``parse(text)``, each value within its bound."""
+
+    def convert(text: str):
+        try:
+            values = parse(text)
+        except ValueError as e:
+            raise argparse.ArgumentTypeError(f"{what}: {e}") from None
+        for v in values:
+            _check_option(command, flag, v)
+        return values
+
+    convert.__name__ = what
+    convert.option_bound = (command, flag)  # type: ignore[attr-defined]
+    return convert
 
 
 #: Exit status when stdout's reader has gone (a shell's 128 + SIGPIPE).
@@ -131,12 +228,10 @@ def cmd_run(args: argparse.Namespace) -> int:
     planner = get_planner(red.method)
     for name in _planner_options():
         if name in overrides and name not in planner.options:
-            from .errors import ConfigError
-
             flag = "--" + name.replace("_", "-")
             owners = ", ".join(p.name for p in PLANNERS.values() if name in p.options)
             raise ConfigError(
-                f"{flag} applies to --method {owners} only (method is {red.method!r})",
+                f"{flag} applies to --method {owners} only (method is {format_value(red.method)})",
                 key=f"redundancy.{name} ({flag})",
             )
     desc, unit = planner.progress_label(cfg)
@@ -205,8 +300,6 @@ _RUN_OVERRIDES = (
 def _replace_redundancy(red, overrides):
     import dataclasses
 
-    from .errors import ConfigError
-
     try:
         return dataclasses.replace(red, **overrides)
     except ConfigError as e:
@@ -216,11 +309,14 @@ def _replace_redundancy(red, overrides):
 
 def cmd_validate(args: argparse.Namespace) -> int:
     """Replay a run folder in Pinocchio and MuJoCo; validation.json; status 9 on failure."""
-    from .validation import format_table, load_run, raise_if_failed, validate_run, write_report
+    from .provenance import read_run
+    from .validation import format_table, raise_if_failed, validate_run, write_report
 
-    cfg, columns = load_run(args.run_dir, args.config)
+    cfg, columns, inputs = read_run(args.run_dir, args.config)
     engines = ("pinocchio", "mujoco") if args.engine == "both" else (args.engine,)
-    report = validate_run(args.run_dir, cfg, columns, engines=engines, substeps=args.substeps)
+    report = validate_run(
+        args.run_dir, cfg, columns, engines=engines, substeps=args.substeps, inputs=inputs
+    )
     path = write_report(report)  # before printing: a closed output pipe loses no verdict
     print(format_table(report))
     print(f"wrote {path}")
@@ -359,32 +455,11 @@ def _study_engine(args: argparse.Namespace):
 
     if args.scheduler is None and args.workers is None:
         return contextlib.nullcontext(None)
-    from .errors import ConfigError
     from .sweep import dask_client
 
     if args.workers is not None and args.workers < 1:
         raise ConfigError(f"must be >= 1, got {args.workers}", key="--workers")
     return dask_client(args.scheduler, args.workers)
-
-
-def _arg_type(parse, what: str):
-    """An argparse type from a parser raising ValueError (argparse reports it, status 2)."""
-
-    def convert(text: str):
-        try:
-            return parse(text)
-        except ValueError as e:
-            raise argparse.ArgumentTypeError(f"{what}: {e}") from None
-
-    convert.__name__ = what
-    return convert
-
-
-def _nonnegative_int(text: str) -> int:
-    v = int(text)
-    if v < 0:
-        raise ValueError(f"must be >= 0, got {v}")
-    return v
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -428,9 +503,18 @@ def build_parser() -> argparse.ArgumentParser:
         "[,phase]) instead of the configured path; dt is the file's step "
         "unless the configuration gives trajectory.dt (then resampled)",
     )
-    p.add_argument("--lambda", dest="lam", type=float, help="torque ratio target in [0, 1]")
-    p.add_argument("--sdot-max", type=float, help="slider speed limit [m/s]")
-    p.add_argument("--sddot-max", type=float, help="slider acceleration limit [m/s^2]")
+    p.add_argument(
+        "--lambda",
+        dest="lam",
+        type=_bounded("run", "--lambda"),
+        help="torque ratio target in [0, 1]",
+    )
+    p.add_argument(
+        "--sdot-max", type=_bounded("run", "--sdot-max"), help="slider speed limit [m/s]"
+    )
+    p.add_argument(
+        "--sddot-max", type=_bounded("run", "--sddot-max"), help="slider acceleration limit [m/s^2]"
+    )
     p.add_argument("--baseline", choices=["none", "locked"], help="baseline for taubar")
     p.add_argument(
         "--method",
@@ -449,7 +533,9 @@ def build_parser() -> argparse.ArgumentParser:
         help="return of the masses between optimised phases: smooth (default, "
         "smallest accelerations) or fastest",
     )
-    p.add_argument("--force-weight", type=float, help="weight of slider forces")
+    p.add_argument(
+        "--force-weight", type=_bounded("run", "--force-weight"), help="weight of slider forces"
+    )
     p.add_argument(
         "--objective",
         choices=list(OBJECTIVES),
@@ -467,7 +553,11 @@ def build_parser() -> argparse.ArgumentParser:
             "default), piqp, clarabel, osqp, proxqp"
         ),
     )
-    p.add_argument("--max-iterations", type=int, help="iteration cap of method global")
+    p.add_argument(
+        "--max-iterations",
+        type=_bounded("run", "--max-iterations"),
+        help="iteration cap of method global",
+    )
     p.add_argument("--no-figures", action="store_true", help="skip the PNG figures")
     p.set_defaults(func=cmd_run)
 
@@ -491,7 +581,12 @@ def build_parser() -> argparse.ArgumentParser:
         default="both",
         help="engine(s) to run (default both; mujoco needs rrr-pin[validate])",
     )
-    p.add_argument("--substeps", type=int, default=8, help="integration steps per dt (default 8)")
+    p.add_argument(
+        "--substeps",
+        type=_bounded("validate", "--substeps"),
+        default=8,
+        help=f"integration steps per dt (default 8, at most {MAX_SUBSTEPS})",
+    )
     p.set_defaults(func=cmd_validate)
 
     p = sub.add_parser(
@@ -532,7 +627,9 @@ def build_parser() -> argparse.ArgumentParser:
         help="address of a running Dask scheduler (default: a local cluster)",
     )
     p.add_argument(
-        "--workers", type=int, help="local cluster worker processes (default: os.cpu_count())"
+        "--workers",
+        type=_bounded("sweep", "--workers"),
+        help="local cluster worker processes (default: os.cpu_count())",
     )
     p.add_argument(
         "--save-runs",
@@ -560,34 +657,42 @@ def build_parser() -> argparse.ArgumentParser:
         "tracking.png.",
     )
     p.add_argument(
-        "run_dir", type=Path, help="folder written by rrr-pin run (trajectory.csv, summary.json)"
+        "run_dir", type=_path, help="folder written by rrr-pin run (trajectory.csv, summary.json)"
     )
     p.add_argument(
         "--tau-max",
-        type=float,
+        type=_bounded("track", "--tau-max"),
         required=True,
         metavar="T",
         help="base torque limit of every actuator [N m]",
     )
     p.add_argument(
         "--kp",
-        type=float,
+        type=_bounded("track", "--kp"),
         default=DEFAULT_KP,
         help=f"proportional gain [1/s^2] (default {DEFAULT_KP:.1f}: "
         f"{DEFAULT_BANDWIDTH_HZ:g} Hz bandwidth squared)",
     )
     p.add_argument(
         "--kd",
-        type=float,
+        type=_bounded("track", "--kd"),
         default=DEFAULT_KD,
         help=f"derivative gain [1/s] (default {DEFAULT_KD:.2f}: damping ratio {DEFAULT_DAMPING:g})",
     )
     p.add_argument(
-        "--f-max", type=float, metavar="F", help="slider force limit [N] (default: none)"
+        "--f-max",
+        type=_bounded("track", "--f-max"),
+        metavar="F",
+        help="slider force limit [N] (default: none)",
     )
-    p.add_argument("--substeps", type=int, default=8, help="integration steps per dt (default 8)")
     p.add_argument(
-        "--config", type=Path, help="TOML configuration (default: summary.json's parameters)"
+        "--substeps",
+        type=_bounded("track", "--substeps"),
+        default=8,
+        help=f"integration steps per dt (default 8, at most {MAX_SUBSTEPS})",
+    )
+    p.add_argument(
+        "--config", type=_path, help="TOML configuration (default: summary.json's parameters)"
     )
     p.add_argument("--no-figure", action="store_true", help="skip tracking.png")
     p.set_defaults(func=cmd_track)
@@ -602,8 +707,6 @@ def build_parser() -> argparse.ArgumentParser:
     )
     studies = p.add_subparsers(dest="study", metavar="STUDY")
     studies.required = True
-    speeds = _arg_type(tls.speed_grid, "speed grid")
-    ratings = _arg_type(tls.rating_list, "ratings")
     lo, hi, st = tls.DEFAULT_SPEEDS
     q = studies.add_parser(
         "torque-limit",
@@ -613,28 +716,28 @@ def build_parser() -> argparse.ArgumentParser:
     )
     q.add_argument(
         "--speeds",
-        type=speeds,
+        type=_bounded_list("study torque-limit", "--speeds", tls.speed_grid, "speed grid"),
         default=tls.speed_grid(f"{lo},{hi},{st}"),
         metavar="MIN,MAX,STEP",
         help=f"speed grid [m/s] (default {lo},{hi},{st})",
     )
     q.add_argument(
         "--tau-max",
-        type=ratings,
+        type=_bounded_list("study torque-limit", "--tau-max", tls.rating_list, "ratings"),
         default=tls.rating_list(",".join(f"{v:g}" for v in tls.DEFAULT_TAU_MAX)),
         metavar="LIST",
         help="actuator ratings [N m]: A,B,C or MIN:MAX:STEP (default 2:20:1)",
     )
     q.add_argument(
         "--refine",
-        type=_arg_type(_nonnegative_int, "refine"),
+        type=_bounded("study torque-limit", "--refine"),
         default=tls.DEFAULT_REFINE,
         metavar="N",
         help=f"bisection steps per case and rating (default {tls.DEFAULT_REFINE}; 0: grid only)",
     )
     q.add_argument(
         "--out",
-        type=Path,
+        type=_path,
         default=Path("results/torque_limit_study"),
         metavar="DIR",
         help="output directory (default results/torque_limit_study)",
@@ -644,7 +747,7 @@ def build_parser() -> argparse.ArgumentParser:
     )
     q.add_argument(
         "--workers",
-        type=int,
+        type=_bounded("study torque-limit", "--workers"),
         help="run on the sweep engine: a local Dask cluster of N processes "
         "(default: neither, the study runs in this process)",
     )
@@ -660,43 +763,48 @@ def build_parser() -> argparse.ArgumentParser:
     )
     q.add_argument(
         "--speeds",
-        type=speeds,
+        type=_bounded_list("study tracking", "--speeds", tls.speed_grid, "speed grid"),
         default=tls.speed_grid(f"{lo},{hi},{st}"),
         metavar="MIN,MAX,STEP",
         help=f"speed grid [m/s] (default {lo},{hi},{st})",
     )
     q.add_argument(
         "--tau-max",
-        type=ratings,
+        type=_bounded_list("study tracking", "--tau-max", tls.rating_list, "ratings"),
         default=list(trs.DEFAULT_TAU_MAX),
         metavar="LIST",
         help="actuator ratings [N m]: A,B,C or MIN:MAX:STEP (default "
         + ",".join(f"{v:g}" for v in trs.DEFAULT_TAU_MAX)
         + ")",
     )
-    q.add_argument("--out", type=Path, required=True, metavar="DIR", help="output directory")
+    q.add_argument("--out", type=_path, required=True, metavar="DIR", help="output directory")
     q.add_argument(
         "--kp",
-        type=float,
+        type=_bounded("study tracking", "--kp"),
         default=DEFAULT_KP,
         help=f"proportional gain [1/s^2] (default {DEFAULT_KP:.1f})",
     )
     q.add_argument(
         "--kd",
-        type=float,
+        type=_bounded("study tracking", "--kd"),
         default=DEFAULT_KD,
         help=f"derivative gain [1/s] (default {DEFAULT_KD:.2f})",
     )
-    q.add_argument("--f-max", type=float, metavar="F", help="slider force limit [N]")
+    q.add_argument(
+        "--f-max",
+        type=_bounded("study tracking", "--f-max"),
+        metavar="F",
+        help="slider force limit [N]",
+    )
     q.add_argument(
         "--substeps",
-        type=int,
+        type=_bounded("study tracking", "--substeps"),
         default=trs.DEFAULT_SUBSTEPS,
         help=f"integration steps per dt (default {trs.DEFAULT_SUBSTEPS})",
     )
     q.add_argument(
         "--threshold",
-        type=float,
+        type=_bounded("study tracking", "--threshold"),
         default=trs.DEFAULT_THRESHOLD_M,
         metavar="M",
         help="path-error threshold of the speed limits [m] (default 1e-3)",
@@ -706,7 +814,7 @@ def build_parser() -> argparse.ArgumentParser:
     )
     q.add_argument(
         "--workers",
-        type=int,
+        type=_bounded("study tracking", "--workers"),
         help="run on the sweep engine: a local Dask cluster of N processes "
         "(default: neither, the study runs in this process)",
     )

@@ -69,21 +69,33 @@ planned pose, both simulated poses, commanded and applied efforts, errors) and
 
 from __future__ import annotations
 
+import contextlib
 import dataclasses
 import json
 import math
+import os
+import shutil
+import stat
 import time
 from pathlib import Path
-from typing import Any, Dict, List, Mapping, NamedTuple, Optional, Tuple, Union
+from typing import Any, Callable, Dict, List, Mapping, NamedTuple, Optional, Tuple, Union
 
 import numpy as np
 import pinocchio as pin
 from scipy.linalg.lapack import dgesv
 
 from .dynamics import Baseline, RRRDynamics
-from .errors import ConfigError, InputFileError, ValidationError
+from .errors import (
+    ConfigError,
+    InputFileError,
+    OutputError,
+    SolverError,
+    ValidationError,
+    format_value,
+)
 from .forward_dynamics import ForwardDynamics
 from .params import Config
+from .provenance import RunInputs, check_sources, check_unchanged, read_run
 from .simulation import DEFAULT_SUBSTEPS, NUDGE, PlannedMotion, Schedule, build_schedule
 from .trajectory import Arc, Segment
 from .trajectory import Path as GeoPath
@@ -96,16 +108,20 @@ __all__ = [
     "POLYLINE_REFINE",
     "PlannedPath",
     "Plant",
+    "RK4_REAL_LIMIT",
     "Reference",
+    "TRACKING_FILES",
     "TrackingMetrics",
     "TrackingParams",
     "TrackingReport",
     "TrackingResult",
     "TrackingSetup",
+    "check_gains",
     "check_taubar",
     "csv_columns",
     "csv_rows",
     "draw_figure",
+    "gains_stable",
     "metrics",
     "path_distance",
     "planned_path",
@@ -113,6 +129,7 @@ __all__ = [
     "prepare_tracking",
     "run_robot",
     "simulate_tracking",
+    "stable_kp_range",
     "track",
     "track_run",
     "tracking_dict",
@@ -163,7 +180,8 @@ class TrackingParams:
             ok = ok and math.isfinite(value) and (value > 0 if strict else value >= 0)
             if not ok:
                 raise ConfigError(
-                    f"must be a finite number {'>' if strict else '>='} 0, got {value!r}",
+                    f"must be a finite number {'>' if strict else '>='} 0, got "
+                    f"{format_value(value)}",
                     key="--" + name.replace("_", "-"),
                 )
 
@@ -177,7 +195,130 @@ class TrackingParams:
             and not isinstance(self.substeps, bool)
             and self.substeps >= 1
         ):
-            raise ConfigError(f"must be an integer >= 1, got {self.substeps!r}", key="--substeps")
+            raise ConfigError(
+                f"must be an integer >= 1, got {format_value(self.substeps)}", key="--substeps"
+            )
+
+
+# ---------------------------------------------------------------------------------------
+# stability of the gains under the integrator
+
+#: Left end of RK4's stability interval on the negative real axis: the real root of
+#: 1 + z/2 + z^2/6 + z^3/24 (|R(z)| = 1 with R(z) = 1 + z + z^2/2 + z^3/6 + z^4/24).
+RK4_REAL_LIMIT = float(
+    min(r.real for r in np.roots([1.0 / 24.0, 1.0 / 6.0, 0.5, 1.0]) if abs(r.imag) < 1e-12)
+)
+
+
+def _rk4_amplification(z: np.ndarray) -> np.ndarray:
+    """|R(z)| of classical RK4 (the factor of one step on y' = lambda y, z = h lambda)."""
+    return np.abs(1.0 + z + z * z / 2.0 + z**3 / 6.0 + z**4 / 24.0)
+
+
+def gains_stable(kp: float, kd: float, h: float) -> bool:
+    """Whether RK4 with step ``h`` keeps the controlled error dynamics bounded.
+
+    Without saturation the computed-torque law makes every actuated error obey
+    ``e'' + kd e' + kp e = 0`` (module docstring), whatever the robot: its poles are
+    the roots lambda of ``lambda^2 + kd lambda + kp``, and RK4 (the controller evaluated
+    at every stage) multiplies each mode by R(h lambda) per substep. The simulation is
+    stable when both |R(h lambda)| <= 1; saturation only lowers the feedback.
+
+    Args:
+        kp: Proportional gain [1/s^2].
+        kd: Derivative gain [1/s].
+        h: Largest substep [s].
+    """
+    lam = np.roots([1.0, float(kd), float(kp)])
+    return bool(np.all(_rk4_amplification(h * lam) <= 1.0 + 1e-12))
+
+
+def stable_kp_range(kd: float, h: float) -> Optional[Tuple[float, float]]:
+    """The proportional gains [1/s^2] that :func:`gains_stable` accepts at ``kd``, ``h``.
+
+    Below ``kd^2 / 4`` the poles are real, in [-kd, 0]: the larger one in magnitude,
+    (kd + sqrt(kd^2 - 4 kp)) / 2, must stay within c = |RK4_REAL_LIMIT| / h, i.e.
+    ``kp >= c kd - c^2`` (no gain when kd > 2c). Above, the poles run up the vertical
+    line Re(h lambda) = -kd h / 2, which leaves RK4's region once: the upper end is
+    found by bisection (to 1e-12 relative).
+
+    Returns:
+        ``(kp_low, kp_high)``, or None when no kp is stable at this kd.
+    """
+    c = -RK4_REAL_LIMIT / h
+    if kd > 2.0 * c * (1.0 + 1e-12):
+        return None
+    low = max(0.0, c * kd - c * c)
+    lo = max(low, 0.25 * kd * kd)
+    hi = max(2.0 * lo, 16.0 / (h * h))
+    while gains_stable(hi, kd, h):  # pragma: no cover - 16 / h^2 is past the region
+        hi *= 2.0
+    for _ in range(200):
+        mid = 0.5 * (lo + hi)
+        if gains_stable(mid, kd, h):
+            lo = mid
+        else:
+            hi = mid
+        if hi - lo <= 1e-12 * hi:
+            break
+    return low, lo
+
+
+def check_gains(
+    params: TrackingParams, dt: Optional[float] = None, h: Optional[float] = None
+) -> None:
+    """Refuse gains that the integrator cannot simulate stably (:func:`gains_stable`).
+
+    Args:
+        params: Gains and substeps.
+        dt: The run's time step [s] (needed when ``h`` is not given).
+        h: Largest substep [s] (default ``dt / params.substeps``, the largest substep
+            :func:`~rrr_pin.simulation.build_schedule` makes).
+
+    Raises:
+        ConfigError: Unstable gains, naming ``--kp`` (with the stable range at this kd
+            and the substeps that would make them stable) or ``--kd`` (no stable kp).
+    """
+    if h is None:
+        if dt is None:
+            raise ValueError("check_gains needs dt or h")
+        step = float(dt) / int(params.substeps)
+    else:
+        step = float(h)
+    kp, kd = float(params.kp), float(params.kd)
+    if gains_stable(kp, kd, step):
+        return
+    if h is None:
+        at = (
+            f"the RK4 integrator's substep h = dt / substeps = {step * params.substeps:.6g} s / "
+            f"{int(params.substeps)} = {step:.4g} s"
+        )
+    else:
+        at = f"the RK4 integrator's largest substep h = {step:.4g} s"
+    span = step * int(params.substeps)  # h at other substeps: span / substeps
+    need = None
+    for n in (2**k for k in range(31)):  # smallest substeps that would be stable
+        if n > params.substeps and gains_stable(kp, kd, span / n):
+            lo, hi = int(params.substeps), n
+            while hi - lo > 1:
+                mid = (lo + hi) // 2
+                lo, hi = (lo, mid) if gains_stable(kp, kd, span / mid) else (mid, hi)
+            need = hi
+            break
+    more = "" if need is None else f", or --substeps {need} or more"
+    rng = stable_kp_range(kd, step)
+    if rng is None:
+        raise ConfigError(
+            f"{kd:.6g} 1/s makes the closed-loop simulation unstable at {at}: no kp is "
+            f"stable unless kd <= {-2.0 * RK4_REAL_LIMIT / step:.4g} 1/s{more}",
+            key="--kd",
+        )
+    raise ConfigError(
+        f"{kp:.6g} 1/s^2 (with --kd {kd:.6g} 1/s) makes the closed-loop simulation "
+        f"unstable at {at}: at this kd, kp must be in [{rng[0]:.4g}, {rng[1]:.4g}] "
+        f"1/s^2{more}",
+        key="--kp",
+    )
 
 
 # ---------------------------------------------------------------------------------------
@@ -589,7 +730,8 @@ def check_taubar(
         worst = max(worst, err)
         if err > TAUBAR_TOL * max(1.0, float(np.max(np.abs(taubar[k])))):
             raise InputFileError(
-                f"taubar differs from the inverse dynamics of baseline {baseline.kind!r} by "
+                "taubar differs from the inverse dynamics of baseline "
+                f"{format_value(baseline.kind)} by "
                 f"{err:.3g} N m (t = {plan.t[k]:.6g} s): wrong configuration?",
                 path=path,
                 row=k + 1,
@@ -651,6 +793,7 @@ def simulate_tracking(
         params: Gains and limits.
         robot: Label of the result.
     """
+    check_gains(params, h=float(np.max(np.diff(sched.t))))
     t_start = time.perf_counter()
     fd = plant.fd
     act = plant.act
@@ -699,6 +842,11 @@ def simulate_tracking(
         x = x + h / 6.0 * (xd + 2.0 * v2 + 2.0 * v3 + v4)
         xd = xd + h / 6.0 * (a1 + 2.0 * a2 + 2.0 * a3 + a4)
         W += h / 6.0 * (p1 + 2.0 * p2 + 2.0 * p3 + p4)
+        if not (np.all(np.isfinite(x)) and np.all(np.isfinite(xd))):
+            raise SolverError(
+                f"the closed-loop simulation of {robot} diverged (non-finite state at "
+                f"t = {float(sched.t[j + 1]):.6g} s)"
+            )
         viol[j + 1] = fd.closure_violation(x)
         row_start = bool(sched.row_end[j])
         if row_start:
@@ -791,6 +939,9 @@ class TrackingReport(NamedTuple):
         taubar_check: Largest |taubar - baseline inverse dynamics| over the rows [N m].
         wall_time_s: References plus both integrations [s].
         path_method: How the path errors were measured (:meth:`PlannedPath.describe`).
+        inputs: Digests of the run folder's files tracked (:func:`track_run`), written
+            into tracking.json and checked again before the files are swapped in; None
+            for columns given directly.
     """
 
     params: TrackingParams
@@ -805,6 +956,7 @@ class TrackingReport(NamedTuple):
     taubar_check: float
     wall_time_s: float
     path_method: str = ""
+    inputs: Optional[RunInputs] = None
 
 
 class TrackingSetup(NamedTuple):
@@ -852,7 +1004,8 @@ def prepare_tracking(
     t_start = time.perf_counter()
     if not config.robot.ms > 0.0:
         raise ConfigError(
-            f"tracking needs the run's robot to carry sliding masses, got ms = {config.robot.ms!r}",
+            "tracking needs the run's robot to carry sliding masses, got ms = "
+            f"{format_value(config.robot.ms)} kg",
             key="robot.ms",
         )
     try:
@@ -918,6 +1071,7 @@ def track(
         ConfigError: The run's robot has no sliding mass.
     """
     t_start = time.perf_counter()
+    check_gains(params, config.trajectory.dt)  # before the set-up's seconds
     setup = prepare_tracking(config, columns, params.substeps, source)
     res_m, met_m = run_robot(setup, params, "with_masses")
     res_b, met_b = run_robot(setup, params, "baseline")
@@ -948,13 +1102,18 @@ def track_run(
 ) -> TrackingReport:
     """:func:`track` on a run folder (trajectory.csv and summary.json, or a TOML file).
 
-    Raises:
-        InputFileError: Missing or malformed files (exit status 6).
-    """
-    from .run_folder import load_run
+    The report records the digests of trajectory.csv and summary.json
+    (:func:`~rrr_pin.provenance.read_run`).
 
-    cfg, columns = load_run(run_dir, config_path)
-    return track(cfg, columns, params, str(Path(run_dir) / "trajectory.csv"))
+    Raises:
+        InputFileError: Missing or malformed files, or the run's motion file or DXF
+            drawing changed since the run (exit status 6).
+        OutputError: The folder changed while it was read (exit status 7).
+    """
+    cfg, columns, inputs = read_run(run_dir, config_path)
+    check_sources(run_dir, cfg)
+    rep = track(cfg, columns, params, str(Path(run_dir) / "trajectory.csv"))
+    return rep._replace(inputs=inputs)
 
 
 # ---------------------------------------------------------------------------------------
@@ -984,7 +1143,9 @@ def tracking_dict(rep: TrackingReport) -> Dict[str, Any]:
     p = rep.params
     base = _block(rep.baseline_result, rep.baseline_metrics, rep.lambda_start["baseline"])
     base = {"kind": rep.baseline, **base}
+    digests = RunInputs(None, None) if rep.inputs is None else rep.inputs
     return {
+        **digests.as_dict(),
         "tau_max": float(p.tau_max),
         "kp": float(p.kp),
         "kd": float(p.kd),
@@ -1147,26 +1308,124 @@ def draw_figure(rep: TrackingReport):
     return fig
 
 
+#: The files of one tracking result, replaced (or dropped) as a set.
+TRACKING_FILES = ("tracking.json", "tracking.csv", "tracking.png")
+
+
 def write_tracking(
     rep: TrackingReport, run_dir: Union[str, Path], figure: bool = True
 ) -> List[Path]:
-    """Write tracking.json, tracking.csv (and tracking.png) into ``run_dir`` atomically.
+    """Write tracking.json, tracking.csv (and tracking.png) into ``run_dir`` as one set.
+
+    The set is old-or-new as a whole: the new files are written into a hidden build
+    folder beside the run folder D, with D's other entries (the run's files hard-linked,
+    so D never lacks one; a user's files moved as :func:`~rrr_pin.results.write_run`
+    does), and the build folder is swapped in with one ``renameat2(2)``. The previous
+    tracking files go with the old folder, so a figure not drawn this time
+    (``figure=False``) does not stay beside new numbers. The swap happens under the
+    locks ``rrr-pin run`` takes (:func:`~rrr_pin.results.folder_lock` on D's parent and
+    on D), after checking that trajectory.csv and summary.json are still the ones
+    tracked (``rep.inputs``). On failure or interruption D is as it was and only what
+    this call created is removed.
 
     Returns:
-        The paths written.
+        The paths written (in D, as ``run_dir`` names it).
 
     Raises:
-        OutputError: A file cannot be written.
+        OutputError: D is missing, is the current folder, changed since it was read
+            (another run replaced it), or cannot be written.
     """
-    from .results import atomic_write, atomic_write_text, csv_text
+    from . import results as res
+    from .results import csv_text, folder_lock
 
-    d = Path(run_dir)
-    paths = [d / "tracking.json", d / "tracking.csv"]
-    atomic_write_text(paths[0], json.dumps(tracking_dict(rep), indent=2) + "\n")
-    atomic_write_text(paths[1], csv_text(csv_columns(), csv_rows(rep)))
-    if figure:
-        fig = draw_figure(rep)
-        png = d / "tracking.png"
-        atomic_write(png, lambda fh: fig.savefig(fh, format="png", dpi=110), binary=True)
-        paths.append(png)
-    return paths
+    shown = str(run_dir)
+    if shown == "":
+        raise OutputError("the run folder path is empty")
+    out = Path(os.path.realpath(run_dir))
+    if not out.is_dir():
+        raise OutputError(f"cannot write into {shown}: not a folder")
+    cwd = Path(os.path.realpath(os.getcwd()))
+    if out == cwd or out in cwd.parents:
+        raise OutputError(
+            f"{shown} is the current folder or contains it; the tracking files are "
+            "swapped in with the folder as a whole, so name it from outside (e.g. "
+            f"rrr-pin track ../{out.name})"
+        )
+    texts = {
+        "tracking.json": json.dumps(tracking_dict(rep), indent=2) + "\n",
+        "tracking.csv": csv_text(csv_columns(), csv_rows(rep)),
+    }
+    fig = draw_figure(rep) if figure else None
+
+    def build(folder: Path) -> None:
+        for name, text in texts.items():
+            (folder / name).write_text(text, encoding="utf-8")
+        if fig is not None:
+            with open(folder / "tracking.png", "wb") as fh:
+                fig.savefig(fh, format="png", dpi=110)
+
+    with folder_lock(out.parent, str(out.parent), res.LOCK_TIMEOUT_S):
+        with folder_lock(out, shown, res.LOCK_TIMEOUT_S):
+            if rep.inputs is not None:
+                check_unchanged(out, rep.inputs, "the tracking files")
+            written = _swap_set(out, shown, build)
+    return [Path(run_dir) / p.name for p in written]
+
+
+def _swap_set(out: Path, shown: str, build: Callable[[Path], None]) -> List[Path]:
+    """Build a copy of D with new tracking files and swap it in (locks held)."""
+    from . import results as res
+    from .signals import interrupts_deferred
+
+    parent = out.parent
+    prefix = res._temp_prefix(out.name)
+    tmp: Optional[Path] = None
+    made: List[str] = []  # this call's tracking files
+    linked: List[str] = []  # the run's files, hard-linked (or copied) into tmp
+    foreign: List[str] = []  # entries moved into tmp that are not this call's
+    old: Optional[Path] = None
+    swapped = False
+    try:
+        try:
+            with interrupts_deferred():  # no interruption between mkdir and knowing it
+                tmp = res._make_temp_dir(parent, prefix)
+            os.chmod(tmp, stat.S_IMODE(os.stat(out).st_mode))
+            with interrupts_deferred():
+                foreign += res._remove_stale(parent, prefix, keep=tmp, rescue_into=tmp)
+            build(tmp)
+            made = sorted(n for n in TRACKING_FILES if os.path.lexists(tmp / n))
+            for e in os.scandir(out):
+                name = e.name
+                if (
+                    name in TRACKING_FILES
+                    or res._ATOMIC_TMP_RE.fullmatch(name)
+                    or os.path.lexists(tmp / name)
+                ):
+                    continue  # replaced, a dead writer's temporary file, or rescued
+                if res.is_result_file(name) and (e.is_symlink() or e.is_file()):
+                    # the run's files stay in D until the swap: a link, not a move
+                    try:
+                        os.link(out / name, tmp / name, follow_symlinks=False)
+                    except OSError:
+                        shutil.copy2(out / name, tmp / name, follow_symlinks=False)
+                    linked.append(name)
+                else:
+                    foreign.append(name)
+                    os.rename(out / name, tmp / name)
+            with interrupts_deferred():
+                old = res._swap_in(tmp, out)
+                swapped = True
+        except OSError as e:
+            raise OutputError(f"cannot write into {shown}: {e.strerror or e}") from e
+    finally:
+        with interrupts_deferred():
+            if tmp is not None and not swapped:
+                with contextlib.suppress(OSError):  # everything this call made in tmp
+                    mine = [n for n in os.listdir(tmp) if n not in foreign]
+                    made, linked = [n for n in mine if n in TRACKING_FILES], mine
+                res._dispose(tmp, out, made + linked)
+            elif old is not None:
+                # the old folder: its tracking files and the run's files (the links in
+                # D remain) are dropped, anything else goes back to D
+                res._dispose(old, out, made + linked)
+    return [out / n for n in made]

@@ -27,8 +27,9 @@ import json
 from pathlib import Path
 from typing import Any, Dict, List, NamedTuple, Optional, Sequence, Tuple, Union
 
-from .errors import ConfigError
+from .errors import ConfigError, format_value
 from .params import Config
+from .provenance import RunInputs, check_sources, run_inputs
 from .run_folder import load_run
 from .simulation import (
     DEFAULT_SUBSTEPS,
@@ -97,6 +98,7 @@ class ValidationReport(NamedTuple):
         columns: The recomputed columns (:func:`check_columns`).
         trajectory_sha256: Digest of the trajectory.csv judged (None when the columns
             were given), checked again before validation.json is written beside it.
+        summary_sha256: Digest of the summary.json beside it (None: none), checked too.
     """
 
     run_dir: Optional[Path]
@@ -105,6 +107,7 @@ class ValidationReport(NamedTuple):
     failures: List[str]
     columns: Optional[ColumnCheck] = None
     trajectory_sha256: Optional[str] = None
+    summary_sha256: Optional[str] = None
 
     @property
     def passed(self) -> bool:
@@ -224,8 +227,9 @@ def check_columns(config: Config, columns: Dict[str, Any]) -> ColumnCheck:
                     "f": "inverse dynamics",
                 }[c.rstrip("123")]
                 failures.append(
-                    f"columns: {c} row {k + 1} (t = {t[k]:.6g} s) is {float(mine[k])!r} {unit}, "
-                    f"the {what} of the row's state gives {float(got[k, j])!r} {unit} (error "
+                    f"columns: {c} row {k + 1} (t = {t[k]:.6g} s) is "
+                    f"{format_value(float(mine[k]))} {unit}, the {what} of the row's state "
+                    f"gives {format_value(float(got[k, j]))} {unit} (error "
                     f"{float(err[k]):.3g} > tolerance {tol:.3g} {unit})"
                 )
     return ColumnCheck(max_error, worst_row, tolerance, failures)
@@ -250,6 +254,7 @@ def validate_run(
     columns: Optional[Dict[str, Any]] = None,
     engines: Sequence[str] = ENGINES,
     substeps: int = DEFAULT_SUBSTEPS,
+    inputs: Optional[RunInputs] = None,
 ) -> ValidationReport:
     """Replay a run with the engines and judge it against the tolerances.
 
@@ -260,28 +265,45 @@ def validate_run(
         columns: The run's columns (default: from the folder).
         engines: Subset of :data:`ENGINES`.
         substeps: Integration steps per dt (both engines).
+        inputs: Digests of the folder's files as ``config`` and ``columns`` were read
+            (:func:`~rrr_pin.provenance.read_run`); default: taken now.
 
     Raises:
         MissingExtraError: ``"mujoco"`` asked for and not installed.
         ValidationError: The folder is not the plan of its configuration.
-        InputFileError, ConfigError: Unreadable folder.
+        InputFileError: Unreadable folder, or the run's motion file or DXF drawing
+            changed since the run (:func:`~rrr_pin.provenance.check_sources`).
+        ConfigError: Bad configuration, or a robot without sliding masses (``ms = 0``:
+            the replay drives the sliders, which then have no inertia).
     """
     if not (isinstance(substeps, int) and substeps >= 1):
-        raise ConfigError(f"must be an integer >= 1, got {substeps!r}", key="substeps")
+        raise ConfigError(f"must be an integer >= 1, got {format_value(substeps)}", key="substeps")
     bad = [e for e in engines if e not in ENGINES]
     if bad or not engines:
-        raise ValueError(f"engines must be a non-empty subset of {ENGINES}, got {engines!r}")
+        raise ValueError(
+            f"engines must be a non-empty subset of {ENGINES}, got {format_value(engines)}"
+        )
     if "mujoco" in engines:  # fail before the long part
         from .mujoco_model import import_mujoco
 
         import_mujoco()
-    digest = None if run_dir is None else _digest(Path(run_dir) / "trajectory.csv")
+    if inputs is None and run_dir is not None:
+        inputs = run_inputs(run_dir)
     if config is None or columns is None:
         if run_dir is None:
             raise ValueError("validate_run needs run_dir, or both config and columns")
         cfg, cols = load_run(run_dir)
         config = cfg if config is None else config
         columns = cols if columns is None else columns
+    if not config.robot.ms > 0.0:
+        raise ConfigError(
+            f"validate replays the sliders' motion through forward dynamics and needs "
+            f"sliding masses, got ms = {format_value(config.robot.ms)} kg (a run with "
+            "ms = 0 is the bare manipulator: its tau equals taubar)",
+            key="robot.ms",
+        )
+    if run_dir is not None:
+        check_sources(run_dir, config)
     cc = check_columns(config, columns)
     failures = list(cc.failures)
     plan = PlannedMotion(config, columns)
@@ -306,23 +328,22 @@ def validate_run(
         reports[name] = EngineReport(res, tol, f)
         failures += f
     return ValidationReport(
-        None if run_dir is None else Path(run_dir), pw.max_error, reports, failures, cc, digest
+        None if run_dir is None else Path(run_dir),
+        pw.max_error,
+        reports,
+        failures,
+        cc,
+        None if inputs is None else inputs.trajectory_sha256,
+        None if inputs is None else inputs.summary_sha256,
     )
-
-
-def _digest(path: Path) -> Optional[str]:
-    import hashlib
-
-    try:
-        return hashlib.sha256(path.read_bytes()).hexdigest()
-    except OSError:
-        return None
 
 
 def report_dict(report: ValidationReport) -> Dict[str, Any]:
     """The validation.json content."""
     out: Dict[str, Any] = {
         "run_dir": None if report.run_dir is None else str(report.run_dir),
+        "trajectory_csv_sha256": report.trajectory_sha256,
+        "summary_json_sha256": report.summary_sha256,
         "passed": report.passed,
         "failures": list(report.failures),
         "pointwise": {
@@ -418,12 +439,13 @@ def write_report(report: ValidationReport, path: Optional[Union[str, Path]] = No
     # With the result folder's lock (rrr-pin run takes it to swap a new result in), and
     # only if trajectory.csv is still the one judged: never a verdict beside another run.
     with folder_lock(run_dir):
-        if (
-            report.trajectory_sha256 is not None
-            and _digest(run_dir / "trajectory.csv") != report.trajectory_sha256
+        now = run_inputs(run_dir)
+        if report.trajectory_sha256 is not None and (
+            now.trajectory_sha256 != report.trajectory_sha256
+            or (report.summary_sha256 is not None and now.summary_sha256 != report.summary_sha256)
         ):
             raise OutputError(
-                f"{run_dir}/trajectory.csv changed while it was validated "
+                f"{run_dir}/trajectory.csv or summary.json changed while it was validated "
                 "(another run wrote there); validation.json not written"
             )
         atomic_write_text(p, text)
