@@ -46,7 +46,7 @@ from typing import NamedTuple, Optional, Tuple
 import numpy as np
 from numpy.typing import ArrayLike
 
-from .errors import KinematicsError, ParallelSingularityError
+from .errors import KinematicsError, ParallelSingularityError, format_value
 from .kinematics import (
     PARALLEL_COND_MAX,
     SERIAL_TOL,
@@ -487,7 +487,7 @@ def baseline_torques(robot: RobotParams, rows: PlatformRows, kind: str = "none")
         kind: ``"none"`` (no sliding mass) or ``"locked"`` (the masses held at s = 0).
     """
     if kind not in ("none", "locked"):
-        raise ValueError(f"baseline must be 'none' or 'locked', got {kind!r}")
+        raise ValueError(f"baseline must be 'none' or 'locked', got {format_value(kind)}")
     bare = robot if kind == "locked" else robot.with_(ms=0.0)
     Q_theta, Q_beta, Q_X, _ = _generalised_forces(bare, rows)
     return Q_theta + _ClosureMap(bare, rows).apply(Q_beta, Q_X)

@@ -102,7 +102,7 @@ def _bounded(command: str, flag: str):
             value = int(text) if bound.integer else float(text)
         except ValueError:
             kind = "an integer" if bound.integer else "a number"
-            raise argparse.ArgumentTypeError(f"must be {kind}, got {text!r}") from None
+            raise argparse.ArgumentTypeError(f"must be {kind}, got {format_value(text)}") from None
         _check_option(command, flag, value)
         return value
 

@@ -42,7 +42,7 @@ from .closed_loop import (  # noqa: F401  (re-exported: the generic solver's old
     _lu_suspect,
     _refuse_singular,
 )
-from .errors import ModelError
+from .errors import ModelError, format_value
 from .kinematics import LegKinematics, inverse_kinematics
 from .model import LoadedModel, load
 from .params import RobotParams
@@ -238,7 +238,9 @@ class RRRDynamics:
             self.q_platform = iq("platform_joint")
             self.v_platform = iv("platform_joint")
         except KeyError as e:
-            raise ModelError(f"the URDF lacks joint {e.args[0]!r} of the 3-RRR layout") from e
+            raise ModelError(
+                f"the URDF lacks joint {format_value(e.args[0])} of the 3-RRR layout"
+            ) from e
         if len(self.loaded.constraint_models) != 3:
             raise ModelError(
                 f"expected 3 loop closures, found {len(self.loaded.constraint_models)}"
@@ -742,7 +744,7 @@ class Baseline:
 
     def __init__(self, robot: RobotParams, kind: str = "none"):
         if kind not in ("none", "locked"):
-            raise ValueError(f"baseline must be 'none' or 'locked', got {kind!r}")
+            raise ValueError(f"baseline must be 'none' or 'locked', got {format_value(kind)}")
         self.kind = kind
         self.robot = robot if kind == "locked" else robot.with_(ms=0.0)
         self.dynamics = RRRDynamics(self.robot)

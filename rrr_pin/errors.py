@@ -150,7 +150,7 @@ class SolverError(RRRError):
         if time is not None:
             prefix.append(f"t = {time:.6g} s")
         if solver is not None:
-            prefix.append(f"solver {solver!r}")
+            prefix.append(f"solver {format_value(solver)}")
         super().__init__((", ".join(prefix) + ": " if prefix else "") + message)
 
 
@@ -181,7 +181,7 @@ class InputFileError(RRRError):
         if row is not None:
             where.append(f"row {row}")
         if column is not None:
-            where.append(f"column {column!r}")
+            where.append(f"column {format_value(column)}")
         super().__init__((", ".join(where) + ": " if where else "") + message)
 
 

@@ -19,7 +19,7 @@ from typing import Dict, List, Mapping, Optional, Sequence, Tuple, Union
 import numpy as np
 from numpy.typing import ArrayLike
 
-from .errors import OutputError
+from .errors import OutputError, format_value
 from .results import atomic_write
 from .run_folder import NUMERIC_COLUMNS, PHASES, RESULT_COLUMNS, read_trajectory_csv
 
@@ -290,7 +290,7 @@ def _checked_columns(columns: Mapping[str, np.ndarray]) -> Dict[str, np.ndarray]
     for name in NUMERIC_COLUMNS:
         arr = np.asarray(columns[name], dtype=float)
         if arr.ndim != 1:
-            raise ValueError(f"column {name!r} must be 1-D, got shape {arr.shape}")
+            raise ValueError(f"column {format_value(name)} must be 1-D, got shape {arr.shape}")
         out[name] = arr
     out["phase"] = np.asarray([str(p) for p in np.asarray(columns["phase"]).ravel()], dtype=object)
     lengths = {name: arr.shape[0] for name, arr in out.items()}
@@ -356,7 +356,7 @@ def write_figures(
     """
     if baseline not in BASELINE_LABELS:
         raise ValueError(
-            f"unknown baseline {baseline!r} (expected one of "
+            f"unknown baseline {format_value(baseline)} (expected one of "
             f"{', '.join(map(repr, BASELINE_LABELS))})"
         )
     c = _checked_columns(columns)
@@ -432,7 +432,10 @@ def write_comparison_figure(
     t = first["t"]
     for label, c in cols.items():
         if c["t"].shape != t.shape or np.max(np.abs(c["t"] - t), initial=0.0) > 1e-12:
-            raise ValueError(f"run {label!r} is on another time grid than {next(iter(cols))!r}")
+            raise ValueError(
+                f"run {format_value(label)} is on another time grid than "
+                f"{format_value(next(iter(cols)))}"
+            )
     fig = _new_figure(9.0, 11.0)
     axes = fig.subplots(4, 1, sharex=True)
     bar = np.column_stack([first[f"taubar{i}"] for i in (1, 2, 3)])

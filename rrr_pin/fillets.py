@@ -25,7 +25,7 @@ from typing import List, NamedTuple, Optional, Sequence, Tuple
 
 import numpy as np
 
-from .errors import ConfigError
+from .errors import ConfigError, format_value
 from .trajectory import Arc, Piece, Segment
 
 __all__ = ["ANGLE_TOL", "Rounded", "round_corners", "turn_angle"]
@@ -176,7 +176,9 @@ def round_corners(
         ConfigError: A reversal, or a radius that does not fit (naming the junction).
     """
     if not (math.isfinite(radius) and radius > 0.0):
-        raise ConfigError(f"must be > 0, got {radius!r}", key="trajectory.corner_radius")
+        raise ConfigError(
+            f"must be > 0, got {format_value(radius)}", key="trajectory.corner_radius"
+        )
     n = len(pieces)
     label = (lambda i: names[i]) if names is not None else (lambda i: f"piece {i}")
     head = [0.0] * n

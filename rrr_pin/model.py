@@ -28,7 +28,7 @@ from typing import List, NamedTuple, Optional, Sequence, Tuple, Union
 import numpy as np
 import pinocchio as pin
 
-from .errors import ModelError
+from .errors import ModelError, format_value
 from .params import RobotParams
 
 __all__ = [
@@ -264,8 +264,8 @@ def parse_loop_closures(urdf_xml: str) -> List[LoopClosure]:
             raise ModelError(f"<loop_closure> lacks attribute(s) {', '.join(missing)}")
         if el.attrib["type"] != "point":
             raise ModelError(
-                f"<loop_closure name={el.attrib['name']!r}>: unsupported type "
-                f"{el.attrib['type']!r} (supported: 'point')"
+                f"<loop_closure name={format_value(el.attrib['name'])}>: unsupported type "
+                f"{format_value(el.attrib['type'])} (supported: 'point')"
             )
         out.append(
             LoopClosure(
@@ -335,7 +335,9 @@ def load(source: Union[None, RobotParams, str, Path] = None, package_dirs=None) 
         ids = []
         for fr in (c.frame1, c.frame2):
             if not model.existFrame(fr):
-                raise ModelError(f"<loop_closure name={c.name!r}>: unknown frame {fr!r}")
+                raise ModelError(
+                    f"<loop_closure name={format_value(c.name)}>: unknown frame {format_value(fr)}"
+                )
             ids.append(model.getFrameId(fr))
         f1, f2 = (model.frames[k] for k in ids)
         cm = pin.PointAnchorConstraintModel(

@@ -481,7 +481,7 @@ class TrajectoryParams:
         if self.motion and self.path != "square":
             raise ConfigError(
                 f"a motion file replaces the path: remove trajectory.path = "
-                f"{self.path!r} or trajectory.motion",
+                f"{format_value(self.path)} or trajectory.motion",
                 key="trajectory.motion",
             )
 
@@ -576,15 +576,17 @@ class RedundancyParams:
         _check_fields(self, "redundancy")
         if self.baseline not in ("none", "locked"):
             raise ConfigError(
-                f"must be 'none' or 'locked', got {self.baseline!r}", key="redundancy.baseline"
+                f"must be 'none' or 'locked', got {format_value(self.baseline)}",
+                key="redundancy.baseline",
             )
         if self.method not in METHODS:
             raise ConfigError(
-                f"must be 'qp', 'slsqp' or 'global', got {self.method!r}", key="redundancy.method"
+                f"must be 'qp', 'slsqp' or 'global', got {format_value(self.method)}",
+                key="redundancy.method",
             )
         if not isinstance(self.solver, str) or not self.solver:
             raise ConfigError(
-                f"must be a solver name, got {self.solver!r}", key="redundancy.solver"
+                f"must be a solver name, got {format_value(self.solver)}", key="redundancy.solver"
             )
         for key, allowed in (
             ("objective", OBJECTIVES),
@@ -593,12 +595,14 @@ class RedundancyParams:
         ):
             if getattr(self, key) not in allowed:
                 raise ConfigError(
-                    f"must be one of {', '.join(map(repr, allowed))}, got {getattr(self, key)!r}",
+                    f"must be one of {', '.join(map(repr, allowed))}, got "
+                    f"{format_value(getattr(self, key))}",
                     key=f"redundancy.{key}",
                 )
         if not isinstance(self.global_solver, str) or not self.global_solver:
             raise ConfigError(
-                f"must be a solver name, got {self.global_solver!r}", key="redundancy.global_solver"
+                f"must be a solver name, got {format_value(self.global_solver)}",
+                key="redundancy.global_solver",
             )
         tol = self.tolerance
         if not (
@@ -608,7 +612,7 @@ class RedundancyParams:
             and 0.0 < tol < 1.0
         ):
             raise ConfigError(
-                f"must be a number in (0, 1), got {tol!r}", key="redundancy.tolerance"
+                f"must be a number in (0, 1), got {format_value(tol)}", key="redundancy.tolerance"
             )
 
 
@@ -717,28 +721,28 @@ def config_from_dict(
             if expected is _NUMBER:
                 if v is not None and (isinstance(v, bool) or not isinstance(v, _NUMBER)):
                     raise ConfigError(
-                        f"must be a number, got {type(v).__name__} {v!r}",
+                        f"must be a number, got {type(v).__name__} {format_value(v)}",
                         key=f"{table}.{key}",
                         source=source,
                     )
             elif expected is bool:
                 if not isinstance(v, bool):
                     raise ConfigError(
-                        f"must be true or false, got {type(v).__name__} {v!r}",
+                        f"must be true or false, got {type(v).__name__} {format_value(v)}",
                         key=f"{table}.{key}",
                         source=source,
                     )
             elif expected is str:
                 if not isinstance(v, str):
                     raise ConfigError(
-                        f"must be a string, got {type(v).__name__} {v!r}",
+                        f"must be a string, got {type(v).__name__} {format_value(v)}",
                         key=f"{table}.{key}",
                         source=source,
                     )
             elif expected is list:
                 if not isinstance(v, (list, tuple)):
                     raise ConfigError(
-                        f"must be an array, got {type(v).__name__} {v!r}",
+                        f"must be an array, got {type(v).__name__} {format_value(v)}",
                         key=f"{table}.{key}",
                         source=source,
                     )

@@ -37,6 +37,7 @@ from typing import Callable, Dict, Iterable, NamedTuple, Optional, Tuple
 import numpy as np
 
 from .dynamics import RRRDynamics
+from .errors import format_value
 from .params import Config
 from .redundancy.per_step import FALLBACK_RULES
 from .redundancy.planner import (
@@ -156,7 +157,7 @@ def run(
     bad = sorted(set(plan.laws) - set(LAWS))
     if bad:
         raise ValueError(
-            f"run(): planner {planner.name!r} returned rows with the motion "
+            f"run(): planner {format_value(planner.name)} returned rows with the motion "
             f"law(s) {bad}; a run integrates only {list(LAWS)}"
         )
     n = len(plan.labels)

@@ -86,7 +86,7 @@ import numpy as np
 from numpy.typing import ArrayLike
 
 from .dynamics import RRRDynamics
-from .errors import ValidationError
+from .errors import ValidationError, format_value
 
 # re-exported: the forward dynamics lived here before rrr_pin.forward_dynamics
 from .forward_dynamics import (
@@ -392,9 +392,9 @@ def build_schedule(
         ValueError: Bad ``substeps`` or ``inputs``.
     """
     if inputs not in INPUT_MODES:
-        raise ValueError(f"inputs must be one of {INPUT_MODES}, got {inputs!r}")
+        raise ValueError(f"inputs must be one of {INPUT_MODES}, got {format_value(inputs)}")
     if not (isinstance(substeps, (int, np.integer)) and substeps >= 1):
-        raise ValueError(f"substeps must be an integer >= 1, got {substeps!r}")
+        raise ValueError(f"substeps must be an integer >= 1, got {format_value(substeps)}")
     t_start = time.perf_counter()
     dt = plan.dt
     hmax = dt / substeps
@@ -575,7 +575,9 @@ def simulate_pinocchio(
         ValueError: Bad ``stabilisation``, ``substeps`` or ``inputs``.
     """
     if stabilisation not in STABILISATIONS:
-        raise ValueError(f"stabilisation must be one of {STABILISATIONS}, got {stabilisation!r}")
+        raise ValueError(
+            f"stabilisation must be one of {STABILISATIONS}, got {format_value(stabilisation)}"
+        )
     fd = ForwardDynamics(plan.dyn, BAUMGARTE_GAINS if stabilisation == "baumgarte" else None)
     sched = schedule if schedule is not None else build_schedule(plan, substeps, inputs)
     t_start = time.perf_counter()

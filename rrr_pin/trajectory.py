@@ -335,7 +335,7 @@ class OrientationProfile:
         ):
             raise ConfigError(
                 f"orientation profile needs >= 2 increasing finite breaks and "
-                f"as many finite values, got {self.breaks!r}, {self.values!r}"
+                f"as many finite values, got {_fv(self.breaks)}, {_fv(self.values)}"
             )
         object.__setattr__(self, "breaks", tuple(float(x) for x in b))
         object.__setattr__(self, "values", tuple(float(x) for x in v))

@@ -9,7 +9,7 @@ from __future__ import annotations
 
 from typing import Dict
 
-from ..errors import ConfigError
+from ..errors import ConfigError, format_value
 from ..params import METHODS
 from .global_planner import GlobalPlanner
 from .per_step import QPPlanner, SLSQPPlanner
@@ -35,5 +35,6 @@ def get_planner(name: str) -> Planner:
         return PLANNERS[name]
     except KeyError:
         raise ConfigError(
-            f"unknown method {name!r} (one of {', '.join(METHODS)})", key="redundancy.method"
+            f"unknown method {format_value(name)} (one of {', '.join(METHODS)})",
+            key="redundancy.method",
         ) from None

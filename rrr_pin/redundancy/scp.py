@@ -102,7 +102,7 @@ import numpy as np
 import qpsolvers
 import scipy.sparse as sp
 
-from ..errors import ConfigError, InfeasibleLimitsError, SolverError
+from ..errors import ConfigError, InfeasibleLimitsError, SolverError, format_value
 from ..params import OBJECTIVES, TERMINALS
 from ..signals import interrupts_deferred
 from . import solvers
@@ -271,12 +271,12 @@ class GlobalSettings:
     def __post_init__(self) -> None:
         if self.objective not in OBJECTIVES:
             raise ConfigError(
-                f"must be one of {', '.join(OBJECTIVES)}, got {self.objective!r}",
+                f"must be one of {', '.join(OBJECTIVES)}, got {format_value(self.objective)}",
                 key="redundancy.objective",
             )
         if self.terminal not in TERMINALS:
             raise ConfigError(
-                f"must be one of {', '.join(TERMINALS)}, got {self.terminal!r}",
+                f"must be one of {', '.join(TERMINALS)}, got {format_value(self.terminal)}",
                 key="redundancy.terminal",
             )
 

@@ -22,7 +22,7 @@ from typing import Tuple
 import qpsolvers
 import qpsolvers.solvers
 
-from ..errors import ConfigError
+from ..errors import ConfigError, format_value
 
 __all__ = [
     "CLOSED_FORM",
@@ -86,12 +86,12 @@ def check_step_solver(name: str, key: str = "redundancy.solver") -> None:
         return
     if name not in KNOWN_SOLVERS:
         raise ConfigError(
-            f"unknown QP solver {name!r} ({CLOSED_FORM!r} or an installed "
+            f"unknown QP solver {format_value(name)} ({format_value(CLOSED_FORM)} or an installed "
             f"one: {', '.join(installed())})",
             key=key,
         )
     raise ConfigError(
-        f"QP solver {name!r} is not installed: pip install {package_of(name)} "
+        f"QP solver {format_value(name)} is not installed: pip install {package_of(name)} "
         f"(installed: {', '.join(installed())})",
         key=key,
     )
@@ -108,16 +108,19 @@ def check_global_solver(name: str, key: str = "redundancy.global_solver") -> Non
     if name not in SPARSE_TUNED:
         raise ConfigError(
             f"the global method needs a sparse QP solver, one of "
-            f"{', '.join(sorted(SPARSE_TUNED))}; got {name!r}",
+            f"{', '.join(sorted(SPARSE_TUNED))}; got {format_value(name)}",
             key=key,
         )
     if name == STRUCTURED:
         import importlib.util
 
         if importlib.util.find_spec("numba") is None:
-            raise ConfigError(f"QP solver {name!r} needs numba: pip install numba", key=key)
+            raise ConfigError(
+                f"QP solver {format_value(name)} needs numba: pip install numba", key=key
+            )
         return
     if name not in qpsolvers.available_solvers:
         raise ConfigError(
-            f"QP solver {name!r} is not installed: pip install {package_of(name)}", key=key
+            f"QP solver {format_value(name)} is not installed: pip install {package_of(name)}",
+            key=key,
         )
