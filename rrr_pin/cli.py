@@ -376,11 +376,13 @@ def cmd_sweep(args: argparse.Namespace) -> int:
 
 def cmd_track(args: argparse.Namespace) -> int:
     """Torque-limited tracking of a run folder: tracking.json, tracking.csv, tracking.png."""
-    from .tracking import TrackingParams, track_run, write_tracking
+    from .tracking import TrackingParams, track_run, tracking_target, write_tracking
 
     params = TrackingParams(
         tau_max=args.tau_max, kp=args.kp, kd=args.kd, f_max=args.f_max, substeps=args.substeps
     )
+    if args.run_dir.is_dir():  # refuse an unusable target before the work (a missing
+        tracking_target(args.run_dir)  # folder is the input error of the read)
     rep = track_run(args.run_dir, params, args.config)
     paths = write_tracking(rep, args.run_dir, figure=not args.no_figure)
     print(

@@ -133,6 +133,7 @@ __all__ = [
     "track",
     "track_run",
     "tracking_dict",
+    "tracking_target",
     "write_tracking",
 ]
 
@@ -1312,6 +1313,30 @@ def draw_figure(rep: TrackingReport):
 TRACKING_FILES = ("tracking.json", "tracking.csv", "tracking.png")
 
 
+def tracking_target(run_dir: Union[str, Path]) -> Path:
+    """The folder :func:`write_tracking` swaps (symbolic links followed), after refusing
+    an unusable one (checked again when writing).
+
+    Raises:
+        OutputError: Empty path, not a folder, or the current folder (or one containing
+            it: the swap would leave the shell in the old folder).
+    """
+    shown = str(run_dir)
+    if shown == "":
+        raise OutputError("the run folder path is empty")
+    out = Path(os.path.realpath(run_dir))
+    if not out.is_dir():
+        raise OutputError(f"cannot write into {shown}: not a folder")
+    cwd = Path(os.path.realpath(os.getcwd()))
+    if out == cwd or out in cwd.parents:
+        raise OutputError(
+            f"{shown} is the current folder or contains it; the tracking files are "
+            "swapped in with the folder as a whole, so name it from outside (e.g. "
+            f"rrr-pin track ../{out.name})"
+        )
+    return out
+
+
 def write_tracking(
     rep: TrackingReport, run_dir: Union[str, Path], figure: bool = True
 ) -> List[Path]:
@@ -1339,18 +1364,7 @@ def write_tracking(
     from .results import csv_text, folder_lock
 
     shown = str(run_dir)
-    if shown == "":
-        raise OutputError("the run folder path is empty")
-    out = Path(os.path.realpath(run_dir))
-    if not out.is_dir():
-        raise OutputError(f"cannot write into {shown}: not a folder")
-    cwd = Path(os.path.realpath(os.getcwd()))
-    if out == cwd or out in cwd.parents:
-        raise OutputError(
-            f"{shown} is the current folder or contains it; the tracking files are "
-            "swapped in with the folder as a whole, so name it from outside (e.g. "
-            f"rrr-pin track ../{out.name})"
-        )
+    out = tracking_target(run_dir)
     texts = {
         "tracking.json": json.dumps(tracking_dict(rep), indent=2) + "\n",
         "tracking.csv": csv_text(csv_columns(), csv_rows(rep)),

@@ -430,3 +430,69 @@ def test_signal_turned_into_another_exception_still_ends_as_the_signal(
     assert code_ == code
     assert capsys.readouterr().err.strip() == line
     assert not (tmp_path / "o.csv").exists()
+
+
+# ------------------------------------------------------------------ option bounds
+
+
+def _options(parser, command=""):
+    """(command, action) of every optional argument of every (sub)command."""
+    import argparse
+
+    for action in parser._actions:
+        if isinstance(action, argparse._SubParsersAction):
+            for name, sub in action.choices.items():
+                yield from _options(sub, f"{command} {name}".strip())
+        elif action.option_strings and command:
+            yield command, action
+
+
+def test_every_numeric_option_has_its_bound():
+    """One table (rrr_pin.cli.OPTION_BOUNDS) bounds every numeric option: an option with
+    a bare int/float type, or a number default and no bound, fails here; so does a
+    default outside its bound or a table entry no option uses."""
+    from rrr_pin.cli import OPTION_BOUNDS, build_parser
+    from rrr_pin.params import check_number
+
+    seen = set()
+    for command, action in _options(build_parser()):
+        flag = max(action.option_strings, key=len)
+        assert action.type not in (int, float), f"{command} {flag}: a number with no bound"
+        key = getattr(action.type, "option_bound", None)
+        default = action.default
+        values = default if isinstance(default, list) else [default]
+        numeric_default = any(
+            isinstance(v, (int, float)) and not isinstance(v, bool) for v in values
+        )
+        if key is None:
+            assert not numeric_default, f"{command} {flag}: a number default, no bound"
+            continue
+        assert key == (command, flag)
+        seen.add(key)
+        if default is not None:
+            for v in values:
+                check_number(flag, v, OPTION_BOUNDS[key])
+    assert seen == set(OPTION_BOUNDS)
+
+
+def test_an_option_out_of_its_bound_is_refused_naming_it(capsys):
+    """Past the upper end of every bounded option: status 2, one error line naming the
+    option and the range."""
+    from rrr_pin.cli import OPTION_BOUNDS, main
+
+    positional = {"run": [], "validate": ["R"], "sweep": ["S", "--out", "O"], "track": ["R"]}
+    for (command, flag), b in OPTION_BOUNDS.items():
+        words = command.split()
+        value = str(int(b.hi) + 1) if b.integer else f"{2 * b.hi:g}"
+        if flag == "--speeds":
+            value = f"{b.hi},{2 * b.hi},{b.hi}"
+        extra = positional.get(words[0], ["--out", "O"] if words[0] == "study" else [])
+        if words[0] == "track":
+            extra = extra + (["--tau-max", "1"] if flag != "--tau-max" else [])
+        with pytest.raises(SystemExit) as e:
+            main([*words, *extra, flag, value])
+        assert e.value.code == 2
+        last = capsys.readouterr().err.strip().splitlines()[-1]
+        assert last.startswith(f"rrr-pin {command}: error: argument {flag}: "), last
+        assert f"{b.hi:g}" in last, (command, flag, last)  # the range it is refused by
+        assert "np." not in last

@@ -252,3 +252,66 @@ def test_time_grid_is_bounded_through_the_api():
         from rrr_pin.trajectory import polygon
 
         polygon([[1e300, 0.0], [-1e300, 0.0], [0.0, 1e300]], 0.1)
+
+
+# ------------------------------------------------------------------ plain numbers
+
+
+#: Modules of other work in progress (sweep, studies, motion and DXF files, run folder
+#: readers) whose f-string !r conversions are not yet format_value: each listed file
+#: may only shrink this set; nothing else in rrr_pin/ may use !r in an f-string.
+NOT_YET_CONVERTED = {
+    "dxf_path.py",
+    "motion_file.py",
+    "run_folder.py",
+    "studies/torque_limit.py",
+    "studies/tracking.py",
+    "sweep.py",
+    "sweep_heatmap.py",
+    "sweep_spec.py",
+}
+
+
+@pytest.mark.slow
+def test_no_repr_conversion_in_the_package_s_f_strings():
+    """``f"{x!r}"`` prints ``np.float64(0.08)`` for a numpy scalar: every message
+    formats its values with rrr_pin.errors.format_value (a string still reads quoted)."""
+    import ast
+
+    root = Path(__file__).resolve().parents[1] / "rrr_pin"
+    found = []
+    for path in sorted(root.rglob("*.py")):
+        rel = path.relative_to(root).as_posix()
+        if rel in NOT_YET_CONVERTED:
+            continue
+        for node in ast.walk(ast.parse(path.read_text(encoding="utf-8"))):
+            if isinstance(node, ast.FormattedValue) and node.conversion == ord("r"):
+                found.append(f"{rel}:{node.lineno}")
+    assert not found, found
+
+
+def test_numpy_values_read_as_plain_numbers_in_messages():
+    from rrr_pin.errors import ConfigError, InputFileError, SolverError, format_value
+    from rrr_pin.tracking import TrackingParams, check_gains
+
+    assert format_value(np.float64(0.08)) == "0.08"
+    assert format_value(np.int64(3)) == "3"
+    assert format_value(np.array([0.5, 1.0])) == "[0.5, 1.0]"
+    assert format_value(np.str_("x")) == "'x'"
+    messages = []
+    for make in (
+        lambda: TrackingParams(tau_max=np.float64(-0.08)),
+        lambda: TrackingParams(tau_max=1.0, substeps=np.int64(0)),
+        lambda: check_gains(TrackingParams(tau_max=1.0, kp=np.float64(1e9)), dt=np.float64(0.005)),
+        lambda: RobotParams(l1=np.float64(-0.08)),
+        lambda: RedundancyParams(tolerance=np.float64(2.0)),
+        lambda: TrajectoryParams(dt=np.float64(-0.08)),
+    ):
+        with pytest.raises(ConfigError) as e:
+            make()
+        messages.append(str(e.value))
+    messages.append(str(InputFileError("bad", path="f.csv", row=np.int64(3), column=np.str_("x"))))
+    messages.append(str(SolverError("failed", solver=np.str_("osqp"), time=np.float64(0.5))))
+    for m in messages:
+        assert "np." not in m and "float64" not in m and "int64" not in m, m
+    assert "-0.08" in messages[0] and "column 'x'" in messages[-2]
