@@ -8,7 +8,9 @@ limits; 5 solver failure; 6 input file; 7 output cannot be written; 8 model (URD
 9 validation past its tolerance; 10 sweep finished with failed cases; 129, 130, 143
 terminated by SIGHUP, SIGINT (Ctrl-C), SIGTERM (128 + the signal number, after cleaning
 up); 141 the reader of the output pipe left early (``rrr-pin run | head``: quiet, the
-results are complete).
+results are complete). One table of them for every command, what each command
+guarantees and the range of every numeric option (:data:`OPTION_BOUNDS`):
+docs/commands.md.
 """
 
 from __future__ import annotations
@@ -18,7 +20,7 @@ import signal
 import sys
 import traceback
 from pathlib import Path
-from typing import Dict, List, Optional, Sequence, Tuple, Union
+from typing import Dict, List, NoReturn, Optional, Sequence, Tuple, Union
 
 from . import __version__
 from .errors import (
@@ -464,9 +466,18 @@ def _study_engine(args: argparse.Namespace):
     return dask_client(args.scheduler, args.workers)
 
 
+class _Parser(argparse.ArgumentParser):
+    """An argument parser whose usage errors are one line (status 2), as every other
+    error: the usage of a command with many options would otherwise fill the screen
+    above the one line that says what is wrong."""
+
+    def error(self, message: str) -> NoReturn:
+        self.exit(2, f"{self.prog}: error: {message} (see {self.prog} --help)\n")
+
+
 def build_parser() -> argparse.ArgumentParser:
     """The ``rrr-pin`` argument parser."""
-    parser = argparse.ArgumentParser(
+    parser = _Parser(
         prog="rrr-pin",
         description="3-RRR planar parallel manipulator with internal redundancy (Pinocchio).",
     )

@@ -62,9 +62,17 @@ Errors (:class:`TrackingMetrics`), at every integration substep boundary
     ``saturated_fraction``: share of the run's rows at which some base torque is clipped
     (the command at the row's state, ``|tau_cmd_i| >= tau_max``).
 
-Files (:func:`write_tracking`): ``tracking.json``, ``tracking.csv`` (one row per run row:
-planned pose, both simulated poses, commanded and applied efforts, errors) and
-``tracking.png``, each written atomically.
+Stability (:func:`gains_stable`, :func:`check_gains`)
+    Unsaturated, every actuated error obeys ``e'' + kd e' + kp e = 0``; one RK4 substep h
+    multiplies its modes by R(h lambda), lambda^2 + kd lambda + kp = 0. Gains with some
+    |R(h lambda)| > 1 diverge in the simulation, not in the robot, and are refused with
+    the stable range of kp at the given kd (:func:`stable_kp_range`; 0 to 2.088e7 1/s^2
+    at the default kd, dt = 5 ms and 8 substeps).
+
+Files (:func:`write_tracking`): ``tracking.json`` (with the digests of the run's
+trajectory.csv and summary.json), ``tracking.csv`` (one row per run row: planned pose,
+both simulated poses, commanded and applied efforts, errors) and ``tracking.png``, one
+set swapped in with the run folder under ``rrr-pin run``'s lock.
 """
 
 from __future__ import annotations

@@ -492,7 +492,9 @@ def test_an_option_out_of_its_bound_is_refused_naming_it(capsys):
         with pytest.raises(SystemExit) as e:
             main([*words, *extra, flag, value])
         assert e.value.code == 2
-        last = capsys.readouterr().err.strip().splitlines()[-1]
+        err = capsys.readouterr().err.strip()
+        assert len(err.splitlines()) == 1, err
+        last = err
         assert last.startswith(f"rrr-pin {command}: error: argument {flag}: "), last
         assert f"{b.hi:g}" in last, (command, flag, last)  # the range it is refused by
         assert "np." not in last

@@ -287,8 +287,8 @@ def test_track_gains_and_ratings_refused_in_one_line(small_run, tmp_path, args, 
     argv = ["track", str(d), "--tau-max", "9", "--substeps", "1", *args]
     r = rrr_pin(*argv)
     assert r.returncode == 2, r.stderr
-    last = r.stderr.strip().splitlines()[-1]
-    assert message in last, r.stderr
+    assert len(r.stderr.strip().splitlines()) == 1, r.stderr
+    assert message in r.stderr, r.stderr
     assert "Traceback" not in r.stderr and "Warning" not in r.stderr
     assert sorted(p.name for p in d.iterdir()) == ["summary.json", "trajectory.csv"]
 
@@ -346,7 +346,10 @@ def test_empty_path_arguments_are_usage_errors(small_run, tmp_path, argv, flag):
     argv = [str(d) if a == "RUN" else a for a in argv]
     r = rrr_pin(*argv, cwd=d)
     assert r.returncode == 2
-    assert r.stderr.strip().splitlines()[-1].endswith(f"argument {flag}: must not be empty")
+    cmd = argv[0]
+    assert r.stderr == (
+        f"rrr-pin {cmd}: error: argument {flag}: must not be empty (see rrr-pin {cmd} --help)\n"
+    )
     assert sorted(p.name for p in d.iterdir()) == ["summary.json", "trajectory.csv"]
 
 
