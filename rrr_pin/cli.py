@@ -37,6 +37,7 @@ from .signals import TERMINATION_SIGNALS, Handler, signal_handlers
 __all__ = [
     "OPTION_BOUNDS",
     "build_parser",
+    "check_options",
     "main",
 ]
 
@@ -53,8 +54,8 @@ _KP = Bound(0.0, 1e12, "1/s^2", positive=False)
 _KD = Bound(0.0, 1e6, "1/s", positive=False)
 
 #: The range of every numeric option of every command: (command, flag) -> its
-#: :class:`~rrr_pin.params.Bound`. argparse refuses a value outside it in one line naming
-#: the option and the range (status 2); the options that override a configuration key
+#: :class:`~rrr_pin.params.Bound`. A value outside it is refused in one line naming the
+#: option and the range (status 2); the options that override a configuration key
 #: take the key's bound (:data:`rrr_pin.params.BOUNDS`). A list option (``--speeds``,
 #: ``--tau-max`` of the studies) bounds each of its values. A new numeric option gets its
 #: entry here (tests/test_cli.py walks the parser).
@@ -86,6 +87,18 @@ OPTION_BOUNDS: Dict[Tuple[str, str], Bound] = {
 }
 
 
+#: Options whose range the parser itself checks (a usage error, as before the table):
+#: the study grids' lists and the bisection count; every other bound is checked once the
+#: command line is parsed (:func:`check_options`: a ConfigError naming the option).
+_IN_PARSER = {
+    ("study torque-limit", "--refine"),
+    ("study torque-limit", "--speeds"),
+    ("study torque-limit", "--tau-max"),
+    ("study tracking", "--speeds"),
+    ("study tracking", "--tau-max"),
+}
+
+
 def _check_option(command: str, flag: str, value: object) -> None:
     """Check one value of an option against its bound (ArgumentTypeError, without the
     flag: argparse names it)."""
@@ -96,7 +109,9 @@ def _check_option(command: str, flag: str, value: object) -> None:
 
 
 def _bounded(command: str, flag: str):
-    """The argparse type of a numeric option: a number within its OPTION_BOUNDS entry."""
+    """The argparse type of a numeric option: a number (an integer where its
+    OPTION_BOUNDS entry says so); its range is checked by the parser for the options of
+    :data:`_IN_PARSER`, else by :func:`check_options`."""
     bound = OPTION_BOUNDS[(command, flag)]
 
     def convert(text: str):
@@ -105,12 +120,34 @@ def _bounded(command: str, flag: str):
         except ValueError:
             kind = "an integer" if bound.integer else "a number"
             raise argparse.ArgumentTypeError(f"must be {kind}, got {format_value(text)}") from None
-        _check_option(command, flag, value)
+        if (command, flag) in _IN_PARSER:
+            _check_option(command, flag, value)
         return value
 
     convert.__name__ = "integer" if bound.integer else "number"
     convert.option_bound = (command, flag)  # type: ignore[attr-defined]
     return convert
+
+
+#: argparse destinations that are not the flag's name.
+_DESTS = {"--lambda": "lam"}
+
+
+def check_options(args: argparse.Namespace) -> None:
+    """Check every numeric option given to the parsed command against its bound.
+
+    Raises:
+        ConfigError: A value outside its range, naming the option and the range
+            (status 2).
+    """
+    command = " ".join(c for c in (args.command, getattr(args, "study", None)) if c)
+    for (cmd, flag), bound in OPTION_BOUNDS.items():
+        if cmd != command or (cmd, flag) in _IN_PARSER:
+            continue
+        value = getattr(args, _DESTS.get(flag, flag[2:].replace("-", "_")), None)
+        for v in value if isinstance(value, list) else [value]:
+            if v is not None:
+                check_number(flag, v, bound)
 
 
 def _bounded_list(command: str, flag: str, parse, what: str):
@@ -909,6 +946,7 @@ def main(argv: Optional[Sequence[str]] = None) -> int:
 def _run_command(args: argparse.Namespace) -> int:
     """Run the parsed command; errors and signals -> one line on stderr and the status."""
     try:
+        check_options(args)
         return int(args.func(args) or 0)
     except RRRError as e:
         status = _interrupted_status(args.command)

@@ -477,7 +477,8 @@ def test_every_numeric_option_has_its_bound():
 
 def test_an_option_out_of_its_bound_is_refused_naming_it(capsys):
     """Past the upper end of every bounded option: status 2, one error line naming the
-    option and the range."""
+    option and the range (a usage error of the parser for the study grids and
+    --refine, a configuration error once parsed for the others)."""
     from rrr_pin.cli import OPTION_BOUNDS, main
 
     positional = {"run": [], "validate": ["R"], "sweep": ["S", "--out", "O"], "track": ["R"]}
@@ -489,12 +490,13 @@ def test_an_option_out_of_its_bound_is_refused_naming_it(capsys):
         extra = positional.get(words[0], ["--out", "O"] if words[0] == "study" else [])
         if words[0] == "track":
             extra = extra + (["--tau-max", "1"] if flag != "--tau-max" else [])
-        with pytest.raises(SystemExit) as e:
-            main([*words, *extra, flag, value])
-        assert e.value.code == 2
+        try:
+            status = main([*words, *extra, flag, value])
+        except SystemExit as e:
+            status = e.code
+        assert status == 2, (command, flag)
         err = capsys.readouterr().err.strip()
         assert len(err.splitlines()) == 1, err
-        last = err
-        assert last.startswith(f"rrr-pin {command}: error: argument {flag}: "), last
-        assert f"{b.hi:g}" in last, (command, flag, last)  # the range it is refused by
-        assert "np." not in last
+        assert err.startswith(f"rrr-pin {words[0]}"), err
+        assert f"{flag}: " in err and f"{b.hi:g}" in err, (command, flag, err)
+        assert "np." not in err

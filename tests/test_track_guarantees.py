@@ -275,11 +275,11 @@ def test_unstable_gains_are_refused_naming_the_flag_and_the_range():
     "args, message",
     [
         (["--kp", "1e8"], "--kp: 1e+08 1/s^2 (with --kd 125.664 1/s) makes the closed-loop"),
-        (["--kp", "1e300"], "argument --kp: 1e+300 1/s^2 is out of range: must be at most"),
+        (["--kp", "1e300"], "error: --kp: 1e+300 1/s^2 is out of range: must be at most"),
         (["--kd", "1e5"], "--kd: 100000 1/s makes the closed-loop simulation unstable"),
-        (["--tau-max", "inf"], "argument --tau-max: must be a finite number > 0, got inf"),
-        (["--f-max", "-1"], "argument --f-max: must be a finite number > 0, got -1.0"),
-        (["--substeps", "1000"], "argument --substeps: 1000 is out of range: must be at most 64"),
+        (["--tau-max", "inf"], "error: --tau-max: must be a finite number > 0, got inf"),
+        (["--f-max", "-1"], "error: --f-max: must be a finite number > 0, got -1.0"),
+        (["--substeps", "1000"], "error: --substeps: 1000 is out of range: must be at most 64"),
     ],
 )
 def test_track_gains_and_ratings_refused_in_one_line(small_run, tmp_path, args, message):

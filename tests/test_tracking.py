@@ -276,11 +276,11 @@ def test_track_command_files_keys_and_units(qp_run, capsys):
 def test_track_command_errors(qp_run, tmp_path, capsys):
     d, _ = qp_run
     assert main(["track", str(tmp_path / "nowhere"), "--tau-max", "5"]) == 6
-    for bad in ("-5", "abc"):  # argparse: out of the option's range, not a number
-        with pytest.raises(SystemExit) as e:
-            main(["track", str(d), "--tau-max", bad])
-        assert e.value.code == 2
-        assert "argument --tau-max: " in capsys.readouterr().err
+    assert main(["track", str(d), "--tau-max", "-5"]) == 2
+    assert "--tau-max" in capsys.readouterr().err
+    with pytest.raises(SystemExit) as e:  # argparse: not a number
+        main(["track", str(d), "--tau-max", "abc"])
+    assert e.value.code == 2
     empty = tmp_path / "empty"
     empty.mkdir()
     assert main(["track", str(empty), "--tau-max", "5"]) == 6
