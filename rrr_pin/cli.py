@@ -8,7 +8,9 @@ limits; 5 solver failure; 6 input file; 7 output cannot be written; 8 model (URD
 9 validation past its tolerance; 10 sweep finished with failed cases; 129, 130, 143
 terminated by SIGHUP, SIGINT (Ctrl-C), SIGTERM (128 + the signal number, after cleaning
 up); 141 the reader of the output pipe left early (``rrr-pin run | head``: quiet, the
-results are complete).
+results are complete). One table of them for every command, what each command
+guarantees and the range of every numeric option (:data:`OPTION_BOUNDS`):
+docs/commands.md.
 """
 
 from __future__ import annotations
@@ -18,17 +20,152 @@ import signal
 import sys
 import traceback
 from pathlib import Path
-from typing import Dict, List, Optional, Sequence, Tuple, Union
+from typing import Dict, List, NoReturn, Optional, Sequence, Tuple, Union
 
 from . import __version__
-from .errors import InputFileError, Interrupted, KinematicsError, RRRError
-from .params import METHODS, OBJECTIVES, RETURN_RULES, TERMINALS
+from .errors import (
+    ConfigError,
+    InputFileError,
+    Interrupted,
+    KinematicsError,
+    RRRError,
+    format_value,
+)
+from .params import BOUNDS, METHODS, OBJECTIVES, RETURN_RULES, TERMINALS, Bound, check_number
 from .signals import TERMINATION_SIGNALS, Handler, signal_handlers
 
 __all__ = [
+    "OPTION_BOUNDS",
     "build_parser",
+    "check_options",
     "main",
 ]
+
+#: Most integration substeps per dt of ``validate`` and ``track`` (a run of 1000 rows at
+#: 64 substeps takes tens of seconds; the default 8 reproduces a plan to ~1e-12 m).
+MAX_SUBSTEPS = 64
+_SUBSTEPS = Bound(1, MAX_SUBSTEPS, "", positive=True, integer=True)
+_WORKERS = Bound(1, 4096, "", positive=True, integer=True)
+_TAU = Bound(1e-9, 1e12, "N m")
+_FORCE = Bound(1e-9, 1e12, "N")
+# Gains: the integrator's stability bounds them further for the run's dt and the substeps
+# (rrr_pin.tracking.check_gains, refused with the stable range once the run is read).
+_KP = Bound(0.0, 1e12, "1/s^2", positive=False)
+_KD = Bound(0.0, 1e6, "1/s", positive=False)
+
+#: The range of every numeric option of every command: (command, flag) -> its
+#: :class:`~rrr_pin.params.Bound`. A value outside it is refused in one line naming the
+#: option and the range (status 2); the options that override a configuration key
+#: take the key's bound (:data:`rrr_pin.params.BOUNDS`). A list option (``--speeds``,
+#: ``--tau-max`` of the studies) bounds each of its values. A new numeric option gets its
+#: entry here (tests/test_cli.py walks the parser).
+OPTION_BOUNDS: Dict[Tuple[str, str], Bound] = {
+    ("run", "--lambda"): BOUNDS["redundancy.lambda"],
+    ("run", "--sdot-max"): BOUNDS["redundancy.sdot_max"],
+    ("run", "--sddot-max"): BOUNDS["redundancy.sddot_max"],
+    ("run", "--force-weight"): BOUNDS["redundancy.force_weight"],
+    ("run", "--max-iterations"): BOUNDS["redundancy.max_iterations"],
+    ("validate", "--substeps"): _SUBSTEPS,
+    ("sweep", "--workers"): _WORKERS,
+    ("track", "--tau-max"): _TAU,
+    ("track", "--kp"): _KP,
+    ("track", "--kd"): _KD,
+    ("track", "--f-max"): _FORCE,
+    ("track", "--substeps"): _SUBSTEPS,
+    ("study torque-limit", "--speeds"): BOUNDS["trajectory.speed"],
+    ("study torque-limit", "--tau-max"): _TAU,
+    # (= studies.torque_limit.MAX_REFINE, which that module documents; tested equal)
+    ("study torque-limit", "--refine"): Bound(0, 50, "", positive=False, integer=True),
+    ("study torque-limit", "--workers"): _WORKERS,
+    ("study tracking", "--speeds"): BOUNDS["trajectory.speed"],
+    ("study tracking", "--tau-max"): _TAU,
+    ("study tracking", "--kp"): _KP,
+    ("study tracking", "--kd"): _KD,
+    ("study tracking", "--f-max"): _FORCE,
+    ("study tracking", "--substeps"): _SUBSTEPS,
+    ("study tracking", "--threshold"): Bound(1e-12, 1.0, "m"),
+    ("study tracking", "--workers"): _WORKERS,
+}
+
+
+#: Options whose range the parser itself checks (a usage error, as before the table):
+#: the study grids' lists and the bisection count; every other bound is checked once the
+#: command line is parsed (:func:`check_options`: a ConfigError naming the option).
+_IN_PARSER = {
+    ("study torque-limit", "--refine"),
+    ("study torque-limit", "--speeds"),
+    ("study torque-limit", "--tau-max"),
+    ("study tracking", "--speeds"),
+    ("study tracking", "--tau-max"),
+}
+
+
+def _check_option(command: str, flag: str, value: object) -> None:
+    """Check one value of an option against its bound (ArgumentTypeError, without the
+    flag: argparse names it)."""
+    try:
+        check_number(flag, value, OPTION_BOUNDS[(command, flag)])
+    except ConfigError as e:
+        raise argparse.ArgumentTypeError(str(e).split(": ", 1)[-1]) from None
+
+
+def _bounded(command: str, flag: str):
+    """The argparse type of a numeric option: a number (an integer where its
+    OPTION_BOUNDS entry says so); its range is checked by the parser for the options of
+    :data:`_IN_PARSER`, else by :func:`check_options`."""
+    bound = OPTION_BOUNDS[(command, flag)]
+
+    def convert(text: str):
+        try:
+            value = int(text) if bound.integer else float(text)
+        except ValueError:
+            kind = "an integer" if bound.integer else "a number"
+            raise argparse.ArgumentTypeError(f"must be {kind}, got {format_value(text)}") from None
+        if (command, flag) in _IN_PARSER:
+            _check_option(command, flag, value)
+        return value
+
+    convert.__name__ = "integer" if bound.integer else "number"
+    convert.option_bound = (command, flag)  # type: ignore[attr-defined]
+    return convert
+
+
+#: argparse destinations that are not the flag's name.
+_DESTS = {"--lambda": "lam"}
+
+
+def check_options(args: argparse.Namespace) -> None:
+    """Check every numeric option given to the parsed command against its bound.
+
+    Raises:
+        ConfigError: A value outside its range, naming the option and the range
+            (status 2).
+    """
+    command = " ".join(c for c in (args.command, getattr(args, "study", None)) if c)
+    for (cmd, flag), bound in OPTION_BOUNDS.items():
+        if cmd != command or (cmd, flag) in _IN_PARSER:
+            continue
+        value = getattr(args, _DESTS.get(flag, flag[2:].replace("-", "_")), None)
+        for v in value if isinstance(value, list) else [value]:
+            if v is not None:
+                check_number(flag, v, bound)
+
+
+def _bounded_list(command: str, flag: str, parse, what: str):
+    """The argparse type of a list option: ``parse(text)``, each value within its bound."""
+
+    def convert(text: str):
+        try:
+            values = parse(text)
+        except ValueError as e:
+            raise argparse.ArgumentTypeError(f"{what}: {e}") from None
+        for v in values:
+            _check_option(command, flag, v)
+        return values
+
+    convert.__name__ = what
+    convert.option_bound = (command, flag)  # type: ignore[attr-defined]
+    return convert
 
 
 #: Exit status when stdout's reader has gone (a shell's 128 + SIGPIPE).
@@ -131,12 +268,10 @@ def cmd_run(args: argparse.Namespace) -> int:
     planner = get_planner(red.method)
     for name in _planner_options():
         if name in overrides and name not in planner.options:
-            from .errors import ConfigError
-
             flag = "--" + name.replace("_", "-")
             owners = ", ".join(p.name for p in PLANNERS.values() if name in p.options)
             raise ConfigError(
-                f"{flag} applies to --method {owners} only (method is {red.method!r})",
+                f"{flag} applies to --method {owners} only (method is {format_value(red.method)})",
                 key=f"redundancy.{name} ({flag})",
             )
     desc, unit = planner.progress_label(cfg)
@@ -205,8 +340,6 @@ _RUN_OVERRIDES = (
 def _replace_redundancy(red, overrides):
     import dataclasses
 
-    from .errors import ConfigError
-
     try:
         return dataclasses.replace(red, **overrides)
     except ConfigError as e:
@@ -216,11 +349,14 @@ def _replace_redundancy(red, overrides):
 
 def cmd_validate(args: argparse.Namespace) -> int:
     """Replay a run folder in Pinocchio and MuJoCo; validation.json; status 9 on failure."""
-    from .validation import format_table, load_run, raise_if_failed, validate_run, write_report
+    from .provenance import read_run
+    from .validation import format_table, raise_if_failed, validate_run, write_report
 
-    cfg, columns = load_run(args.run_dir, args.config)
+    cfg, columns, inputs = read_run(args.run_dir, args.config)
     engines = ("pinocchio", "mujoco") if args.engine == "both" else (args.engine,)
-    report = validate_run(args.run_dir, cfg, columns, engines=engines, substeps=args.substeps)
+    report = validate_run(
+        args.run_dir, cfg, columns, engines=engines, substeps=args.substeps, inputs=inputs
+    )
     path = write_report(report)  # before printing: a closed output pipe loses no verdict
     print(format_table(report))
     print(f"wrote {path}")
@@ -280,11 +416,13 @@ def cmd_sweep(args: argparse.Namespace) -> int:
 
 def cmd_track(args: argparse.Namespace) -> int:
     """Torque-limited tracking of a run folder: tracking.json, tracking.csv, tracking.png."""
-    from .tracking import TrackingParams, track_run, write_tracking
+    from .tracking import TrackingParams, track_run, tracking_target, write_tracking
 
     params = TrackingParams(
         tau_max=args.tau_max, kp=args.kp, kd=args.kd, f_max=args.f_max, substeps=args.substeps
     )
+    if args.run_dir.is_dir():  # refuse an unusable target before the work (a missing
+        tracking_target(args.run_dir)  # folder is the input error of the read)
     rep = track_run(args.run_dir, params, args.config)
     paths = write_tracking(rep, args.run_dir, figure=not args.no_figure)
     print(
@@ -361,7 +499,6 @@ def _study_engine(args: argparse.Namespace):
 
     if args.scheduler is None and args.workers is None:
         return contextlib.nullcontext(None)
-    from .errors import ConfigError
     from .sweep import dask_client
 
     if args.workers is not None and args.workers < 1:
@@ -369,29 +506,18 @@ def _study_engine(args: argparse.Namespace):
     return dask_client(args.scheduler, args.workers)
 
 
-def _arg_type(parse, what: str):
-    """An argparse type from a parser raising ValueError (argparse reports it, status 2)."""
+class _Parser(argparse.ArgumentParser):
+    """An argument parser whose usage errors are one line (status 2), as every other
+    error: the usage of a command with many options would otherwise fill the screen
+    above the one line that says what is wrong."""
 
-    def convert(text: str):
-        try:
-            return parse(text)
-        except ValueError as e:
-            raise argparse.ArgumentTypeError(f"{what}: {e}") from None
-
-    convert.__name__ = what
-    return convert
-
-
-def _nonnegative_int(text: str) -> int:
-    v = int(text)
-    if v < 0:
-        raise ValueError(f"must be >= 0, got {v}")
-    return v
+    def error(self, message: str) -> NoReturn:
+        self.exit(2, f"{self.prog}: error: {message} (see {self.prog} --help)\n")
 
 
 def build_parser() -> argparse.ArgumentParser:
     """The ``rrr-pin`` argument parser."""
-    parser = argparse.ArgumentParser(
+    parser = _Parser(
         prog="rrr-pin",
         description="3-RRR planar parallel manipulator with internal redundancy (Pinocchio).",
     )
@@ -430,9 +556,18 @@ def build_parser() -> argparse.ArgumentParser:
         "[,phase]) instead of the configured path; dt is the file's step "
         "unless the configuration gives trajectory.dt (then resampled)",
     )
-    p.add_argument("--lambda", dest="lam", type=float, help="torque ratio target in [0, 1]")
-    p.add_argument("--sdot-max", type=float, help="slider speed limit [m/s]")
-    p.add_argument("--sddot-max", type=float, help="slider acceleration limit [m/s^2]")
+    p.add_argument(
+        "--lambda",
+        dest="lam",
+        type=_bounded("run", "--lambda"),
+        help="torque ratio target in [0, 1]",
+    )
+    p.add_argument(
+        "--sdot-max", type=_bounded("run", "--sdot-max"), help="slider speed limit [m/s]"
+    )
+    p.add_argument(
+        "--sddot-max", type=_bounded("run", "--sddot-max"), help="slider acceleration limit [m/s^2]"
+    )
     p.add_argument("--baseline", choices=["none", "locked"], help="baseline for taubar")
     p.add_argument(
         "--method",
@@ -451,7 +586,9 @@ def build_parser() -> argparse.ArgumentParser:
         help="return of the masses between optimised phases: smooth (default, "
         "smallest accelerations) or fastest",
     )
-    p.add_argument("--force-weight", type=float, help="weight of slider forces")
+    p.add_argument(
+        "--force-weight", type=_bounded("run", "--force-weight"), help="weight of slider forces"
+    )
     p.add_argument(
         "--objective",
         choices=list(OBJECTIVES),
@@ -469,7 +606,11 @@ def build_parser() -> argparse.ArgumentParser:
             "default), piqp, clarabel, osqp, proxqp"
         ),
     )
-    p.add_argument("--max-iterations", type=int, help="iteration cap of method global")
+    p.add_argument(
+        "--max-iterations",
+        type=_bounded("run", "--max-iterations"),
+        help="iteration cap of method global",
+    )
     p.add_argument("--no-figures", action="store_true", help="skip the PNG figures")
     p.set_defaults(func=cmd_run)
 
@@ -493,7 +634,12 @@ def build_parser() -> argparse.ArgumentParser:
         default="both",
         help="engine(s) to run (default both; mujoco needs rrr-pin[validate])",
     )
-    p.add_argument("--substeps", type=int, default=8, help="integration steps per dt (default 8)")
+    p.add_argument(
+        "--substeps",
+        type=_bounded("validate", "--substeps"),
+        default=8,
+        help=f"integration steps per dt (default 8, at most {MAX_SUBSTEPS})",
+    )
     p.set_defaults(func=cmd_validate)
 
     p = sub.add_parser(
@@ -534,7 +680,9 @@ def build_parser() -> argparse.ArgumentParser:
         help="address of a running Dask scheduler (default: a local cluster)",
     )
     p.add_argument(
-        "--workers", type=int, help="local cluster worker processes (default: os.cpu_count())"
+        "--workers",
+        type=_bounded("sweep", "--workers"),
+        help="local cluster worker processes (default: os.cpu_count())",
     )
     p.add_argument(
         "--save-runs",
@@ -562,34 +710,42 @@ def build_parser() -> argparse.ArgumentParser:
         "tracking.png.",
     )
     p.add_argument(
-        "run_dir", type=Path, help="folder written by rrr-pin run (trajectory.csv, summary.json)"
+        "run_dir", type=_path, help="folder written by rrr-pin run (trajectory.csv, summary.json)"
     )
     p.add_argument(
         "--tau-max",
-        type=float,
+        type=_bounded("track", "--tau-max"),
         required=True,
         metavar="T",
         help="base torque limit of every actuator [N m]",
     )
     p.add_argument(
         "--kp",
-        type=float,
+        type=_bounded("track", "--kp"),
         default=DEFAULT_KP,
         help=f"proportional gain [1/s^2] (default {DEFAULT_KP:.1f}: "
         f"{DEFAULT_BANDWIDTH_HZ:g} Hz bandwidth squared)",
     )
     p.add_argument(
         "--kd",
-        type=float,
+        type=_bounded("track", "--kd"),
         default=DEFAULT_KD,
         help=f"derivative gain [1/s] (default {DEFAULT_KD:.2f}: damping ratio {DEFAULT_DAMPING:g})",
     )
     p.add_argument(
-        "--f-max", type=float, metavar="F", help="slider force limit [N] (default: none)"
+        "--f-max",
+        type=_bounded("track", "--f-max"),
+        metavar="F",
+        help="slider force limit [N] (default: none)",
     )
-    p.add_argument("--substeps", type=int, default=8, help="integration steps per dt (default 8)")
     p.add_argument(
-        "--config", type=Path, help="TOML configuration (default: summary.json's parameters)"
+        "--substeps",
+        type=_bounded("track", "--substeps"),
+        default=8,
+        help=f"integration steps per dt (default 8, at most {MAX_SUBSTEPS})",
+    )
+    p.add_argument(
+        "--config", type=_path, help="TOML configuration (default: summary.json's parameters)"
     )
     p.add_argument("--no-figure", action="store_true", help="skip tracking.png")
     p.set_defaults(func=cmd_track)
@@ -604,8 +760,6 @@ def build_parser() -> argparse.ArgumentParser:
     )
     studies = p.add_subparsers(dest="study", metavar="STUDY")
     studies.required = True
-    speeds = _arg_type(tls.speed_grid, "speed grid")
-    ratings = _arg_type(tls.rating_list, "ratings")
     lo, hi, st = tls.DEFAULT_SPEEDS
     q = studies.add_parser(
         "torque-limit",
@@ -615,21 +769,21 @@ def build_parser() -> argparse.ArgumentParser:
     )
     q.add_argument(
         "--speeds",
-        type=speeds,
+        type=_bounded_list("study torque-limit", "--speeds", tls.speed_grid, "speed grid"),
         default=tls.speed_grid(f"{lo},{hi},{st}"),
         metavar="MIN,MAX,STEP",
         help=f"speed grid [m/s] (default {lo},{hi},{st})",
     )
     q.add_argument(
         "--tau-max",
-        type=ratings,
+        type=_bounded_list("study torque-limit", "--tau-max", tls.rating_list, "ratings"),
         default=tls.rating_list(",".join(f"{v:g}" for v in tls.DEFAULT_TAU_MAX)),
         metavar="LIST",
         help="actuator ratings [N m]: A,B,C or MIN:MAX:STEP (default 2:20:1)",
     )
     q.add_argument(
         "--refine",
-        type=_arg_type(tls.refine_steps, "refine"),
+        type=_bounded("study torque-limit", "--refine"),
         default=tls.DEFAULT_REFINE,
         metavar="N",
         help=f"bisection steps per case and rating (default {tls.DEFAULT_REFINE}; 0: grid only)",
@@ -646,7 +800,7 @@ def build_parser() -> argparse.ArgumentParser:
     )
     q.add_argument(
         "--workers",
-        type=int,
+        type=_bounded("study torque-limit", "--workers"),
         help="run on the sweep engine: a local Dask cluster of N processes "
         "(default: neither, the study runs in this process)",
     )
@@ -662,14 +816,14 @@ def build_parser() -> argparse.ArgumentParser:
     )
     q.add_argument(
         "--speeds",
-        type=speeds,
+        type=_bounded_list("study tracking", "--speeds", tls.speed_grid, "speed grid"),
         default=tls.speed_grid(f"{lo},{hi},{st}"),
         metavar="MIN,MAX,STEP",
         help=f"speed grid [m/s] (default {lo},{hi},{st})",
     )
     q.add_argument(
         "--tau-max",
-        type=ratings,
+        type=_bounded_list("study tracking", "--tau-max", tls.rating_list, "ratings"),
         default=list(trs.DEFAULT_TAU_MAX),
         metavar="LIST",
         help="actuator ratings [N m]: A,B,C or MIN:MAX:STEP (default "
@@ -679,26 +833,31 @@ def build_parser() -> argparse.ArgumentParser:
     q.add_argument("--out", type=_path, required=True, metavar="DIR", help="output directory")
     q.add_argument(
         "--kp",
-        type=float,
+        type=_bounded("study tracking", "--kp"),
         default=DEFAULT_KP,
         help=f"proportional gain [1/s^2] (default {DEFAULT_KP:.1f})",
     )
     q.add_argument(
         "--kd",
-        type=float,
+        type=_bounded("study tracking", "--kd"),
         default=DEFAULT_KD,
         help=f"derivative gain [1/s] (default {DEFAULT_KD:.2f})",
     )
-    q.add_argument("--f-max", type=float, metavar="F", help="slider force limit [N]")
+    q.add_argument(
+        "--f-max",
+        type=_bounded("study tracking", "--f-max"),
+        metavar="F",
+        help="slider force limit [N]",
+    )
     q.add_argument(
         "--substeps",
-        type=int,
+        type=_bounded("study tracking", "--substeps"),
         default=trs.DEFAULT_SUBSTEPS,
         help=f"integration steps per dt (default {trs.DEFAULT_SUBSTEPS})",
     )
     q.add_argument(
         "--threshold",
-        type=float,
+        type=_bounded("study tracking", "--threshold"),
         default=trs.DEFAULT_THRESHOLD_M,
         metavar="M",
         help="path-error threshold of the speed limits [m] (default 1e-3)",
@@ -708,7 +867,7 @@ def build_parser() -> argparse.ArgumentParser:
     )
     q.add_argument(
         "--workers",
-        type=int,
+        type=_bounded("study tracking", "--workers"),
         help="run on the sweep engine: a local Dask cluster of N processes "
         "(default: neither, the study runs in this process)",
     )
@@ -790,6 +949,7 @@ def main(argv: Optional[Sequence[str]] = None) -> int:
 def _run_command(args: argparse.Namespace) -> int:
     """Run the parsed command; errors and signals -> one line on stderr and the status."""
     try:
+        check_options(args)
         return int(args.func(args) or 0)
     except RRRError as e:
         status = _interrupted_status(args.command)

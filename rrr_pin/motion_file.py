@@ -199,7 +199,8 @@ def _read(path: Union[str, Path]) -> Tuple[Dict[str, FloatArray], Optional[List[
             label = row[header.index("phase")].strip()
             if label not in FILE_PHASES:
                 raise InputFileError(
-                    f"unknown phase {label!r} (expected one of {', '.join(FILE_PHASES)})",
+                    f"unknown phase {format_value(label)} "
+                    f"(expected one of {', '.join(FILE_PHASES)})",
                     path=str(p),
                     row=r,
                     column="phase",

@@ -43,7 +43,7 @@ from typing import (
 
 import numpy as np
 
-from .errors import InputFileError
+from .errors import InputFileError, format_value
 from .params import MAX_ROWS, Config, config_from_dict, load_config
 
 __all__ = [
@@ -176,16 +176,19 @@ def parse_cell(
         if math.isfinite(value) or not finite:
             return value
         raise InputFileError(
-            f"not a finite number: {cell!r} (it overflows)", path=str(path), row=row, column=column
+            f"not a finite number: {format_value(cell)} (it overflows)",
+            path=str(path),
+            row=row,
+            column=column,
         )
     if _NON_FINITE.fullmatch(cell) is not None:
         if not finite:
             return float(cell)
         raise InputFileError(
-            f"not a finite number: {cell!r}", path=str(path), row=row, column=column
+            f"not a finite number: {format_value(cell)}", path=str(path), row=row, column=column
         )
     raise InputFileError(
-        f"not a number: {cell!r} (a cell holds a plain decimal number such as -1.5e-3)",
+        f"not a number: {format_value(cell)} (a cell holds a plain decimal number such as -1.5e-3)",
         path=str(path),
         row=row,
         column=column,
@@ -329,7 +332,8 @@ def read_motion_csv(path: Union[str, Path], track: Optional[float] = None) -> Mo
         if bad.size:
             r = int(bad[0]) + 2
             raise InputFileError(
-                f"t = {float(t[r - 1])!r} does not increase (previous {float(t[r - 2])!r})",
+                f"t = {format_value(float(t[r - 1]))} does not increase "
+                f"(previous {format_value(float(t[r - 2]))})",
                 path=str(p),
                 row=r,
                 column="t",
@@ -341,8 +345,8 @@ def read_motion_csv(path: Union[str, Path], track: Optional[float] = None) -> Mo
         if np.any(off):
             r, i = (int(a) for a in np.argwhere(off)[0])
             raise InputFileError(
-                f"s{i + 1} = {float(v[r, 9 + i])!r} m is off the slider "
-                f"track |s| <= l2 = {track!r} m",
+                f"s{i + 1} = {format_value(float(v[r, 9 + i]))} m is off the slider "
+                f"track |s| <= l2 = {format_value(track)} m",
                 path=str(p),
                 row=r + 1,
                 column=f"s{i + 1}",
@@ -389,8 +393,8 @@ def check_motion_result(
     }
     culprit = max(cells, key=lambda c: abs(cells[c]))
     raise InputFileError(
-        f"{bad[0]} = {results[bad[0]]!r}: the row's values overflow the dynamics "
-        f"({culprit} = {cells[culprit]!r} is the largest)",
+        f"{bad[0]} = {format_value(results[bad[0]])}: the row's values overflow the dynamics "
+        f"({culprit} = {format_value(cells[culprit])} is the largest)",
         path=str(path),
         row=k + 1,
         column=culprit,
@@ -487,7 +491,7 @@ def read_trajectory_csv(path: Union[str, Path]) -> Dict[str, np.ndarray]:
             for r, cell in enumerate(cells, start=1):
                 if cell not in PHASES:
                     raise InputFileError(
-                        f"unknown phase {cell!r} (expected one of {', '.join(PHASES)})",
+                        f"unknown phase {format_value(cell)} (expected one of {', '.join(PHASES)})",
                         path=str(p),
                         row=r,
                         column=name,

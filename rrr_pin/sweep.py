@@ -64,7 +64,14 @@ from typing import (
     Union,
 )
 
-from .errors import ConfigError, MissingExtraError, OutputError, RRRError, SweepEngineError
+from .errors import (
+    ConfigError,
+    MissingExtraError,
+    OutputError,
+    RRRError,
+    SweepEngineError,
+    format_value,
+)
 from .sweep_heatmap import HEATMAP_NAME, heatmap_keys, heatmap_table, torque_ratio, write_heatmap
 from .sweep_spec import (
     MAX_CASES,
@@ -632,7 +639,9 @@ def _run_sweep_locked(
         if len(todo) % chunk_size:
             sizes.append(len(todo) % chunk_size)
     else:
-        raise ConfigError(f"must be an integer >= 1, got {chunk_size!r}", key="chunk_size")
+        raise ConfigError(
+            f"must be an integer >= 1, got {format_value(chunk_size)}", key="chunk_size"
+        )
     ends = list(itertools.accumulate(sizes))
     chunks = [todo[end - size : end] for size, end in zip(sizes, ends, strict=True)]
     payloads = [

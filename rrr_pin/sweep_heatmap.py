@@ -10,7 +10,7 @@ from typing import Any, Mapping, Optional, Sequence, Tuple, Union
 
 import numpy as np
 
-from .errors import ConfigError, OutputError
+from .errors import ConfigError, OutputError, format_value
 from .sweep_spec import Case, SweepSpec
 from .sweep_table import STATUS_OK, _cell
 
@@ -49,12 +49,14 @@ def heatmap_keys(
     keys = [k.strip() for k in keys]
     if len(keys) != 2 or keys[0] == keys[1]:
         raise ConfigError(
-            f"needs two different grid keys KEY1,KEY2, got {','.join(keys)!r}", key="--heatmap"
+            f"needs two different grid keys KEY1,KEY2, got {format_value(','.join(keys))}",
+            key="--heatmap",
         )
     for k in keys:
         if k not in spec.keys:
             raise ConfigError(
-                f"{k!r} is not a grid key (grid keys: {', '.join(spec.keys)})", key="--heatmap"
+                f"{format_value(k)} is not a grid key (grid keys: {', '.join(spec.keys)})",
+                key="--heatmap",
             )
     return keys[0], keys[1]
 

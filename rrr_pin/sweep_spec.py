@@ -40,7 +40,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Dict, List, Mapping, NamedTuple, Optional, Sequence, Tuple, Union
 
-from .errors import ConfigError
+from .errors import ConfigError, format_value
 from .params import FILE_KEYS, read_toml
 
 __all__ = [
@@ -228,7 +228,9 @@ def spec_from_dict(
     if "config" in base_in:
         ref = base_in.pop("config")
         if not isinstance(ref, str) or not ref:
-            raise ConfigError(f"must be a file path, got {ref!r}", key="base.config", source=source)
+            raise ConfigError(
+                f"must be a file path, got {format_value(ref)}", key="base.config", source=source
+            )
         path = Path(ref)
         if not path.is_absolute() and base_dir is not None:
             path = Path(base_dir) / path
@@ -276,7 +278,7 @@ def spec_from_dict(
             )
         if not isinstance(values, list) or not values:
             raise ConfigError(
-                f"must be a non-empty list of values, got {values!r}",
+                f"must be a non-empty list of values, got {format_value(values)}",
                 key=f"grid.{key}",
                 source=source,
             )
@@ -296,7 +298,7 @@ def load_spec(path: Union[str, Path]) -> SweepSpec:
 
 
 def _describe(keys: Sequence[str], values: Sequence[Any]) -> str:
-    return ", ".join(f"{k}={v!r}" for k, v in zip(keys, values, strict=True))
+    return ", ".join(f"{k}={format_value(v)}" for k, v in zip(keys, values, strict=True))
 
 
 def expand_cases(spec: SweepSpec) -> List[Case]:

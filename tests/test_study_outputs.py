@@ -243,3 +243,10 @@ def test_tracking_outputs_name_their_figure():
     # --no-figure of the tracking study removes tracking_study.png like torque-limit's PNG
     assert trs.FIGURE_NAME == "tracking_study.png"
     assert tls.FIGURE_NAME == "speed_vs_tau_max.png"
+
+
+def test_the_command_line_bounds_refine_as_the_study_does():
+    from rrr_pin.cli import OPTION_BOUNDS
+
+    bound = OPTION_BOUNDS[("study torque-limit", "--refine")]
+    assert (bound.lo, bound.hi) == (0, tls.MAX_REFINE)

@@ -863,12 +863,12 @@ def speed_grid(text: str, base: Optional[Config] = None) -> List[float]:
     """
     parts = text.split(",")
     if len(parts) != 3:
-        raise ValueError(f"expected MIN,MAX,STEP, got {text!r}")
+        raise ValueError(f"expected MIN,MAX,STEP, got {format_value(text)}")
     lo, hi, step = (float(p) for p in parts)
     if not all(math.isfinite(x) for x in (lo, hi, step)):
-        raise ValueError(f"values must be finite, got {text!r}")
+        raise ValueError(f"values must be finite, got {format_value(text)}")
     if not (lo > 0 and hi >= lo and step > 0):
-        raise ValueError(f"needs 0 < MIN <= MAX and STEP > 0, got {text!r}")
+        raise ValueError(f"needs 0 < MIN <= MAX and STEP > 0, got {format_value(text)}")
     n = _range_count(text, lo, hi, step, "speeds")
     speeds = [round(lo + k * step, SPEED_DECIMALS) for k in range(n)]
     try:
@@ -888,7 +888,7 @@ def rating_list(text: str) -> List[float]:
     if ":" in text:
         parts = text.split(":")
         if len(parts) != 3:
-            raise ValueError(f"expected MIN:MAX:STEP, got {text!r}")
+            raise ValueError(f"expected MIN:MAX:STEP, got {format_value(text)}")
         lo, hi, step = (float(p) for p in parts)
         if not (
             math.isfinite(lo)
@@ -897,7 +897,7 @@ def rating_list(text: str) -> List[float]:
             and step > 0
             and hi >= lo
         ):
-            raise ValueError(f"needs MAX >= MIN and STEP > 0, got {text!r}")
+            raise ValueError(f"needs MAX >= MIN and STEP > 0, got {format_value(text)}")
         n = _range_count(text, lo, hi, step, "ratings")
         values = [round(lo + k * step, 12) for k in range(n)]
     else:
@@ -908,7 +908,7 @@ def rating_list(text: str) -> List[float]:
     if not values:
         raise ValueError("no rating given")
     if not all(math.isfinite(v) and v > 0 for v in values):
-        raise ValueError(f"ratings must be finite and > 0, got {text!r}")
+        raise ValueError(f"ratings must be finite and > 0, got {format_value(text)}")
     return sorted(set(values))
 
 
@@ -942,7 +942,7 @@ def check_counts(speeds: Sequence[float], ratings: Sequence[float], refine: int)
             raise ConfigError(f"{len(values):,} values; at most {MAX_GRID_VALUES:,}", key=key)
     if not (isinstance(refine, int) and 0 <= refine <= MAX_REFINE):
         raise ConfigError(
-            f"must be an integer in [0, {MAX_REFINE}], got {refine!r}", key="--refine"
+            f"must be an integer in [0, {MAX_REFINE}], got {format_value(refine)}", key="--refine"
         )
     runs = 2 * len(speeds) + 2 * len(ratings) * refine
     if runs > MAX_RUNS:

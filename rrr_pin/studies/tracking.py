@@ -55,7 +55,7 @@ from typing import (
 
 import numpy as np
 
-from ..errors import ConfigError, FailedCasesError, RRRError
+from ..errors import ConfigError, FailedCasesError, RRRError, format_value
 from ..params import Config, config_from_dict
 from ..results import csv_text
 from ..run import run
@@ -218,7 +218,9 @@ def study_tracking(
     check_counts(speeds, tau_max)
     check_speed_rows(base, speeds)
     if not (math.isfinite(threshold_m) and threshold_m > 0):
-        raise ConfigError(f"must be a finite number > 0, got {threshold_m!r}", key="--threshold")
+        raise ConfigError(
+            f"must be a finite number > 0, got {format_value(threshold_m)}", key="--threshold"
+        )
     ratings = [float(t) for t in tau_max]
     params = [
         TrackingParams(tau_max=t, kp=kp, kd=kd, f_max=f_max, substeps=substeps) for t in ratings
