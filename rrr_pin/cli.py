@@ -59,12 +59,17 @@ _KD = Bound(0.0, 1e6, "1/s", positive=False)
 #: take the key's bound (:data:`rrr_pin.params.BOUNDS`). A list option (``--speeds``,
 #: ``--tau-max`` of the studies) bounds each of its values. A new numeric option gets its
 #: entry here (tests/test_cli.py walks the parser).
+#: The options of ``run`` that override a configuration key: (command, flag) -> the key.
+_OVERRIDES: Dict[Tuple[str, str], str] = {
+    ("run", "--lambda"): "redundancy.lambda",
+    ("run", "--sdot-max"): "redundancy.sdot_max",
+    ("run", "--sddot-max"): "redundancy.sddot_max",
+    ("run", "--force-weight"): "redundancy.force_weight",
+    ("run", "--max-iterations"): "redundancy.max_iterations",
+}
+
 OPTION_BOUNDS: Dict[Tuple[str, str], Bound] = {
-    ("run", "--lambda"): BOUNDS["redundancy.lambda"],
-    ("run", "--sdot-max"): BOUNDS["redundancy.sdot_max"],
-    ("run", "--sddot-max"): BOUNDS["redundancy.sddot_max"],
-    ("run", "--force-weight"): BOUNDS["redundancy.force_weight"],
-    ("run", "--max-iterations"): BOUNDS["redundancy.max_iterations"],
+    **{option: BOUNDS[key] for option, key in _OVERRIDES.items()},
     ("validate", "--substeps"): _SUBSTEPS,
     ("sweep", "--workers"): _WORKERS,
     ("track", "--tau-max"): _TAU,
@@ -146,9 +151,11 @@ def check_options(args: argparse.Namespace) -> None:
         if cmd != command or (cmd, flag) in _IN_PARSER:
             continue
         value = getattr(args, _DESTS.get(flag, flag[2:].replace("-", "_")), None)
+        # an override names its key too: the message reads as the configuration's would
+        name = f"{flag} ({_OVERRIDES[cmd, flag]})" if (cmd, flag) in _OVERRIDES else flag
         for v in value if isinstance(value, list) else [value]:
             if v is not None:
-                check_number(flag, v, bound)
+                check_number(name, v, bound)
 
 
 def _bounded_list(command: str, flag: str, parse, what: str):

@@ -308,14 +308,19 @@ def test_a_motion_ending_with_an_acceleration_validates(tmp_path):
 # case 12: a file over the row limit
 
 #: Runs the CLI in this process and prints its own peak RSS [kB] (Linux ru_maxrss).
+#: Runs the command line and prints its peak memory. VmHWM is the high-water mark of this
+#: program's own memory map; getrusage's ru_maxrss is not: Linux carries it across exec, so
+#: a child forked by a 1 GB test worker reports the worker's 1 GB (seen under xdist).
 RSS_WRAPPER = """
-import resource, sys
+import sys
 from rrr_pin.cli import main
 try:
     rc = main(sys.argv[1:])
 except SystemExit as e:
     rc = e.code
-print(f"maxrss_kb={resource.getrusage(resource.RUSAGE_SELF).ru_maxrss}", file=sys.stderr)
+with open("/proc/self/status") as f:
+    hwm = next(line.split()[1] for line in f if line.startswith("VmHWM:"))
+print(f"maxrss_kb={hwm}", file=sys.stderr)
 sys.exit(rc)
 """
 

@@ -47,7 +47,7 @@ def last_line(stderr: str) -> str:
             ["--tau-max", "1:1e6:1e-6"],
             "1:1e6:1e-6 gives 999,999,000,001 ratings; at most 10,000",
         ),
-        ("torque-limit", ["--refine", "100000000"], "must be in [0, 50]"),
+        ("torque-limit", ["--refine", "100000000"], "must be at most 50 (sane range [0, 50])"),
         ("torque-limit", ["--speeds", "0.1,0.2,1e-300"], "at most 10,000"),
         # the lowest speed's run would have ~1.3e7 rows of the default dt
         ("torque-limit", ["--speeds", "1e-5,0.2,0.05"], "at most 1,000,000 rows"),
