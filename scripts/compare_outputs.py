@@ -7,7 +7,8 @@ peak also with the piqp and clarabel subproblem solvers), the examples
 the per-step method (``qp``, the default) on the paper's path. Each case's
 trajectory.csv and summary.json go to ``OUT/<case>/``, the summary with its timings
 (every ``*time_s`` key but ``end_time_s``, and ``planning_max_s``) set to null, so that
-two versions that compute the same plans write byte-identical folders:
+two versions that compute the same plans write byte-identical folders (the paths of
+this repository in it written as ``<repository>``, so that two checkouts compare):
 
     python scripts/compare_outputs.py /tmp/before
     (change the code)
@@ -93,7 +94,8 @@ NOT_TIMINGS = {"end_time_s"}
 
 
 def _blank_timings(value: Any) -> Any:
-    """``value`` with every timing key's value set to None (recursively)."""
+    """``value`` with every timing key's value set to None and this repository's path
+    replaced (recursively)."""
     if isinstance(value, dict):
         out = {}
         for k, v in value.items():
@@ -102,6 +104,8 @@ def _blank_timings(value: Any) -> Any:
         return out
     if isinstance(value, list):
         return [_blank_timings(v) for v in value]
+    if isinstance(value, str):
+        return value.replace(str(ROOT), "<repository>")
     return value
 
 
