@@ -549,7 +549,7 @@ class RedundancyParams:
         global_solver: QP solver of the global method's subproblems: ``"riccati"`` (its
             own structured interior-point solver, :mod:`rrr_pin.redundancy.riccati`) or a
             sparse qpsolvers solver (piqp, clarabel, osqp, proxqp;
-            :data:`rrr_pin.redundancy.scp.SOLVER_OPTIONS`).
+            :data:`rrr_pin.redundancy.scp_settings.SOLVER_OPTIONS`).
         max_iterations: Iteration cap of the global method.
         tolerance: Relative objective decrease at which the global method stops [-].
         return_rule: How the per-step methods bring the masses back to rest at s = 0

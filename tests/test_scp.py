@@ -17,7 +17,7 @@ from hypothesis import strategies as st
 from rrr_pin.dynamics import RRRDynamics
 from rrr_pin.errors import ConfigError, InfeasibleLimitsError, SolverError
 from rrr_pin.params import Config, RedundancyParams, TrajectoryParams, load_config
-from rrr_pin.redundancy import riccati, scp, scp_model
+from rrr_pin.redundancy import riccati, scp, scp_model, scp_solve
 from rrr_pin.redundancy.global_planner import platform_motion
 from rrr_pin.redundancy.limits import integrate
 from rrr_pin.run import CSV_COLUMNS, run
@@ -1424,13 +1424,14 @@ def test_large_working_set_is_solved_whole(short_cfg, dyn, monkeypatch, share, r
     motion = platform_motion(short_cfg, "peak")
     settings = _settings(short_cfg, objective="peak")
     calls = []
-    real = scp.solve_working_set
+    real = scp_solve.solve_working_set
 
     def spy(*a, **k):
         calls.append(np.mean(a[1]))
         return real(*a, **k)
 
-    monkeypatch.setattr(scp, "solve_working_set", spy)
+    # (patched where the subproblems' solve looks it up: scp_solve._solve)
+    monkeypatch.setattr(scp_solve, "solve_working_set", spy)
     monkeypatch.setattr(scp, "WORKING_SET_MAX_SHARE", share)
     res = scp.optimise(dyn, motion, settings)
     assert res.converged

@@ -17,7 +17,7 @@ import numpy as np
 
 from ..params import Config
 from ..summary import GlobalReport, PlannerReport, Summary
-from . import scp
+from . import scp, scp_settings
 from .planner import (
     CONSTANT_ACCELERATION,
     OPTIMISED_PHASES,
@@ -159,7 +159,7 @@ class GlobalPlanner(Planner):
             labels[-1] = "return" if not optimised[-1] else labels[-1]
             s, sd = advance(out[0][-1], out[1][-1], out[2][-1], dt)
             finish_at_rest(s, sd, start_return(returns, s, sd, None), out, labels, dt)
-        tol = scp.ACTIVE_TOL
+        tol = scp_settings.ACTIVE_TOL
         active = {
             "sddot_max": np.abs(plan.u) >= red.sddot_max * (1.0 - tol),
             "sdot_max": np.abs(plan.sd) >= red.sdot_max * (1.0 - tol),

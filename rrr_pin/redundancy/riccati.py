@@ -205,7 +205,7 @@ def _coefficients(dt: float) -> Tuple[np.ndarray, np.ndarray]:
 
 @functools.lru_cache(maxsize=8)
 def _expected_equalities(n: int, dt: float, rest: bool) -> sp.csr_matrix:
-    """The equalities of :class:`rrr_pin.redundancy.scp._Layout`: for every step k and
+    """The equalities of :class:`rrr_pin.redundancy.scp_problem._Layout`: for every step k and
     slider i the rows 2 (3k + i) (s) and 2 (3k + i) + 1 (sd) of ``x_{k+1} - F z_k = 0``,
     then s_0, sd_0 = 0 and (rest) the last row's 9 variables = 0."""
     F = dynamics_matrix(dt)
@@ -241,7 +241,7 @@ def stage_problem(problem: qpsolvers.Problem) -> StageProblem:
 
     Args:
         problem: The subproblem: variables ``[z_0, ..., z_{n-1}]`` (+ ``t``), equalities as
-            :class:`rrr_pin.redundancy.scp._Layout` writes them.
+            :class:`rrr_pin.redundancy.scp_problem._Layout` writes them.
 
     Raises:
         SolverError: The problem does not have this structure.

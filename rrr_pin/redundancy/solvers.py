@@ -9,7 +9,7 @@ its name differs from the solver's) and which solvers each method accepts.
 - Per-step method ``qp``: ``"closed-form"`` (exact, no solver) or any installed solver.
 - Global method: its structured solver ``"riccati"`` (:mod:`rrr_pin.redundancy.riccati`)
   or a sparse solver with options tight enough for its limit checks
-  (:data:`rrr_pin.redundancy.scp.SOLVER_OPTIONS`; the names are :data:`SPARSE_TUNED`).
+  (:data:`rrr_pin.redundancy.scp_settings.SOLVER_OPTIONS`; the names are :data:`SPARSE_TUNED`).
 
 The installed lists are read at each call (not copied at import), so a test can hide a
 solver by patching ``qpsolvers.available_solvers``.
@@ -59,7 +59,7 @@ _PACKAGES = {
 #: qpsolvers solver: it needs numba, a dependency).
 STRUCTURED = "riccati"
 #: Solvers the global method has tuned options for (tolerances tight enough for its 1e-9
-#: limit checks), in :data:`rrr_pin.redundancy.scp.SOLVER_OPTIONS`: its own and the
+#: limit checks), in :data:`rrr_pin.redundancy.scp_settings.SOLVER_OPTIONS`: its own and the
 #: sparse qpsolvers ones.
 SPARSE_TUNED: Tuple[str, ...] = ("clarabel", "osqp", "piqp", "proxqp", STRUCTURED)
 

@@ -1,0 +1,452 @@
+"""The path and the sliders' plan on the global method's grid (:mod:`rrr_pin.redundancy.scp`):
+the platform's motion (:class:`PlatformMotion`, with the samples inside the steps at the
+trajectory's breakpoints), the plan (:class:`SliderPlan`, integrated exactly from its
+accelerations), the efforts and their derivatives along it (:class:`PathLinearisation`,
+from the dynamics or the effort polynomials), and every effort sample the objective counts
+with its linear model in its row's state (:class:`_Samples`, kept for the last iterate)."""
+
+from __future__ import annotations
+
+from typing import List, NamedTuple, Optional, Sequence, Tuple
+
+import numpy as np
+
+from ..signals import interrupts_deferred
+from .scp_model import PathPolynomials, path_polynomials
+from .scp_settings import GlobalSettings
+
+__all__ = [
+    "PathLinearisation",
+    "PlatformMotion",
+    "SliderPlan",
+    "StepSamples",
+    "breakpoint_samples",
+    "effort_maps",
+    "efforts_before_rows",
+    "integrate_plan",
+    "linearise_path",
+    "linearise_poly",
+    "sample_polynomials",
+    "sample_weights",
+    "step_sample_efforts",
+    "step_sample_states",
+]
+
+
+class PlatformMotion(NamedTuple):
+    """The platform motion on the time grid, with what the optimisation needs of it.
+
+    Attributes:
+        pose: (n, 3) poses [m, m, rad].
+        twist: (n, 3) velocities.
+        acc: (n, 3) accelerations.
+        kin: Inverse kinematics per row.
+        taubar: (n, 3) baseline torques [N m].
+    """
+
+    pose: np.ndarray
+    twist: np.ndarray
+    acc: np.ndarray
+    kin: Sequence
+    taubar: np.ndarray
+    extra: Optional[StepSamples] = None
+
+
+class StepSamples(NamedTuple):
+    """Instants inside the steps where the ``peak`` objective also bounds the torques:
+    sample j lies ``offset_j`` into step ``step_j`` (after row step_j's time), where the
+    platform's state is the one ``poly`` row j was computed from and the sliders follow
+    row step_j's law (s = s_k + o sd_k + o^2/2 u_k, sd = sd_k + o u_k, sdd = u_k).
+    Used for the one-sided limits at the trajectory's breakpoints, where the platform's
+    acceleration jumps (:func:`breakpoint_samples`); they carry no weight in the sums.
+
+    Attributes:
+        step: (m,) step index k (0 <= k < n - 1).
+        offset: (m,) time into the step [s], in (0, dt].
+        poly: Effort polynomials (m rows) at the platform's state there.
+    """
+
+    step: np.ndarray
+    offset: np.ndarray
+    poly: PathPolynomials
+
+
+class SliderPlan(NamedTuple):
+    """Slider motion on the grid: (n, 3) arrays of s [m], sd [m/s], u = sdd [m/s^2]."""
+
+    s: np.ndarray
+    sd: np.ndarray
+    u: np.ndarray
+
+
+class PathLinearisation(NamedTuple):
+    """Efforts along the grid and their derivatives in each row's (s, sd, u).
+
+    Attributes:
+        tau: (n, 3) base torques [N m].
+        f: (n, 3) slider forces [N].
+        dtau: (n, 3, 9) d tau_k / d(s_k, sd_k, u_k).
+        df: (n, 3, 9) d f_k / d(s_k, sd_k, u_k).
+        tau_before: (n - 1, 3) torques just before rows 1..n-1 [N m] (row k's state with
+            row k-1's acceleration, :func:`efforts_before_rows`; None: not computed).
+        f_before: (n - 1, 3) slider forces just before rows 1..n-1 [N].
+    """
+
+    tau: np.ndarray
+    f: np.ndarray
+    dtau: np.ndarray
+    df: np.ndarray
+    tau_before: Optional[np.ndarray] = None
+    f_before: Optional[np.ndarray] = None
+
+
+def integrate_plan(u: np.ndarray, dt: float) -> SliderPlan:
+    """Exact rows (s, sd) of piecewise-constant accelerations ``u`` (n, 3) from rest at 0
+    (compiled: :func:`rrr_pin.redundancy._compiled.integrate_rows`, which the clean-up of
+    a solution uses too)."""
+    from ._compiled import integrate_rows
+
+    u = np.ascontiguousarray(u, dtype=float)
+    s, sd = np.zeros_like(u), np.zeros_like(u)
+    if u.shape[0]:
+        with interrupts_deferred():
+            integrate_rows(u, float(dt), s, sd)
+    return SliderPlan(s, sd, u)
+
+
+def effort_maps(dynamics, motion: PlatformMotion) -> List[np.ndarray]:
+    """:meth:`~rrr_pin.dynamics.RRRDynamics.effort_map` of every row (slider-independent)."""
+    return [
+        dynamics.effort_map(motion.pose[k], motion.twist[k], motion.acc[k], kin=motion.kin[k])
+        for k in range(motion.pose.shape[0])
+    ]
+
+
+def linearise_path(
+    dynamics, motion: PlatformMotion, plan: SliderPlan, maps: Optional[Sequence[np.ndarray]] = None
+) -> PathLinearisation:
+    """:meth:`~rrr_pin.dynamics.RRRDynamics.linearise` at every row of the plan.
+
+    Args:
+        dynamics: The robot's dynamics.
+        motion: Platform motion on the grid.
+        plan: Slider motion on the grid.
+        maps: :func:`effort_maps` of ``motion``, if computed (faster).
+    """
+    n = plan.s.shape[0]
+    tau, f = np.empty((n, 3)), np.empty((n, 3))
+    dtau, df = np.empty((n, 3, 9)), np.empty((n, 3, 9))
+    lin = dynamics.linearise
+    for k in range(n):
+        r = lin(
+            motion.pose[k],
+            motion.twist[k],
+            motion.acc[k],
+            plan.s[k],
+            plan.sd[k],
+            plan.u[k],
+            kin=motion.kin[k],
+            effort_map=None if maps is None else maps[k],
+        )
+        tau[k], f[k], dtau[k], df[k] = r.tau, r.f, r.dtau, r.df
+    tau_before, f_before = efforts_before_rows(tau, f, dtau, df, plan.u)
+    return PathLinearisation(tau, f, dtau, df, tau_before, f_before)
+
+
+def efforts_before_rows(
+    tau: np.ndarray, f: np.ndarray, dtau: np.ndarray, df: np.ndarray, u: np.ndarray
+) -> Tuple[np.ndarray, np.ndarray]:
+    """Efforts just before rows 1..n-1 from the rows' own efforts and derivatives.
+
+    Row k-1's acceleration is held until t_k, so just before row k the state is row k's
+    with the acceleration u_{k-1}; the efforts are affine in the acceleration, so
+    ``tau(t_k^-) = tau_k + (d tau_k / d u_k) (u_{k-1} - u_k)`` exactly (likewise f).
+
+    Args:
+        tau, f: (n, 3) efforts at the rows [N m], [N].
+        dtau, df: (n, 3, 9) their derivatives in (s_k, sd_k, u_k).
+        u: (n, 3) accelerations [m/s^2].
+
+    Returns:
+        ``(tau_before, f_before)``, each (n - 1, 3).
+    """
+    i = np.arange(3)
+    du = u[:-1] - u[1:]
+    return (
+        tau[1:] + dtau[1:, i, 6 + i] * du,
+        f[1:] + df[1:, i, 6 + i] * du,
+    )
+
+
+def linearise_poly(poly: PathPolynomials, plan: SliderPlan) -> PathLinearisation:
+    """Efforts and first derivatives at every row of the plan, and the efforts just
+    before the rows, from the effort polynomials (all rows at once; same result as
+    :func:`linearise_path`)."""
+    from ._compiled import linearise_rows
+
+    n = plan.s.shape[0]
+    tau, f = np.empty((n, 3)), np.empty((n, 3))
+    dtau, df = np.empty((n, 3, 9)), np.empty((n, 3, 9))
+    tau_before, f_before = np.empty((max(n - 1, 0), 3)), np.empty((max(n - 1, 0), 3))
+    # (compiled: one pass instead of NumPy's ~30 temporaries, 1.0 -> 0.05 ms per call on
+    # the paper run; the same numbers as poly.efforts, poly.jacobians and
+    # efforts_before_rows to round-off, tested)
+    with interrupts_deferred():
+        linearise_rows(
+            *(np.ascontiguousarray(a, dtype=float) for a in poly),
+            np.ascontiguousarray(plan.s, dtype=float),
+            np.ascontiguousarray(plan.sd, dtype=float),
+            np.ascontiguousarray(plan.u, dtype=float),
+            tau,
+            f,
+            dtau,
+            df,
+            tau_before,
+            f_before,
+        )
+    return PathLinearisation(tau, f, dtau, df, tau_before, f_before)
+
+
+def step_sample_states(
+    samples: StepSamples, plan: SliderPlan
+) -> Tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """The sliders' (s, sd, sdd), each (m, 3), at :class:`StepSamples`, on their step's
+    law: s = s_k + o sd_k + o^2/2 u_k, sd = sd_k + o u_k, sdd = u_k."""
+    from ._compiled import step_states
+
+    m = samples.step.shape[0]
+    s_, sd_, u_ = np.empty((m, 3)), np.empty((m, 3)), np.empty((m, 3))
+    with interrupts_deferred():
+        step_states(
+            np.ascontiguousarray(samples.step, dtype=np.int64),
+            np.ascontiguousarray(samples.offset, dtype=float),
+            *(np.ascontiguousarray(a, dtype=float) for a in (plan.s, plan.sd, plan.u)),
+            s_,
+            sd_,
+            u_,
+        )
+    return s_, sd_, u_
+
+
+def step_sample_efforts(samples: StepSamples, plan: SliderPlan) -> Tuple[np.ndarray, np.ndarray]:
+    """The efforts (tau, f), each (m, 3), at :class:`StepSamples` with the sliders on
+    their step's law (:func:`step_sample_states`)."""
+    return samples.poly.efforts(*step_sample_states(samples, plan))
+
+
+def breakpoint_samples(
+    dynamics, trajectory, t: np.ndarray, nudge: float = 1e-10
+) -> Optional[StepSamples]:
+    """:class:`StepSamples` at the trajectory's breakpoints where the platform's
+    acceleration jumps (its ``breakpoints``: ramp ends, path joins; kept where the
+    one-sided accelerations differ by more than 1e-9 m/s^2, rad/s^2): inside a step,
+    the one-sided limits from both sides; on a row, the limit from before it (the row's
+    own sample is the one after). Evaluated ``nudge`` [s] inside each piece. None when
+    there is none.
+
+    Args:
+        dynamics: The robot's dynamics.
+        trajectory: The platform trajectory (``breakpoints``, ``sample_many``).
+        t: (n,) row times [s] (uniform step).
+        nudge: Distance of the one-sided evaluations from the breakpoint [s].
+    """
+    t = np.asarray(t, float)
+    n = t.shape[0]
+    if n < 2:
+        return None
+    dt = float(t[1] - t[0])
+    snap = 1e-8 * dt
+    bp = np.asarray(trajectory.breakpoints, float)
+    bp = bp[(bp > t[0] + snap) & (bp <= t[-1] + snap)]
+    if bp.size == 0:
+        return None
+    left, right = trajectory.sample_many(bp - nudge), trajectory.sample_many(bp + nudge)
+    jumps = np.max(np.abs(left.acc - right.acc), axis=1) > 1e-9
+    steps, times = [], []
+    for b in bp[jumps]:
+        k = int(np.clip(np.searchsorted(t, b, side="right") - 1, 0, n - 2))
+        if abs(b - t[k]) <= snap:  # on row k (k > 0): the limit from before it
+            steps.append(k - 1)
+            times.append(t[k] - nudge)
+        elif abs(b - t[k + 1]) <= snap:  # on row k + 1
+            steps.append(k)
+            times.append(t[k + 1] - nudge)
+        else:
+            steps += [k, k]
+            times += [b - nudge, b + nudge]
+    if not steps:
+        return None
+    st = np.asarray(steps, dtype=np.int64)
+    tt = np.asarray(times, float)
+    smp = trajectory.sample_many(tt)
+    poly = path_polynomials(dynamics, smp.pose, smp.twist, smp.acc)
+    return StepSamples(st, tt - t[st], poly)
+
+
+def sample_weights(n: int) -> np.ndarray:
+    """Weights of the rows' effort samples in the sums (:func:`objective_value`): rows
+    0..n-1, then the values just before rows 1..n-1. Every row counts its two one-sided
+    values half each (row 0 has one: weight 1), so the weights sum to n and a plan whose
+    accelerations do not jump has the rows-only sums of squares."""
+    w = np.full(2 * n - 1, 0.5)
+    w[0] = 1.0
+    return w
+
+
+def _stack_samples(rows: np.ndarray, before: Optional[np.ndarray]) -> np.ndarray:
+    """Rows' values, then the values before rows 1..n-1 (the rows' own when None)."""
+    return np.concatenate([rows, rows[1:] if before is None else before], axis=0)
+
+
+def _chain(d: np.ndarray, offset: np.ndarray) -> np.ndarray:
+    """Derivatives (m, 3, 9) in the sliders' state (s, sd, sdd) at ``offset`` [s] into a
+    step as derivatives in the state of the step's row (s_k, sd_k, u_k)."""
+    tau = offset[:, None, None]
+    out = d.copy()
+    out[:, :, 3:6] += tau * d[:, :, 0:3]
+    out[:, :, 6:9] += 0.5 * tau * tau * d[:, :, 0:3] + tau * d[:, :, 3:6]
+    return out
+
+
+class _Samples(NamedTuple):
+    """Every effort the objective counts, linearised around the plan: rows 0..n-1, the
+    values just before rows 1..n-1, then :attr:`PlatformMotion.extra`. Sample j depends
+    on its step's row state x = (s, sd, u) only: ``tau_j ~ c_tau_j + J_tau_j x_step_j``.
+
+    Attributes:
+        step: (M,) row whose state the sample depends on.
+        offset: (M,) time after that row [s].
+        weight: (M,) weight in the sums (0 for the extra samples).
+        tau, f: (M, 3) efforts at the plan.
+        J_tau, J_f: (M, 3, 9) their derivatives in (s_step, sd_step, u_step).
+        c_tau, c_f: (M, 3) constants of the linear model. (``J_f`` and ``c_f`` are
+            read-only zeros where the objective does not count the forces,
+            ``force_weight = 0``.)
+    """
+
+    step: np.ndarray
+    offset: np.ndarray
+    weight: np.ndarray
+    tau: np.ndarray
+    f: np.ndarray
+    J_tau: np.ndarray
+    J_f: np.ndarray
+    c_tau: np.ndarray
+    c_f: np.ndarray
+
+
+#: The last :func:`_samples` call's arguments and result: an SCP iteration asks for the
+#: samples of one iterate several times (model, scale, subproblem, curvature). Compared
+#: by identity; the arguments are immutable NamedTuples and frozen settings, and the
+#: entry keeps them alive, so an identity cannot be reused by another object.
+_SAMPLES_MEMO: List[Tuple[object, ...]] = []
+
+
+def _samples(
+    settings: GlobalSettings, motion: PlatformMotion, plan: SliderPlan, lin: PathLinearisation
+) -> _Samples:
+    if _SAMPLES_MEMO:
+        a, b, c, d, out = _SAMPLES_MEMO[0]
+        if a is settings and b is motion and c is plan and d is lin:
+            return out  # type: ignore[return-value]
+    out = _compute_samples(settings, motion, plan, lin)
+    _SAMPLES_MEMO[:] = [(settings, motion, plan, lin, out)]
+    return out
+
+
+def _compute_samples(
+    settings: GlobalSettings, motion: PlatformMotion, plan: SliderPlan, lin: PathLinearisation
+) -> _Samples:
+    from ._compiled import row_samples
+
+    n = plan.s.shape[0]
+    dt = settings.dt
+    if lin.tau_before is None or lin.f_before is None:
+        tb, fb = efforts_before_rows(lin.tau, lin.f, lin.dtau, lin.df, plan.u)
+    else:
+        tb, fb = lin.tau_before, lin.f_before
+    k = np.arange(n)
+    # just before row k+1: row k+1's state and Jacobian (evaluated there) with u_k,
+    # through row k's law over a whole step
+    ex = motion.extra
+    m_ex = ex.step.size if ex is not None else 0
+    nr = 2 * n - 1
+    M = nr + m_ex
+    step = np.empty(M, np.int64)
+    step[:n], step[n:nr] = k, k[:-1]
+    offset = np.zeros(M)
+    offset[n:nr] = dt
+    weight = np.zeros(M)
+    weight[:nr] = sample_weights(n)
+    tau, f = np.empty((M, 3)), np.empty((M, 3))
+    tau[:n], tau[n:nr] = lin.tau, tb
+    f[:n], f[n:nr] = lin.f, fb
+    J_tau, c_tau = np.empty((M, 3, 9)), np.empty((M, 3))
+    # the rows' samples compiled (their derivatives carried through the step and the
+    # models' constants in one pass: 1.4 -> 0.1 ms per iterate on the paper run)
+    with interrupts_deferred():
+        row_samples(
+            np.ascontiguousarray(lin.tau, dtype=float),
+            np.ascontiguousarray(tb, dtype=float),
+            np.ascontiguousarray(lin.dtau, dtype=float),
+            np.ascontiguousarray(plan.s, dtype=float),
+            np.ascontiguousarray(plan.sd, dtype=float),
+            np.ascontiguousarray(plan.u, dtype=float),
+            float(dt),
+            J_tau,
+            c_tau,
+        )
+    # the forces' linear model only where the objective counts them (force_weight > 0)
+    forces = bool(settings.force_weight)
+    J_fs = [lin.df, _chain(lin.df[1:], offset[n:nr])] if forces else []
+    if ex is not None and m_ex:
+        from ._compiled import point_samples
+
+        step[nr:], offset[nr:] = ex.step, ex.offset
+        s_, sd_, u_ = step_sample_states(ex, plan)
+        lin_ex = linearise_poly(ex.poly, SliderPlan(s_, sd_, u_))
+        tau[nr:], f[nr:] = lin_ex.tau, lin_ex.f
+        # (compiled, as the rows' samples)
+        with interrupts_deferred():
+            point_samples(
+                lin_ex.tau,
+                lin_ex.dtau,
+                np.ascontiguousarray(offset[nr:]),
+                np.ascontiguousarray(step[nr:]),
+                *(np.ascontiguousarray(a, dtype=float) for a in (plan.s, plan.sd, plan.u)),
+                J_tau[nr:],
+                c_tau[nr:],
+            )
+        if forces:
+            J_fs.append(_chain(lin_ex.df, offset[nr:]))
+    if forces:
+        J_f = np.concatenate(J_fs)
+        x = np.concatenate([plan.s, plan.sd, plan.u], axis=1)  # (n, 9)
+        c_f = f - _sample_products(J_f, x, step)
+    else:  # (read-only zeros: nothing uses them)
+        J_f = np.broadcast_to(0.0, J_tau.shape)
+        c_f = np.broadcast_to(0.0, tau.shape)
+    return _Samples(step, offset, weight, tau, f, J_tau, J_f, c_tau, c_f)
+
+
+def _sample_products(J: np.ndarray, x: np.ndarray, step: np.ndarray) -> np.ndarray:
+    """(M, 3): ``J[m] @ x[step[m]]`` for derivatives J (M, 3, 9) and rows' states x (n, 9)
+    (compiled: :func:`rrr_pin.redundancy._compiled.sample_products`)."""
+    from ._compiled import sample_products
+
+    out = np.empty(J.shape[:2])
+    with interrupts_deferred():
+        sample_products(
+            np.ascontiguousarray(J), np.ascontiguousarray(x), np.ascontiguousarray(step), out
+        )
+    return out
+
+
+def sample_polynomials(poly: PathPolynomials, motion: PlatformMotion) -> PathPolynomials:
+    """The effort polynomials of every sample the objective counts, in the samples'
+    order: the rows', the next rows' (the values just before them) and those of
+    :attr:`PlatformMotion.extra`."""
+    parts = [poly, PathPolynomials(*(a[1:] for a in poly))]
+    if motion.extra is not None and motion.extra.step.size:
+        parts.append(motion.extra.poly)
+    return PathPolynomials(*(np.concatenate(arrays) for arrays in zip(*parts, strict=True)))
