@@ -129,3 +129,53 @@ def test_run_hands_its_setup_progress_to_the_kernels_load():
     none: list = []
     run(Config(trajectory=short), setup_progress=_recorder(none))
     assert none == []
+
+
+def test_cached_kernels_record_the_digests_of_the_files_they_inline():
+    """numba's cache checks the time stamp of a cached kernel's own file only, not the
+    files of the kernels compiled into it (a documented limit): every cached kernel that
+    calls a kernel of another module, directly or through others, lives in a module whose
+    ``INLINED_DIGESTS`` holds that module's file's SHA-256 as it is now
+    (scripts/generate_factor.py rewrites them), so that a change there changes the
+    caller's file too and its cache is rebuilt. The audit must see at least one such
+    pair (the interior-point iteration inlines the Riccati recursions), or it checks
+    nothing."""
+    import hashlib
+    import inspect
+
+    from numba.core.dispatcher import Dispatcher
+
+    from rrr_pin.redundancy import _compiled
+
+    def names(code):
+        out = set(code.co_names)
+        for const in code.co_consts:
+            if inspect.iscode(const):
+                out |= names(const)
+        return out
+
+    def callees(kernel, seen):
+        for name in names(kernel.py_func.__code__):
+            obj = kernel.py_func.__globals__.get(name)
+            key = (getattr(obj, "py_func", None) and obj.py_func.__module__, name)
+            if isinstance(obj, Dispatcher) and key not in seen:
+                seen[key] = obj
+                callees(obj, seen)
+        return seen.values()
+
+    needed = {}
+    for kernel, _ in _compiled._KERNELS:
+        home = sys.modules[kernel.py_func.__module__]
+        for callee in callees(kernel, {}):
+            other = sys.modules[callee.py_func.__module__]
+            if other is not home:
+                needed.setdefault(home, set()).add(Path(other.__file__).name)
+    assert needed, "no cached kernel inlines another module's kernels: the audit sees nothing"
+    for home, files in needed.items():
+        recorded = getattr(home, "INLINED_DIGESTS", {})
+        for name in sorted(files):
+            actual = hashlib.sha256((Path(home.__file__).parent / name).read_bytes()).hexdigest()
+            assert recorded.get(name) == actual, (
+                f"{home.__name__}.INLINED_DIGESTS[{name!r}] is not the file's digest: "
+                "run python scripts/generate_factor.py"
+            )

@@ -310,7 +310,7 @@ def test_factor_kernel_matches_a_dense_riccati_pass(n_params):
 
 
 def test_generated_factor_kernel_is_current():
-    """_compiled.py holds what scripts/generate_factor.py writes (no hand edits)."""
+    """_compiled_factor.py holds what scripts/generate_factor.py writes (no hand edits)."""
     import importlib.util
     from pathlib import Path
 
