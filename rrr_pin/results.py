@@ -1,15 +1,19 @@
 """Writing results atomically: single files and whole result folders.
 
-Every writer here writes to a temporary file beside the target and moves it into place
-only once complete, so a failure never leaves a half-written result.
+Every writer here writes to a temporary file or folder beside the target and moves it
+into place only once complete, so a failure never leaves a half-written result.
 
 * Single files (:func:`atomic_write`): a temporary file and ``rename(2)``; the target
   is checked by :func:`output_target` (symlinks written through, special files and a
   command's own input refused).
-* Result folders (:func:`write_run`): built complete in a hidden folder beside the
-  destination D and swapped in with one ``renameat2(2)`` (``RENAME_EXCHANGE``), under
-  :func:`folder_lock`; the old result's files go as a whole, a user's other files in D
-  stay; SIGINT/SIGTERM/SIGHUP are held back across the swap and its bookkeeping.
+* Sets of files in a folder (:func:`folder_update`, the one folder writer): built
+  complete in a hidden folder beside the destination D and swapped in with one
+  ``renameat2(2)`` (``RENAME_EXCHANGE``), under :func:`folder_lock` on D's parent and
+  D; the set's earlier files go as a whole (also one not written this time), every
+  other entry of D stays; SIGINT/SIGTERM/SIGHUP are held back across the swap and its
+  bookkeeping; an optional check runs under the locks just before the swap. A run
+  (:func:`write_run`), a study's outputs (:func:`rrr_pin.studies.write_study_files`)
+  and track's files (:func:`rrr_pin.tracking.write_tracking`) are such updates.
 
 The files' columns and formats, and the readers of run folders and motion CSVs, are in
 :mod:`rrr_pin.run_folder` (re-exported here under their old names).
@@ -68,6 +72,7 @@ except ImportError:  # pragma: no cover - not POSIX: writers are not serialised
     _HAVE_FLOCK = False
 
 __all__ = [
+    "FolderUpdate",
     "LOCK_TIMEOUT_S",
     "MOTION_COLUMNS",
     "Motion",
@@ -79,6 +84,7 @@ __all__ = [
     "check_motion_result",
     "csv_text",
     "folder_lock",
+    "folder_update",
     "format_float",
     "is_result_file",
     "output_target",
@@ -369,15 +375,14 @@ def _remove(p: Path) -> None:
         p.unlink()
 
 
-def _dispose(folder: Path, home: Path, replaced: Iterable[str] = ()) -> List[str]:
-    """Empty and remove a build folder: result files (and the names in ``replaced``) are
+def _dispose(folder: Path, home: Path, drop: Callable[[str], bool]) -> List[str]:
+    """Empty and remove a build folder: result files (and the names ``drop`` accepts) are
     deleted, anything else (a user's file) goes back to ``home``; what cannot go back
-    stays, and so does the folder (a later run retries), so no foreign file is lost.
+    stays, and so does the folder (a later writer retries), so no foreign file is lost.
 
     Returns:
         The names moved to ``home``.
     """
-    replaced = set(replaced)
     moved: List[str] = []
     try:
         entries = list(os.scandir(folder))
@@ -386,7 +391,7 @@ def _dispose(folder: Path, home: Path, replaced: Iterable[str] = ()) -> List[str
     for e in entries:
         src = folder / e.name
         try:
-            if is_result_file(e.name) or e.name in replaced:
+            if is_result_file(e.name) or drop(e.name):
                 _remove(src)
             elif home.is_dir() and not os.path.lexists(home / e.name):
                 os.rename(src, home / e.name)
@@ -400,12 +405,13 @@ def _dispose(folder: Path, home: Path, replaced: Iterable[str] = ()) -> List[str
     return moved
 
 
-def _remove_stale(parent: Path, prefix: str, keep: Path, rescue_into: Path) -> List[str]:
-    """Build folders of D left by a killed run (only called with D's lock held, so no
-    live writer owns one): result files deleted, anything else rescued.
+def _remove_stale(parent: Path, prefix: str, keep: Path, drop: Callable[[str], bool]) -> List[str]:
+    """Build folders of D left by a killed writer (only called with D's lock held, so no
+    live writer owns one): result files and ``drop``'s names deleted, anything else
+    rescued into ``keep``.
 
     Returns:
-        The names rescued into ``rescue_into``.
+        The names rescued into ``keep``.
     """
     rescued: List[str] = []
     for e in os.scandir(parent):
@@ -414,13 +420,17 @@ def _remove_stale(parent: Path, prefix: str, keep: Path, rescue_into: Path) -> L
             and e.is_dir(follow_symlinks=False)
             and parent / e.name != keep
         ):
-            rescued += _dispose(parent / e.name, rescue_into)
+            rescued += _dispose(parent / e.name, keep, drop)
     return rescued
 
 
 @contextlib.contextmanager
 def folder_lock(
-    folder: Union[str, Path], what: Optional[str] = None, timeout_s: float = LOCK_TIMEOUT_S
+    folder: Union[str, Path],
+    what: Optional[str] = None,
+    timeout_s: float = LOCK_TIMEOUT_S,
+    *,
+    create: bool = False,
 ) -> Iterator[None]:
     """Hold flock(2) on a folder: writers of one result folder take turns.
 
@@ -429,15 +439,38 @@ def folder_lock(
     name the locked folder (another writer may have swapped it), else it is retried.
 
     Args:
-        folder: An existing folder.
+        folder: The folder (it must exist unless ``create``).
         what: How to name it in messages (default ``folder``).
         timeout_s: Longest wait [s].
+        create: Create the folder and its missing parents first; those created are
+            removed again (if still empty) when the block fails.
 
     Raises:
-        OutputError: The folder cannot be opened, or another writer held it for
-            ``timeout_s``.
+        OutputError: Empty path (with ``create``), the folder cannot be created or
+            opened, or another writer held it for ``timeout_s``.
     """
-    shown = str(folder) if what is None else what
+    created: List[Path] = []
+    if create:
+        if str(folder) == "":
+            raise OutputError("the output folder path is empty")
+        try:
+            with interrupts_deferred():  # what was created is known before any interrupt
+                created = _make_parents(Path(folder))
+        except OSError as e:
+            raise OutputError(f"cannot create {folder}: {e.strerror or e}") from e
+        if not os.path.isdir(folder):
+            raise OutputError(f"{folder} exists and is not a directory")
+    try:
+        with _flock(folder, str(folder) if what is None else what, timeout_s):
+            yield
+    except BaseException:
+        _remove_created(created)
+        raise
+
+
+@contextlib.contextmanager
+def _flock(folder: Union[str, Path], shown: str, timeout_s: float) -> Iterator[None]:
+    """:func:`folder_lock` on an existing folder."""
     if not _HAVE_FLOCK:  # pragma: no cover
         yield
         return
@@ -491,6 +524,192 @@ def _make_parents(folder: Path) -> List[Path]:
     return list(reversed(missing))
 
 
+def _remove_created(created: Sequence[Path]) -> None:
+    """Remove the folders :func:`_make_parents` created, innermost first, if still empty."""
+    for d in reversed(created):
+        try:
+            os.rmdir(d)
+        except OSError:
+            break
+
+
+class FolderUpdate:
+    """A folder being written by :func:`folder_update`.
+
+    Attributes:
+        path: The hidden build folder: write this update's files into it.
+        out: The destination folder D (symbolic links resolved).
+        written: This update's files at their final place in D, sorted by name; filled
+            once the update is swapped in (empty before, and after a failure).
+    """
+
+    def __init__(self, path: Path, out: Path) -> None:
+        self.path = path
+        self.out = out
+        self.written: List[Path] = []
+
+
+_RUN_CWD_HINT = (
+    "a result replaces its folder as a whole, so name a result folder (e.g. --out results)"
+)
+
+
+@contextlib.contextmanager
+def folder_update(
+    out_dir: Union[str, Path],
+    owned: Union[Callable[[str], bool], Iterable[str]],
+    *,
+    create: bool = True,
+    check: Optional[Callable[[], None]] = None,
+    cwd_hint: str = _RUN_CWD_HINT,
+    lock_timeout_s: float = LOCK_TIMEOUT_S,
+) -> Iterator[FolderUpdate]:
+    """Replace one set of files in a folder D as a whole: the one folder writer.
+
+    ``with folder_update(D, owned) as up:`` writes files into ``up.path``, a hidden build
+    folder ``.<D>.rrr-pin-<hex>`` beside D; when the block ends normally the build folder
+    is completed with D's other entries and swapped in with one ``renameat2(2)``
+    (``RENAME_EXCHANGE``; two renames where the kernel, libc or filesystem lacks it, D
+    then briefly absent, never mixed). A reader of D sees the whole old set or the whole
+    new one. In detail:
+
+    * D's parent and D are locked (:func:`folder_lock`) from before the build to after
+      the swap; SIGINT, SIGTERM and SIGHUP are held back across the swap and its
+      bookkeeping (:func:`~rrr_pin.signals.interrupts_deferred`).
+    * The set is the names ``owned`` accepts: an entry of D of such a name is replaced
+      by this update's file or, when not written this time (a figure not drawn),
+      removed. The block may write only such names (else ValueError, nothing swapped).
+    * Every other entry of D stays: files of another result (:func:`is_result_file`,
+      e.g. a run's trajectory.csv beside tracking files) are hard-linked into the build
+      folder, so D never lacks one; anything else (a user's file or folder) is moved
+      across and, on any failure, moved back.
+    * ``check`` runs with the locks held just before the swap (e.g. that the run read is
+      still in D); what it raises stops the update.
+    * On an exception, interruption or failed ``check`` D is untouched and only what this
+      update created is removed (also the parents it made). A build folder of a killed
+      writer (SIGKILL) is removed by the next update of D, a user's file in it rescued.
+
+    Args:
+        out_dir: The folder D (a symbolic link is followed).
+        owned: The set's file names: a predicate or a collection.
+        create: Create D and its missing parents (else D must be a folder).
+        check: Called under the locks just before the swap.
+        cwd_hint: The end of the message refusing the current folder as D.
+        lock_timeout_s: Longest wait for another writer of D [s].
+
+    Yields:
+        The update (:class:`FolderUpdate`); ``written`` is set after the swap.
+
+    Raises:
+        OutputError: Empty path, D is the current folder (or contains it), D is not a
+            folder (or, without ``create``, missing), another writer held D for
+            ``lock_timeout_s``, or writing fails (an OSError of the block included).
+        ValueError: The block wrote a name outside ``owned``.
+    """
+    owns: Callable[[str], bool] = owned if callable(owned) else frozenset(owned).__contains__
+    shown = str(out_dir)
+    if shown == "":
+        raise OutputError("the output folder path is empty")
+    out = Path(os.path.realpath(out_dir))
+    cwd = Path(os.path.realpath(os.getcwd()))
+    if out == cwd or out in cwd.parents:
+        raise OutputError(f"{shown} is the current folder or contains it; {cwd_hint}")
+    if os.path.lexists(out) and not out.is_dir():
+        raise OutputError(f"{shown} exists and is not a directory")
+    if not create and not out.is_dir():
+        raise OutputError(f"cannot write into {shown}: not a folder")
+    created: List[Path] = []
+    try:
+        with interrupts_deferred():
+            created = _make_parents(out.parent)
+        if not out.parent.is_dir():
+            raise NotADirectoryError(errno.ENOTDIR, f"{out.parent} is not a directory")
+    except OSError as e:
+        raise OutputError(f"cannot create {shown}: {e.strerror or e}") from e
+    try:
+        with contextlib.ExitStack() as locks:
+            locks.enter_context(_flock(out.parent, str(out.parent), lock_timeout_s))
+            if out.is_dir():
+                locks.enter_context(_flock(out, shown, lock_timeout_s))
+            if os.path.lexists(out) and not out.is_dir():
+                raise OutputError(f"{shown} exists and is not a directory")
+            update = FolderUpdate(out, out)
+            yield from _build_and_swap(update, shown, owns, check)
+    except BaseException:
+        _remove_created(created)
+        raise
+
+
+def _build_and_swap(
+    update: FolderUpdate,
+    shown: str,
+    owns: Callable[[str], bool],
+    check: Optional[Callable[[], None]],
+) -> Iterator[FolderUpdate]:
+    """:func:`folder_update` with the locks held (a generator: yields once)."""
+    out = update.out
+    parent = out.parent
+    prefix = _temp_prefix(out.name)
+    tmp: Optional[Path] = None
+    made: List[str] = []  # this update's files
+    linked: List[str] = []  # another result's files, hard-linked (or copied) into tmp
+    foreign: List[str] = []  # entries moved into tmp that are not this update's
+    old: Optional[Path] = None
+    swapped = False
+    try:
+        try:
+            with interrupts_deferred():  # no interruption between mkdir and knowing it
+                tmp = _make_temp_dir(parent, prefix)
+            if out.is_dir():
+                os.chmod(tmp, stat.S_IMODE(os.stat(out).st_mode))
+            with interrupts_deferred():  # what is rescued is known before any interrupt
+                foreign += _remove_stale(parent, prefix, tmp, owns)
+            update.path = tmp
+            yield update
+            made = sorted(n for n in os.listdir(tmp) if n not in foreign)
+            stray = [n for n in made if not owns(n)]
+            if stray:
+                raise ValueError(f"{stray[0]} is not one of the files this update of {shown} owns")
+            if out.is_dir():
+                # carry the other entries over (each one recorded before it moves: a
+                # cleanup never takes it for this update's)
+                for e in os.scandir(out):
+                    n = e.name
+                    if owns(n) or n in made or _ATOMIC_TMP_RE.fullmatch(n):
+                        continue  # replaced, or a dead writer's temporary file
+                    if os.path.lexists(tmp / n):
+                        continue  # rescued from a killed writer's build folder
+                    if is_result_file(n) and (e.is_symlink() or e.is_file()):
+                        try:  # stays in D until the swap: a link, not a move
+                            os.link(out / n, tmp / n, follow_symlinks=False)
+                        except OSError:
+                            shutil.copy2(out / n, tmp / n, follow_symlinks=False)
+                        linked.append(n)
+                    else:
+                        foreign.append(n)
+                        os.rename(out / n, tmp / n)
+            if check is not None:
+                check()
+            with interrupts_deferred():
+                old = _swap_in(tmp, out)
+                swapped = True
+        except OSError as e:
+            raise OutputError(f"cannot write into {shown}: {e.strerror or e}") from e
+    finally:
+        with interrupts_deferred():
+            if tmp is not None and not swapped:
+                mine = set(made + linked)
+                with contextlib.suppress(OSError):  # everything this update made in tmp
+                    mine = {n for n in os.listdir(tmp) if n not in foreign}
+                _dispose(tmp, out, mine.__contains__)
+            elif old is not None:
+                # the old folder: the old set and the links (D holds them now) are
+                # dropped, anything else (a file made in D meanwhile) goes back to D
+                gone = set(made + linked)
+                _dispose(old, out, lambda n: owns(n) or n in gone)
+    update.written = [out / n for n in made]
+
+
 def write_run(
     out_dir: Union[str, Path],
     columns: Mapping[str, np.ndarray],
@@ -502,14 +721,13 @@ def write_run(
 ) -> List[Path]:
     """Write trajectory.csv, summary.json and the figures of a run, all or nothing.
 
-    The result is built in a hidden folder ``.<D>.rrr-pin-<hex>`` beside ``out_dir`` (D)
-    and swapped in as a whole (:func:`_swap_in`): a reader of D sees the complete old
-    result or the complete new one. The previous result's files (:data:`RESULT_FILES`,
-    the figures) go with it, so no stale figure or validation.json of an older run stays
-    beside the new one; any other entry of D (a user's file or folder) is kept. Writers
-    of one D take turns (:func:`folder_lock`). On failure or interruption only what this
-    call created is removed; a build folder left by a killed run (SIGKILL) is removed by
-    the next write into D. A symbolic link D is followed.
+    A :func:`folder_update` of ``out_dir`` (D) whose set is every result file
+    (:func:`is_result_file`): a reader of D sees the complete old result or the complete
+    new one; the previous result's files (:data:`RESULT_FILES`, the figures) go with it,
+    so no stale figure or validation.json of an older run stays beside the new one; any
+    other entry of D (a user's file or folder) is kept. Writers of one D take turns. On
+    failure or interruption only what this call created is removed. A symbolic link D is
+    followed.
 
     Args:
         out_dir: Result folder (created with its parents if missing).
@@ -526,97 +744,10 @@ def write_run(
         OutputError: Empty path, D is the current folder (or contains it), D exists and
             is not a folder, or the folder cannot be written.
     """
-    shown = str(out_dir)
-    if shown == "":
-        raise OutputError("the output folder path is empty")
-    out = Path(os.path.realpath(out_dir))
-    cwd = Path(os.path.realpath(os.getcwd()))
-    if out == cwd or out in cwd.parents:
-        raise OutputError(
-            f"{shown} is the current folder or contains it; a result replaces "
-            "its folder as a whole, so name a result folder (e.g. --out results)"
-        )
-    if os.path.lexists(out) and not out.is_dir():
-        raise OutputError(f"{shown} exists and is not a directory")
-    try:
-        with interrupts_deferred():
-            created = _make_parents(out.parent)
-        if not out.parent.is_dir():
-            raise NotADirectoryError(errno.ENOTDIR, f"{out.parent} is not a directory")
-    except OSError as e:
-        raise OutputError(f"cannot create {shown}: {e.strerror or e}") from e
-    try:
-        with folder_lock(out.parent, str(out.parent), lock_timeout_s):
-            if out.is_dir():
-                with folder_lock(out, shown, lock_timeout_s):
-                    return _write_locked(out, shown, columns, summary, order, figures)
-            return _write_locked(out, shown, columns, summary, order, figures)
-    except BaseException:
-        for d in reversed(created):
-            try:
-                os.rmdir(d)
-            except OSError:
-                break
-        raise
-
-
-def _write_locked(
-    out: Path,
-    shown: str,
-    columns: Mapping[str, np.ndarray],
-    summary: Mapping[str, Any],
-    order: Sequence[str],
-    figures: Optional[Callable[[Path], List[Path]]],
-) -> List[Path]:
-    """:func:`write_run` with the locks held."""
-    parent = out.parent
-    if os.path.lexists(out) and not out.is_dir():
-        raise OutputError(f"{shown} exists and is not a directory")
-    prefix = _temp_prefix(out.name)
-    tmp: Optional[Path] = None
-    new: List[str] = []
-    foreign: List[str] = []  # entries moved into tmp that are not this run's
-    old: Optional[Path] = None
-    swapped = False
-    try:
-        try:
-            with interrupts_deferred():  # no interruption between mkdir and knowing it
-                tmp = _make_temp_dir(parent, prefix)
-            if out.is_dir():
-                os.chmod(tmp, stat.S_IMODE(os.stat(out).st_mode))
-            with interrupts_deferred():  # what is rescued is known before any interrupt
-                foreign += _remove_stale(parent, prefix, keep=tmp, rescue_into=tmp)
-            (tmp / "trajectory.csv").write_text(
-                trajectory_csv_text(columns, order), encoding="utf-8"
-            )
-            (tmp / "summary.json").write_text(summary_json_text(summary), encoding="utf-8")
-            if figures is not None:
-                figures(tmp)
-            new = sorted(
-                e.name
-                for e in os.scandir(tmp)
-                if not e.name.startswith(".") and e.name not in foreign
-            )
-            if out.is_dir():
-                # carry the entries that are not part of the old result over (each one
-                # recorded before it moves: a cleanup never takes it for this run's)
-                for e in os.scandir(out):
-                    if not (
-                        is_result_file(e.name) or e.name in new or os.path.lexists(tmp / e.name)
-                    ):
-                        foreign.append(e.name)
-                        os.rename(out / e.name, tmp / e.name)
-            with interrupts_deferred():
-                old = _swap_in(tmp, out)
-                swapped = True
-        except OSError as e:
-            raise OutputError(f"cannot write into {shown}: {e.strerror or e}") from e
-    finally:
-        with interrupts_deferred():
-            if tmp is not None and not swapped:
-                with contextlib.suppress(OSError):  # everything this run made in tmp
-                    new = [n for n in os.listdir(tmp) if n not in foreign]
-                _dispose(tmp, out, new)
-            elif old is not None:
-                _dispose(old, out, new)
-    return [out / n for n in new]
+    with folder_update(out_dir, is_result_file, lock_timeout_s=lock_timeout_s) as up:
+        text = trajectory_csv_text(columns, order)
+        (up.path / "trajectory.csv").write_text(text, encoding="utf-8")
+        (up.path / "summary.json").write_text(summary_json_text(summary), encoding="utf-8")
+        if figures is not None:
+            figures(up.path)
+    return up.written
