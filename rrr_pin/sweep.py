@@ -479,39 +479,6 @@ def dask_client(scheduler: Optional[str] = None, workers: Optional[int] = None) 
                 cluster.close()
 
 
-def _out_folder(out_dir: Union[str, Path]) -> Tuple[Path, List[Path]]:
-    """The output folder, created with its missing parents.
-
-    Returns:
-        The folder and the folders created (outermost first), removed again by
-        :func:`_remove_created` if the sweep writes nothing.
-
-    Raises:
-        OutputError: Empty path, or the folder cannot be created.
-    """
-    from .results import _make_parents
-
-    if str(out_dir) == "":
-        raise OutputError("the output folder path is empty")
-    out = Path(out_dir)
-    try:
-        created = _make_parents(out)
-    except OSError as e:
-        raise OutputError(f"cannot create {out}: {e.strerror or e}") from e
-    if not out.is_dir():
-        raise OutputError(f"{out} exists and is not a directory")
-    return out, created
-
-
-def _remove_created(created: Sequence[Path]) -> None:
-    """Remove the folders :func:`_out_folder` created, innermost first, if still empty."""
-    for d in reversed(created):
-        try:
-            os.rmdir(d)
-        except OSError:
-            break
-
-
 def run_sweep(
     spec: SweepSpec,
     out_dir: Union[str, Path],
@@ -561,16 +528,12 @@ def run_sweep(
     """
     from .results import LOCK_TIMEOUT_S, folder_lock
 
-    out, created = _out_folder(out_dir)
-    try:
-        timeout = LOCK_TIMEOUT_S if lock_timeout_s is None else lock_timeout_s
-        with folder_lock(out, str(out_dir), timeout):
-            return _run_sweep_locked(
-                spec, out, client, cases, save_runs, progress, checkpoint_s, chunk_size
-            )
-    except BaseException:
-        _remove_created(created)
-        raise
+    out = Path(out_dir)
+    timeout = LOCK_TIMEOUT_S if lock_timeout_s is None else lock_timeout_s
+    with folder_lock(out, str(out_dir), timeout, create=True):
+        return _run_sweep_locked(
+            spec, out, client, cases, save_runs, progress, checkpoint_s, chunk_size
+        )
 
 
 def _expected_keys(cases: Iterable[Case]) -> Dict[str, str]:
@@ -752,29 +715,27 @@ def sweep(
     if workers is not None and workers < 1:
         raise ConfigError(f"must be >= 1, got {workers}", key="--workers")
     _require_distributed()
-    out, created = _out_folder(out_dir)
-    try:
-        timeout = LOCK_TIMEOUT_S if lock_timeout_s is None else lock_timeout_s
-        with folder_lock(out, str(out_dir), timeout):
-            read_sweep_csv(out / CSV_NAME)  # fail on a bad earlier file before starting
-            with dask_client(scheduler, workers) as client:
-                outcome = _run_sweep_locked(
-                    spec, out, client, cases, save_runs, progress, 0.5, None
-                )
-            path = None
-            if keys is not None:
-                path = write_heatmap(spec, cases, outcome.rows, out / HEATMAP_NAME, keys)
-            else:
-                # no heat map of this grid: an earlier grid's would be read as this one's
-                try:
-                    os.unlink(out / HEATMAP_NAME)
-                except FileNotFoundError:
-                    pass
-                except OSError as e:
-                    raise OutputError(
-                        f"cannot remove the earlier {out / HEATMAP_NAME}: {e.strerror or e}"
-                    ) from e
-    except BaseException:
-        _remove_created(created)
-        raise
+    out = Path(out_dir)
+    timeout = LOCK_TIMEOUT_S if lock_timeout_s is None else lock_timeout_s
+    # sweep.csv is a checkpoint read back by a resumed sweep, so it is rewritten in place
+    # (atomic_write_text) as cases finish rather than swapped in once at the end; the
+    # folder's lock, held from reading the earlier table to the heat map, serialises the
+    # sweep with every other locked writer of DIR (each case's run folder is a write_run)
+    with folder_lock(out, str(out_dir), timeout, create=True):
+        read_sweep_csv(out / CSV_NAME)  # fail on a bad earlier file before starting
+        with dask_client(scheduler, workers) as client:
+            outcome = _run_sweep_locked(spec, out, client, cases, save_runs, progress, 0.5, None)
+        path = None
+        if keys is not None:
+            path = write_heatmap(spec, cases, outcome.rows, out / HEATMAP_NAME, keys)
+        else:
+            # no heat map of this grid: an earlier grid's would be read as this one's
+            try:
+                os.unlink(out / HEATMAP_NAME)
+            except FileNotFoundError:
+                pass
+            except OSError as e:
+                raise OutputError(
+                    f"cannot remove the earlier {out / HEATMAP_NAME}: {e.strerror or e}"
+                ) from e
     return SweepReport(outcome, path, keys)

@@ -77,16 +77,13 @@ set swapped in with the run folder under ``rrr-pin run``'s lock.
 
 from __future__ import annotations
 
-import contextlib
 import dataclasses
 import json
 import math
 import os
-import shutil
-import stat
 import time
 from pathlib import Path
-from typing import Any, Callable, Dict, List, Mapping, NamedTuple, Optional, Tuple, Union
+from typing import Any, Dict, List, Mapping, NamedTuple, Optional, Tuple, Union
 
 import numpy as np
 import pinocchio as pin
@@ -1350,16 +1347,16 @@ def write_tracking(
 ) -> List[Path]:
     """Write tracking.json, tracking.csv (and tracking.png) into ``run_dir`` as one set.
 
-    The set is old-or-new as a whole: the new files are written into a hidden build
-    folder beside the run folder D, with D's other entries (the run's files hard-linked,
-    so D never lacks one; a user's files moved as :func:`~rrr_pin.results.write_run`
-    does), and the build folder is swapped in with one ``renameat2(2)``. The previous
-    tracking files go with the old folder, so a figure not drawn this time
+    One :func:`~rrr_pin.results.folder_update` of the run folder D whose set is
+    :data:`TRACKING_FILES`: the new files are written into a hidden build folder beside
+    D, with D's other entries (the run's files hard-linked, so D never lacks one; a
+    user's files moved), and the build folder is swapped in with one ``renameat2(2)``.
+    The previous tracking files go with the old folder, so a figure not drawn this time
     (``figure=False``) does not stay beside new numbers. The swap happens under the
     locks ``rrr-pin run`` takes (:func:`~rrr_pin.results.folder_lock` on D's parent and
-    on D), after checking that trajectory.csv and summary.json are still the ones
-    tracked (``rep.inputs``). On failure or interruption D is as it was and only what
-    this call created is removed.
+    on D), after checking, with them held, that trajectory.csv and summary.json are
+    still the ones tracked (``rep.inputs``). On failure or interruption D is as it was
+    and only what this call created is removed.
 
     Returns:
         The paths written (in D, as ``run_dir`` names it).
@@ -1368,86 +1365,31 @@ def write_tracking(
         OutputError: D is missing, is the current folder, changed since it was read
             (another run replaced it), or cannot be written.
     """
-    from . import results as res
-    from .results import csv_text, folder_lock
+    from .results import csv_text, folder_update
 
-    shown = str(run_dir)
     out = tracking_target(run_dir)
     texts = {
         "tracking.json": json.dumps(tracking_dict(rep), indent=2) + "\n",
         "tracking.csv": csv_text(csv_columns(), csv_rows(rep)),
     }
     fig = draw_figure(rep) if figure else None
+    inputs = rep.inputs
 
-    def build(folder: Path) -> None:
+    def unchanged() -> None:
+        if inputs is not None:
+            check_unchanged(out, inputs, "the tracking files")
+
+    with folder_update(
+        run_dir,
+        TRACKING_FILES,
+        create=False,
+        check=unchanged,
+        cwd_hint="the tracking files are swapped in with the folder as a whole, so name "
+        f"it from outside (e.g. rrr-pin track ../{out.name})",
+    ) as up:
         for name, text in texts.items():
-            (folder / name).write_text(text, encoding="utf-8")
+            (up.path / name).write_text(text, encoding="utf-8")
         if fig is not None:
-            with open(folder / "tracking.png", "wb") as fh:
+            with open(up.path / "tracking.png", "wb") as fh:
                 fig.savefig(fh, format="png", dpi=110)
-
-    with folder_lock(out.parent, str(out.parent), res.LOCK_TIMEOUT_S):
-        with folder_lock(out, shown, res.LOCK_TIMEOUT_S):
-            if rep.inputs is not None:
-                check_unchanged(out, rep.inputs, "the tracking files")
-            written = _swap_set(out, shown, build)
-    return [Path(run_dir) / p.name for p in written]
-
-
-def _swap_set(out: Path, shown: str, build: Callable[[Path], None]) -> List[Path]:
-    """Build a copy of D with new tracking files and swap it in (locks held)."""
-    from . import results as res
-    from .signals import interrupts_deferred
-
-    parent = out.parent
-    prefix = res._temp_prefix(out.name)
-    tmp: Optional[Path] = None
-    made: List[str] = []  # this call's tracking files
-    linked: List[str] = []  # the run's files, hard-linked (or copied) into tmp
-    foreign: List[str] = []  # entries moved into tmp that are not this call's
-    old: Optional[Path] = None
-    swapped = False
-    try:
-        try:
-            with interrupts_deferred():  # no interruption between mkdir and knowing it
-                tmp = res._make_temp_dir(parent, prefix)
-            os.chmod(tmp, stat.S_IMODE(os.stat(out).st_mode))
-            with interrupts_deferred():
-                foreign += res._remove_stale(parent, prefix, keep=tmp, rescue_into=tmp)
-            build(tmp)
-            made = sorted(n for n in TRACKING_FILES if os.path.lexists(tmp / n))
-            for e in os.scandir(out):
-                name = e.name
-                if (
-                    name in TRACKING_FILES
-                    or res._ATOMIC_TMP_RE.fullmatch(name)
-                    or os.path.lexists(tmp / name)
-                ):
-                    continue  # replaced, a dead writer's temporary file, or rescued
-                if res.is_result_file(name) and (e.is_symlink() or e.is_file()):
-                    # the run's files stay in D until the swap: a link, not a move
-                    try:
-                        os.link(out / name, tmp / name, follow_symlinks=False)
-                    except OSError:
-                        shutil.copy2(out / name, tmp / name, follow_symlinks=False)
-                    linked.append(name)
-                else:
-                    foreign.append(name)
-                    os.rename(out / name, tmp / name)
-            with interrupts_deferred():
-                old = res._swap_in(tmp, out)
-                swapped = True
-        except OSError as e:
-            raise OutputError(f"cannot write into {shown}: {e.strerror or e}") from e
-    finally:
-        with interrupts_deferred():
-            if tmp is not None and not swapped:
-                with contextlib.suppress(OSError):  # everything this call made in tmp
-                    mine = [n for n in os.listdir(tmp) if n not in foreign]
-                    made, linked = [n for n in mine if n in TRACKING_FILES], mine
-                res._dispose(tmp, out, made + linked)
-            elif old is not None:
-                # the old folder: its tracking files and the run's files (the links in
-                # D remain) are dropped, anything else goes back to D
-                res._dispose(old, out, made + linked)
-    return [out / n for n in made]
+    return [Path(run_dir) / p.name for p in up.written]

@@ -438,6 +438,9 @@ def write_report(report: ValidationReport, path: Optional[Union[str, Path]] = No
     p = run_dir / "validation.json"
     # With the result folder's lock (rrr-pin run takes it to swap a new result in), and
     # only if trajectory.csv is still the one judged: never a verdict beside another run.
+    # One file, so its rename is already all-or-nothing: a folder_update would only add
+    # linking the run's files into a copy of the folder (track's set is three files, so
+    # it needs one).
     with folder_lock(run_dir):
         now = run_inputs(run_dir)
         if report.trajectory_sha256 is not None and (

@@ -71,3 +71,64 @@ def test_modules_found():
     # the walk must see the subpackage, or the parametrised tests above check nothing
     assert "rrr_pin.redundancy.scp" in MODULES and "rrr_pin.dynamics" in MODULES
     assert len(MODULES) >= 20
+
+
+def _private_uses_of_results(source: str) -> list:
+    """``results``'s private names (``_x``) a module's source uses: imported from it
+    (``from .results import _x``) or read off it (``results._x``, ``res._x`` after
+    ``from . import results as res``)."""
+    import ast
+
+    if "results" not in source:
+        return []
+    bound = set()  # local names of the results module
+    found = []
+    attributes = []
+    for node in ast.walk(ast.parse(source)):
+        if isinstance(node, ast.Attribute):
+            if node.attr.startswith("_"):
+                attributes.append(node)
+        elif isinstance(node, ast.ImportFrom):
+            module = node.module or ""
+            if module in ("results", "rrr_pin.results"):
+                found += [a.name for a in node.names if a.name.startswith("_")]
+            elif module in ("", "rrr_pin"):
+                bound |= {a.asname or a.name for a in node.names if a.name == "results"}
+        elif isinstance(node, ast.Import):
+            bound |= {a.asname for a in node.names if a.name == "rrr_pin.results" and a.asname}
+    for node in attributes:
+        v = node.value
+        if (isinstance(v, ast.Name) and v.id in bound) or (
+            isinstance(v, ast.Attribute) and v.attr == "results"
+        ):
+            found.append(node.attr)
+    return found
+
+
+def test_the_private_name_scan_finds_each_form():
+    # the scan below must be able to fail: each way of reaching a private name is found
+    assert _private_uses_of_results("from .results import LOCK_TIMEOUT_S, _swap_in") == ["_swap_in"]
+    assert _private_uses_of_results("from ..results import (\n    _dispose,\n)") == ["_dispose"]
+    assert _private_uses_of_results("from . import results as res\nres._make_temp_dir(p)") == [
+        "_make_temp_dir"
+    ]
+    assert _private_uses_of_results("import rrr_pin.results\nrrr_pin.results._remove(p)") == [
+        "_remove"
+    ]
+    assert _private_uses_of_results("from .results import folder_update\nx._y") == []
+
+
+def test_no_module_uses_a_private_name_of_results():
+    """One folder writer: the other modules write through results' public functions
+    (folder_update, folder_lock, atomic_write, ...), never its building blocks."""
+    from pathlib import Path
+
+    root = Path(rrr_pin.__file__).parent
+    bad = {
+        str(p.relative_to(root)): uses
+        for p in sorted(root.rglob("*.py"))
+        if p.name != "results.py" or p.parent != root
+        for uses in [_private_uses_of_results(p.read_text(encoding="utf-8"))]
+        if uses
+    }
+    assert bad == {}
