@@ -2,15 +2,14 @@
 
 from __future__ import annotations
 
-import contextlib
 import math
-import os
 from pathlib import Path
 from typing import Any, Mapping, Optional, Sequence, Tuple, Union
 
 import numpy as np
 
-from .errors import ConfigError, OutputError, format_value
+from .errors import ConfigError, format_value
+from .results import atomic_write
 from .sweep_spec import Case, SweepSpec
 from .sweep_table import STATUS_OK, _cell
 
@@ -156,12 +155,5 @@ def write_heatmap(
         title += f" (mean over {', '.join(others)})"
     ax.set_title(title, fontsize=10)
     p = Path(path)
-    tmp = p.with_name(f".{p.name}.tmp.png")
-    try:
-        fig.savefig(tmp, dpi=120)
-        os.replace(tmp, p)
-    except OSError as e:
-        with contextlib.suppress(OSError):
-            tmp.unlink()
-        raise OutputError(f"cannot write {p}: {e.strerror or e}") from e
+    atomic_write(p, lambda fh: fig.savefig(fh, format="png", dpi=120), binary=True)
     return p

@@ -254,6 +254,89 @@ def test_renameat2_exchange_is_used_here(tmp_path):
     assert (a / "x").read_text() == "b" and (b / "x").read_text() == "a"
 
 
+def _set_files(folder: Path, names, text="new"):
+    for n in names:
+        (folder / n).write_text(text)
+
+
+def test_folder_update_replaces_its_set_and_links_another_results_files(tmp_path):
+    """A set other than a run's (a study's, track's) in a run folder: the set's file not
+    written this time goes, the run's files stay (hard links: the same inode, so D never
+    lacked them), a user's file stays."""
+    d = tmp_path / "D"
+    write_run(d, *tiny_columns(1.0))
+    (d / "notes.txt").write_text("mine")
+    with results.folder_update(d, ("a.csv", "b.png")) as up:
+        _set_files(up.path, ["a.csv", "b.png"], "first")
+    assert sorted(p.name for p in up.written) == ["a.csv", "b.png"]
+    run_inode = (d / "trajectory.csv").stat().st_ino
+    with results.folder_update(d, ["a.csv", "b.png"]) as up:  # b.png not drawn this time
+        _set_files(up.path, ["a.csv"], "second")
+    assert up.written == [d / "a.csv"]
+    assert sorted(os.listdir(d)) == ["a.csv", "notes.txt", "summary.json", "trajectory.csv"]
+    assert (d / "a.csv").read_text() == "second" and (d / "notes.txt").read_text() == "mine"
+    assert (d / "trajectory.csv").stat().st_ino == run_inode
+    assert temp_folders(tmp_path, "D") == []
+
+
+def test_folder_update_check_runs_before_the_swap_and_can_stop_it(tmp_path):
+    d = tmp_path / "D"
+    write_run(d, *tiny_columns(1.0))
+    (d / "notes.txt").write_text("mine")
+    before = {n: (d / n).read_bytes() for n in os.listdir(d)}
+    seen = []
+
+    def check():
+        # the locks are held and the set is complete, D still the old folder
+        seen.append(sorted(os.listdir(up.path)))
+        seen.append(sorted(os.listdir(d)))
+        raise OutputError("the run changed")
+
+    with pytest.raises(OutputError, match="the run changed"):
+        with results.folder_update(d, ["a.csv"], check=check) as up:
+            _set_files(up.path, ["a.csv"])
+    # the build held the new file, the run's files (links) and the user's file (moved)
+    assert seen[0] == ["a.csv", "notes.txt", "summary.json", "trajectory.csv"]
+    assert seen[1] == ["summary.json", "trajectory.csv"]
+    assert {n: (d / n).read_bytes() for n in os.listdir(d)} == before  # moved back
+    assert temp_folders(tmp_path, "D") == []
+
+
+def test_folder_update_refuses_a_name_outside_its_set(tmp_path):
+    """A writer can never replace a user's file: a name it does not own stops the update."""
+    d = tmp_path / "D"
+    d.mkdir()
+    (d / "notes.txt").write_text("mine")
+    with pytest.raises(ValueError, match="notes.txt is not one of the files"):
+        with results.folder_update(d, ["a.csv"]) as up:
+            _set_files(up.path, ["a.csv", "notes.txt"])
+    assert os.listdir(d) == ["notes.txt"] and (d / "notes.txt").read_text() == "mine"
+    assert temp_folders(tmp_path, "D") == []
+
+
+def test_folder_update_without_create_needs_the_folder(tmp_path):
+    with pytest.raises(OutputError, match="not a folder"):
+        with results.folder_update(tmp_path / "missing", ["a.csv"], create=False):
+            pass  # pragma: no cover - not reached
+    assert os.listdir(tmp_path) == []
+
+
+def test_folder_lock_create_makes_and_removes_its_folders(tmp_path):
+    d = tmp_path / "a" / "b"
+    with pytest.raises(RuntimeError):
+        with results.folder_lock(d, create=True):
+            assert d.is_dir()
+            raise RuntimeError("the sweep failed")
+    assert os.listdir(tmp_path) == []  # nothing written: the folders it made are gone
+    with results.folder_lock(d, create=True):
+        (d / "sweep.csv").write_text("x")
+    assert os.listdir(d) == ["sweep.csv"]
+    (tmp_path / "f").write_text("")
+    with pytest.raises(OutputError, match="exists and is not a directory"):
+        with results.folder_lock(tmp_path / "f", create=True):
+            pass  # pragma: no cover - not reached
+
+
 def test_symlinked_result_folder_is_followed(tmp_path):
     real = tmp_path / "real"
     write_run(real, *tiny_columns(1.0))
