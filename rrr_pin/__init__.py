@@ -5,6 +5,10 @@ closed-loop actuator torques with Pinocchio (cross-checked against the paper's
 virtual-work model) and plans the masses' motion along a trajectory.
 """
 
+# the modules that describe a motion otherwise than the built-in paths enter their kind in
+# rrr_pin.trajectory.MOTION_KINDS when imported: importing them here, which runs before any
+# module of the package, fills the table before trajectory.from_params can be called
+from . import dxf_path, motion_file, waypoints  # noqa: F401
 from .batch import EffortPolynomials
 from .closed_loop import ConstrainedInverseDynamics
 from .dynamics import (

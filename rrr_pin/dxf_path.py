@@ -64,6 +64,7 @@ from .trajectory import (
     SpeedProfile,
     Trajectory,
     check_path_reachable,
+    register_motion_kind,
 )
 
 __all__ = [
@@ -736,3 +737,13 @@ def dxf_trajectory(params: TrajectoryParams, robot: Optional[RobotParams] = None
 
         check_path_reachable(traj, robot, where)
     return traj
+
+
+def _build(
+    params: TrajectoryParams, robot: Optional[RobotParams] = None, check: bool = False
+) -> Trajectory:
+    """The DXF path for :func:`rrr_pin.trajectory.from_params` (checked only when asked)."""
+    return dxf_trajectory(params, robot=robot if check else None)
+
+
+register_motion_kind("dxf", _build)

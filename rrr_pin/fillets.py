@@ -26,7 +26,7 @@ from typing import List, NamedTuple, Optional, Sequence, Tuple
 import numpy as np
 
 from .errors import ConfigError, format_value
-from .trajectory import Arc, Piece, Segment
+from .paths import Arc, Piece, Segment
 
 __all__ = ["ANGLE_TOL", "Rounded", "round_corners", "turn_angle"]
 

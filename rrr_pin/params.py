@@ -3,6 +3,10 @@
 Three tables, ``[robot]``, ``[trajectory]`` and ``[redundancy]``; every key is
 optional. Unknown keys, wrong types and out-of-range values raise
 :class:`~rrr_pin.errors.ConfigError` naming the dotted key.
+
+The bounds of the numbers (:data:`BOUNDS`, :data:`MAX_ROWS`, :func:`check_number`) are
+:mod:`rrr_pin.bounds`'s, re-exported here; a motion file's time step, the run's dt when the
+configuration gives none, is read by :func:`rrr_pin.motion_csv.time_step`.
 """
 
 from __future__ import annotations
@@ -12,11 +16,24 @@ import math
 import sys
 from dataclasses import dataclass, field, fields
 from pathlib import Path
-from typing import Any, Dict, Mapping, NamedTuple, Optional, Tuple, Type, Union
+from typing import Any, Dict, Mapping, Optional, Tuple, Type, Union
 
 import numpy as np
 
+# the bounds live below this module (the motion file reader uses them); re-exported here
+from .bounds import (
+    _ANGLE,
+    _POSITION,
+    BOUNDS,
+    MAX_CORNERS,
+    MAX_ROWS,
+    Bound,
+    _fmt,
+    _number_ok,
+    check_number,
+)
 from .errors import ConfigError, format_value
+from .motion_csv import time_step
 
 if sys.version_info >= (3, 11):
     import tomllib
@@ -51,8 +68,6 @@ __all__ = [
 VERTEX_ANGLES_DEG = (210.0, -30.0, 90.0)
 
 
-#: Most corners of a polygon path (and waypoints of a waypoint path).
-MAX_CORNERS = 10_000
 #: Paths of the ``[trajectory]`` table (``path = ...``); a motion file (``motion = ...``)
 #: replaces the path.
 PATHS = ("square", "polygon", "circle", "waypoints", "dxf")
@@ -68,121 +83,6 @@ OBJECTIVES = ("tracking", "peak", "effort")
 RETURN_RULES = ("smooth", "fastest")
 #: End conditions of the masses in the global method.
 TERMINALS = ("rest", "free")
-
-
-def _fmt(value: Any) -> str:
-    """A value as it reads in a message (plain numbers, never numpy reprs)."""
-    return format_value(value)
-
-
-class Bound(NamedTuple):
-    """Sane range of a configuration number.
-
-    Attributes:
-        lo: Smallest accepted value.
-        hi: Largest accepted value.
-        unit: Unit named in messages.
-        positive: The value must also be > 0 (``lo`` is then a floor on how small it
-            may get, e.g. 1 micrometre).
-        integer: The value must be an integer.
-    """
-
-    lo: float
-    hi: float
-    unit: str = ""
-    positive: bool = True
-    integer: bool = False
-
-
-# Sane ranges keep every product and square of the geometry, the masses and the speeds far
-# from float overflow (1e308) and underflow, and the run's row count (bounded by
-# MAX_ROWS) small enough to allocate: values past them are configuration errors, refused
-# before anything is built. Generous for any planar manipulator on a table or a factory
-# floor.
-_LENGTH = Bound(1e-6, 1e3, "m")
-_POSITION = Bound(-1e3, 1e3, "m", positive=False)
-_MASS = Bound(1e-6, 1e6, "kg")
-_ANGLE = Bound(-1e3, 1e3, "rad", positive=False)
-_INERTIA = Bound(1e-20, 1e12, "kg m^2")  # covers m l^2 over the mass and length ranges
-
-#: Dotted key -> :class:`Bound` of every number of the configuration (checked by the
-#: dataclasses; a new numeric key gets its entry here). ``trajectory.start`` and
-#: ``trajectory.corners`` bound each coordinate.
-BOUNDS: Dict[str, Bound] = {
-    "robot.base_radius": _LENGTH,
-    "robot.platform_radius": _LENGTH,
-    "robot.l1": _LENGTH,
-    "robot.l2": _LENGTH,
-    "robot.m1": _MASS,
-    "robot.m2": _MASS,
-    "robot.ms": Bound(0.0, 1e6, "kg", positive=False),
-    "robot.me": _MASS,
-    "robot.I1": _INERTIA,
-    "robot.I2": _INERTIA,
-    "robot.Ie": _INERTIA,
-    "trajectory.start": _POSITION,
-    "trajectory.corners": _POSITION,
-    "trajectory.side": _LENGTH,
-    "trajectory.corner_radius": _LENGTH,
-    "trajectory.radius": _LENGTH,
-    "trajectory.speed": Bound(1e-6, 1e3, "m/s"),
-    "trajectory.ramp_time": Bound(1e-6, 1e4, "s"),
-    "trajectory.dt": Bound(1e-6, 1e3, "s"),
-    "trajectory.phi": _ANGLE,
-    "trajectory.points": _POSITION,  # x, y; phi by _ANGLE
-    "trajectory.placement": _POSITION,
-    "trajectory.rotation": _ANGLE,
-    "trajectory.scale": Bound(1e-9, 1e9, "m"),
-    "trajectory.join_tolerance": Bound(1e-12, 1.0, "m"),
-    "trajectory.accel_threshold": Bound(0.0, 1e6, "m/s^2", positive=False),
-    "redundancy.lambda": Bound(0.0, 1.0, "", positive=False),
-    "redundancy.sdot_max": Bound(1e-6, 1e3, "m/s"),
-    "redundancy.sddot_max": Bound(1e-6, 1e6, "m/s^2"),
-    "redundancy.force_weight": Bound(0.0, 1e12, "(N m)^2 / N^2", positive=False),
-    "redundancy.max_iterations": Bound(1, 10000, "", positive=True, integer=True),
-}
-
-#: Most rows a run may have (time grid of the motion and its rest rows): a bound on memory
-#: (a few kB per row with the kinematics kept) and time (about 0.1 ms per row).
-MAX_ROWS = 1_000_000
-
-
-def _number_ok(value: Any) -> bool:
-    return isinstance(value, (int, float)) and not isinstance(value, bool) and math.isfinite(value)
-
-
-def check_number(key: str, value: Any, bound: Optional[Bound] = None, what: str = "") -> None:
-    """Check one configuration number against its :class:`Bound`.
-
-    Args:
-        key: Dotted key (its bound is ``BOUNDS[key]`` unless ``bound`` is given).
-        value: The value.
-        bound: The bound to use instead.
-        what: Which part of the value (e.g. ``"x"`` of ``trajectory.start``), for messages.
-
-    Raises:
-        ConfigError: Not a finite number (an integer where one is needed), or outside the
-            bound; the message names the key, the range and its unit.
-    """
-    b = BOUNDS[key] if bound is None else bound
-    unit = f" {b.unit}" if b.unit else ""
-    part = f"{what} = " if what else ""
-    if b.integer:
-        if not (isinstance(value, int) and not isinstance(value, bool) and value >= b.lo):
-            raise ConfigError(f"{part}must be an integer >= {b.lo:g}, got {_fmt(value)}", key=key)
-    elif (b.lo, b.hi, b.positive) == (0.0, 1.0, False):  # a fraction
-        if not (_number_ok(value) and 0.0 <= value <= 1.0):
-            raise ConfigError(f"{part}must be a number in [0, 1], got {_fmt(value)}", key=key)
-    elif not _number_ok(value) or (b.positive and value <= 0) or (b.lo == 0.0 and value < 0):
-        cond = " > 0" if b.positive else (" >= 0" if b.lo == 0.0 else "")
-        raise ConfigError(f"{part}must be a finite number{cond}, got {_fmt(value)}", key=key)
-    if value < b.lo or value > b.hi:
-        side = f"at least {b.lo:g}{unit}" if value < b.lo else f"at most {b.hi:g}{unit}"
-        raise ConfigError(
-            f"{part}{_fmt(value)}{unit} is out of range: must be {side} "
-            f"(sane range [{b.lo:g}, {b.hi:g}]{unit})",
-            key=key,
-        )
 
 
 def _check_fields(obj: Any, table: str, skip: Tuple[str, ...] = ()) -> None:
@@ -790,8 +690,6 @@ def _resolve_files(kwargs: Dict[str, Any], base_dir: Optional[Union[str, Path]])
                 p = Path(base_dir) / p
             kwargs[key] = str(p.resolve())
     if isinstance(kwargs.get("motion"), str) and kwargs["motion"] and "dt" not in kwargs:
-        from .motion_file import time_step
-
         kwargs["dt"] = time_step(kwargs["motion"])
 
 

@@ -50,13 +50,14 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field
-from typing import Any, Callable, Mapping, NamedTuple, Optional, Tuple
+from typing import Any, Callable, Dict, Mapping, NamedTuple, Optional, Tuple
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from .errors import ConfigError
+from .errors import ConfigError, KinematicsError, ParallelSingularityError
 from .errors import format_value as _fv
+from .kinematics import inverse_kinematics, platform_det, platform_jacobians, singular_leg
 from .params import MAX_ROWS, RobotParams, TrajectoryParams
 from .paths import (
     JOIN_TOL,
@@ -74,6 +75,8 @@ from .paths import (
 
 __all__ = [
     "Arc",
+    "MOTION_KINDS",
+    "MotionBuilder",
     "OrientationProfile",
     "PHASES",
     "Path",
@@ -92,6 +95,7 @@ __all__ = [
     "grid_steps",
     "path_from_params",
     "polygon",
+    "register_motion_kind",
     "rounded_square",
 ]
 
@@ -681,15 +685,64 @@ def path_from_params(params: TrajectoryParams) -> Path:
     return circle((x + r, y), r, math.pi, "cw")
 
 
+#: Builds the motion of one kind: ``build(params, robot, check)`` with the arguments of
+#: :func:`from_params`.
+MotionBuilder = Callable[[TrajectoryParams, Optional[RobotParams], bool], Any]
+
+#: The motion kinds :func:`from_params` builds: a ``[trajectory] path`` value
+#: (:data:`rrr_pin.params.PATHS`), or ``"motion"`` for a motion file, -> its builder. The
+#: built-in paths are this module's; the modules above it that describe a motion otherwise
+#: (:mod:`rrr_pin.waypoints`, :mod:`rrr_pin.dxf_path`, :mod:`rrr_pin.motion_file`) enter
+#: theirs with :func:`register_motion_kind` when imported, and the package imports them
+#: (``rrr_pin/__init__.py``), so the table is full before any function of the package
+#: runs, while this module knows none of them (they import it).
+MOTION_KINDS: Dict[str, MotionBuilder] = {}
+
+
+def register_motion_kind(kind: str, build: MotionBuilder) -> None:
+    """Enter the builder of a motion kind in :data:`MOTION_KINDS`.
+
+    Args:
+        kind: A ``[trajectory] path`` value, or ``"motion"`` (a motion file).
+        build: ``build(params, robot, check)``: the motion (the interface of
+            :class:`Trajectory`).
+
+    Raises:
+        ValueError: Another builder holds the kind already (two modules claiming it).
+    """
+    held = MOTION_KINDS.get(kind)
+    # a reloaded module enters its builder again: the same function by name is no clash
+    if held is not None and (held.__module__, held.__qualname__) != (
+        build.__module__,
+        build.__qualname__,
+    ):
+        raise ValueError(
+            f"motion kind {_fv(kind)} is held by {held.__module__}.{held.__qualname__}"
+        )
+    MOTION_KINDS[kind] = build
+
+
+def _built_in(
+    params: TrajectoryParams, robot: Optional[RobotParams] = None, check: bool = False
+) -> Trajectory:
+    """A built-in path (square, polygon, circle); the run checks its reach itself."""
+    return Trajectory.from_params(params)
+
+
+for _kind in ("square", "polygon", "circle"):
+    register_motion_kind(_kind, _built_in)
+
+
 def from_params(params: TrajectoryParams, robot: Optional[RobotParams] = None, check: bool = False):
     """The configured platform motion, whatever its kind.
 
     ``params.motion`` set: :class:`rrr_pin.motion_file.MotionTrajectory`; else
     ``params.path``: the built-in square, polygon or circle (:class:`Trajectory`), a
     waypoint path (:func:`rrr_pin.waypoints.waypoint_trajectory`) or a DXF drawing
-    (:func:`rrr_pin.dxf_path.dxf_trajectory`). Each offers the same interface
-    (``duration``, ``dt``, ``start``, ``end_pose``, ``breakpoints``, ``time_grid``,
-    ``sample_many``, ``sample``, ``sample_grid``, ``phase``, ``info``).
+    (:func:`rrr_pin.dxf_path.dxf_trajectory`), each the builder :data:`MOTION_KINDS`
+    holds for it. Each offers the same interface (``duration``, ``dt``, ``start``,
+    ``end_pose``, ``breakpoints``, ``time_grid``, ``sample_many``, ``sample``,
+    ``sample_grid``, ``phase``, ``info``).
 
     Args:
         params: Trajectory parameters.
@@ -702,23 +755,20 @@ def from_params(params: TrajectoryParams, robot: Optional[RobotParams] = None, c
         The motion.
 
     Raises:
-        ConfigError: The geometry does not fit (naming the key).
+        ConfigError: The geometry does not fit (naming the key), or no builder is
+            registered for the path (naming ``trajectory.path``).
         InputFileError: A motion file or drawing is malformed (naming row or entity).
         KinematicsError: ``check`` and a row or path point is unreachable or singular.
     """
-    if params.motion:
-        from .motion_file import motion_trajectory
-
-        return motion_trajectory(params, robot=robot, check=check)
-    if params.path == "waypoints":
-        from .waypoints import waypoint_trajectory
-
-        return waypoint_trajectory(params, robot=robot if check else None)
-    if params.path == "dxf":
-        from .dxf_path import dxf_trajectory
-
-        return dxf_trajectory(params, robot=robot if check else None)
-    return Trajectory.from_params(params)
+    kind = "motion" if params.motion else params.path
+    build = MOTION_KINDS.get(kind)
+    if build is None:
+        raise ConfigError(
+            f"no builder is registered for {_fv(kind)} (registered: "
+            f"{', '.join(sorted(MOTION_KINDS))})",
+            key="trajectory.motion" if params.motion else "trajectory.path",
+        )
+    return build(params, robot, check)
 
 
 #: Largest spacing of the points at which :func:`check_path_reachable` checks a path [m].
@@ -744,9 +794,6 @@ def check_path_reachable(
         KinematicsError: The first unreachable or singular point, its error's type, leg
             and pose, with ``where(u)`` in the message.
     """
-    from .errors import KinematicsError, ParallelSingularityError
-    from .kinematics import inverse_kinematics, platform_det, platform_jacobians, singular_leg
-
     path = traj.path
     us = [
         np.linspace(a, b, max(2, int(math.ceil((b - a) / CHECK_SPACING)) + 1))

@@ -31,6 +31,7 @@ from .trajectory import (
     SpeedProfile,
     Trajectory,
     check_path_reachable,
+    register_motion_kind,
 )
 
 __all__ = ["waypoint_path", "waypoint_trajectory"]
@@ -141,3 +142,13 @@ def waypoint_trajectory(
 
         check_path_reachable(traj, robot, where)
     return traj
+
+
+def _build(
+    params: TrajectoryParams, robot: Optional[RobotParams] = None, check: bool = False
+) -> Trajectory:
+    """The waypoint path for :func:`rrr_pin.trajectory.from_params` (checked only when asked)."""
+    return waypoint_trajectory(params, robot=robot if check else None)
+
+
+register_motion_kind("waypoints", _build)

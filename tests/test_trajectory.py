@@ -431,3 +431,41 @@ def test_random_squares_close_and_never_exceed_cruise_speed(p: TrajectoryParams)
     assert np.all(speed <= p.speed * (1 + 1e-12))
     # And the whole grid lies on the rounded square.
     np.testing.assert_allclose(rounded_box_distance(g.pose[:, :2], p), 0.0, atol=1e-9)
+
+
+# ------------------------------------------------------------------ the motion kinds
+
+
+def test_every_path_and_the_motion_file_have_a_builder() -> None:
+    # the package imports the modules that register (rrr_pin/__init__), so the table holds
+    # every [trajectory] path value and the motion file, each by its own module
+    from rrr_pin.params import PATHS
+    from rrr_pin.trajectory import MOTION_KINDS
+
+    assert sorted(MOTION_KINDS) == sorted((*PATHS, "motion"))
+    homes = {k: b.__module__ for k, b in MOTION_KINDS.items()}
+    assert homes["dxf"] == "rrr_pin.dxf_path" and homes["waypoints"] == "rrr_pin.waypoints"
+    assert homes["motion"] == "rrr_pin.motion_file"
+    assert homes["square"] == homes["circle"] == "rrr_pin.trajectory"
+
+
+def test_unregistered_kind_is_a_config_error(monkeypatch) -> None:
+    from rrr_pin import trajectory
+
+    monkeypatch.delitem(trajectory.MOTION_KINDS, "circle")
+    with pytest.raises(ConfigError, match="no builder is registered for 'circle'") as e:
+        from_params(TrajectoryParams(path="circle"))
+    assert e.value.key == "trajectory.path"
+
+
+def test_a_second_module_cannot_take_a_kind() -> None:
+    from rrr_pin.trajectory import MOTION_KINDS, register_motion_kind
+
+    def _build(params, robot=None, check=False):  # another function than the held one
+        raise AssertionError("not called")
+
+    held = MOTION_KINDS["dxf"]
+    with pytest.raises(ValueError, match="motion kind 'dxf' is held by rrr_pin.dxf_path._build"):
+        register_motion_kind("dxf", _build)
+    register_motion_kind("dxf", held)  # the same builder again (a reload) is no clash
+    assert MOTION_KINDS["dxf"] is held

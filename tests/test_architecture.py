@@ -1,0 +1,339 @@
+"""The package's import graph: no cycle, imports running one way.
+
+The graph is built from the source (the AST of every module under ``rrr_pin/``), not from
+``sys.modules`` after an import, so an import inside a function counts as much as one at
+the top of a module: a function-level import that closes a circle only hides the cycle
+until the function runs. ``from . import x`` is an edge to the submodule ``x`` when there
+is one, to the package otherwise; an import under ``if TYPE_CHECKING:`` counts too (it
+says the module knows the other one). Importing ``rrr_pin.a.b`` runs ``rrr_pin/__init__``
+first, but that implicit edge to a parent package is not counted: every module would
+otherwise sit on a circle through the package's re-exports.
+"""
+
+from __future__ import annotations
+
+import ast
+from collections.abc import Iterable, Mapping
+from pathlib import Path
+
+import pytest
+
+PACKAGE_DIR = Path(__file__).resolve().parent.parent / "rrr_pin"
+
+#: Edges skipped by the cycle check, each ``(importer, imported): why it is left``. Empty:
+#: the modules on the circles found (params/motion_file, trajectory/dxf_path/waypoints/
+#: fillets) were changed so that the lower module no longer knows the higher one.
+ALLOWED_EDGES: dict[tuple[str, str], str] = {}
+
+
+def module_names(package_dir: Path) -> dict[str, Path]:
+    """Every module of the package under ``package_dir`` by its dotted name.
+
+    Args:
+        package_dir: The package's folder (holding ``__init__.py``).
+
+    Returns:
+        ``{"pkg.sub.mod": path}``; a package's ``__init__.py`` under the package's name.
+    """
+    root = package_dir.parent
+    out: dict[str, Path] = {}
+    for path in sorted(package_dir.rglob("*.py")):
+        parts = list(path.relative_to(root).with_suffix("").parts)
+        if parts[-1] == "__init__":
+            parts.pop()
+        out[".".join(parts)] = path
+    return out
+
+
+def _resolve_from(
+    module: str, is_package: bool, level: int, target: str | None, modules: Mapping[str, Path]
+) -> str:
+    """The dotted name a ``from`` import's module part names, relative levels resolved."""
+    if level == 0:
+        return target or ""
+    # level 1 is the importing module's own package (the module itself for an __init__)
+    base = module.split(".") if is_package else module.split(".")[:-1]
+    base = base[: len(base) - (level - 1)]
+    return ".".join(base + ([target] if target else []))
+
+
+def _innermost(name: str, modules: Mapping[str, Path]) -> str | None:
+    """The longest prefix of ``name`` that is a module of the package, or None."""
+    parts = name.split(".")
+    while parts:
+        candidate = ".".join(parts)
+        if candidate in modules:
+            return candidate
+        parts.pop()
+    return None
+
+
+def import_graph(package_dir: Path) -> dict[str, set[str]]:
+    """The import graph of a package, from the AST of each of its modules.
+
+    Every ``import`` and ``from ... import`` anywhere in a module (top level, function,
+    class, ``if TYPE_CHECKING:``) that names a module of the package is an edge.
+
+    Args:
+        package_dir: The package's folder.
+
+    Returns:
+        ``{importer: {imported, ...}}`` over every module of the package (dotted names);
+        a module importing nothing of the package maps to an empty set.
+    """
+    modules = module_names(package_dir)
+    graph: dict[str, set[str]] = {m: set() for m in modules}
+    for module, path in modules.items():
+        is_package = path.name == "__init__.py"
+        tree = ast.parse(path.read_text(encoding="utf-8"), filename=str(path))
+        for node in ast.walk(tree):
+            targets: list[str] = []
+            if isinstance(node, ast.Import):
+                targets = [alias.name for alias in node.names]
+            elif isinstance(node, ast.ImportFrom):
+                base = _resolve_from(module, is_package, node.level, node.module, modules)
+                for alias in node.names:
+                    sub = f"{base}.{alias.name}"
+                    # `from pkg import sub` imports the submodule when there is one
+                    targets.append(sub if sub in modules else base)
+            for target in targets:
+                hit = _innermost(target, modules)
+                if hit is not None and hit != module:
+                    graph[module].add(hit)
+    return graph
+
+
+def without(
+    graph: Mapping[str, Iterable[str]], edges: Iterable[tuple[str, str]]
+) -> dict[str, set[str]]:
+    """A copy of ``graph`` with ``edges`` removed."""
+    skip = set(edges)
+    return {m: {t for t in ts if (m, t) not in skip} for m, ts in graph.items()}
+
+
+def strongly_connected(graph: Mapping[str, Iterable[str]]) -> list[list[str]]:
+    """The graph's strongly connected components of more than one module (Tarjan).
+
+    Returns:
+        Each component's modules sorted; components sorted by their first module.
+    """
+    index: dict[str, int] = {}
+    low: dict[str, int] = {}
+    stack: list[str] = []
+    on_stack: set[str] = set()
+    found: list[list[str]] = []
+    counter = 0
+
+    def visit(v: str) -> None:
+        nonlocal counter
+        index[v] = low[v] = counter
+        counter += 1
+        stack.append(v)
+        on_stack.add(v)
+        for w in sorted(graph.get(v, ())):
+            if w not in index:
+                visit(w)
+                low[v] = min(low[v], low[w])
+            elif w in on_stack:
+                low[v] = min(low[v], index[w])
+        if low[v] == index[v]:
+            comp = []
+            while True:
+                w = stack.pop()
+                on_stack.discard(w)
+                comp.append(w)
+                if w == v:
+                    break
+            if len(comp) > 1:
+                found.append(sorted(comp))
+
+    for v in sorted(graph):
+        if v not in index:
+            visit(v)
+    return sorted(found)
+
+
+def a_cycle(graph: Mapping[str, Iterable[str]], component: list[str]) -> list[str]:
+    """One circle through a strongly connected component: ``[a, b, ..., a]``."""
+    inside = set(component)
+    start = component[0]
+    # breadth-first from start's successors back to start, inside the component
+    parent: dict[str, str] = {}
+    frontier = [start]
+    while frontier:
+        nxt = []
+        for v in frontier:
+            for w in sorted(graph[v]):
+                if w not in inside or w in parent:
+                    continue
+                parent[w] = v
+                if w == start:
+                    path = [start]
+                    while path[-1] != start or len(path) == 1:
+                        path.append(parent[path[-1]])
+                    return path[::-1]
+                nxt.append(w)
+        frontier = nxt
+    raise AssertionError(f"{component} is not strongly connected")
+
+
+def cycle_report(graph: Mapping[str, Iterable[str]]) -> list[str]:
+    """One line per import cycle of ``graph``: its modules and one circle through them."""
+    return [
+        f"{len(comp)} modules {comp}: " + " -> ".join(a_cycle(graph, comp))
+        for comp in strongly_connected(graph)
+    ]
+
+
+def layers(graph: Mapping[str, Iterable[str]]) -> list[list[str]]:
+    """The modules in layers, a topological order: layer 0 imports nothing of the package,
+    layer k imports only modules of layers below k.
+
+    Raises:
+        AssertionError: the graph has a cycle (no such order).
+    """
+    level: dict[str, int] = {}
+    remaining = {m: set(ts) for m, ts in graph.items()}
+    k = 0
+    while remaining:
+        ready = sorted(m for m, ts in remaining.items() if ts <= level.keys())
+        if not ready:
+            raise AssertionError(f"cycle among {sorted(remaining)}")
+        for m in ready:
+            level[m] = k
+            del remaining[m]
+        k += 1
+    out: list[list[str]] = [[] for _ in range(k)]
+    for m, lv in level.items():
+        out[lv].append(m)
+    return [sorted(layer) for layer in out]
+
+
+def check_no_cycle(graph: Mapping[str, Iterable[str]]) -> None:
+    """Fail, naming each cycle, if ``graph`` has one."""
+    report = cycle_report(graph)
+    assert not report, "import cycles:\n" + "\n".join(report)
+
+
+# --- the package ------------------------------------------------------------------------
+
+
+@pytest.fixture(scope="module")
+def graph() -> dict[str, set[str]]:
+    return import_graph(PACKAGE_DIR)
+
+
+def test_graph_sees_the_package(graph):
+    # the walk must see the subpackages and the function-level imports, or the checks
+    # below pass on nothing: run.py imports the planner registry inside a function
+    assert "rrr_pin.redundancy.scp" in graph and "rrr_pin.cli" in graph
+    assert len(graph) >= 40
+    assert "rrr_pin.errors" in graph["rrr_pin.params"]
+
+
+def test_no_import_cycle(graph):
+    check_no_cycle(without(graph, ALLOWED_EDGES))
+
+
+def test_allowed_edges_exist(graph):
+    # an allowlisted edge that no longer exists is stale: drop it from ALLOWED_EDGES
+    stale = [e for e in ALLOWED_EDGES if e[1] not in graph.get(e[0], ())]
+    assert not stale, f"ALLOWED_EDGES lists edges the package no longer has: {stale}"
+
+
+def test_print_layers(graph, capsys):
+    # the layering, printed (run with -s to see it); not yet a check of its own beyond
+    # there being an order at all, which the cycle test already implies
+    order = layers(without(graph, ALLOWED_EDGES))
+    with capsys.disabled():
+        print("\nimport layers (0 imports nothing of the package's own):")
+        for k, layer in enumerate(order):
+            print(f"  {k:2d}: {' '.join(m.removeprefix('rrr_pin.') for m in layer)}")
+    assert sum(len(layer) for layer in order) == len(graph)
+
+
+# --- the checker on synthetic packages ----------------------------------------------------
+
+
+def _package(root: Path, files: dict[str, str]) -> Path:
+    pkg = root / "pkg"
+    for rel, text in files.items():
+        f = pkg / rel
+        f.parent.mkdir(parents=True, exist_ok=True)
+        f.write_text(text, encoding="utf-8")
+    return pkg
+
+
+def test_function_level_cycle_fails(tmp_path):
+    # a -> b at the top, b -> c, and c closes the circle from inside a function: the
+    # check must fail and name all three
+    pkg = _package(
+        tmp_path,
+        {
+            "__init__.py": "",
+            "a.py": "from . import b\n",
+            "b.py": "from .c import thing\n",
+            "c.py": "def thing():\n    from pkg.a import x\n    return x\n",
+            "d.py": "import pkg.a\n",
+        },
+    )
+    g = import_graph(pkg)
+    assert g == {
+        "pkg": set(),
+        "pkg.a": {"pkg.b"},
+        "pkg.b": {"pkg.c"},
+        "pkg.c": {"pkg.a"},
+        "pkg.d": {"pkg.a"},
+    }
+    with pytest.raises(AssertionError, match=r"pkg\.a -> pkg\.b -> pkg\.c -> pkg\.a"):
+        check_no_cycle(g)
+    with pytest.raises(AssertionError, match="cycle"):
+        layers(g)
+    # the allowlist mechanism: skipping the closing edge leaves no cycle, and a layering
+    check_no_cycle(without(g, [("pkg.c", "pkg.a")]))
+    assert layers(without(g, [("pkg.c", "pkg.a")])) == [
+        ["pkg", "pkg.c"],
+        ["pkg.b"],
+        ["pkg.a"],
+        ["pkg.d"],
+    ]
+
+
+def test_relative_levels_and_packages(tmp_path):
+    # `from .. import x` from a subpackage, `from . import name` that is no submodule (an
+    # edge to the package), an import under TYPE_CHECKING, and a package __init__
+    pkg = _package(
+        tmp_path,
+        {
+            "__init__.py": "from .sub import mod\n",
+            "top.py": "X = 1\n",
+            "sub/__init__.py": "from . import mod\nfrom .mod import Y\n",
+            "sub/mod.py": (
+                "from typing import TYPE_CHECKING\n"
+                "from .. import top\n"
+                "if TYPE_CHECKING:\n    from ..other import Z\n"
+                "import os\n"
+            ),
+            "other.py": "from .sub import NAME\nfrom pkg import top as t\n",
+        },
+    )
+    g = import_graph(pkg)
+    assert g == {
+        "pkg": {"pkg.sub.mod"},
+        "pkg.top": set(),
+        "pkg.sub": {"pkg.sub.mod"},
+        "pkg.sub.mod": {"pkg.top", "pkg.other"},
+        "pkg.other": {"pkg.sub", "pkg.top"},
+    }
+    # sub.mod -> other -> sub -> sub.mod: a circle through a package __init__
+    report = cycle_report(g)
+    assert report == [
+        "3 modules ['pkg.other', 'pkg.sub', 'pkg.sub.mod']: "
+        "pkg.other -> pkg.sub -> pkg.sub.mod -> pkg.other"
+    ]
+
+
+def test_layers_of_an_acyclic_graph():
+    g = {"a": set(), "b": {"a"}, "c": {"a", "b"}, "d": {"a"}}
+    assert layers(g) == [["a"], ["b", "d"], ["c"]]
+    assert strongly_connected(g) == []
