@@ -45,9 +45,7 @@ def module_names(package_dir: Path) -> dict[str, Path]:
     return out
 
 
-def _resolve_from(
-    module: str, is_package: bool, level: int, target: str | None, modules: Mapping[str, Path]
-) -> str:
+def _resolve_from(module: str, is_package: bool, level: int, target: str | None) -> str:
     """The dotted name a ``from`` import's module part names, relative levels resolved."""
     if level == 0:
         return target or ""
@@ -91,7 +89,7 @@ def import_graph(package_dir: Path) -> dict[str, set[str]]:
             if isinstance(node, ast.Import):
                 targets = [alias.name for alias in node.names]
             elif isinstance(node, ast.ImportFrom):
-                base = _resolve_from(module, is_package, node.level, node.module, modules)
+                base = _resolve_from(module, is_package, node.level, node.module)
                 for alias in node.names:
                     sub = f"{base}.{alias.name}"
                     # `from pkg import sub` imports the submodule when there is one
@@ -225,10 +223,13 @@ def graph() -> dict[str, set[str]]:
 
 def test_graph_sees_the_package(graph):
     # the walk must see the subpackages and the function-level imports, or the checks
-    # below pass on nothing: run.py imports the planner registry inside a function
-    assert "rrr_pin.redundancy.scp" in graph and "rrr_pin.cli" in graph
-    assert len(graph) >= 40
+    # below pass on nothing: the torques command imports the result writer only inside
+    # cmd_torques, the global planner the trajectory only inside platform_motion
+    assert "rrr_pin.redundancy.scp" in graph and "rrr_pin.cli.parser" in graph
+    assert len(graph) >= 50
     assert "rrr_pin.errors" in graph["rrr_pin.params"]
+    assert "rrr_pin.results" in graph["rrr_pin.cli.runs"]
+    assert "rrr_pin.trajectory" in graph["rrr_pin.redundancy.global_planner"]
 
 
 def test_no_import_cycle(graph):
@@ -242,8 +243,8 @@ def test_allowed_edges_exist(graph):
 
 
 def test_print_layers(graph, capsys):
-    # the layering, printed (run with -s to see it); not yet a check of its own beyond
-    # there being an order at all, which the cycle test already implies
+    # the layering, printed (capture off, so it shows without -s); not yet a check of its
+    # own beyond there being an order at all, which the cycle test already implies
     order = layers(without(graph, ALLOWED_EDGES))
     with capsys.disabled():
         print("\nimport layers (0 imports nothing of the package's own):")

@@ -194,7 +194,7 @@ def test_shipped_and_test_motions_pass_the_derivative_check_with_margin():
     # examples/motion.csv (a circle at dt = 0.02 s, every derivative given): drift
     # measured 1.3e-3 of the range; asserted 1e-2, a 50-fold margin under the tolerance.
     table = rf.read_motion_csv(REPO / "examples" / "motion.csv")
-    from rrr_pin.motion_file import _integrated
+    from rrr_pin.motion_csv import _integrated
 
     for y, dy in ((table.pose, table.twist), (table.twist, table.acc)):
         integral, scale = _integrated(table.t, y, dy)
