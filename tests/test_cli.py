@@ -495,5 +495,6 @@ def test_an_option_out_of_its_bound_is_refused_naming_it(capsys):
         err = capsys.readouterr().err.strip()
         assert len(err.splitlines()) == 1, err
         assert err.startswith(f"rrr-pin {words[0]}"), err
-        assert f"{flag}: " in err and f"{b.hi:g}" in err, (command, flag, err)
+        assert f"{flag}: " in err or f"{flag} (" in err, (command, flag, err)
+        assert f"{b.hi:g}" in err, (command, flag, err)
         assert "np." not in err

@@ -37,8 +37,8 @@ def test_all_is_declared_sorted_and_resolves(name):
 @pytest.mark.parametrize("name", MODULES)
 def test_all_lists_every_public_definition(name):
     # A class or function defined here (not imported) without a leading underscore is part
-    # of the module's surface, so __all__ must say so; the CLI module exports only its
-    # entry points (its subcommand handlers are internal).
+    # of the module's surface, so __all__ must say so (the CLI's command handlers too: each
+    # command module of rrr_pin.cli lists its cmd_* functions).
     mod = importlib.import_module(name)
     defined = {
         n
@@ -47,8 +47,6 @@ def test_all_lists_every_public_definition(name):
         and (inspect.isclass(obj) or inspect.isfunction(obj))
         and getattr(obj, "__module__", None) == name
     }
-    if name == "rrr_pin.cli":
-        defined = {n for n in defined if not n.startswith("cmd_")}
     unlisted = sorted(defined - set(mod.__all__))
     assert not unlisted, f"{name} defines public {unlisted} but its __all__ does not list them"
 

@@ -1,0 +1,170 @@
+"""The commands that compute: ``rrr-pin torques`` (inverse dynamics of a motion CSV) and
+``rrr-pin run`` (a plan along the trajectory, written as a run folder)."""
+
+from __future__ import annotations
+
+import argparse
+from pathlib import Path
+from typing import List, Tuple, Union
+
+from ..errors import ConfigError, InputFileError, KinematicsError, format_value
+from .progress import progress_bar
+
+__all__ = ["cmd_run", "cmd_torques"]
+
+
+def _first_bad_row(robot, motion, path) -> InputFileError:
+    """The input-file error naming the first row whose pose is unreachable or singular."""
+    from ..kinematics import inverse_kinematics
+
+    for k in range(len(motion.rows)):
+        try:
+            inverse_kinematics(robot, motion.pose[k], motion.twist[k], motion.acc[k])
+        except KinematicsError as e:
+            return InputFileError(str(e), path=str(path), row=k + 1)
+    return InputFileError("the motion is unreachable or singular", path=str(path))
+
+
+def cmd_torques(args: argparse.Namespace) -> int:
+    """Inverse dynamics of a user-given motion CSV."""
+    import numpy as np
+
+    from ..batch import effort_polynomials, platform_rows
+    from ..params import load_config
+    from ..results import atomic_write_text, output_target
+    from ..run_folder import check_motion_result, csv_text, read_motion_csv, torque_columns
+
+    inputs = [args.motion] + ([args.config] if args.config is not None else [])
+    output_target(args.output, inputs=inputs)  # refuse before the work, again when writing
+    cfg = load_config(args.config)
+    motion = read_motion_csv(args.motion, track=cfg.robot.l2)
+    computed = torque_columns()
+    # Columns the command computes replace input columns of the same name (a run's own
+    # trajectory.csv has them), so the output never repeats a name and reads back as input.
+    header = list(motion.header) + [c for c in computed if c not in motion.header]
+    at = [header.index(c) for c in computed]
+    # All rows at once, with the run's own arithmetic (rrr_pin.batch), so a run's
+    # trajectory.csv comes back to the last bit.
+    robot = cfg.robot
+    # Overflowing rows give inf or NaN, refused below naming the cell.
+    with np.errstate(over="ignore", invalid="ignore"):
+        try:
+            kin = platform_rows(robot, motion.pose, motion.twist, motion.acc, check_crossing=False)
+        except KinematicsError as e:
+            raise _first_bad_row(robot, motion, args.motion) from e
+        tau, f = effort_polynomials(robot, kin).efforts(motion.s, motion.sd, motion.sdd)
+    out_rows = []
+    n = len(motion.rows)
+    for k in range(n):
+        values = [float(v) for v in (*kin.theta[k], *kin.beta[k], *tau[k], *f[k])]
+        check_motion_result(motion, k, dict(zip(computed, values, strict=True)), path=args.motion)
+        row: List[Union[str, float]] = [*motion.rows[k], *[""] * (len(header) - len(motion.header))]
+        for j, v in zip(at, values, strict=True):
+            row[j] = v
+        out_rows.append(row)
+    target = output_target(args.output, inputs=inputs)
+    atomic_write_text(target, csv_text(header, out_rows))
+    print(f"wrote {args.output} ({n} rows)")
+    return 0
+
+
+def cmd_run(args: argparse.Namespace) -> int:
+    """The paper's experiment (or the configured one): trajectory.csv, summary.json, figures."""
+    import dataclasses
+
+    from ..params import load_config
+    from ..results import write_run
+    from ..run import CSV_COLUMNS, run
+
+    motion = None if args.motion is None else {"trajectory": {"motion": str(args.motion)}}
+    cfg = load_config(args.config, overrides=motion)
+    overrides = {
+        name: getattr(args, dest)
+        for dest, name in _RUN_OVERRIDES
+        if getattr(args, dest) is not None
+    }
+    if overrides:
+        cfg = dataclasses.replace(cfg, redundancy=_replace_redundancy(cfg.redundancy, overrides))
+    red = cfg.redundancy
+    from ..redundancy.planners import PLANNERS, get_planner
+
+    planner = get_planner(red.method)
+    for name in _planner_options():
+        if name in overrides and name not in planner.options:
+            flag = "--" + name.replace("_", "-")
+            owners = ", ".join(p.name for p in PLANNERS.values() if name in p.options)
+            raise ConfigError(
+                f"{flag} applies to --method {owners} only (method is {format_value(red.method)})",
+                key=f"redundancy.{name} ({flag})",
+            )
+    desc, unit = planner.progress_label(cfg)
+    # the planner's set-up has its own bar: on the first run after an install the global
+    # method compiles its kernels (~40 s); a load from the cache (~0.5 s) shows none
+    setup = "compiling the global method's kernels (once after an install)"
+    result = run(
+        cfg,
+        progress=lambda it, n: progress_bar(it, n, desc, unit),
+        setup_progress=lambda it, n: progress_bar(it, n, setup, "kernel", delay=1.0),
+    )
+
+    figures = None
+    if not args.no_figures:
+        from ..figures import write_figures
+
+        method = planner.title(cfg)
+
+        def figures(folder: Path):
+            return write_figures(
+                result.columns, folder, baseline=red.baseline, lam=red.lambda_, method=method
+            )
+
+    written = write_run(args.out, result.columns, result.summary, CSV_COLUMNS, figures)
+    sm = result.report
+    print(f"wrote {len(written)} files to {args.out}/ ({sm.steps} steps, {sm.wall_time_s:.3f} s)")
+    print("actuator   peak|tau|  peak|taubar|   rms|tau|  rms|taubar|  [N m]")
+    for i in range(3):
+        print(
+            f"   {i + 1}     {sm.peak_tau[i]:9.4f}  {sm.peak_taubar[i]:11.4f}  "
+            f"{sm.rms_tau[i]:9.4f}  {sm.rms_taubar[i]:11.4f}"
+        )
+    line = planner.describe(sm)
+    if line is not None:
+        print(line)
+    return 0
+
+
+def _planner_options() -> Tuple[str, ...]:
+    """The ``run`` overrides that only some planners read (an error with another one)."""
+    from ..redundancy.planners import PLANNERS
+
+    out: List[str] = []
+    for p in PLANNERS.values():
+        out += [o for o in p.options if o not in out]
+    return tuple(out)
+
+
+#: (argparse dest, RedundancyParams field) of the ``run`` overrides.
+_RUN_OVERRIDES = (
+    ("lam", "lambda_"),
+    ("sdot_max", "sdot_max"),
+    ("sddot_max", "sddot_max"),
+    ("baseline", "baseline"),
+    ("method", "method"),
+    ("solver", "solver"),
+    ("force_weight", "force_weight"),
+    ("objective", "objective"),
+    ("terminal", "terminal"),
+    ("global_solver", "global_solver"),
+    ("max_iterations", "max_iterations"),
+    ("return_rule", "return_rule"),
+)
+
+
+def _replace_redundancy(red, overrides):
+    import dataclasses
+
+    try:
+        return dataclasses.replace(red, **overrides)
+    except ConfigError as e:
+        flag = "--" + (e.key or "").split(".")[-1].replace("_", "-")
+        raise ConfigError(str(e).split(": ", 1)[-1], key=f"{e.key} ({flag})") from None

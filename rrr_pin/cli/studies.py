@@ -1,0 +1,108 @@
+"""The commands over many runs: ``rrr-pin sweep`` (a parameter grid on Dask) and
+``rrr-pin study torque-limit`` / ``study tracking``."""
+
+from __future__ import annotations
+
+import argparse
+
+from ..errors import ConfigError
+from .progress import progress_bar
+
+__all__ = ["cmd_study_torque_limit", "cmd_study_tracking", "cmd_sweep"]
+
+
+def cmd_sweep(args: argparse.Namespace) -> int:
+    """Design study: every case of a parameter grid on Dask; sweep.csv and heatmap.png."""
+    from ..sweep import sweep
+
+    heat = None if args.heatmap is None else args.heatmap.split(",")
+    rep = sweep(
+        args.spec,
+        args.out,
+        scheduler=args.scheduler,
+        workers=args.workers,
+        save_runs=args.save_runs,
+        heatmap=heat,
+        progress=lambda it, n: progress_bar(it, n, "sweep"),
+    )
+    oc = rep.outcome
+    print(
+        f"wrote {oc.csv_path} ({len(oc.rows)} cases: {oc.ran} run, {oc.skipped} kept from "
+        f"an earlier sweep, {oc.failed} failed; {oc.wall_time_s:.2f} s)"
+    )
+    if rep.heatmap is not None:
+        keys = rep.heatmap_keys
+        assert keys is not None  # a heat map is drawn on its two keys
+        print(f"wrote {rep.heatmap} ({keys[0]} x {keys[1]})")
+    else:
+        print("no heat map (fewer than two grid keys with more than one value)")
+    if oc.failed:
+        from ..errors import FailedCasesError
+
+        raise FailedCasesError(
+            f"{oc.failed} of {len(oc.rows)} cases failed (the status "
+            f"column of {oc.csv_path} says why)",
+            oc.failed,
+            len(oc.rows),
+        )
+    return 0
+
+
+def cmd_study_torque_limit(args: argparse.Namespace) -> int:
+    """Largest cruise speed per actuator rating (bare, per-step, global peak)."""
+    from ..studies.torque_limit import check_counts, run_command
+
+    def progress(it, n, desc):
+        return progress_bar(it, n, desc, "run" if desc == "bisection" else "speed")
+
+    check_counts(args.speeds, args.tau_max, args.refine)  # before an engine starts
+    with _study_engine(args) as client:
+        run_command(
+            args.speeds,
+            args.tau_max,
+            args.refine,
+            args.out,
+            figure=not args.no_figure,
+            progress=progress,
+            client=client,
+        )
+    return 0
+
+
+def cmd_study_tracking(args: argparse.Namespace) -> int:
+    """Path error of the torque-limited robots against speed (bare, per-step, global)."""
+    from ..studies.tracking import check_counts, run_command
+    from ..tracking import TrackingParams
+
+    # flags checked before an engine starts
+    TrackingParams(tau_max=1.0, kp=args.kp, kd=args.kd, f_max=args.f_max, substeps=args.substeps)
+    check_counts(args.speeds, args.tau_max)
+    with _study_engine(args) as client:
+        run_command(
+            args.speeds,
+            args.tau_max,
+            args.out,
+            kp=args.kp,
+            kd=args.kd,
+            f_max=args.f_max,
+            substeps=args.substeps,
+            threshold_m=args.threshold,
+            figure=not args.no_figure,
+            client=client,
+            progress=lambda it, n, desc: progress_bar(it, n, desc, "speed"),
+        )
+    return 0
+
+
+def _study_engine(args: argparse.Namespace):
+    """The sweep engine's Dask client when --scheduler or --workers is given, else a
+    context giving None (the study runs in this process)."""
+    import contextlib
+
+    if args.scheduler is None and args.workers is None:
+        return contextlib.nullcontext(None)
+    from ..sweep import dask_client
+
+    if args.workers is not None and args.workers < 1:
+        raise ConfigError(f"must be >= 1, got {args.workers}", key="--workers")
+    return dask_client(args.scheduler, args.workers)
