@@ -11,7 +11,8 @@ over ``[t_k, t_k+1]``, so ``s_k+1 = s_k + sd_k dt + sdd_k dt^2 / 2`` and
 Rows: ``t_k = k dt`` from 0. The platform motion ends at T (the row at the first
 ``t_k >= T`` shows it at rest at the end point); rows then go on at dt, platform at rest,
 until the masses are at rest at s = 0: the last row has s = sd = sdd = 0 (phase
-``hold``).
+``hold``). A run has at most :data:`~rrr_pin.params.MAX_ROWS` rows, those after the
+motion included (:func:`rows_bound`, checked before any row is computed).
 
 Methods: a planner (:mod:`rrr_pin.redundancy.planner`, registered by name in
 :data:`rrr_pin.redundancy.planners.PLANNERS`) plans the sliders on the rows; the per-step
@@ -37,8 +38,8 @@ from typing import Callable, Dict, Iterable, NamedTuple, Optional, Tuple
 import numpy as np
 
 from .dynamics import RRRDynamics
-from .errors import format_value
-from .params import Config
+from .errors import ConfigError, InputFileError, format_value
+from .params import MAX_ROWS, Config
 from .redundancy.per_step import FALLBACK_RULES
 from .redundancy.planner import (
     LAWS,
@@ -48,10 +49,13 @@ from .redundancy.planner import (
     PlanContext,
     RowAffine,
     concat_rows,
+    final_steps,
+    gaps,
     platform_rows,
     rest_rows,
 )
 from .redundancy.planners import get_planner
+from .redundancy.returning import longest_return_steps
 from .run_folder import CSV_COLUMNS  # trajectory.csv's column order (re-exported)
 from .summary import PhaseStats, Summary
 from .trajectory import from_params
@@ -63,6 +67,7 @@ __all__ = [
     "OPTIMISED_PHASES",
     "REST_TOL",
     "RunResult",
+    "rows_bound",
     "run",
 ]
 
@@ -102,6 +107,49 @@ def _stats(
     )
 
 
+def rows_bound(config: Config, phase: np.ndarray) -> Tuple[int, int]:
+    """(rows of the time grid, most rows a run on it can have): the grid, then the rows
+    after it while the masses return to rest.
+
+    The return after the last optimised row has no deadline: under the rule ``smooth``
+    it is spread over :func:`~rrr_pin.redundancy.planner.final_steps` rows (the longest
+    time between two optimised phases, up to the whole motion's) or, when that does not
+    fit the limits, is the fastest one; under ``fastest`` it is the fastest one, at most
+    :func:`~rrr_pin.redundancy.returning.longest_return_steps` rows from any state the
+    limits allow. Either is followed by one ``hold`` row.
+
+    Args:
+        config: The whole configuration.
+        phase: Phase label of each grid row (the trajectory's samples).
+    """
+    red, dt = config.redundancy, config.trajectory.dt
+    n_grid = int(phase.shape[0])
+    fastest = longest_return_steps(config.robot.l2, red.sdot_max, red.sddot_max, dt)
+    steps = fastest
+    if red.return_rule == "smooth":
+        optimised = np.isin(phase.astype(str), OPTIMISED_PHASES)
+        steps = max(steps, final_steps(gaps(optimised)[1], n_grid))
+    return n_grid, n_grid + steps + 1
+
+
+def _check_rows(config: Config, traj: object, phase: np.ndarray) -> None:
+    """Refuse a run that could have more than :data:`~rrr_pin.params.MAX_ROWS` rows
+    (:func:`rows_bound`), before its rows are computed: naming the motion file when its
+    rows are the run's (no ``dt`` given), else ``trajectory.dt``."""
+    n_grid, most = rows_bound(config, phase)
+    if most <= MAX_ROWS:
+        return
+    what = (
+        f"the run could have {most:,} rows (the motion's {n_grid:,}, then up to "
+        f"{most - n_grid:,} while the masses return to rest, return_rule = "
+        f"{format_value(config.redundancy.return_rule)}); at most {MAX_ROWS:,} rows"
+    )
+    motion = getattr(traj, "motion", None)
+    if motion is not None and not getattr(traj, "resampled", True):
+        raise InputFileError(f"{what} (the most a run may have)", path=str(motion.path))
+    raise ConfigError(f"{what}: increase trajectory.dt", key="trajectory.dt")
+
+
 def run(
     config: Config,
     progress: Optional[Callable[[Iterable, int], Iterable]] = None,
@@ -128,7 +176,11 @@ def run(
         only: kinematics, baseline, redundancy resolution, efforts).
 
     Raises:
-        ConfigError: Unknown or uninstalled QP solver, bad trajectory geometry.
+        ConfigError: Unknown or uninstalled QP solver, bad trajectory geometry, a run
+            that could have more than :data:`~rrr_pin.params.MAX_ROWS` rows
+            (:func:`rows_bound`; naming ``trajectory.dt``).
+        InputFileError: A malformed motion file, or one whose rows (no ``dt`` given)
+            make a run that could have more than ``MAX_ROWS`` rows (naming the file).
         KinematicsError: A pose on the path is unreachable or singular (with its time).
         InfeasibleLimitsError: The slider limits cannot be met.
         SolverError: A QP solve failed (the problem attached).
@@ -136,19 +188,28 @@ def run(
     red = config.redundancy
     dt = config.trajectory.dt
     planner = get_planner(red.method)
-    traj = from_params(config.trajectory, robot=config.robot, check=True)
+    # a motion file's rows are checked between rows too (motion_file.check_reachable):
+    # after the bound on the run's rows below, which is cheaper
+    motion = bool(config.trajectory.motion)
+    traj = from_params(config.trajectory, robot=config.robot, check=not motion)
+    planner.check(config)
+    samples = traj.sample_grid()
+    # the rows after the grid are the planner's: bounded before any of them is computed
+    _check_rows(config, traj, np.asarray(samples.phase))
+    if motion:
+        from .motion_file import check_reachable
+
+        check_reachable(traj.motion, config.robot)
     # the per-call dynamics (Pinocchio) only for the planners that evaluate it per call
     dyn = None
     if planner.needs_dynamics:
         dyn = dynamics if dynamics is not None else RRRDynamics(config.robot)
         if dyn.robot != config.robot:
             raise ValueError("run(): the dynamics given are not of config.robot")
-    planner.check(config)
     planner.prepare(setup_progress)
-    n_grid = traj.time_grid().shape[0]
+    n_grid = samples.t.shape[0]
 
     t_start = time.perf_counter()
-    samples = traj.sample_grid()
     rows = platform_rows(
         config.robot, red.baseline, samples.t, samples.pose, samples.twist, samples.acc
     )

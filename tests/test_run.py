@@ -381,7 +381,9 @@ def test_two_runs_give_identical_csv(tmp_path):
 
 def test_cli_overrides_validated(tmp_path):
     r = _cli("run", "--out", str(tmp_path / "x"), "--lambda", "1.5")
-    assert r.returncode == 2 and "redundancy.lambda" in r.stderr and "--lambda" in r.stderr
+    # the option's range is checked once parsed, naming the option (cli.py, 22e3f09)
+    assert r.returncode == 2
+    assert r.stderr.strip() == "rrr-pin run: error: --lambda: must be a number in [0, 1], got 1.5"
     assert not (tmp_path / "x").exists()
 
 
@@ -518,3 +520,129 @@ def test_peak_before_rows_is_the_held_acceleration_peak(paper_dynamics):
             )
             peak = np.maximum(peak, np.abs(r.tau))
         np.testing.assert_allclose(res.summary["peak_tau_before_rows"], peak, rtol=1e-9)
+
+
+# ---------------------------------------------------------------------------------------
+# The bound on a run's rows, those after the motion included (rrr_pin.run.rows_bound)
+
+
+def _ramp_cruise_ramp(path: Path, n: int, dt: float = 1e-3) -> Path:
+    """A motion file of n rows: 20 ``ramp`` rows at each end, ``cruise`` between (x
+    creeping by 1 mm in all, so any n stays in reach). The smooth return after the last
+    ramp is spread over the cruise's length: the run has about 2 n rows."""
+    from rrr_pin.results import atomic_write_text, csv_text
+
+    t = np.arange(n) * dt
+    ramp = 20 * dt
+
+    def smooth(x):
+        x = np.clip(x, 0.0, 1.0)
+        return x**3 * (10 - 15 * x + 6 * x * x)
+
+    v = (1e-3 / t[-1]) * np.minimum(smooth(t / ramp), smooth((t[-1] - t) / ramp))
+    x = 1.0 - np.concatenate([[0.0], np.cumsum(0.5 * (v[1:] + v[:-1]) * dt)])
+    phase = np.where((t < ramp) | (t > t[-1] - ramp), "ramp", "cruise")
+    rows = [
+        [repr(float(a)), repr(float(b)), "0.4", "0.3", p]
+        for a, b, p in zip(t, x, phase, strict=True)
+    ]
+    atomic_write_text(path, csv_text(["t", "x", "y", "phi", "phase"], rows))
+    return path
+
+
+def _motion_cfg(motion: Path, **red) -> Config:
+    return Config(
+        trajectory=TrajectoryParams(motion=str(motion), dt=1e-3),
+        redundancy=RedundancyParams(**red),
+    )
+
+
+def test_rows_bound_is_the_smooth_runs_rows_and_bounds_the_fastest(tmp_path):
+    """The smooth return after the last ramp takes exactly the longest gap (the cruise),
+    then one hold row: the bound is the run's row count; under ``fastest`` it bounds it."""
+    from rrr_pin.run import rows_bound
+    from rrr_pin.trajectory import from_params
+
+    motion = _ramp_cruise_ramp(tmp_path / "m.csv", 2001)
+    for rule in ("smooth", "fastest"):
+        cfg = _motion_cfg(motion, return_rule=rule)
+        phase = np.asarray(from_params(cfg.trajectory).sample_grid().phase)
+        n_grid, most = rows_bound(cfg, phase)
+        res = run(cfg)
+        assert n_grid == 2001
+        if rule == "smooth":  # the gap (1,961 rows) is longer than any fastest return
+            assert res.summary["steps"] == most == 2 * 2001 - 39
+        else:
+            assert 2001 < res.summary["steps"] <= most
+
+
+def test_longest_return_steps_bounds_every_fastest_return():
+    """From states spread over the admissible box (seeded; the edges included), with
+    limits from a small to a large share of one step, no fastest return is longer."""
+    from rrr_pin.errors import InfeasibleLimitsError
+    from rrr_pin.redundancy.returning import longest_return_steps, plan_slider
+
+    rng = np.random.default_rng(7)
+    for _ in range(6):
+        l2, v, a = 10 ** rng.uniform(-2, 0), 10 ** rng.uniform(-2, 0.5), 10 ** rng.uniform(0, 2)
+        dt = (l2 / v + 2 * v / a) / rng.uniform(3, 60)  # 3 to 60 rows per return
+        bound = longest_return_steps(l2, v, a, dt)
+        longest = 0
+        for s0 in np.linspace(-l2, l2, 5):
+            for v0 in np.linspace(-v, v, 5):
+                try:
+                    p = plan_slider(float(s0), float(v0), None, l2, v, a, dt, "fastest")
+                except InfeasibleLimitsError:  # no room to brake from this state
+                    continue
+                longest = max(longest, len(p.u))
+        assert 0 < longest <= bound, (l2, v, a, dt)
+
+
+def test_a_run_past_the_row_bound_is_refused_before_any_row(tmp_path, monkeypatch):
+    """With MAX_ROWS lowered in-process (the proxy of a 999,999-row file's 1,999,960
+    rows): the motion file's own rows are refused naming the file (exit status 6), a
+    resampled grid naming trajectory.dt (2), before the reachability check, the grid
+    rows' kinematics or the planner; at the bound itself the run goes through."""
+    import rrr_pin.motion_file as motion_file
+    import rrr_pin.run as run_module
+    from rrr_pin.errors import ConfigError, InputFileError
+
+    motion = _ramp_cruise_ramp(tmp_path / "m.csv", 2001)
+    most = 2 * 2001 - 39
+    monkeypatch.setattr(run_module, "MAX_ROWS", most - 1)
+
+    def never(*args, **kwargs):
+        raise AssertionError("computed before the row bound was checked")
+
+    with monkeypatch.context() as m:
+        m.setattr(run_module, "platform_rows", never)
+        m.setattr(motion_file, "check_reachable", never)
+        with pytest.raises(InputFileError) as e:
+            run(_motion_cfg(motion))  # dt = the file's step: the rows are the file's
+        assert e.value.exit_code == 6
+        assert str(e.value) == (
+            f"{motion}: the run could have {most:,} rows (the motion's 2,001, then up to "
+            f"{most - 2001:,} while the masses return to rest, return_rule = 'smooth'); at "
+            f"most {most - 1:,} rows (the most a run may have)"
+        )
+        resampled = Config(trajectory=TrajectoryParams(motion=str(motion), dt=0.999e-3))
+        with pytest.raises(ConfigError, match=r"^trajectory\.dt: the run could have 3,96"):
+            run(resampled)
+    monkeypatch.setattr(run_module, "MAX_ROWS", most)
+    assert run(_motion_cfg(motion)).summary["steps"] == most
+
+
+@pytest.mark.slow
+def test_cli_refuses_a_run_past_the_row_bound_naming_dt(tmp_path):
+    """A square at 2 mm/s, dt = 0.35 ms: 886,000 grid rows (inside the configuration's
+    own bound) and about 170,000 after them (the return spread over a side's cruise):
+    refused with status 2 naming trajectory.dt, nothing written."""
+    cfg = tmp_path / "slow.toml"
+    cfg.write_text("[trajectory]\nspeed = 0.002\ndt = 0.00035\n")
+    out = tmp_path / "res"
+    r = _cli("run", "--config", str(cfg), "--out", str(out), "--no-figures")
+    assert r.returncode == 2, r.stderr
+    err = r.stderr.strip().splitlines()
+    assert len(err) == 1 and "trajectory.dt: the run could have 1," in err[0]
+    assert err[0].endswith("at most 1,000,000 rows: increase trajectory.dt"), err[0]
+    assert not out.exists()

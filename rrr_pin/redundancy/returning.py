@@ -53,6 +53,7 @@ __all__ = [
     "ReturnPlan",
     "SliderReturn",
     "fastest_steps_bound",
+    "longest_return_steps",
     "min_norm_return",
     "plan_return",
     "plan_slider",
@@ -371,6 +372,40 @@ def fastest_steps_bound(s0: float, v0: float, amax: float, dt: float, m_max: int
         if _box_reachable(s0, v0, m, amax, dt):
             return m
     return m_max + 1
+
+
+def longest_return_steps(l2: float, vmax: float, amax: float, dt: float) -> int:
+    """Most rows :func:`plan_slider` gives a return with no deadline under the rule
+    ``"fastest"``, from any state within the limits (``|s| <= l2``, ``|sd| <= vmax``,
+    room to brake inside the track).
+
+    The longest continuous return under ``|sd| <= v``, ``|sdd| <= a`` from such a state:
+    braking (the speed is at most ``min(v, 2 sqrt(a l2))``, the fastest a mass can go and
+    still stop on the track: ``v0^2 / (2 a) <= 2 l2``), then from rest at ``|s| <= l2`` to
+    rest at 0 (``l2 / v + v / a`` when the speed limit is reached, ``2 sqrt(l2 / a)``
+    otherwise); in rows, plus 4: one per arc of that return (brake, accelerate, coast,
+    brake), each of which may end inside a step on the grid; never more than the search's own cap,
+    ``ceil(MAX_RETURN_TIME / dt)`` (:func:`_fastest` refuses longer returns).
+
+    Args:
+        l2: Track half-length [m].
+        vmax: Speed limit [m/s].
+        amax: Acceleration limit [m/s^2].
+        dt: Time step [s].
+
+    Returns:
+        The bound [rows].
+    """
+    cap = int(math.ceil(MAX_RETURN_TIME / dt))
+    v_top = min(vmax, 2.0 * math.sqrt(amax * l2))
+    if l2 >= vmax * vmax / amax:
+        back = l2 / vmax + vmax / amax
+    else:
+        back = 2.0 * math.sqrt(l2 / amax)
+    rows = (v_top / amax + back) / dt
+    if not math.isfinite(rows):
+        return cap
+    return min(cap, int(math.ceil(rows)) + 4)
 
 
 def _box_reachable(s0: float, v0: float, m: int, amax: float, dt: float) -> bool:
