@@ -10,9 +10,10 @@ from typing import Any, Mapping, Optional, Sequence, Tuple, Union
 
 import numpy as np
 
-from .errors import ConfigError, OutputError, format_value
+from .errors import ConfigError, InputFileError, OutputError, format_value
+from .run_folder import parse_cell
 from .sweep_spec import Case, SweepSpec
-from .sweep_table import STATUS_OK, _cell
+from .sweep_table import CSV_NAME, STATUS_OK, _cell
 
 __all__ = [
     "HEATMAP_NAME",
@@ -62,13 +63,18 @@ def heatmap_keys(
 
 
 def torque_ratio(row: Mapping[str, Any]) -> float:
-    """Peak-torque ratio max_i peak|tau_i| / max_i peak|taubar_i| [-] of a row (NaN if failed)."""
+    """Peak-torque ratio max_i peak|tau_i| / max_i peak|taubar_i| [-] of a row (NaN if
+    failed, or if a cell is not a number by :func:`~rrr_pin.run_folder.parse_cell`)."""
+    if row.get("status") != STATUS_OK:
+        return math.nan
+
+    def cell(column: str) -> float:
+        return parse_cell(str(row[column]), path=CSV_NAME, row=1, column=column, finite=False)
+
     try:
-        if row.get("status") != STATUS_OK:
-            return math.nan
-        num = max(float(row[f"peak_tau{i}"]) for i in (1, 2, 3))
-        den = max(float(row[f"peak_taubar{i}"]) for i in (1, 2, 3))
-    except (KeyError, TypeError, ValueError):
+        num = max(cell(f"peak_tau{i}") for i in (1, 2, 3))
+        den = max(cell(f"peak_taubar{i}") for i in (1, 2, 3))
+    except (KeyError, InputFileError):
         return math.nan
     return num / den if den > 0 else math.nan
 

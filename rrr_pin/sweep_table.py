@@ -6,7 +6,11 @@ are written in round-trip form. The engine (:mod:`rrr_pin.sweep`) rewrites it at
 as cases finish, so that a killed sweep resumes where it stopped: a case whose row in an
 existing ``sweep.csv`` has status ``ok`` (and finite metrics) and was computed from the
 same inputs (its ``inputs_sha256``, :func:`~rrr_pin.sweep_spec.inputs_key`, equals the
-case's now) is not run again and its row is kept verbatim.
+case's now) is not run again and its row is kept verbatim. The metric cells of an earlier
+``ok`` row are read by the package's one cell parser
+(:func:`~rrr_pin.run_folder.parse_cell`): a cell that is not a number (``1_000``, text,
+empty) means the file is not the sweep's own and is refused naming the row and column,
+before any case runs; ``nan`` or ``inf`` in such a row (not a finished case) is run again.
 """
 
 from __future__ import annotations
@@ -22,7 +26,7 @@ import numpy as np
 
 from .errors import InputFileError
 from .results import atomic_write_text
-from .run_folder import csv_text, format_float
+from .run_folder import csv_text, format_float, parse_cell
 from .sweep_spec import Case, SweepSpec
 
 __all__ = [
@@ -85,7 +89,10 @@ def read_sweep_csv(path: Union[str, Path]) -> Dict[str, Dict[str, str]]:
     """Rows of an existing sweep.csv by case id (empty when the file does not exist).
 
     Raises:
-        InputFileError: The file cannot be read or has no ``case`` / ``status`` column.
+        InputFileError: The file cannot be read or has no ``case`` / ``status`` column,
+            or a row with status ``ok`` has a metric cell (:data:`METRIC_COLUMNS`) that is
+            not a number (naming the file, the row, 1-based after the header, and the
+            column).
     """
     p = Path(path)
     if not p.exists():
@@ -101,15 +108,26 @@ def read_sweep_csv(path: Union[str, Path]) -> Dict[str, Dict[str, str]]:
         return {}
     if "case" not in fields or "status" not in fields:
         raise InputFileError("not a sweep.csv (no 'case' or 'status' column)", path=str(p))
+    present = [c for c in METRIC_COLUMNS if c in fields]  # a column missing: run again
+    for number, r in enumerate(rows, start=1):
+        if r.get("status") == STATUS_OK:
+            for c in present:
+                # a short row has None there: refused like an empty cell
+                parse_cell(r[c] or "", path=p, row=number, column=c, finite=False)
     return {r["case"]: r for r in rows if r.get("case")}
 
 
 def _finished(row: Mapping[str, str]) -> bool:
+    """Whether an earlier row (of :func:`read_sweep_csv`, its cells checked) is a finished
+    case: status ``ok`` and every metric a finite number."""
     if row.get("status") != STATUS_OK:
         return False
     try:
-        return all(math.isfinite(float(row[c])) for c in METRIC_COLUMNS)
-    except (KeyError, TypeError, ValueError):
+        return all(
+            math.isfinite(parse_cell(row[c], path=CSV_NAME, row=1, column=c, finite=False))
+            for c in METRIC_COLUMNS
+        )
+    except (KeyError, AttributeError, InputFileError):
         return False
 
 
