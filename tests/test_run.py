@@ -381,9 +381,11 @@ def test_two_runs_give_identical_csv(tmp_path):
 
 def test_cli_overrides_validated(tmp_path):
     r = _cli("run", "--out", str(tmp_path / "x"), "--lambda", "1.5")
-    # the option's range is checked once parsed, naming the option (cli.py, 22e3f09)
+    # the option's range is checked once parsed, naming the option and the key it overrides
     assert r.returncode == 2
-    assert r.stderr.strip() == "rrr-pin run: error: --lambda: must be a number in [0, 1], got 1.5"
+    assert r.stderr.strip() == (
+        "rrr-pin run: error: --lambda (redundancy.lambda): must be a number in [0, 1], got 1.5"
+    )
     assert not (tmp_path / "x").exists()
 
 
