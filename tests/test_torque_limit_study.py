@@ -16,6 +16,7 @@ from rrr_pin.errors import SolverError
 from rrr_pin.params import Config
 from rrr_pin.run import run
 from rrr_pin.studies import torque_limit as tls
+from rrr_pin.studies import torque_limit_cases
 
 # Every test here plans whole runs per speed and rating: the full tier only.
 pytestmark = pytest.mark.slow
@@ -221,7 +222,8 @@ def test_a_failed_planner_is_recorded_and_bare_falls_back(monkeypatch):
             raise SolverError("synthetic failure")
         return run(config, progress)
 
-    monkeypatch.setattr(tls, "run", fake_run)
+    # the Runner (torque_limit_cases) calls the run of its own module
+    monkeypatch.setattr(torque_limit_cases, "run", fake_run)
     runner = tls.Runner(FAST)
     p = runner.outcome("per_step", 0.2)
     assert not p.ok and p.error == "SolverError: synthetic failure"

@@ -22,7 +22,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from rrr_pin import tracking
+from rrr_pin import tracking, tracking_output, tracking_report
 from rrr_pin.cli import main
 from rrr_pin.errors import ConfigError
 from rrr_pin.params import Config
@@ -121,7 +121,8 @@ def test_track_refuses_a_folder_replaced_between_the_read_and_the_write(
         write_run(d, other.columns, other.summary, CSV_COLUMNS)  # the other run lands
         return rep
 
-    monkeypatch.setattr(tracking, "track", track_then_new_run)
+    # track_run (tracking_report) calls the track of its own module
+    monkeypatch.setattr(tracking_report, "track", track_then_new_run)
     status = main(["track", str(d), "--tau-max", "9", "--substeps", "1", "--no-figure"])
     err = capsys.readouterr().err.strip()
     assert status == 7
@@ -167,7 +168,8 @@ def test_a_fault_halfway_keeps_the_earlier_set(small_run, tmp_path, monkeypatch,
             fh.write(b"\x89PNG half")
             raise OSError(errno.ENOSPC, "No space left on device")
 
-    monkeypatch.setattr(tracking, "draw_figure", lambda rep: FullDisk())
+    # write_tracking (tracking_output) draws with the draw_figure of its own module
+    monkeypatch.setattr(tracking_output, "draw_figure", lambda rep: FullDisk())
     capsys.readouterr()
     assert main(["track", str(d), "--tau-max", "12", "--substeps", "1"]) == 7
     err = capsys.readouterr().err.strip()
