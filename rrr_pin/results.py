@@ -82,6 +82,7 @@ __all__ = [
     "atomic_write",
     "atomic_write_text",
     "check_motion_result",
+    "check_output_folder",
     "csv_text",
     "folder_lock",
     "folder_update",
@@ -554,6 +555,39 @@ _RUN_CWD_HINT = (
 )
 
 
+def check_output_folder(
+    out_dir: Union[str, Path], *, create: bool = True, cwd_hint: str = _RUN_CWD_HINT
+) -> Path:
+    """Refuse an output folder :func:`folder_update` would refuse, before any work: a
+    command checks it up front (a study runs for minutes before it writes) and the
+    update checks it again when it writes.
+
+    Args:
+        out_dir: The folder D.
+        create: D may be missing (else it must be a folder).
+        cwd_hint: The end of the message refusing the current folder as D.
+
+    Returns:
+        D's real path.
+
+    Raises:
+        OutputError: Empty path, D is the current folder (or contains it), D is not a
+            folder (or, without ``create``, missing).
+    """
+    shown = str(out_dir)
+    if shown == "":
+        raise OutputError("the output folder path is empty")
+    out = Path(os.path.realpath(out_dir))
+    cwd = Path(os.path.realpath(os.getcwd()))
+    if out == cwd or out in cwd.parents:
+        raise OutputError(f"{shown} is the current folder or contains it; {cwd_hint}")
+    if os.path.lexists(out) and not out.is_dir():
+        raise OutputError(f"{shown} exists and is not a directory")
+    if not create and not out.is_dir():
+        raise OutputError(f"cannot write into {shown}: not a folder")
+    return out
+
+
 @contextlib.contextmanager
 def folder_update(
     out_dir: Union[str, Path],
@@ -607,17 +641,8 @@ def folder_update(
         ValueError: The block wrote a name outside ``owned``.
     """
     owns: Callable[[str], bool] = owned if callable(owned) else frozenset(owned).__contains__
+    out = check_output_folder(out_dir, create=create, cwd_hint=cwd_hint)
     shown = str(out_dir)
-    if shown == "":
-        raise OutputError("the output folder path is empty")
-    out = Path(os.path.realpath(out_dir))
-    cwd = Path(os.path.realpath(os.getcwd()))
-    if out == cwd or out in cwd.parents:
-        raise OutputError(f"{shown} is the current folder or contains it; {cwd_hint}")
-    if os.path.lexists(out) and not out.is_dir():
-        raise OutputError(f"{shown} exists and is not a directory")
-    if not create and not out.is_dir():
-        raise OutputError(f"cannot write into {shown}: not a folder")
     created: List[Path] = []
     try:
         with interrupts_deferred():

@@ -8,7 +8,7 @@ command(s), whether the refused command wrote anything (``wrote=no`` is what a r
 must say), the child's wall time and peak memory (``os.wait4``'s ``ru_maxrss`` of that
 child alone; the largest over a case's commands), and the first stderr line. Two cases
 are races or faults a console call cannot make on its own: case 3 injects a new run with
-a child Python process that patches ``rrr_pin.tracking.track`` (the installed package,
+a child Python process that patches ``rrr_pin.tracking_report.track`` (the installed package,
 ``rrr_pin.cli.main``), case 4 fills a real tmpfs (``mount -t tmpfs -o size=...``, root
 only) and says which test covers it when mounting is not permitted.
 
@@ -260,7 +260,7 @@ def case2(a: Audit, d: Path) -> Outcome:
 #: Child of case 3: track, with a new run written into the folder while it tracks.
 RACE = """
 import sys
-from rrr_pin import tracking
+from rrr_pin import tracking_report as tracking  # where track_run looks track up
 from rrr_pin.cli import main
 from rrr_pin.params import config_from_dict
 from rrr_pin.results import write_run

@@ -56,6 +56,7 @@ def cmd_study_torque_limit(args: argparse.Namespace) -> int:
         return progress_bar(it, n, desc, "run" if desc == "bisection" else "speed")
 
     check_counts(args.speeds, args.tau_max, args.refine)  # before an engine starts
+    _check_out(args.out)
     with _study_engine(args) as client:
         run_command(
             args.speeds,
@@ -77,6 +78,7 @@ def cmd_study_tracking(args: argparse.Namespace) -> int:
     # flags checked before an engine starts
     TrackingParams(tau_max=1.0, kp=args.kp, kd=args.kd, f_max=args.f_max, substeps=args.substeps)
     check_counts(args.speeds, args.tau_max)
+    _check_out(args.out)
     with _study_engine(args) as client:
         run_command(
             args.speeds,
@@ -92,6 +94,14 @@ def cmd_study_tracking(args: argparse.Namespace) -> int:
             progress=lambda it, n, desc: progress_bar(it, n, desc, "speed"),
         )
     return 0
+
+
+def _check_out(out) -> None:
+    """Refuse the output folder the study's writer would refuse, before minutes of runs."""
+    from ..results import check_output_folder
+    from ..studies import STUDY_CWD_HINT
+
+    check_output_folder(out, cwd_hint=STUDY_CWD_HINT)
 
 
 def _study_engine(args: argparse.Namespace):

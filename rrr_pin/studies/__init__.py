@@ -14,7 +14,13 @@ from __future__ import annotations
 from pathlib import Path
 from typing import Callable, Collection, List, Mapping, Optional, Tuple
 
-__all__ = ["write_study_files"]
+__all__ = ["STUDY_CWD_HINT", "write_study_files"]
+
+#: The end of the message refusing the current folder as a study's output folder.
+STUDY_CWD_HINT = (
+    "a study's files replace their earlier set as a whole, so name an output folder "
+    "(e.g. --out study)"
+)
 
 
 def write_study_files(
@@ -61,8 +67,7 @@ def write_study_files(
     with folder_update(
         out_dir,
         owned,
-        cwd_hint="a study's files replace their earlier set as a whole, so name an output "
-        "folder (e.g. --out study)",
+        cwd_hint=STUDY_CWD_HINT,
         lock_timeout_s=LOCK_TIMEOUT_S if lock_timeout_s is None else lock_timeout_s,
     ) as up:
         for name, text in tables.items():
