@@ -5,6 +5,7 @@ from __future__ import annotations
 import csv
 import dataclasses
 import io
+import json
 import math
 
 import pytest
@@ -92,10 +93,25 @@ def test_failure_is_recorded_and_limits_follow_the_table(small):
 def test_files(small, tmp_path):
     paths = trs.write_outputs(small, tmp_path / "s")
     assert sorted(p.name for p in paths) == [
+        "study.json",
         "tracking_limits.csv",
         "tracking_study.csv",
         "tracking_study.png",
     ]
+    # study.json: the options the study ran with and the configuration it started from
+    rec = json.loads((tmp_path / "s" / "study.json").read_text())
+    assert rec["study"] == "tracking" and rec["inputs"] == {}
+    assert rec["options"] == {
+        "speeds": SPEEDS,
+        "tau_max": RATINGS,
+        "kp": small.params.kp,
+        "kd": small.params.kd,
+        "f_max": None,
+        "substeps": SUB,
+        "threshold_m": trs.DEFAULT_THRESHOLD_M,
+    }
+    assert rec["parameters"] == json.loads(json.dumps(FAST.to_dict()))
+    assert rec["parameters"]["trajectory"]["dt"] == 0.01  # FAST's, not the default's
     rows = list(csv.DictReader(io.StringIO((tmp_path / "s" / "tracking_study.csv").read_text())))
     assert len(rows) == len(SPEEDS) * len(RATINGS)
     r = rows[1]

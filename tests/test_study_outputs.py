@@ -6,6 +6,7 @@ from __future__ import annotations
 import csv
 import errno
 import io
+import json
 import os
 import subprocess
 import sys
@@ -131,7 +132,7 @@ def test_a_study_with_a_failing_speed_but_results_exits_0(tmp_path):
     args = ["--speeds", "0.2,1.3,1.1", "--tau-max", "10", "--refine", "0", "--out", "s"]
     r = rrr_pin("study", "torque-limit", *args, "--no-figure", cwd=tmp_path)
     assert r.returncode == 0, r.stderr
-    assert sorted(os.listdir(tmp_path / "s")) == ["peaks.csv", "speeds.csv"]
+    assert sorted(os.listdir(tmp_path / "s")) == ["peaks.csv", "speeds.csv", "study.json"]
 
 
 # ------------------------------------------------------------------ atomic sets (case 4)
@@ -220,7 +221,7 @@ def test_the_command_on_a_full_disk_keeps_the_earlier_set(tmp_path, monkeypatch,
     argv += ["--refine", "0", "--out", str(out)]
     assert main(argv) == 0
     before = {p.name: p.read_bytes() for p in out.iterdir()}
-    assert sorted(before) == ["peaks.csv", "speed_vs_tau_max.png", "speeds.csv"]
+    assert sorted(before) == ["peaks.csv", "speed_vs_tau_max.png", "speeds.csv", "study.json"]
 
     def full_disk_png(fig, path, dpi=None):
         Path(path).write_bytes(b"\x89PNG half")
@@ -235,7 +236,8 @@ def test_the_command_on_a_full_disk_keeps_the_earlier_set(tmp_path, monkeypatch,
     monkeypatch.undo()
     # --no-figure: the new tables, and no figure of the earlier call
     assert main([*argv, "--tau-max", "12", "--no-figure"]) == 0
-    assert sorted(os.listdir(out)) == ["peaks.csv", "speeds.csv"]
+    assert sorted(os.listdir(out)) == ["peaks.csv", "speeds.csv", "study.json"]
+    assert json.loads((out / "study.json").read_text())["options"]["tau_max"] == [12.0]
     assert b"12" in (out / "speeds.csv").read_bytes().splitlines()[1]
 
 

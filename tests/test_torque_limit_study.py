@@ -6,6 +6,7 @@ from __future__ import annotations
 import csv
 import dataclasses
 import io
+import json
 import math
 
 import numpy as np
@@ -201,7 +202,16 @@ def test_inversion_is_consistent_with_the_grid(tiny):
 def test_files_are_written(tiny, tmp_path):
     out = tmp_path / "study"
     paths = tls.write_outputs(tiny, out)
-    assert sorted(p.name for p in paths) == ["peaks.csv", "speed_vs_tau_max.png", "speeds.csv"]
+    assert sorted(p.name for p in paths) == [
+        "peaks.csv",
+        "speed_vs_tau_max.png",
+        "speeds.csv",
+        "study.json",
+    ]
+    rec = json.loads((out / "study.json").read_text())
+    assert rec["study"] == "torque-limit"
+    assert rec["options"] == {"speeds": [0.2, 0.3, 1.3], "tau_max": [1.0, 10.0], "refine": 1}
+    assert rec["parameters"] == json.loads(json.dumps(FAST.to_dict()))
     assert sorted(p.name for p in out.iterdir()) == sorted(p.name for p in paths)  # no temp
     rows = list(csv.DictReader(io.StringIO((out / "peaks.csv").read_text())))
     speeds = [float(r["speed"]) for r in rows]

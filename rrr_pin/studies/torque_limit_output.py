@@ -271,8 +271,9 @@ def draw_figure(res: StudyResult):
 
 
 def write_outputs(res: StudyResult, out_dir: Path, figure: bool = True) -> List[Path]:
-    """Write ``peaks.csv``, ``speeds.csv`` and ``speed_vs_tau_max.png`` as one set
-    (:func:`~rrr_pin.studies.write_study_files`: the earlier set is replaced whole).
+    """Write ``peaks.csv``, ``speeds.csv``, ``study.json`` (``res.record``) and
+    ``speed_vs_tau_max.png`` as one set (:func:`~rrr_pin.studies.write_study_files`: the
+    earlier set is replaced whole).
 
     Args:
         res: The study.
@@ -283,11 +284,14 @@ def write_outputs(res: StudyResult, out_dir: Path, figure: bool = True) -> List[
         The paths written.
 
     Raises:
-        OutputError: The directory or a file cannot be written.
+        OutputError: The directory or a file cannot be written, or it holds another
+            study's ``study.json``.
+        InputFileError: A file the configuration names changed while the study ran.
     """
     return write_study_files(
         out_dir,
         {"peaks.csv": peaks_csv_text(res), "speeds.csv": speeds_csv_text(res)},
         (FIGURE_NAME, lambda: draw_figure(res)) if figure else None,
         files=(*_TABLES, FIGURE_NAME),
+        record=res.record,
     )

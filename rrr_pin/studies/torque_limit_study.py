@@ -18,6 +18,7 @@ from typing import (
 )
 
 from ..params import Config
+from . import study_record
 from .torque_limit_cases import CASES, Outcome, Runner, RunRecord, grid_record
 from .torque_limit_grid import check_counts, check_speed_rows
 from .torque_limit_inversion import Inversion, invert
@@ -41,6 +42,8 @@ class StudyResult(NamedTuple):
         inversions: Case -> inversion per rating.
         evaluated: Case -> {speed: outcome} for every speed evaluated (grid and bisection).
         records: Every run, keyed by (method, speed).
+        record: The study's ``study.json`` content
+            (:func:`~rrr_pin.studies.study_record`, taken before the runs).
     """
 
     speeds: List[float]
@@ -50,6 +53,7 @@ class StudyResult(NamedTuple):
     inversions: Dict[str, List[Inversion]]
     evaluated: Dict[str, Dict[float, Outcome]]
     records: Dict[Tuple[str, float], RunRecord]
+    record: Optional[Dict[str, Any]] = None
 
 
 Progress = Callable[[Iterable, int, str], Iterable]
@@ -89,6 +93,15 @@ def study(
     """
     check_counts(speeds, tau_max, refine)
     check_speed_rows(base, speeds)
+    record = study_record(
+        "torque-limit",
+        base,
+        {
+            "speeds": [float(v) for v in speeds],
+            "tau_max": [float(t) for t in tau_max],
+            "refine": int(refine),
+        },
+    )
     prog = progress or _no_progress
     runner = Runner(base)
     speeds = [float(v) for v in speeds]
@@ -126,7 +139,14 @@ def study(
 
         inversions[c].append(invert(speeds, grid[c], float(t), refine, peak_at))
     return StudyResult(
-        speeds, [float(t) for t in tau_max], refine, grid, inversions, evaluated, runner.records()
+        speeds,
+        [float(t) for t in tau_max],
+        refine,
+        grid,
+        inversions,
+        evaluated,
+        runner.records(),
+        record,
     )
 
 

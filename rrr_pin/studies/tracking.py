@@ -67,7 +67,7 @@ from ..tracking import (
     prepare_tracking,
     run_robot,
 )
-from . import write_study_files
+from . import study_record, write_study_files
 from .torque_limit import (
     MAX_GRID_VALUES,
     MAX_RUNS,
@@ -161,6 +161,8 @@ class TrackingStudy(NamedTuple):
         results: ``results[case][i][j]``: case at rating i, speed j.
         steps: Rows of the per-step run per speed (None when it failed).
         wall_time_s: Whole study [s].
+        record: The study's ``study.json`` content
+            (:func:`~rrr_pin.studies.study_record`, taken before the runs).
     """
 
     speeds: List[float]
@@ -170,6 +172,7 @@ class TrackingStudy(NamedTuple):
     results: Dict[str, List[List[CaseResult]]]
     steps: List[Optional[int]]
     wall_time_s: float
+    record: Optional[Dict[str, Any]] = None
 
 
 Progress = Callable[[Iterable, int, str], Iterable]
@@ -228,6 +231,19 @@ def study_tracking(
     speeds = [float(v) for v in speeds]
     if any(b <= a for a, b in zip(speeds, speeds[1:], strict=False)) or not speeds:
         raise ValueError("speeds must be non-empty and strictly increasing")
+    record = study_record(
+        "tracking",
+        base,
+        {
+            "speeds": speeds,
+            "tau_max": ratings,
+            "kp": params[0].kp,
+            "kd": params[0].kd,
+            "f_max": params[0].f_max,
+            "substeps": params[0].substeps,
+            "threshold_m": float(threshold_m),
+        },
+    )
     results: Dict[str, List[List[CaseResult]]] = {c: [[] for _ in ratings] for c in CASES}
     steps: List[Optional[int]] = []
     prog = progress or _no_progress
@@ -250,7 +266,14 @@ def study_tracking(
             for i in range(len(ratings)):
                 results[case][i].append(per_case[case][i])
     return TrackingStudy(
-        speeds, ratings, params[0], float(threshold_m), results, steps, time.perf_counter() - t0
+        speeds,
+        ratings,
+        params[0],
+        float(threshold_m),
+        results,
+        steps,
+        time.perf_counter() - t0,
+        record,
     )
 
 
@@ -491,12 +514,14 @@ def draw_figure(study: TrackingStudy):
 
 
 def write_outputs(study: TrackingStudy, out_dir: Path, figure: bool = True) -> List[Path]:
-    """Write the CSVs and the PNG as one set into ``out_dir`` (created if missing;
-    :func:`~rrr_pin.studies.write_study_files`: the earlier set is replaced whole, its
-    PNG removed when ``figure`` is False).
+    """Write the CSVs, ``study.json`` (``study.record``) and the PNG as one set into
+    ``out_dir`` (created if missing; :func:`~rrr_pin.studies.write_study_files`: the
+    earlier set is replaced whole, its PNG removed when ``figure`` is False).
 
     Raises:
-        OutputError: The directory or a file cannot be written.
+        OutputError: The directory or a file cannot be written, or it holds another
+            study's ``study.json``.
+        InputFileError: A file the configuration names changed while the study ran.
     """
     return write_study_files(
         out_dir,
@@ -506,6 +531,7 @@ def write_outputs(study: TrackingStudy, out_dir: Path, figure: bool = True) -> L
         },
         (FIGURE_NAME, lambda: draw_figure(study)) if figure else None,
         files=(*_TABLES, FIGURE_NAME),
+        record=study.record,
     )
 
 
