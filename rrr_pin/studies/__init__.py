@@ -6,7 +6,7 @@ complete in a hidden folder beside D and swapped in whole, under D's
 :func:`~rrr_pin.results.folder_lock`, so a reader of D sees the complete earlier set or
 the complete new one, never a mix; the earlier set's files go as a whole (a figure not
 drawn this time is not left from an earlier call); any other entry of D (a user's file,
-another study's set, a run's result) is carried over.
+a run's result) is carried over.
 
 Each set holds ``study.json`` (:data:`STUDY_JSON`), the record of what produced its
 tables (:func:`study_record`): the study, the package version, the configuration file
@@ -14,7 +14,8 @@ tables (:func:`study_record`): the study, the package version, the configuration
 configuration names, the study's own options and the configuration's tables as
 summary.json's ``parameters`` writes them. It is taken before the study runs and
 written in the same set, so the record and the tables are replaced together; a named
-file whose bytes changed while the study ran is refused (:func:`check_inputs`).
+file whose bytes changed while the study ran is refused (:func:`check_inputs`), and so
+is a D whose ``study.json`` records the other study (one record per folder).
 """
 
 from __future__ import annotations

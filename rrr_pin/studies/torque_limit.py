@@ -31,8 +31,9 @@ equals v_grid.
 
 Outputs in ``--out DIR``: ``peaks.csv`` (every evaluated speed, grid and bisection, with
 per-actuator peaks, wall times and error messages), ``speeds.csv`` (the inversion, one row
-per tau_max) and ``speed_vs_tau_max.png`` (speed against tau_max, and peak torque against
-speed). The median wall time of a run per method is printed.
+per tau_max), ``study.json`` (what they were computed from:
+:func:`rrr_pin.studies.study_record`) and ``speed_vs_tau_max.png`` (speed against
+tau_max, and peak torque against speed). The median wall time of a run per method is printed.
 
 Bounds, checked before anything is built or run (a configuration error, exit status 2,
 naming the limit): a range of ``--speeds`` or ``--tau-max`` has at most

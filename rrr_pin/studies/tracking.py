@@ -21,7 +21,8 @@ error is <= ``--threshold`` (default 1 mm) there AND at every lower grid speed (
 inversion of :mod:`rrr_pin.studies.torque_limit`); ``-`` when the lowest speed fails.
 
 Outputs in ``--out DIR``: ``tracking_study.csv`` (one row per speed and rating),
-``tracking_limits.csv`` (one row per rating) and ``tracking_study.png`` (maximum path
+``tracking_limits.csv`` (one row per rating), ``study.json`` (what they were computed
+from: :func:`rrr_pin.studies.study_record`) and ``tracking_study.png`` (maximum path
 error against speed, one panel per rating), written as one set
 (:func:`rrr_pin.studies.write_study_files`: built aside and swapped in whole under the
 folder's lock; ``--no-figure`` removes an earlier ``tracking_study.png``).
