@@ -185,3 +185,26 @@ def test_the_command_writes_the_built_in_configuration_s_record(tmp_path):
     assert rec["config"] == {"path": None, "sha256": None} and rec["inputs"] == {}
     assert rec["options"] == {"speeds": [0.2], "tau_max": [10.0], "refine": 0}
     assert rec["parameters"] == json.loads(json.dumps(Config().to_dict()))
+
+
+@pytest.mark.slow
+def test_the_command_refuses_the_other_study_s_folder_before_running(tmp_path):
+    out = tmp_path / "s"
+    _write(out, study_record("torque-limit", Config(), OPTIONS))
+    before = _contents(out)
+    r = subprocess.run(
+        [EXE, "study", "tracking", "--speeds", "0.2,0.2,0.1", "--tau-max", "10", "--out", "s"],
+        capture_output=True,
+        text=True,
+        cwd=tmp_path,
+        timeout=300,
+    )
+    assert r.returncode == 7, r.stderr
+    line = r.stderr.strip()
+    assert "\n" not in line  # one line, and no run was made (no table printed)
+    assert line.endswith(
+        "error: s/study.json records the torque-limit study's files; the tracking study's "
+        "are not written there: name another output folder"
+    )
+    assert r.stdout == ""
+    assert _contents(out) == before

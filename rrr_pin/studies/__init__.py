@@ -26,7 +26,14 @@ from typing import Any, Callable, Collection, Dict, List, Mapping, Optional, Tup
 
 from ..params import Config
 
-__all__ = ["STUDY_JSON", "check_inputs", "study_json_text", "study_record", "write_study_files"]
+__all__ = [
+    "STUDY_JSON",
+    "check_inputs",
+    "check_study_folder",
+    "study_json_text",
+    "study_record",
+    "write_study_files",
+]
 
 #: File name of a study's record in its output set.
 STUDY_JSON = "study.json"
@@ -104,9 +111,18 @@ def check_inputs(record: Mapping[str, Any]) -> None:
             )
 
 
-def _check_same_study(out_dir: Path, record: Mapping[str, Any]) -> None:
-    """Refuse to replace another study's ``study.json`` (its tables would be left with
-    this study's record)."""
+def check_study_folder(out_dir: Union[str, Path], study: str) -> None:
+    """Refuse a folder whose ``study.json`` records another study: its tables would be
+    left with this study's record (one record per folder). Called before a study runs
+    and again, under the folder's lock, before its set is swapped in.
+
+    Args:
+        out_dir: The study's output folder (need not exist).
+        study: This study's name (``torque-limit``, ``tracking``).
+
+    Raises:
+        OutputError: ``out_dir/study.json`` names another study (status 7).
+    """
     from ..errors import OutputError
 
     try:
@@ -114,15 +130,15 @@ def _check_same_study(out_dir: Path, record: Mapping[str, Any]) -> None:
     except (OSError, UnicodeDecodeError, ValueError):
         return  # none, or not a study's record: replaced with the set
     other = earlier.get("study") if isinstance(earlier, dict) else None
-    if isinstance(other, str) and other != record["study"]:
+    if isinstance(other, str) and other != study:
         raise OutputError(
             f"{Path(out_dir) / STUDY_JSON} records the {other} study's files; the "
-            f"{record['study']} study's are not written there: name another output folder"
+            f"{study} study's are not written there: name another output folder"
         )
 
 
 def _check_record(out_dir: Path, record: Mapping[str, Any]) -> None:
-    _check_same_study(out_dir, record)
+    check_study_folder(out_dir, str(record["study"]))
     check_inputs(record)
 
 

@@ -67,6 +67,7 @@ from typing import Any, List, Optional, Sequence
 
 from ..errors import FailedCasesError
 from ..params import Config
+from . import check_study_folder
 
 # (every name this module held before its split into the torque_limit_* modules stays
 # importable from here)
@@ -194,10 +195,13 @@ def run_command(
 
     Raises:
         ConfigError: The study is too large (:func:`check_counts`, :func:`check_speed_rows`).
-        OutputError: A file cannot be written.
+        OutputError: A file cannot be written, or ``out`` holds the other study's
+            ``study.json`` (checked before the runs, and again before the swap).
+        InputFileError: A file the configuration names changed while the study ran.
         FailedCasesError: A case has no completed run at any grid speed (after the files
             are written; exit status 10).
     """
+    check_study_folder(out, "torque-limit")  # before the runs, not after them
     t0 = time.perf_counter()
     res = study(base or Config(), speeds, ratings, refine, progress=progress, client=client)
     total = time.perf_counter() - t0

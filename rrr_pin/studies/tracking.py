@@ -68,7 +68,7 @@ from ..tracking import (
     prepare_tracking,
     run_robot,
 )
-from . import study_record, write_study_files
+from . import check_study_folder, study_record, write_study_files
 from .torque_limit import (
     MAX_GRID_VALUES,
     MAX_RUNS,
@@ -557,10 +557,13 @@ def run_command(
 
     Raises:
         ConfigError: Bad settings, or the study is too large (:func:`check_counts`).
-        OutputError: A file cannot be written.
+        OutputError: A file cannot be written, or ``out`` holds the other study's
+            ``study.json`` (checked before the runs, and again before the swap).
+        InputFileError: A file the configuration names changed while the study ran.
         FailedCasesError: A case was simulated at no speed and rating (after the files
             are written; exit status 10).
     """
+    check_study_folder(out, "tracking")  # before the runs, not after them
     st = study_tracking(
         base or Config(), speeds, ratings, kp, kd, f_max, substeps, threshold_m, progress, client
     )
