@@ -27,10 +27,13 @@ demo: $(BIN)/python
 INSTALLED := $(VENV)/.installed
 PACKAGED := pyproject.toml $(shell find rrr_pin models -name '*.py' -o -name '*.urdf' -o -name py.typed)
 PYTEST := cd tests && ../$(BIN)/python -m pytest -c ../pyproject.toml --rootdir=..
-# Parallel workers (pytest-xdist): one per core; each test module runs on one worker, so
-# its module fixtures (a run, a browser page) are built once. JOBS=0 runs in-process.
+# Parallel workers (pytest-xdist): one per core, handing out tests by work stealing (a
+# worker that runs out takes half of the other's queue), so the long tests do not pile up
+# on one worker: 4 min 58 s against 8 min 4 s by whole modules (loadscope), measured on
+# the 2-core machine. A module's fixtures are then built at most once per worker.
+# JOBS=0 runs in-process.
 JOBS ?= auto
-XDIST := -n $(JOBS) --dist loadscope
+XDIST := -n $(JOBS) --dist worksteal
 
 # (the stamp takes the time the install started, so an edit made meanwhile reinstalls)
 $(INSTALLED): $(BIN)/python $(PACKAGED)
