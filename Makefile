@@ -29,8 +29,9 @@ PACKAGED := pyproject.toml $(shell find rrr_pin models -name '*.py' -o -name '*.
 PYTEST := cd tests && ../$(BIN)/python -m pytest -c ../pyproject.toml --rootdir=..
 # Parallel workers (pytest-xdist): one per core, handing out tests by work stealing (a
 # worker that runs out takes half of the other's queue), so the long tests do not pile up
-# on one worker: 4 min 58 s against 8 min 4 s by whole modules (loadscope), measured on
-# the 2-core machine. A module's fixtures are then built at most once per worker.
+# on one worker: 4 min 58 s, where by whole modules (loadscope) it took 8 min 4 s with one
+# other job running, on the 2-core machine. A module's fixtures are built at most once per
+# worker.
 # JOBS=0 runs in-process.
 JOBS ?= auto
 XDIST := -n $(JOBS) --dist worksteal
