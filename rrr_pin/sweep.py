@@ -479,6 +479,22 @@ def dask_client(scheduler: Optional[str] = None, workers: Optional[int] = None) 
                 cluster.close()
 
 
+def _remove_heatmap(out: Path) -> None:
+    """Remove an earlier sweep's heat map from ``out``, if there is one.
+
+    Raises:
+        OutputError: It cannot be removed.
+    """
+    try:
+        os.unlink(out / HEATMAP_NAME)
+    except FileNotFoundError:
+        pass
+    except OSError as e:
+        raise OutputError(
+            f"cannot remove the earlier {out / HEATMAP_NAME}: {e.strerror or e}"
+        ) from e
+
+
 def run_sweep(
     spec: SweepSpec,
     out_dir: Union[str, Path],
@@ -685,8 +701,9 @@ def sweep(
     starts; the cluster is closed at the end, also on error or Ctrl-C. The output folder's
     lock (:func:`~rrr_pin.results.folder_lock`) is taken before the engine starts and held
     to the heat map: a second sweep into the same folder waits (without a cluster), then
-    resumes from this one's sweep.csv. A heat map not drawn this time (fewer than two
-    multi-valued axes) removes an earlier sweep's ``heatmap.png``.
+    resumes from this one's sweep.csv. An earlier sweep's ``heatmap.png`` is removed before
+    the table's first checkpoint (it would be read as this grid's); this sweep's own, if
+    its grid has two multi-valued axes, is written after the finished table.
 
     Args:
         spec_path: Sweep specification TOML.
@@ -723,19 +740,13 @@ def sweep(
     # sweep with every other locked writer of DIR (each case's run folder is a write_run)
     with folder_lock(out, str(out_dir), timeout, create=True):
         read_sweep_csv(out / CSV_NAME)  # fail on a bad earlier file before starting
+        # the earlier heat map goes before the table's first checkpoint: it describes the
+        # earlier table, and no reader may see it beside this sweep's rows; this sweep's
+        # own (if its grid has one) follows the finished table
+        _remove_heatmap(out)
         with dask_client(scheduler, workers) as client:
             outcome = _run_sweep_locked(spec, out, client, cases, save_runs, progress, 0.5, None)
         path = None
         if keys is not None:
             path = write_heatmap(spec, cases, outcome.rows, out / HEATMAP_NAME, keys)
-        else:
-            # no heat map of this grid: an earlier grid's would be read as this one's
-            try:
-                os.unlink(out / HEATMAP_NAME)
-            except FileNotFoundError:
-                pass
-            except OSError as e:
-                raise OutputError(
-                    f"cannot remove the earlier {out / HEATMAP_NAME}: {e.strerror or e}"
-                ) from e
     return SweepReport(outcome, path, keys)

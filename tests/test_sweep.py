@@ -602,3 +602,34 @@ def test_a_grid_past_the_case_bound_is_refused_before_any_case(tmp_path):
     assert r.stderr.strip().count("\n") == 0
     assert "grid: 50 x 50 x 50 = 125,000 cases; at most 100,000" in r.stderr
     assert not (tmp_path / "out").exists()
+
+
+def test_an_earlier_heat_map_never_stands_beside_this_sweep_s_rows(tmp_path, monkeypatch, client):
+    """The earlier sweep's heatmap.png is gone before this sweep's first checkpoint of
+    sweep.csv, and this sweep's own is written after its finished table."""
+    import contextlib
+
+    spec = write_toml(tmp_path / "s.toml", SPEC_TEXT)
+    out = tmp_path / "out"
+    out.mkdir()
+    (out / sw.HEATMAP_NAME).write_bytes(b"an earlier grid's heat map")
+    seen = {}
+    real = sw._run_sweep_locked
+
+    def checkpointing(*args, **kwargs):
+        seen["heatmap_at_start"] = (out / sw.HEATMAP_NAME).exists()
+        return real(*args, **kwargs)
+
+    def drawn(spec_, cases, rows, path, keys):
+        seen["table_rows_when_drawn"] = len(read_rows(out / "sweep.csv"))
+        path.write_bytes(b"this grid's heat map")
+        return path
+
+    # the module's cluster (starting one is what dask_client adds)
+    monkeypatch.setattr(sw, "dask_client", lambda *a, **k: contextlib.nullcontext(client))
+    monkeypatch.setattr(sw, "_run_sweep_locked", checkpointing)
+    monkeypatch.setattr(sw, "write_heatmap", drawn)
+    report = sw.sweep(spec, out)
+    assert seen == {"heatmap_at_start": False, "table_rows_when_drawn": 4}
+    assert (out / sw.HEATMAP_NAME).read_bytes() == b"this grid's heat map"
+    assert report.heatmap == out / sw.HEATMAP_NAME
