@@ -21,7 +21,7 @@ from __future__ import annotations
 import hashlib
 import json
 from pathlib import Path
-from typing import Any, Dict, NamedTuple, Optional, Tuple, Union
+from typing import Any, Dict, Mapping, NamedTuple, Optional, Tuple, Union
 
 import numpy as np
 
@@ -31,11 +31,14 @@ from .run_folder import SUMMARY_NAME, TRAJECTORY_NAME, load_run
 
 __all__ = [
     "RunInputs",
+    "check_read_unchanged",
     "check_sources",
     "check_unchanged",
     "file_sha256",
     "read_run",
     "run_inputs",
+    "torques_record",
+    "torques_record_path",
 ]
 
 
@@ -175,3 +178,66 @@ def check_sources(run_dir: Union[str, Path], config: Config) -> None:
             "the file",
             path=str(source),
         )
+
+
+def check_read_unchanged(digests: Mapping[str, Optional[str]]) -> None:
+    """Refuse input files that changed while they were read.
+
+    Args:
+        digests: Path -> SHA-256 taken before the files were read.
+
+    Raises:
+        InputFileError: A file's bytes differ now (status 6).
+    """
+    for path, before in digests.items():
+        if file_sha256(path) != before:
+            raise InputFileError(
+                "the file changed while it was read; nothing written: run the command again",
+                path=path,
+            )
+
+
+def torques_record_path(output: Union[str, Path]) -> Path:
+    """Where ``rrr-pin torques -o OUT.csv`` records its inputs: ``OUT.csv.inputs.json``."""
+    p = Path(output)
+    return p.with_name(p.name + ".inputs.json")
+
+
+def torques_record(
+    motion: Union[str, Path],
+    config: Optional[Union[str, Path]],
+    digests: Mapping[str, Optional[str]],
+    cfg: Config,
+    output: Union[str, Path],
+    text: str,
+) -> Dict[str, Any]:
+    """The record of which inputs produced a ``rrr-pin torques`` table.
+
+    Args:
+        motion: The motion CSV read.
+        config: The configuration file read, or None (the defaults).
+        digests: Path -> SHA-256 of the files as read (:func:`check_read_unchanged`).
+        cfg: The configuration used.
+        output: The table's path.
+        text: The table's text, as written.
+
+    Returns:
+        ``rrr_pin_version``; ``motion`` and ``config`` (``{"path", "sha256"}``, config
+        null without a file); ``parameters.robot`` (as summary.json writes it); ``output``
+        (``{"path", "sha256"}`` of the table, so a record beside another table shows).
+    """
+    from . import __version__
+
+    def named(p: Union[str, Path]) -> Dict[str, Optional[str]]:
+        return {"path": str(p), "sha256": digests[str(p)]}
+
+    return {
+        "rrr_pin_version": __version__,
+        "motion": named(motion),
+        "config": None if config is None else named(config),
+        "parameters": {"robot": cfg.to_dict()["robot"]},
+        "output": {
+            "path": str(output),
+            "sha256": hashlib.sha256(text.encode("utf-8")).hexdigest(),
+        },
+    }

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import csv
+import json
 import os
 import shutil
 import signal
@@ -498,3 +499,59 @@ def test_an_option_out_of_its_bound_is_refused_naming_it(capsys):
         assert f"{flag}: " in err or f"{flag} (" in err, (command, flag, err)
         assert f"{b.hi:g}" in err, (command, flag, err)
         assert "np." not in err
+
+
+@pytest.mark.slow
+def test_torques_records_its_inputs_by_content(tmp_path):
+    """``OUT.csv.inputs.json``: the motion file's and the configuration's SHA-256 as
+    read, the robot parameters and the table's own digest (checked with hashlib on the
+    files); a new call with another configuration changes the record with the table."""
+    import hashlib
+
+    def sha(p):
+        return hashlib.sha256(Path(p).read_bytes()).hexdigest()
+
+    motion = Path(__file__).resolve().parents[1] / "examples" / "motion.csv"
+    cfg = tmp_path / "c.toml"
+    cfg.write_text("[robot]\nms = 2.0\n")
+    out = tmp_path / "out.csv"
+    for config in (None, cfg):
+        args = ["torques", str(motion), "-o", str(out)]
+        if config is not None:
+            args += ["--config", str(config)]
+        r = subprocess.run(
+            [sys.executable, "-m", "rrr_pin", *args], capture_output=True, text=True, timeout=120
+        )
+        assert r.returncode == 0, r.stderr
+        rec = json.loads((tmp_path / "out.csv.inputs.json").read_text())
+        assert rec["motion"] == {"path": str(motion), "sha256": sha(motion)}
+        assert rec["output"] == {"path": str(out), "sha256": sha(out)}
+        if config is None:
+            assert rec["config"] is None and rec["parameters"]["robot"]["ms"] == 3.0
+        else:
+            assert rec["config"] == {"path": str(cfg), "sha256": sha(cfg)}
+            assert rec["parameters"]["robot"]["ms"] == 2.0
+    assert sorted(os.listdir(tmp_path)) == ["c.toml", "out.csv", "out.csv.inputs.json"]
+
+
+def test_torques_refuses_an_input_that_changes_while_read(tmp_path, monkeypatch, capsys):
+    """The motion file's digest is taken before and after it is parsed: a file edited in
+    between is refused (status 6), nothing written."""
+    import rrr_pin.run_folder as run_folder
+    from rrr_pin.cli import main
+
+    motion = tmp_path / "m.csv"
+    src = Path(__file__).resolve().parents[1] / "examples" / "motion.csv"
+    motion.write_bytes(src.read_bytes())
+    real = run_folder.read_motion_csv
+
+    def edited_while_read(path, **kw):
+        m = real(path, **kw)
+        Path(path).write_bytes(Path(path).read_bytes() + b"\n")
+        return m
+
+    monkeypatch.setattr(run_folder, "read_motion_csv", edited_while_read)
+    status = main(["torques", str(motion), "-o", str(tmp_path / "o.csv")])
+    err = capsys.readouterr().err
+    assert status == 6 and "changed while it was read" in err, err
+    assert sorted(os.listdir(tmp_path)) == ["m.csv"]

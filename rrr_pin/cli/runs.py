@@ -31,13 +31,31 @@ def cmd_torques(args: argparse.Namespace) -> int:
 
     from ..batch import effort_polynomials, platform_rows
     from ..params import load_config
+    from ..provenance import (
+        check_read_unchanged,
+        file_sha256,
+        torques_record,
+        torques_record_path,
+    )
     from ..results import atomic_write_text, output_target
-    from ..run_folder import check_motion_result, csv_text, read_motion_csv, torque_columns
+    from ..run_folder import (
+        check_motion_result,
+        csv_text,
+        read_motion_csv,
+        summary_json_text,
+        torque_columns,
+    )
 
     inputs = [args.motion] + ([args.config] if args.config is not None else [])
+    record_path = torques_record_path(args.output)
     output_target(args.output, inputs=inputs)  # refuse before the work, again when writing
+    output_target(record_path, inputs=inputs)
+    # the inputs by content: read before and after they are parsed, so the record names
+    # the bytes the rows were computed from
+    digests = {str(p): file_sha256(p) for p in inputs}
     cfg = load_config(args.config)
     motion = read_motion_csv(args.motion, track=cfg.robot.l2)
+    check_read_unchanged(digests)
     computed = torque_columns()
     # Columns the command computes replace input columns of the same name (a run's own
     # trajectory.csv has them), so the output never repeats a name and reads back as input.
@@ -63,8 +81,13 @@ def cmd_torques(args: argparse.Namespace) -> int:
             row[j] = v
         out_rows.append(row)
     target = output_target(args.output, inputs=inputs)
-    atomic_write_text(target, csv_text(header, out_rows))
-    print(f"wrote {args.output} ({n} rows)")
+    text = csv_text(header, out_rows)
+    record = torques_record(args.motion, args.config, digests, cfg, args.output, text)
+    # the table first, then its record (which names the table's digest): a reader who
+    # sees an earlier record beside a new table can tell from that digest
+    atomic_write_text(target, text)
+    atomic_write_text(output_target(record_path, inputs=inputs), summary_json_text(record))
+    print(f"wrote {args.output} ({n} rows) and {record_path}")
     return 0
 
 
