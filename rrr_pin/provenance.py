@@ -37,15 +37,31 @@ __all__ = [
     "file_sha256",
     "read_run",
     "run_inputs",
+    "sha256_of",
     "torques_record",
     "torques_record_path",
 ]
 
 
+def sha256_of(path: Union[str, Path]) -> str:
+    """SHA-256 (hex) of a file's bytes, read in 1 MiB blocks (a large motion file is not
+    held in memory twice).
+
+    Raises:
+        OSError: The file cannot be read.
+    """
+    h = hashlib.sha256()
+    with open(path, "rb") as fh:
+        for block in iter(lambda: fh.read(1 << 20), b""):
+            h.update(block)
+    return h.hexdigest()
+
+
 def file_sha256(path: Union[str, Path]) -> Optional[str]:
-    """SHA-256 (hex) of a file's bytes, or None when it cannot be read."""
+    """SHA-256 (hex) of a file's bytes (:func:`sha256_of`), or None when it cannot be
+    read."""
     try:
-        return hashlib.sha256(Path(path).read_bytes()).hexdigest()
+        return sha256_of(path)
     except OSError:
         return None
 

@@ -35,13 +35,13 @@ import hashlib
 import itertools
 import json
 import math
-import os
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Dict, List, Mapping, NamedTuple, Optional, Sequence, Tuple, Union
 
 from .errors import ConfigError, format_value
 from .params import FILE_KEYS, read_toml
+from .provenance import sha256_of
 
 __all__ = [
     "Case",
@@ -160,14 +160,10 @@ def file_digest(path: Union[str, Path]) -> str:
     Args:
         path: The file.
     """
-    h = hashlib.sha256()
     try:
-        with open(os.fspath(path), "rb") as fh:
-            for block in iter(lambda: fh.read(1 << 20), b""):
-                h.update(block)
+        return sha256_of(path)
     except OSError as e:
         return f"unreadable: {e.strerror or e}"
-    return h.hexdigest()
 
 
 def inputs_key(config_dict: Mapping[str, Any], digests: Mapping[str, str]) -> str:

@@ -117,23 +117,21 @@ def _run_command(args: argparse.Namespace) -> int:
         if _stdout_broken():  # the reader of our output left (``| head``): not an error
             _silence_stdout()
             return EXIT_BROKEN_PIPE
-        if args.debug:
-            traceback.print_exc()
-        print(
-            f"rrr-pin {args.command}: internal error: {type(e).__name__}: {e} "
-            "(rerun with --debug for the traceback)",
-            file=sys.stderr,
-        )
-        return 1
+        return _internal_error(args, e)
     except Exception as e:  # a bug, not bad input: still one line, the trace on request
         status = _interrupted_status(args.command)
         if status is not None:  # a signal surfaced as another exception
             return status
-        if args.debug:
-            traceback.print_exc()
-        print(
-            f"rrr-pin {args.command}: internal error: {type(e).__name__}: {e} "
-            "(rerun with --debug for the traceback)",
-            file=sys.stderr,
-        )
-        return 1
+        return _internal_error(args, e)
+
+
+def _internal_error(args: argparse.Namespace, e: BaseException) -> int:
+    """A bug, not bad input: one line (the traceback with ``--debug``), status 1."""
+    if args.debug:
+        traceback.print_exc()
+    print(
+        f"rrr-pin {args.command}: internal error: {type(e).__name__}: {e} "
+        "(rerun with --debug for the traceback)",
+        file=sys.stderr,
+    )
+    return 1
