@@ -15,6 +15,8 @@ import pytest
 
 ezdxf = pytest.importorskip("ezdxf")
 
+from test_dxf import _write  # noqa: E402  (a drawing written by ezdxf)
+
 from rrr_pin import dxf_path  # noqa: E402
 from rrr_pin.errors import ConfigError, InputFileError  # noqa: E402
 from rrr_pin.params import MAX_ROWS, RobotParams, config_from_dict  # noqa: E402
@@ -27,15 +29,6 @@ PLACEMENT = (0.9, 0.4)
 #: pinocchio's libraries is most of the limit).
 TIMEOUT = 120
 ADDRESS_SPACE = 4 * 1024**3
-
-
-def _write(tmp_path, build, units=4, name="part.dxf"):
-    doc = ezdxf.new()
-    doc.header["$INSUNITS"] = units
-    out = build(doc.modelspace())
-    path = tmp_path / name
-    doc.saveas(path)
-    return path, out
 
 
 def _traj(path, **keys):
