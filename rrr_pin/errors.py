@@ -18,6 +18,7 @@ __all__ = [
     "InputFileError",
     "Interrupted",
     "KinematicsError",
+    "MechanismError",
     "MissingExtraError",
     "ModelError",
     "OutputError",
@@ -195,6 +196,12 @@ class ModelError(RRRError):
     """The URDF model is malformed or inconsistent (e.g. a bad loop-closure element)."""
 
     exit_code = 8
+
+
+class MechanismError(ModelError):
+    """A mechanism lacks what was asked of it (e.g. no MJCF for a replay), breaks its own
+    interface (sizes that disagree with its arrays), or no mechanism of that kind is
+    registered (:mod:`rrr_pin.robots`)."""
 
 
 class ValidationError(RRRError):

@@ -48,7 +48,6 @@ from .redundancy.planner import (
     GridRows,
     PlanContext,
     RowAffine,
-    concat_rows,
     final_steps,
     gaps,
     platform_rows,
@@ -56,6 +55,7 @@ from .redundancy.planner import (
 )
 from .redundancy.planners import get_planner
 from .redundancy.returning import longest_return_steps
+from .robots.three_rrr import ThreeRRR
 from .run_folder import CSV_COLUMNS  # trajectory.csv's column order (re-exported)
 from .summary import PhaseStats, Summary
 from .trajectory import from_params
@@ -187,6 +187,7 @@ def run(
     """
     red = config.redundancy
     dt = config.trajectory.dt
+    robot = ThreeRRR(config.robot)
     planner = get_planner(red.method)
     # a motion file's rows are checked between rows too (motion_file.check_reachable):
     # after the bound on the run's rows below, which is cheaper
@@ -210,10 +211,8 @@ def run(
     n_grid = samples.t.shape[0]
 
     t_start = time.perf_counter()
-    rows = platform_rows(
-        config.robot, red.baseline, samples.t, samples.pose, samples.twist, samples.acc
-    )
-    ctx = PlanContext(config, traj, samples, rows, dyn)
+    rows = robot.rows(samples.t, samples.pose, samples.twist, samples.acc, red.baseline)
+    ctx = PlanContext(config, traj, samples, rows, dyn, robot)
     plan = planner.plan(ctx, progress)
     bad = sorted(set(plan.laws) - set(LAWS))
     if bad:
@@ -223,7 +222,7 @@ def run(
         )
     n = len(plan.labels)
     if n > n_grid:
-        rows = concat_rows(rows, rest_rows(ctx, n_grid, n - n_grid))
+        rows = rows.concat(rest_rows(ctx, n_grid, n - n_grid))
     if plan.efforts is None:
         tau, f = rows.poly.efforts(plan.s, plan.sd, plan.sdd)
     else:

@@ -608,6 +608,7 @@ def test_a_run_past_the_row_bound_is_refused_before_any_row(tmp_path, monkeypatc
     import rrr_pin.motion_file as motion_file
     import rrr_pin.run as run_module
     from rrr_pin.errors import ConfigError, InputFileError
+    from rrr_pin.robots.three_rrr import ThreeRRR
 
     motion = _ramp_cruise_ramp(tmp_path / "m.csv", 2001)
     most = 2 * 2001 - 39
@@ -617,7 +618,7 @@ def test_a_run_past_the_row_bound_is_refused_before_any_row(tmp_path, monkeypatc
         raise AssertionError("computed before the row bound was checked")
 
     with monkeypatch.context() as m:
-        m.setattr(run_module, "platform_rows", never)
+        m.setattr(ThreeRRR, "rows", never)
         m.setattr(motion_file, "check_reachable", never)
         with pytest.raises(InputFileError) as e:
             run(_motion_cfg(motion))  # dt = the file's step: the rows are the file's

@@ -31,6 +31,7 @@ from .planner import (
     final_steps,
     finish_at_rest,
     gaps,
+    require_three_rrr,
     start_return,
 )
 from .solvers import check_global_solver
@@ -111,6 +112,7 @@ class GlobalPlanner(Planner):
     def plan(self, ctx: PlanContext, progress: Optional[Progress]) -> Plan:
         from . import scp
 
+        require_three_rrr(ctx, self.name)
         config, samples, rows = ctx.config, ctx.samples, ctx.rows
         red, robot, dt = config.redundancy, config.robot, config.trajectory.dt
         settings = scp.GlobalSettings.from_config(config)

@@ -26,11 +26,11 @@ from .planner import (
     Planner,
     Progress,
     Returns,
-    RowAffine,
     advance,
     final_steps,
     finish_at_rest,
     gaps,
+    require_three_rrr,
     return_block,
     start_return,
 )
@@ -87,13 +87,15 @@ class PerStepPlanner(Planner):
         dt = config.trajectory.dt
         tphase = [str(p) for p in samples.phase]
         optimised = np.isin(np.asarray(tphase), OPTIMISED_PHASES)
+        robot = ctx.robot
+        m = robot.sizes.internal
         step, st = self.stepper(ctx, optimised)
         nxt, longest = gaps(optimised)
-        returns = Returns(config, final_steps(longest, len(tphase)))
+        returns = Returns(config, final_steps(longest, len(tphase)), robot.stroke, m)
         n = len(tphase)
         out: Tuple[List[List[float]], ...] = ([], [], [])  # s, sd, sdd per row
         labels: List[str] = []
-        s, sd = [0.0] * 3, [0.0] * 3
+        s, sd = [0.0] * m, [0.0] * m
         steps: Iterable[int] = range(n)
         if progress is not None:
             steps = progress(steps, n)
@@ -138,10 +140,11 @@ class PerStepPlanner(Planner):
             optimise_time_s=optimise_time,
             fallback_rule=FALLBACK_RULES[self.name] if st.fallbacks else None,
         )
+        shape = (len(labels), m)  # (a plan of no row keeps its columns)
         return Plan(
-            np.array(out[0]),
-            np.array(out[1]),
-            np.array(out[2]),
+            np.array(out[0], dtype=float).reshape(shape),
+            np.array(out[1], dtype=float).reshape(shape),
+            np.array(out[2], dtype=float).reshape(shape),
             labels,
             (CONSTANT_ACCELERATION,) * len(labels),
             None,
@@ -169,9 +172,9 @@ class QPPlanner(PerStepPlanner):
     def stepper(self, ctx, optimised):
         from .qp import QPStepper
 
-        red, dt = ctx.config.redundancy, ctx.config.trajectory.dt
-        affine = RowAffine(ctx.rows.poly, np.flatnonzero(optimised))
-        stepper = QPStepper(red, ctx.config.robot.l2, dt)
+        red, dt, robot = ctx.config.redundancy, ctx.config.trajectory.dt, ctx.robot
+        affine = robot.row_affine(ctx.rows, np.flatnonzero(optimised))
+        stepper = QPStepper(red, robot.stroke, dt, robot.diagonal_inputs, robot.kind)
         taubar = ctx.rows.taubar.tolist()
 
         def step(k: int, s: List[float], sd: List[float]) -> List[float]:
@@ -192,6 +195,7 @@ class SLSQPPlanner(PerStepPlanner):
     def stepper(self, ctx, optimised):
         from .slsqp import SLSQPStepper
 
+        require_three_rrr(ctx, self.name)
         red, dt, rows = ctx.config.redundancy, ctx.config.trajectory.dt, ctx.rows
         stepper = SLSQPStepper(ctx.dyn, red, ctx.config.robot.l2, dt)
         taubar = rows.taubar.tolist()

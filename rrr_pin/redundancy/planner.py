@@ -13,9 +13,12 @@ held over ``[t_k, t_k+1]`` (``s_k+1 = s_k + sd_k dt + sdd_k dt^2 / 2``, ``sd_k+1
 + sdd_k dt``); the efforts, the CSV and the replays assume it, so a run refuses a plan
 with another law.
 
-Shared here: the rows (:class:`GridRows`), the per-row affine efforts of the per-step hot
-loop (:class:`RowAffine`), and the returns of the masses to rest between optimised phases
-(:class:`Returns`, :func:`return_block`, :func:`finish_at_rest`).
+A planner knows the robot only as a :class:`~rrr_pin.mechanism.Mechanism` (``ctx.robot``):
+its sizes, its track half-length and its rows' affine efforts. Shared here: the returns
+of the masses to rest between optimised phases (:class:`Returns`, :func:`return_block`,
+:func:`finish_at_rest`) and the motion law (:func:`advance`). The 3-RRR's rows
+(:class:`GridRows`, :class:`RowAffine`, :func:`platform_rows`) are re-exported from
+:mod:`rrr_pin.robots.three_rrr`, where they live.
 """
 
 from __future__ import annotations
@@ -26,10 +29,11 @@ from typing import Any, Callable, ClassVar, Iterable, List, NamedTuple, Optional
 
 import numpy as np
 
-from .. import batch
 from ..dynamics import RRRDynamics
-from ..kinematics import LegKinematics
+from ..errors import ConfigError, format_value
+from ..mechanism import Mechanism
 from ..params import Config
+from ..robots.three_rrr.rows import GridRows, RowAffine, concat_rows, platform_rows
 from ..summary import PlannerReport, ReturnsReport, Summary
 from .returning import ReturnPlan, SliderReturn, plan_return
 
@@ -51,6 +55,7 @@ __all__ = [
     "finish_at_rest",
     "gaps",
     "platform_rows",
+    "require_three_rrr",
     "rest_rows",
     "return_block",
     "start_return",
@@ -69,143 +74,62 @@ LAWS = (CONSTANT_ACCELERATION,)
 Progress = Callable[[Iterable, int], Iterable]
 
 
-class GridRows(NamedTuple):
-    """The run's rows: platform motion and leg kinematics, baseline torques and effort
-    coefficients of N rows.
+class PlanContext(NamedTuple):
+    """What the methods need: configuration, trajectory, grid samples, the mechanism's
+    rows along the motion, and the mechanism.
 
     Attributes:
-        kin: Vectorised inverse kinematics (:class:`rrr_pin.batch.PlatformRows`).
-        taubar: (N, 3) baseline torques [N m].
-        poly: The efforts' exact polynomial coefficients per row
-            (:class:`rrr_pin.batch.EffortPolynomials`).
+        config: The whole configuration (the planners read its ``redundancy`` and
+            ``trajectory.dt``).
+        traj: The trajectory (sampled past the grid for the rows after it).
+        samples: The grid samples (``phase`` per row).
+        rows: The mechanism's rows of the grid (:meth:`Mechanism.rows
+            <rrr_pin.mechanism.Mechanism.rows>`).
+        dyn: The 3-RRR's per-call closed-loop model, for the planners that evaluate it
+            (:attr:`Planner.needs_dynamics`), else None.
+        mechanism: The robot; None is the 3-RRR of ``config.robot``.
     """
-
-    kin: batch.PlatformRows
-    taubar: np.ndarray
-    poly: batch.EffortPolynomials
-
-    @property
-    def pose(self) -> np.ndarray:
-        return self.kin.pose
-
-    @property
-    def twist(self) -> np.ndarray:
-        return self.kin.twist
-
-    @property
-    def acc(self) -> np.ndarray:
-        return self.kin.acc
-
-    def leg_kinematics(self, k: int) -> LegKinematics:
-        """Row k as the per-call :class:`~rrr_pin.kinematics.LegKinematics`."""
-        r = self.kin
-        return LegKinematics(
-            r.theta[k],
-            r.beta[k],
-            r.thetad[k],
-            r.betad[k],
-            r.thetadd[k],
-            r.betadd[k],
-            r.A[k],
-            r.B[k],
-        )
-
-    def take(self, sl: slice) -> GridRows:
-        return GridRows(
-            batch.PlatformRows(*(a[sl] for a in self.kin)),
-            self.taubar[sl],
-            batch.EffortPolynomials(*(a[sl] for a in self.poly)),
-        )
-
-
-def platform_rows(robot, baseline: str, times, pose, twist, acc) -> GridRows:
-    """Inverse kinematics, baseline torques and effort coefficients of every row, with the
-    singularity checks (a pose that is unreachable or singular, a parallel singularity
-    crossed between two rows): raises the :class:`KinematicsError` with its time."""
-    kin = batch.platform_rows(robot, pose, twist, acc, times=times)
-    return GridRows(
-        kin, batch.baseline_torques(robot, kin, baseline), batch.effort_polynomials(robot, kin)
-    )
-
-
-def concat_rows(a: GridRows, b: GridRows) -> GridRows:
-    return GridRows(
-        batch.PlatformRows(*(np.concatenate([x, y]) for x, y in zip(a.kin, b.kin, strict=True))),
-        np.concatenate([a.taubar, b.taubar]),
-        batch.EffortPolynomials(
-            *(np.concatenate([x, y]) for x, y in zip(a.poly, b.poly, strict=True))
-        ),
-    )
-
-
-class RowAffine:
-    """The affine form of one row at a slider state in scalar arithmetic (the per-step
-    hot loop: no small-array numpy calls), from the row's polynomial coefficients, packed
-    into one list per optimised row."""
-
-    def __init__(self, poly: batch.EffortPolynomials, rows: np.ndarray):
-        n = rows.shape[0]
-        packed = np.concatenate(
-            [
-                poly.tau0[rows],
-                poly.Ts[rows].reshape(n, 9),
-                poly.Tss[rows].reshape(n, 9),
-                poly.Tssd[rows].reshape(n, 9),
-                np.diagonal(poly.Tsd[rows], axis1=1, axis2=2),
-                poly.b[rows],
-                poly.f0[rows],
-                poly.fs[rows],
-                poly.fsdd[rows],
-            ],
-            axis=1,
-        ).tolist()
-        self.packed: List[Optional[List[float]]] = [None] * poly.tau0.shape[0]
-        for i, k in enumerate(rows.tolist()):
-            self.packed[k] = packed[i]
-
-    def __call__(self, k: int, s: List[float], sd: List[float]):
-        """(tau_c, b, f_c, fsdd) of row k at (s, sd): ``tau = tau_c + b * sdd``."""
-        c = self.packed[k]
-        if c is None:
-            raise ValueError(f"RowAffine: row {k} is not one of the optimised rows")
-        s0, s1, s2 = s
-        q0, q1, q2 = s0 * s0, s1 * s1, s2 * s2
-        p0, p1, p2 = s0 * sd[0], s1 * sd[1], s2 * sd[2]
-        tau = [
-            c[i]
-            + c[3 + 3 * i] * s0
-            + c[4 + 3 * i] * s1
-            + c[5 + 3 * i] * s2
-            + c[12 + 3 * i] * q0
-            + c[13 + 3 * i] * q1
-            + c[14 + 3 * i] * q2
-            + c[21 + 3 * i] * p0
-            + c[22 + 3 * i] * p1
-            + c[23 + 3 * i] * p2
-            + c[30 + i] * sd[i]
-            for i in range(3)
-        ]
-        return (
-            tau,
-            c[33:36],
-            [c[36] + c[39] * s0, c[37] + c[40] * s1, c[38] + c[41] * s2],
-            c[42:45],
-        )
-
-
-class PlanContext(NamedTuple):
-    """What the methods need: configuration, trajectory, grid samples, platform rows."""
 
     config: Config
     traj: Any
     samples: Any
-    rows: GridRows
+    rows: Any
     dyn: Optional[RRRDynamics]
+    mechanism: Optional[Mechanism] = None
+
+    @property
+    def robot(self) -> Mechanism:
+        """:attr:`mechanism`, or the 3-RRR of ``config.robot`` when that is None."""
+        if self.mechanism is not None:
+            return self.mechanism
+        from ..robots.three_rrr import ThreeRRR
+
+        return ThreeRRR(self.config.robot)
 
 
-def rest_rows(ctx: PlanContext, first: int, count: int) -> GridRows:
-    """Platform rows ``first .. first + count - 1`` past the grid (platform at rest)."""
+def require_three_rrr(ctx: PlanContext, method: str) -> None:
+    """Refuse a mechanism other than the 3-RRR for a method built on the 3-RRR's own
+    models (its per-call Pinocchio model, or its compiled kernels).
+
+    Raises:
+        ConfigError: ``ctx.robot`` is not the 3-RRR (key ``redundancy.method``).
+    """
+    from ..robots.three_rrr import ThreeRRR
+
+    if not isinstance(ctx.robot, ThreeRRR):
+        raise ConfigError(
+            f"method {format_value(method)} plans only the 3-RRR so far; mechanism "
+            f"{format_value(ctx.robot.kind)} plans with method 'qp'",
+            key="redundancy.method",
+        )
+
+
+def rest_rows(ctx: PlanContext, first: int, count: int) -> Any:
+    """The mechanism's rows ``first .. first + count - 1`` past the grid (the motion
+    sampled there; at rest at its end point)."""
     dt = ctx.config.trajectory.dt
+    baseline = ctx.config.redundancy.baseline
+    robot = ctx.robot
     times = np.arange(first, first + count, dtype=float) * dt
     ends = ctx.traj.sample_many(times[[0, -1]])
     if (
@@ -213,30 +137,12 @@ def rest_rows(ctx: PlanContext, first: int, count: int) -> GridRows:
         and not np.any(ends.twist)
         and not np.any(ends.acc)
     ):
-        # the platform rests at its end point: one row's kinematics and coefficients,
+        # the motion rests at its end point: one row's kinematics and coefficients,
         # repeated (the same numbers the batch would compute on every row)
-        one = platform_rows(
-            ctx.config.robot,
-            ctx.config.redundancy.baseline,
-            times[:1],
-            ends.pose[:1],
-            ends.twist[:1],
-            ends.acc[:1],
-        )
-        idx = np.zeros(count, dtype=int)
-        return GridRows(
-            batch.PlatformRows(*(a[idx] for a in one.kin)),
-            one.taubar[idx],
-            batch.EffortPolynomials(*(a[idx] for a in one.poly)),
-        )
+        one = robot.rows(times[:1], ends.pose[:1], ends.twist[:1], ends.acc[:1], baseline)
+        return one.take(np.zeros(count, dtype=int))
     smp = ctx.traj.sample_many(times)
-    return platform_rows(
-        ctx.config.robot, ctx.config.redundancy.baseline, times, smp.pose, smp.twist, smp.acc
-    )
-
-
-# ---------------------------------------------------------------------------------------
-# Returns
+    return robot.rows(times, smp.pose, smp.twist, smp.acc, baseline)
 
 
 def gaps(optimised: np.ndarray) -> Tuple[List[Optional[int]], int]:
@@ -268,11 +174,26 @@ def final_steps(longest_gap: int, n_grid: int) -> int:
 
 
 class Returns:
-    """Plans the returns of a run and reports on them."""
+    """Plans the returns of a run and reports on them.
 
-    def __init__(self, config: Config, longest_gap: int):
+    Args:
+        config: The whole configuration (its limits, rule and dt).
+        longest_gap: The run's longest time between optimised phases [rows].
+        stroke: Track half-length [m]; ``config.robot.l2`` (the 3-RRR's) when None.
+        sliders: Number of sliders; 3 (the 3-RRR's) when None.
+    """
+
+    def __init__(
+        self,
+        config: Config,
+        longest_gap: int,
+        stroke: Optional[float] = None,
+        sliders: Optional[int] = None,
+    ):
         red = config.redundancy
-        self.l2, self.vmax, self.amax = config.robot.l2, red.sdot_max, red.sddot_max
+        self.l2 = config.robot.l2 if stroke is None else stroke
+        self.sliders = 3 if sliders is None else sliders
+        self.vmax, self.amax = red.sdot_max, red.sddot_max
         self.dt, self.rule, self.final = config.trajectory.dt, red.return_rule, longest_gap
         self.count = 0
         self.unfinished = 0
@@ -350,19 +271,15 @@ def start_return(
 ) -> ReturnPlan:
     if any(s) or any(sd):
         return returns.plan(s, sd, horizon)
-    return ReturnPlan((SliderReturn((), True),) * 3, returns.rule)
+    return ReturnPlan((SliderReturn((), True),) * returns.sliders, returns.rule)
 
 
 def advance(s: List[float], sd: List[float], u: List[float], dt: float):
     """The next row's state by the motion law."""
     half = 0.5 * dt * dt
     return (
-        [
-            s[0] + sd[0] * dt + u[0] * half,
-            s[1] + sd[1] * dt + u[1] * half,
-            s[2] + sd[2] * dt + u[2] * half,
-        ],
-        [sd[0] + u[0] * dt, sd[1] + u[1] * dt, sd[2] + u[2] * dt],
+        [x + v * dt + a * half for x, v, a in zip(s, sd, u, strict=True)],
+        [v + a * dt for v, a in zip(sd, u, strict=True)],
     )
 
 

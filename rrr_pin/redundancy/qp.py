@@ -10,17 +10,21 @@ subject to ``lb <= u <= ub`` (:func:`rrr_pin.redundancy.limits.step_bounds`). In
 qpsolvers' form ``min 1/2 u^T P u + q^T u`` this is ``P = 2 (B^T B + w_f C^T C + eps I)``
 and ``q = 2 (B^T (tau0 - lambda taubar) + w_f C^T f0)``.
 
-B and C are diagonal: slider i's acceleration acts on base torque i alone (through its
-own distal link: ``B_ii = ms l1 sin(beta_i - theta_i)``) and on its own force
-(``C_ii = ms``). The objective is then a sum of one convex parabola per slider over a box,
-whose minimiser is the unconstrained one clipped into the box:
+For a mechanism whose B and C are diagonal (:attr:`Mechanism.diagonal_inputs
+<rrr_pin.mechanism.Mechanism.diagonal_inputs>`; the 3-RRR: slider i's acceleration acts
+on base torque i alone, through its own distal link, ``B_ii = ms l1 sin(beta_i -
+theta_i)``, and on its own force, ``C_ii = ms``) the objective is a sum of one convex
+parabola per slider over a box, whose minimiser is the unconstrained one clipped into the
+box:
 
     u_i = clip(-(b_i r_i + w_f c_i f0_i) / (b_i^2 + w_f c_i^2 + eps), lb_i, ub_i),
     r_i = tau0_i - lambda taubar_i
 
 (:func:`closed_form_step`; ``solver = "closed-form"``, the default). Any qpsolvers solver
 (``solver = "daqp"``, ...) solves the same problem through :func:`build_step_problem`
-and :func:`solve_step` instead; both give the same u to round-off.
+and :func:`solve_step` instead; both give the same u to round-off. A mechanism whose
+sliders act on several efforts (full B or C) has no such closed form: its steps need a
+qpsolvers solver.
 """
 
 from __future__ import annotations
@@ -32,7 +36,7 @@ import numpy as np
 import qpsolvers
 
 from ..dynamics import AffineForm
-from ..errors import SolverError
+from ..errors import ConfigError, SolverError, format_value
 from . import solvers
 from .limits import LIMIT_NAMES, ROUND_OFF_GAP, slider_bounds
 
@@ -93,7 +97,7 @@ def build_step_problem(
 
     Args:
         form: Affine form of the efforts at this step.
-        taubar: Baseline torques [N m] (3,).
+        taubar: Baseline torques [N m] (actuated,).
         lam: Torque ratio target lambda in [0, 1].
         lb: Lower bounds on u [m/s^2].
         ub: Upper bounds on u [m/s^2].
@@ -102,7 +106,7 @@ def build_step_problem(
     """
     B, C = form.B, form.C
     r = form.tau0 - lam * np.asarray(taubar)
-    P = B.T @ B + regularisation * np.eye(3)
+    P = B.T @ B + regularisation * np.eye(B.shape[1])
     q = B.T @ r
     if force_weight:
         P = P + force_weight * (C.T @ C)
@@ -173,22 +177,22 @@ def closed_form_step(
     """Exact minimiser of the step QP with diagonal B and C (module docstring).
 
     Args:
-        tau0: Torques at zero slider acceleration [N m] (3,).
-        b: Diagonal of B = d tau / d sdd [N m / (m/s^2)] (3,).
-        f0: Slider forces at zero slider acceleration [N] (3,).
-        c: Diagonal of C = d f / d sdd [N / (m/s^2)] (3,).
-        taubar: Baseline torques [N m] (3,).
+        tau0: Torques at zero slider acceleration [N m] (one per slider).
+        b: Diagonal of B = d tau / d sdd [N m / (m/s^2)].
+        f0: Slider forces at zero slider acceleration [N].
+        c: Diagonal of C = d f / d sdd [N / (m/s^2)].
+        taubar: Baseline torques [N m].
         lam: Torque ratio target lambda in [0, 1].
-        lb: Lower bounds on u [m/s^2] (3,).
-        ub: Upper bounds on u [m/s^2] (3,).
+        lb: Lower bounds on u [m/s^2].
+        ub: Upper bounds on u [m/s^2].
         force_weight: Weight of the squared slider forces [(N m)^2 / N^2].
         regularisation: Weight of ||u||^2.
 
     Returns:
-        u [m/s^2] as a list of three floats.
+        u [m/s^2], one float per slider.
     """
     out = []
-    for i in range(3):
+    for i in range(len(b)):
         bi, ci = b[i], c[i]
         num = bi * (tau0[i] - lam * taubar[i]) + force_weight * ci * f0[i]
         den = bi * bi + force_weight * ci * ci + regularisation
@@ -221,11 +225,11 @@ def row_bounds(
     dt: float,
     stats: StepStats,
 ):
-    """Bounds of a step's three slider accelerations, repaired as :func:`admissible`
-    does, in scalar arithmetic: ``(lb, ub, lb_kind, ub_kind)`` lists; a slider outside the
+    """Bounds of a step's slider accelerations, repaired as :func:`admissible` does, in
+    scalar arithmetic: ``(lb, ub, lb_kind, ub_kind)`` lists; a slider outside the
     room-to-brake set is counted in ``stats.fallbacks``."""
     lb, ub, lbk, ubk = [], [], [], []
-    for i in range(3):
+    for i in range(len(s)):
         lo, hi, klo, khi = slider_bounds(s[i], sd[i], l2, sdot_max, sddot_max, dt)
         if lo > hi:  # only outside the room-to-brake set, or round-off on its boundary
             if lo - hi > ROUND_OFF_GAP * sddot_max:
@@ -242,7 +246,7 @@ def row_bounds(
 def count_active(u: Sequence[float], lb, ub, lbk, ubk, stats: StepStats) -> None:
     """Count the limits active at u (within :data:`ACTIVE_TOL`) into ``stats``."""
     active, tol = stats.active, ACTIVE_TOL
-    for i in range(3):
+    for i in range(len(u)):
         x = u[i]
         b = lb[i]
         if abs(x - b) <= tol * (b if b > 1.0 else -b if b < -1.0 else 1.0):
@@ -250,7 +254,7 @@ def count_active(u: Sequence[float], lb, ub, lbk, ubk, stats: StepStats) -> None
         b = ub[i]
         if abs(x - b) <= tol * (b if b > 1.0 else -b if b < -1.0 else 1.0):
             active[LIMIT_NAMES[ubk[i]]] += 1
-    stats.slider_steps += 3
+    stats.slider_steps += len(u)
 
 
 class QPStepper:
@@ -260,17 +264,33 @@ class QPStepper:
 
     Args:
         red: Redundancy settings (lambda, limits, solver, force weight).
-        l2: Track half-length [m].
+        l2: Track half-length [m] (the mechanism's stroke).
         dt: Time step [s].
+        diagonal: B and C come as their diagonals (the mechanism's
+            :attr:`~rrr_pin.mechanism.Mechanism.diagonal_inputs`), else as full
+            matrices (lists of rows), which the closed form cannot take.
+        kind: The mechanism's kind, named when the closed form is refused.
+
+    Raises:
+        ConfigError: The solver is not installed, or it is the closed form and B, C are
+            full (key ``redundancy.solver``).
     """
 
-    def __init__(self, red, l2: float, dt: float):
+    def __init__(self, red, l2: float, dt: float, diagonal: bool = True, kind: str = "3rrr"):
         check_solver(red.solver)
         self.red = red
         self.l2 = l2
         self.dt = dt
+        self.diagonal = diagonal
         self.stats = StepStats()
         self.closed_form = red.solver == CLOSED_FORM
+        if self.closed_form and not diagonal:
+            raise ConfigError(
+                f"{format_value(CLOSED_FORM)} solves only mechanisms whose sliders each act "
+                f"on one effort; mechanism {format_value(kind)} couples them: give a QP "
+                f"solver (one of {', '.join(solvers.installed())})",
+                key="redundancy.solver",
+            )
         self.solver_options = SOLVER_OPTIONS.get(red.solver, {})
 
     def step(
@@ -290,8 +310,9 @@ class QPStepper:
             t: Row time [s] (named in a solver error).
             s: Slider positions [m] on the row.
             sd: Slider velocities [m/s].
-            tau0, b, f0, c: The row's efforts at zero slider acceleration and the
-                diagonals of B and C at (s, sd) (:class:`~rrr_pin.dynamics.AffineForm`).
+            tau0, b, f0, c: The row's efforts at zero slider acceleration and B and C
+                at (s, sd) (:class:`~rrr_pin.mechanism.Affine`): their diagonals, or
+                full matrices when the stepper is not ``diagonal``.
             taubar: Baseline torques [N m].
 
         Raises:
@@ -302,9 +323,8 @@ class QPStepper:
         if self.closed_form:
             u = closed_form_step(tau0, b, f0, c, taubar, red.lambda_, lb, ub, red.force_weight)
         else:
-            form = AffineForm(
-                np.asarray(tau0, float), np.diag(b), np.asarray(f0, float), np.diag(c), None
-            )
+            B, C = (np.diag(b), np.diag(c)) if self.diagonal else (np.array(b), np.array(c))
+            form = AffineForm(np.asarray(tau0, float), B, np.asarray(f0, float), C, None)
             problem = build_step_problem(
                 form,
                 np.asarray(taubar, float),

@@ -563,11 +563,11 @@ def plan_return(
     rule: str = "smooth",
     final_steps: Optional[int] = None,
 ) -> ReturnPlan:
-    """Plan the three sliders' returns to rest at s = 0 from one row.
+    """Plan every slider's return to rest at s = 0 from one row.
 
     Args:
-        s0: Slider positions [m] on the first return row (3,).
-        v0: Slider velocities [m/s] on that row (3,).
+        s0: Slider positions [m] on the first return row (one per slider).
+        v0: Slider velocities [m/s] on that row.
         horizon: Steps to the next optimised row, or None after the last one.
         l2: Track half-length [m].
         sdot_max: Speed limit [m/s].
@@ -581,8 +581,10 @@ def plan_return(
     Raises:
         InfeasibleLimitsError: Some slider has no admissible return (extreme limits).
     """
+    if len(s0) != len(v0):
+        raise ValueError(f"plan_return: {len(s0)} positions but {len(v0)} velocities")
     out = []
-    for i in range(3):
+    for i in range(len(s0)):
         h = horizon
         if h is None and rule == "smooth" and final_steps:
             # no deadline: spread the return over final_steps (one more row for the hold);

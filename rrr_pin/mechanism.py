@@ -1,0 +1,203 @@
+"""What a planner needs to know about a robot: the :class:`Mechanism` interface.
+
+A mechanism with internal redundancy has ``actuated`` base actuators (efforts ``tau``),
+``internal`` sliding masses (positions ``s`` along their tracks, driving forces ``f``)
+and ``task`` coordinates that the motion prescribes (the end effector's pose). For a
+given task motion, the efforts are affine in the slider accelerations ``sdd``::
+
+    tau = tau_c(s, sd) + B(s) sdd        [N m]
+    f   = f_c(s, sd)   + C(s) sdd        [N]
+
+row by row along the motion: that is everything the per-step planner uses
+(:meth:`Mechanism.row_affine`), and with the vectorised efforts
+(:meth:`Mechanism.efforts`) everything a run needs to write its columns.
+
+The planners read the sizes, the track half-length (``stroke``) and the affine form from
+here and know nothing else of the robot. A mechanism knows nothing of planning. The
+3-RRR of the source paper is one implementation (:mod:`rrr_pin.robots.three_rrr`);
+others are registered by ``kind`` in :mod:`rrr_pin.robots`, also from other packages
+through the entry-point group ``rrr_pin.robots`` (docs/mechanisms.md).
+
+The members a mechanism may lack (a URDF for Pinocchio, an MJCF for MuJoCo's replay, a
+drawing for figures) raise :class:`~rrr_pin.errors.MechanismError` by default, naming
+the mechanism and what it lacks, so a command that needs one fails with one line.
+"""
+
+from __future__ import annotations
+
+import abc
+from typing import Any, Callable, ClassVar, Dict, List, NamedTuple, Protocol, Sequence, Tuple
+
+import numpy as np
+
+from .errors import MechanismError, format_value
+
+__all__ = ["Affine", "AffineRows", "Mechanism", "MechanismRows", "Sizes"]
+
+
+class Sizes(NamedTuple):
+    """How many of each a mechanism has.
+
+    Attributes:
+        actuated: Base actuators (efforts ``tau``, columns ``tau1..``).
+        internal: Sliding masses (``s``, ``sd``, ``sdd``, ``f`` columns ``s1..``).
+        task: Task coordinates the motion prescribes (e.g. 3 for x, y, phi).
+    """
+
+    actuated: int
+    internal: int
+    task: int
+
+
+class Affine(NamedTuple):
+    """One row's efforts at a slider state, affine in the slider accelerations.
+
+    ``tau = tau_c + B sdd`` and ``f = f_c + C sdd``. With a mechanism whose
+    :attr:`Mechanism.diagonal_inputs` is true, ``B`` and ``C`` are the diagonals (one
+    float per slider; ``actuated == internal``), else full matrices as lists of rows
+    (``actuated`` rows of ``internal`` floats for B, ``internal`` rows for C).
+
+    Attributes:
+        tau_c: Efforts at zero slider acceleration [N m] (actuated,).
+        B: d tau / d sdd [N m / (m/s^2)].
+        f_c: Slider forces at zero slider acceleration [N] (internal,).
+        C: d f / d sdd [N / (m/s^2)].
+    """
+
+    tau_c: List[float]
+    B: Any
+    f_c: List[float]
+    C: Any
+
+
+#: ``affine(k, s, sd)``: row k's :class:`Affine` form at slider state (s, sd), in plain
+#: float lists (the per-step hot loop calls it once per optimised row).
+AffineRows = Callable[[int, Sequence[float], Sequence[float]], Affine]
+
+
+class MechanismRows(Protocol):
+    """A mechanism's rows along a task motion: whatever it computes once per run
+    (inverse kinematics, baseline efforts, effort coefficients). The planners read only
+    the baseline; the rest is the mechanism's own, handed back to its methods."""
+
+    @property
+    def taubar(self) -> np.ndarray:
+        """(N, actuated) baseline efforts [N m] (the planners' targets scale these)."""
+        ...  # pragma: no cover
+
+    def take(self, index: Any) -> MechanismRows:
+        """The rows ``index`` (a slice or an integer array: rows may repeat)."""
+        ...  # pragma: no cover
+
+    def concat(self, other: MechanismRows) -> MechanismRows:
+        """These rows followed by ``other``'s."""
+        ...  # pragma: no cover
+
+
+class Mechanism(abc.ABC):
+    """A planar mechanism with internal redundancy, as the planners see it.
+
+    Subclass it, give :attr:`kind`, :attr:`sizes`, :attr:`stroke` and the three row
+    methods, and register it (:func:`rrr_pin.robots.register`). A mechanism is
+    immutable once built: its parameters are a frozen dataclass (:attr:`params`).
+
+    Attributes:
+        kind: Name in the registry and in ``[robot] kind``.
+        diagonal_inputs: Whether B and C are diagonal at every state (slider i acts on
+            effort i alone): the per-step QP then has an exact closed form per slider.
+            A mechanism that claims it must mean it; a test of its own should verify it
+            on states other than those it was derived on.
+    """
+
+    kind: ClassVar[str]
+    diagonal_inputs: ClassVar[bool] = False
+
+    @property
+    @abc.abstractmethod
+    def params(self) -> Any:
+        """The mechanism's parameters (a frozen dataclass)."""
+
+    @property
+    @abc.abstractmethod
+    def sizes(self) -> Sizes:
+        """Actuated, internal and task sizes."""
+
+    @property
+    @abc.abstractmethod
+    def stroke(self) -> float:
+        """Half-length of every slider's track [m]: ``|s_i| <= stroke``."""
+
+    @property
+    def task_names(self) -> Tuple[str, ...]:
+        """Names of the task coordinates (CSV columns), e.g. ``("x", "y", "phi")``."""
+        return tuple(f"q{i + 1}" for i in range(self.sizes.task))
+
+    @abc.abstractmethod
+    def rows(
+        self,
+        times: np.ndarray,
+        pose: np.ndarray,
+        twist: np.ndarray,
+        acc: np.ndarray,
+        baseline: str = "none",
+    ) -> MechanismRows:
+        """The rows of a task motion: inverse kinematics, baseline, effort coefficients.
+
+        Args:
+            times: (N,) row times [s] (named in errors).
+            pose: (N, task) task coordinates [m, rad].
+            twist: (N, task) their time derivatives [m/s, rad/s].
+            acc: (N, task) their second derivatives [m/s^2, rad/s^2].
+            baseline: ``"none"`` (sliders removed) or ``"locked"`` (held at s = 0).
+
+        Raises:
+            KinematicsError: A pose unreachable or singular (with its time).
+        """
+
+    @abc.abstractmethod
+    def row_affine(self, rows: MechanismRows, optimised: np.ndarray) -> AffineRows:
+        """The affine form of the given rows, as a function of (row, slider state).
+
+        Args:
+            rows: The run's rows (:meth:`rows`).
+            optimised: Indices of the rows the function will be asked for.
+        """
+
+    @abc.abstractmethod
+    def efforts(
+        self, rows: MechanismRows, s: np.ndarray, sd: np.ndarray, sdd: np.ndarray
+    ) -> Tuple[np.ndarray, np.ndarray]:
+        """(tau, f) of every row, (N, actuated) [N m] and (N, internal) [N].
+
+        Args:
+            rows: The rows (:meth:`rows`).
+            s: (N, internal) slider positions [m].
+            sd: (N, internal) slider speeds [m/s].
+            sdd: (N, internal) slider accelerations [m/s^2].
+        """
+
+    def summary_parameters(self) -> Dict[str, Any]:
+        """``parameters.robot`` of a summary: the parameters as plain values."""
+        import dataclasses
+
+        return {
+            k: list(v) if isinstance(v, tuple) else v
+            for k, v in dataclasses.asdict(self.params).items()
+        }
+
+    def urdf(self) -> str:
+        """The URDF text (kinematic tree with prismatic sliders and in-file loop
+        closures) that Pinocchio loads.
+
+        Raises:
+            MechanismError: The mechanism has none.
+        """
+        raise MechanismError(f"mechanism {format_value(self.kind)} has no URDF")
+
+    def mjcf(self) -> str:
+        """The MJCF text of MuJoCo's replay.
+
+        Raises:
+            MechanismError: The mechanism has none.
+        """
+        raise MechanismError(f"mechanism {format_value(self.kind)} has no MJCF (no MuJoCo replay)")
