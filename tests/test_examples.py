@@ -40,7 +40,7 @@ def number_after(text: str, label: str) -> float:
 
 
 def test_every_example_is_tested():
-    tested = {"backend_api.py", "custom_robot.py", "custom_path.py"}
+    tested = {"backend_api.py", "custom_robot.py", "custom_path.py", "mechanism_toy_arms.py"}
     assert {p.name for p in EXAMPLES.glob("*.py")} == tested
 
 
@@ -87,3 +87,21 @@ def test_custom_path():
 def test_example_motion_is_kept():
     # `make demo` and the README run `rrr-pin torques examples/motion.csv`
     assert (EXAMPLES / "motion.csv").is_file()
+
+
+def test_mechanism_toy_arms():
+    """The worked example of docs/mechanisms.md: a mechanism from outside the package,
+    registered and planned by the per-step planner."""
+    out = run_example("mechanism_toy_arms.py")
+    assert "mechanism toy_arms: sizes (2, 3, 2), stroke 0.3 m" in out
+    # nested central differences (h = 1e-5, 1e-4) of O(10) efforts: ~1e-7 of round-off
+    assert number_after(out, "momentum: max relative difference") <= 1e-5
+    assert "rows: 451 (200 optimised)" in out
+    objective = number_after(out, "objective:")
+    assert objective < 0.7 * number_after(out, "held at 0:")
+    # the limits hold to the planner's relative round-off, and are reached
+    for label, limit in (("largest |s|:", 0.3), ("largest |sd|:", 1.0), ("largest |sdd|:", 20.0)):
+        assert 0.99 * limit <= number_after(out, label) <= limit * (1 + 1e-9)
+    assert number_after(out, "largest |s|, |sd|") == 0.0 and "phase hold" in out
+    # L-BFGS-B stops at ~1e-12 relative of the QP optimum: the planner is not worse
+    assert number_after(out, "max relative excess") <= 1e-9
