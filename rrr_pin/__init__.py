@@ -9,14 +9,7 @@ virtual-work model) and plans the masses' motion along a trajectory.
 # rrr_pin.trajectory.MOTION_KINDS when imported: importing them here, which runs before any
 # module of the package, fills the table before trajectory.from_params can be called
 from . import dxf_path, motion_file, waypoints  # noqa: F401
-from .batch import EffortPolynomials
 from .closed_loop import ConstrainedInverseDynamics
-from .dynamics import (
-    AffineForm,
-    Baseline,
-    Linearisation,
-    RRRDynamics,
-)
 from .errors import (
     ConfigError,
     InfeasibleLimitsError,
@@ -31,9 +24,16 @@ from .errors import (
     SolverError,
     UnreachablePoseError,
 )
-from .kinematics import LegKinematics, inverse_kinematics
-from .model import LoadedModel, load, urdf_string
 from .params import Config, RedundancyParams, RobotParams, TrajectoryParams, load_config
+from .robots.three_rrr.batch import EffortPolynomials
+from .robots.three_rrr.dynamics import (
+    AffineForm,
+    Baseline,
+    Linearisation,
+    RRRDynamics,
+)
+from .robots.three_rrr.kinematics import LegKinematics, inverse_kinematics
+from .robots.three_rrr.model import LoadedModel, load, urdf_string
 
 __version__ = "0.1.0"
 

@@ -36,8 +36,8 @@ import numpy as np
 import pinocchio as pin
 from scipy.linalg.lapack import dgesv
 
-from .dynamics import PLANAR_ROWS, RRRDynamics
 from .errors import ValidationError
+from .robots.three_rrr.dynamics import PLANAR_ROWS, RRRDynamics
 
 __all__ = [
     "BAUMGARTE_GAINS",

@@ -321,7 +321,7 @@ def _checked_rows(
 ) -> Any:
     """batch.platform_rows of the samples, an error re-raised naming the file and where:
     ``rows[k]`` is the row of sample k, or -1 - j for a sample inside interval j."""
-    from .batch import platform_rows
+    from .robots.three_rrr.batch import platform_rows
 
     try:
         return platform_rows(robot, pose, twist, acc, times=times, check_crossing=False)
@@ -356,7 +356,7 @@ def check_reachable(motion: PlatformMotion, robot: RobotParams) -> None:
             error type and leg; the message names the file and the row or rows, the error
             its time).
     """
-    from .kinematics import inverse_kinematics, platform_jacobians, singular_leg
+    from .robots.three_rrr.kinematics import inverse_kinematics, platform_jacobians, singular_leg
 
     m = motion
     n = m.t.shape[0]

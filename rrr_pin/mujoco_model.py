@@ -57,8 +57,8 @@ from typing import Any, Dict, NamedTuple, Optional, Sequence, Tuple
 import numpy as np
 
 from .errors import MissingExtraError, RRRError
-from .model import ROD_AXIAL_INERTIA
 from .params import RobotParams
+from .robots.three_rrr.model import ROD_AXIAL_INERTIA
 from .simulation import (
     DEFAULT_SUBSTEPS,
     PlannedMotion,

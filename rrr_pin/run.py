@@ -37,7 +37,6 @@ from typing import Callable, Dict, Iterable, NamedTuple, Optional, Tuple
 
 import numpy as np
 
-from .dynamics import RRRDynamics
 from .errors import ConfigError, InputFileError, format_value
 from .params import MAX_ROWS, Config
 from .redundancy.per_step import FALLBACK_RULES
@@ -56,6 +55,7 @@ from .redundancy.planner import (
 from .redundancy.planners import get_planner
 from .redundancy.returning import longest_return_steps
 from .robots.three_rrr import ThreeRRR
+from .robots.three_rrr.dynamics import RRRDynamics
 from .run_folder import CSV_COLUMNS  # trajectory.csv's column order (re-exported)
 from .summary import PhaseStats, Summary
 from .trajectory import from_params

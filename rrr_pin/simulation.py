@@ -85,7 +85,6 @@ from typing import Any, Dict, List, Mapping, NamedTuple, Optional, Tuple
 import numpy as np
 from numpy.typing import ArrayLike
 
-from .dynamics import RRRDynamics
 from .errors import ValidationError, format_value
 
 # re-exported: the forward dynamics lived here before rrr_pin.forward_dynamics
@@ -98,6 +97,7 @@ from .forward_dynamics import (
     rk4_step,
 )
 from .params import Config
+from .robots.three_rrr.dynamics import RRRDynamics
 from .trajectory import Trajectory, TrajectorySamples, from_params
 
 __all__ = [

@@ -215,7 +215,7 @@ def cached_dynamics(robot: Any) -> Any:
     Args:
         robot: :class:`~rrr_pin.params.RobotParams` (frozen, hashable).
     """
-    from .dynamics import RRRDynamics
+    from .robots.three_rrr.dynamics import RRRDynamics
 
     cache: Optional[Dict[Any, Any]] = getattr(_LOCAL, "models", None)
     if cache is None:

@@ -9,9 +9,9 @@ import numpy as np
 import pinocchio as pin
 from scipy.linalg.lapack import dgesv
 
-from .dynamics import RRRDynamics
 from .errors import ValidationError
 from .forward_dynamics import ForwardDynamics
+from .robots.three_rrr.dynamics import RRRDynamics
 
 __all__ = [
     "Plant",

@@ -12,10 +12,10 @@ from typing import Any, Dict, Mapping, NamedTuple, Optional, Tuple, Union
 
 import numpy as np
 
-from .dynamics import Baseline
 from .errors import ConfigError, InputFileError, ValidationError, format_value
 from .params import Config
 from .provenance import RunInputs, check_sources, read_run
+from .robots.three_rrr.dynamics import Baseline
 from .simulation import DEFAULT_SUBSTEPS, PlannedMotion, Schedule, build_schedule
 from .tracking_metrics import PlannedPath, TrackingMetrics, metrics, planned_path
 from .tracking_params import TrackingParams, check_gains

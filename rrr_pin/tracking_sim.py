@@ -11,8 +11,8 @@ from typing import List, NamedTuple
 
 import numpy as np
 
-from .dynamics import Baseline
 from .errors import SolverError
+from .robots.three_rrr.dynamics import Baseline
 from .simulation import NUDGE, PlannedMotion, Schedule
 from .tracking_params import SAT_TOL, TrackingParams, check_gains
 from .tracking_plant import Plant

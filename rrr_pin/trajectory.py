@@ -58,7 +58,6 @@ from numpy.typing import ArrayLike, NDArray
 
 from .errors import ConfigError, KinematicsError, ParallelSingularityError
 from .errors import format_value as _fv
-from .kinematics import inverse_kinematics, platform_det, platform_jacobians, singular_leg
 from .params import MAX_ROWS, RobotParams, TrajectoryParams
 from .paths import (
     Arc,
@@ -74,6 +73,12 @@ from .paths import (
 
 # the profiles are their own module; re-exported here
 from .profiles import RAMP_SHAPES, OrientationProfile, ProfilePoint, SpeedProfile
+from .robots.three_rrr.kinematics import (
+    inverse_kinematics,
+    platform_det,
+    platform_jacobians,
+    singular_leg,
+)
 
 __all__ = [
     "Arc",

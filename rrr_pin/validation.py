@@ -174,9 +174,9 @@ def check_columns(config: Config, columns: Dict[str, Any]) -> ColumnCheck:
     """
     import numpy as np
 
-    from .dynamics import Baseline, RRRDynamics
     from .errors import KinematicsError
-    from .kinematics import inverse_kinematics
+    from .robots.three_rrr.dynamics import Baseline, RRRDynamics
+    from .robots.three_rrr.kinematics import inverse_kinematics
 
     robot = config.robot
     dyn = RRRDynamics(robot)

@@ -304,7 +304,7 @@ def _rows_q(run: RunData, dyn: Any) -> np.ndarray:
 def workspace_points(run: RunData) -> np.ndarray:
     """Points the robot reaches: G_i, the path, and B_i, A_i and the track ends at 50
     instants of the run (M, 2) [m]; what the camera frames."""
-    from .kinematics import inverse_kinematics
+    from .robots.three_rrr.kinematics import inverse_kinematics
 
     robot = run.robot
     pts = [robot.base_points[:, :2], run.pose[:, :2]]
@@ -444,7 +444,7 @@ def build_scene(
     meshcat, mg, MeshcatVisualizer = _import_meshcat()
     from pinocchio.visualize.meshcat_visualizer import applyScalingOnHomegeneousTransform
 
-    from .dynamics import RRRDynamics
+    from .robots.three_rrr.dynamics import RRRDynamics
 
     n = len(run.t)
     k0 = 0 if time is None else int(np.argmin(np.abs(run.t - time)))

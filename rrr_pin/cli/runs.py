@@ -15,7 +15,7 @@ __all__ = ["cmd_run", "cmd_torques"]
 
 def _first_bad_row(robot, motion, path) -> InputFileError:
     """The input-file error naming the first row whose pose is unreachable or singular."""
-    from ..kinematics import inverse_kinematics
+    from ..robots.three_rrr.kinematics import inverse_kinematics
 
     for k in range(len(motion.rows)):
         try:
@@ -29,7 +29,6 @@ def cmd_torques(args: argparse.Namespace) -> int:
     """Inverse dynamics of a user-given motion CSV."""
     import numpy as np
 
-    from ..batch import effort_polynomials, platform_rows
     from ..params import load_config
     from ..provenance import (
         check_read_unchanged,
@@ -38,6 +37,7 @@ def cmd_torques(args: argparse.Namespace) -> int:
         torques_record_path,
     )
     from ..results import atomic_write_text, output_target
+    from ..robots.three_rrr.batch import effort_polynomials, platform_rows
     from ..run_folder import (
         check_motion_result,
         csv_text,

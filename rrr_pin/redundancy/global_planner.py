@@ -50,8 +50,8 @@ def platform_motion(config: Config, objective: Optional[str] = None) -> scp.Plat
         config: Robot, trajectory and baseline.
         objective: The objective the motion is for (``None``: no breakpoint samples).
     """
-    from ..dynamics import Baseline, RRRDynamics
-    from ..kinematics import inverse_kinematics
+    from ..robots.three_rrr.dynamics import Baseline, RRRDynamics
+    from ..robots.three_rrr.kinematics import inverse_kinematics
     from ..trajectory import from_params
     from . import scp
 

@@ -29,10 +29,10 @@ from typing import Any, Callable, ClassVar, Iterable, List, NamedTuple, Optional
 
 import numpy as np
 
-from ..dynamics import RRRDynamics
 from ..errors import ConfigError, format_value
 from ..mechanism import Mechanism
 from ..params import Config
+from ..robots.three_rrr.dynamics import RRRDynamics
 from ..robots.three_rrr.rows import GridRows, RowAffine, concat_rows, platform_rows
 from ..summary import PlannerReport, ReturnsReport, Summary
 from .returning import ReturnPlan, SliderReturn, plan_return

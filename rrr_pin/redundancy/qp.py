@@ -35,8 +35,8 @@ from typing import List, Optional, Sequence
 import numpy as np
 import qpsolvers
 
-from ..dynamics import AffineForm
 from ..errors import ConfigError, SolverError, format_value
+from ..robots.three_rrr.dynamics import AffineForm
 from . import solvers
 from .limits import LIMIT_NAMES, ROUND_OFF_GAP, slider_bounds
 

@@ -21,7 +21,7 @@ from typing import Optional, Sequence, Tuple
 
 import numpy as np
 
-from ..batch import EffortPolynomials, effort_polynomials, platform_rows
+from ..robots.three_rrr.batch import EffortPolynomials, effort_polynomials, platform_rows
 
 
 class PathPolynomials(EffortPolynomials):

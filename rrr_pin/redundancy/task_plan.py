@@ -149,8 +149,8 @@ def plan_task(
     rows = robot.rows(t, motion.pose, motion.twist, motion.acc, red.baseline)
     dyn = None
     if planner.needs_dynamics:
-        from ..dynamics import RRRDynamics
         from ..robots.three_rrr import ThreeRRR
+        from ..robots.three_rrr.dynamics import RRRDynamics
 
         if isinstance(robot, ThreeRRR):
             dyn = RRRDynamics(robot.params)

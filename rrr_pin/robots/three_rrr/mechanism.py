@@ -94,7 +94,7 @@ class ThreeRRR(Mechanism):
         }
 
     def urdf(self) -> str:
-        from ...model import urdf_string
+        from .model import urdf_string
 
         return urdf_string(self._params)
 

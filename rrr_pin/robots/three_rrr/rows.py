@@ -13,8 +13,8 @@ from typing import Any, List, NamedTuple, Optional, Sequence
 
 import numpy as np
 
-from ... import batch
-from ...kinematics import LegKinematics
+from . import batch
+from .kinematics import LegKinematics
 
 __all__ = ["GridRows", "RowAffine", "concat_rows", "platform_rows"]
 
