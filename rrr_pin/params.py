@@ -51,12 +51,14 @@ __all__ = [
     "OBJECTIVES",
     "PATHS",
     "RETURN_RULES",
+    "ROBOT_KIND",
     "RedundancyParams",
     "RobotParams",
     "TERMINALS",
     "TrajectoryParams",
     "VERTEX_ANGLES_DEG",
     "check_number",
+    "check_robot_kind",
     "config_from_dict",
     "load_config",
     "read_toml",
@@ -571,6 +573,47 @@ def _expected_type(cls: _Table, name: str) -> Any:
     return _NUMBER
 
 
+#: ``[robot] kind`` of the 3-RRR, the default (a configuration may omit it).
+ROBOT_KIND = "3rrr"
+
+
+def check_robot_kind(kind: Any, source: Optional[str] = None) -> None:
+    """Refuse a ``[robot] kind`` that a configuration cannot run.
+
+    The 3-RRR (``"3rrr"``, the default) runs from a configuration; another registered
+    mechanism (:mod:`rrr_pin.robots`) is planned through
+    :func:`rrr_pin.redundancy.task_plan.plan_task` so far.
+
+    Raises:
+        ConfigError: Not a string, not a registered kind, or not the 3-RRR (key
+            ``robot.kind``).
+    """
+    if not isinstance(kind, str):
+        raise ConfigError(
+            f"must be a string, got {type(kind).__name__} {format_value(kind)}",
+            key="robot.kind",
+            source=source,
+        )
+    if kind == ROBOT_KIND:
+        return
+    from .robots import kinds  # (the registry: below the configuration, imported late)
+
+    known = kinds()
+    if kind not in known:
+        raise ConfigError(
+            f"unknown mechanism {format_value(kind)} (registered: {', '.join(known)})",
+            key="robot.kind",
+            source=source,
+        )
+    raise ConfigError(
+        f"mechanism {format_value(kind)} is registered, but a configuration runs only "
+        f"{format_value(ROBOT_KIND)} so far: plan it with "
+        "rrr_pin.redundancy.task_plan.plan_task",
+        key="robot.kind",
+        source=source,
+    )
+
+
 def config_from_dict(
     data: Mapping[str, Any],
     source: Optional[str] = None,
@@ -606,12 +649,16 @@ def config_from_dict(
         cls = _TABLES[table]
         kwargs: Dict[str, Any] = {}
         entries: Mapping[str, Any] = value  # a TOML table: string keys
+        if table == "robot" and "kind" in value:
+            entries = {k: v for k, v in value.items() if k != "kind"}
+            check_robot_kind(value["kind"], source)
         for key, v in entries.items():
             name = _RENAMES.get((table, key), key)
             if name not in cls.__dataclass_fields__ or name.endswith("_") and key == name:
                 known = sorted(
                     {_RENAMES.get((table, f), f) for f in cls.__dataclass_fields__}
                     | ({"lambda"} if table == "redundancy" else set())
+                    | ({"kind"} if table == "robot" else set())
                 )
                 known = [k for k in known if k != "lambda_"]
                 raise ConfigError(

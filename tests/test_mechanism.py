@@ -277,3 +277,47 @@ print(json.dumps({"kinds": list(robots.kinds()), "type": type(robot).__module__,
     )
     assert out["rows"] == 451 and out["smax"] <= 0.3 * (1 + 1e-9)
     assert out["objective"] < 0.7 * out["held"]
+
+
+# ---------------------------------------------------------------------------------------
+# [robot] kind
+
+
+def test_robot_kind_3rrr_is_the_default_and_changes_nothing(tmp_path):
+    from rrr_pin.params import config_from_dict
+
+    given = config_from_dict({"robot": {"kind": "3rrr", "l2": 0.8}})
+    assert given == config_from_dict({"robot": {"l2": 0.8}})
+    assert "kind" not in given.to_dict()["robot"]  # a 3-RRR summary as before
+
+
+@pytest.mark.parametrize(
+    "kind, message",
+    [
+        (3, "robot.kind: must be a string, got int 3"),
+        ("five_bars", "robot.kind: unknown mechanism 'five_bars' (registered: 3rrr"),
+        (
+            "toy_arms_kind_test",
+            "robot.kind: mechanism 'toy_arms_kind_test' is registered, but a configuration "
+            "runs only '3rrr' so far: plan it with rrr_pin.redundancy.task_plan.plan_task",
+        ),
+    ],
+)
+def test_robot_kind_refusals_name_the_key(kind, message):
+    from rrr_pin.params import config_from_dict
+
+    robots.register("toy_arms_kind_test", _toy_module().ToyArms, replace=True)
+    try:
+        with pytest.raises(ConfigError) as e:
+            config_from_dict({"robot": {"kind": kind}}, source="c.toml")
+    finally:
+        robots.unregister("toy_arms_kind_test")
+    assert e.value.key == "robot.kind" and e.value.exit_code == 2
+    assert str(e.value).startswith("c.toml: " + message)
+
+
+def test_unknown_robot_key_lists_kind():
+    from rrr_pin.params import config_from_dict
+
+    with pytest.raises(ConfigError, match=r"unknown key \(known: I1, I2, Ie, base_radius, kind,"):
+        config_from_dict({"robot": {"colour": "red"}})
