@@ -6,6 +6,10 @@ into place only once complete, so a failure never leaves a half-written result.
 * Single files (:func:`atomic_write`): a temporary file and ``rename(2)``; the target
   is checked by :func:`output_target` (symlinks written through, special files and a
   command's own input refused).
+* A few single files as one set (:func:`write_file_set`, e.g. ``rrr-pin torques``' table
+  and its record): each written aside, then all renamed with SIGINT/SIGTERM/SIGHUP held
+  back, under a flock(2)-held lock file ``.<name>.rrr-pin-lock`` per target (removed
+  when released).
 * Sets of files in a folder (:func:`folder_update`, the one folder writer): built
   complete in a hidden folder beside the destination D and swapped in with one
   ``renameat2(2)`` (``RENAME_EXCHANGE``), under :func:`folder_lock` on D's parent and
@@ -24,6 +28,7 @@ from __future__ import annotations
 import contextlib
 import ctypes
 import errno
+import functools
 import hashlib
 import os
 import re
@@ -35,6 +40,7 @@ from pathlib import Path
 from typing import (
     Any,
     Callable,
+    Dict,
     Iterable,
     Iterator,
     List,
@@ -93,6 +99,7 @@ __all__ = [
     "read_motion_csv",
     "torque_columns",
     "trajectory_csv_text",
+    "write_file_set",
     "write_run",
 ]
 
@@ -178,6 +185,37 @@ def atomic_write(
     """
     shown = Path(path)
     p = output_target(path)
+    made: List[Path] = []
+    try:
+        _write_temp(p, shown, write, binary, made)
+        with interrupts_deferred():  # renamed and forgotten in one step
+            os.replace(made[0], p)
+            made.clear()
+    except OSError as e:
+        raise OutputError(f"cannot write {shown}: {e.strerror or e}") from e
+    finally:
+        _unlink_all(made)
+
+
+def _write_temp(
+    p: Path,
+    shown: Path,
+    write: Callable[[Any], None],
+    binary: bool,
+    made: List[Path],
+    *,
+    fsync: bool = False,
+) -> None:
+    """Write a complete temporary file ``.<name>.<pid>.<hex>.tmp`` beside ``p``.
+
+    The file is appended to ``made`` as soon as it exists (before any interrupt can
+    land), so the caller removes it whatever happens; it has ``p``'s permission bits
+    when ``p`` exists.
+
+    Raises:
+        OutputError: The temporary file cannot be created.
+        OSError: Writing it fails.
+    """
     parent = p.parent
     try:
         mode: Optional[int] = stat.S_IMODE(os.stat(p).st_mode)
@@ -185,29 +223,38 @@ def atomic_write(
         mode = None
     _remove_dead_temp_files(parent, p.name)
     tmp = parent / f".{p.name}.{os.getpid()}.{secrets.token_hex(6)}.tmp"
-    try:
-        # O_EXCL: never another's file; 0o666 under the umask: the usual file mode
-        fd = os.open(tmp, os.O_WRONLY | os.O_CREAT | os.O_EXCL | os.O_CLOEXEC, 0o666)
-    except OSError as e:
-        raise OutputError(f"cannot write to {shown.parent}: {e.strerror or e}") from e
-    try:
+    with interrupts_deferred():  # created and recorded in one step
+        try:
+            # O_EXCL: never another's file; 0o666 under the umask: the usual file mode
+            fd = os.open(tmp, os.O_WRONLY | os.O_CREAT | os.O_EXCL | os.O_CLOEXEC, 0o666)
+        except OSError as e:
+            raise OutputError(f"cannot write to {shown.parent}: {e.strerror or e}") from e
+        made.append(tmp)
+    with os.fdopen(fd, "wb" if binary else "w", **({} if binary else _TEXT)) as fh:
         if mode is not None:
             os.fchmod(fd, mode)
-        if binary:
-            with os.fdopen(fd, "wb") as fh:
-                write(fh)
-        else:
-            with os.fdopen(fd, "w", encoding="utf-8", newline="") as fh:
-                write(fh)
-        os.replace(tmp, p)
-    except BaseException as e:
-        try:
-            os.unlink(tmp)
-        except OSError:
-            pass
-        if isinstance(e, OSError):
-            raise OutputError(f"cannot write {shown}: {e.strerror or e}") from e
-        raise
+        write(fh)
+        if fsync:
+            fh.flush()
+            os.fsync(fd)
+
+
+def _write_text(fh: Any, text: str) -> None:
+    fh.write(text)
+
+
+#: How :func:`atomic_write` opens a text file: UTF-8, no newline translation.
+_TEXT: Mapping[str, Any] = {"encoding": "utf-8", "newline": ""}
+
+
+def _unlink_all(paths: List[Path]) -> None:
+    """Remove the files of ``paths`` (this process's own temporary files) and empty the
+    list, each one forgotten as it goes."""
+    with interrupts_deferred():
+        while paths:
+            with contextlib.suppress(OSError):
+                os.unlink(paths[-1])
+            paths.pop()
 
 
 def _remove_dead_temp_files(parent: Path, name: str) -> None:
@@ -263,7 +310,7 @@ RESULT_FILES: Tuple[str, ...] = (
 _FIGURE_RE = re.compile(r"fig\d+_\w+\.png")
 #: Temporary files of :func:`atomic_write` (``.<name>.<pid>.<hex>.tmp``).
 _ATOMIC_TMP_RE = re.compile(r"\.(.+)\.\d+\.[0-9a-f]{12}\.tmp")
-#: How long a writer waits for another one writing the same result folder [s].
+#: How long a writer waits for another one writing the same result folder or file [s].
 LOCK_TIMEOUT_S = 300.0
 #: Name part that marks rrr-pin's hidden build folders: ``.<D name>.rrr-pin-<hex>``.
 _TMP_TAG = ".rrr-pin-"
@@ -470,47 +517,72 @@ def folder_lock(
 
 
 @contextlib.contextmanager
-def _flock(folder: Union[str, Path], shown: str, timeout_s: float) -> Iterator[None]:
-    """:func:`folder_lock` on an existing folder."""
+def _flock(
+    path: Union[str, Path], shown: str, timeout_s: float, *, lock_file: bool = False
+) -> Iterator[None]:
+    """:func:`folder_lock` on an existing folder or, with ``lock_file``, on the lock file
+    ``path`` (created when missing, removed again on release while still held, so a
+    writer waiting on the removed file retries on the path's new one)."""
     if not _HAVE_FLOCK:  # pragma: no cover
         yield
         return
     deadline = time.monotonic() + timeout_s
-    while True:
-        try:
-            fd = os.open(folder, os.O_RDONLY | os.O_DIRECTORY | os.O_CLOEXEC)
-        except OSError as e:
-            raise OutputError(f"cannot open {shown}: {e.strerror or e}") from e
-        try:
-            while True:
-                try:
-                    fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
-                    break
-                except BlockingIOError:
-                    if time.monotonic() > deadline:
-                        raise OutputError(
-                            f"another rrr-pin process has been writing {shown} for "
-                            f"{timeout_s:g} s; try again when it has finished"
-                        ) from None
-                    time.sleep(0.02)
-            try:
-                now = os.stat(folder)
-                st = os.fstat(fd)
-                same = (now.st_dev, now.st_ino) == (st.st_dev, st.st_ino)
-            except FileNotFoundError:
-                same = False
-            if same:
-                break
-        except BaseException:
-            os.close(fd)
-            raise
-        os.close(fd)
-        if not os.path.isdir(folder):
-            raise OutputError(f"{shown} disappeared while waiting for another writer")
+    if lock_file:  # O_NOFOLLOW: a symbolic link planted at the name is refused
+        flags = os.O_RDWR | os.O_CREAT | os.O_NOFOLLOW | os.O_CLOEXEC
+    else:
+        flags = os.O_RDONLY | os.O_DIRECTORY | os.O_CLOEXEC
+    fd = -1
+    mine = False  # the lock is held on the file the path names
     try:
+        while True:
+            with interrupts_deferred():  # opened (a lock file created) and recorded at once
+                try:
+                    fd = os.open(path, flags, 0o666)
+                except OSError as e:
+                    verb = "write" if lock_file else "open"
+                    raise OutputError(f"cannot {verb} {shown}: {e.strerror or e}") from e
+            while True:
+                with interrupts_deferred():  # taken and recorded at once
+                    try:
+                        fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+                        held = True
+                    except BlockingIOError:
+                        held = False
+                    mine = held and _names(path, fd, follow=not lock_file)
+                if held:
+                    break
+                if time.monotonic() > deadline:
+                    raise OutputError(
+                        f"another rrr-pin process has been writing {shown} for "
+                        f"{timeout_s:g} s; try again when it has finished"
+                    )
+                time.sleep(0.02)
+            if mine:
+                break
+            # another writer swapped the folder or removed the lock file: the path's new one
+            with interrupts_deferred():
+                os.close(fd)
+                fd = -1
+            if not lock_file and not os.path.isdir(path):
+                raise OutputError(f"{shown} disappeared while waiting for another writer")
         yield
     finally:
-        os.close(fd)
+        with interrupts_deferred():
+            if fd >= 0:
+                if lock_file and mine:
+                    with contextlib.suppress(OSError):
+                        os.unlink(path)
+                os.close(fd)
+
+
+def _names(path: Union[str, Path], fd: int, *, follow: bool) -> bool:
+    """Whether ``path`` still names the file open as ``fd``."""
+    try:
+        now = os.stat(path, follow_symlinks=follow)
+    except FileNotFoundError:
+        return False
+    st = os.fstat(fd)
+    return (now.st_dev, now.st_ino) == (st.st_dev, st.st_ino)
 
 
 def _make_parents(folder: Path) -> List[Path]:
@@ -776,3 +848,109 @@ def write_run(
         if figures is not None:
             figures(up.path)
     return up.written
+
+
+# ------------------------------------------------------------------ sets of files
+
+
+def write_file_set(
+    files: Sequence[Tuple[Union[str, Path], str]],
+    *,
+    inputs: Sequence[Union[str, Path]] = (),
+    lock_timeout_s: float = LOCK_TIMEOUT_S,
+) -> List[Path]:
+    """Write a few text files (in any folders) as one set, so they always come from the
+    same call: e.g. ``rrr-pin torques``' table and its record.
+
+    * Each target is checked by :func:`output_target` (a symlink is written through; a
+      directory, a special file or one of ``inputs`` is refused) before anything is
+      written, and again once locked.
+    * Each file has a lock file ``.<name>.rrr-pin-lock`` beside its target, held with
+      flock(2) (as :func:`folder_lock` holds a folder) from before the first temporary
+      file to after the last rename, and removed on release; the locks are taken in
+      one order (sorted by path), so writers of overlapping sets take turns and never
+      wait on each other in a circle. A writer killed by SIGKILL leaves its lock file,
+      which the next writer takes over and removes.
+    * Every file is first written complete and fsynced to a temporary file beside its
+      target (as :func:`atomic_write` does); then the targets are replaced with
+      ``rename(2)``, in the order given, with SIGINT, SIGTERM and SIGHUP held back
+      (:func:`~rrr_pin.signals.interrupts_deferred`): a signal takes effect only after
+      the last rename. A rename that fails puts the files already renamed back as they
+      were (the earlier ones, kept as hard links; a file that did not exist is removed).
+    * On an error or interruption before the renames nothing is replaced and only what
+      this call created (its temporary files) is removed.
+
+    Only SIGKILL or a power loss between two renames can leave a mixed set; a set whose
+    last file records the others' digests shows it.
+
+    Args:
+        files: (path, text) pairs, written as UTF-8 with no newline translation, renamed
+            in this order.
+        inputs: Files read by the same command (never overwritten).
+        lock_timeout_s: Longest wait for another writer of any of the files [s].
+
+    Returns:
+        The files written (symbolic links resolved), in the order given.
+
+    Raises:
+        OutputError: A target is refused (also two paths naming one file), another
+            writer held one for ``lock_timeout_s``, or a file cannot be written.
+    """
+    shown = [Path(path) for path, _ in files]
+    targets = [output_target(path, inputs=inputs) for path, _ in files]
+    for i, t in enumerate(targets):
+        if t in targets[:i]:
+            j = targets.index(t)
+            raise OutputError(f"cannot write {shown[i]}: it is the same file as {shown[j]}")
+    made: List[Path] = []  # this call's temporary files not yet renamed
+    kept: Dict[Path, Path] = {}  # target -> hard link to the file it replaces (the undo)
+    renamed: List[Path] = []
+    with contextlib.ExitStack() as locks:
+        for i in sorted(range(len(targets)), key=lambda i: str(targets[i])):
+            t = targets[i]
+            lock = t.parent / (_temp_prefix(t.name) + "lock")
+            locks.enter_context(_flock(lock, str(shown[i]), lock_timeout_s, lock_file=True))
+        try:
+            for i, (path, _) in enumerate(files):
+                if output_target(path, inputs=inputs) != targets[i]:
+                    raise OutputError(f"{shown[i]} changed while waiting for another writer")
+            existed = {t for t in targets if os.path.lexists(t)}
+            temps = []
+            for i, (_, text) in enumerate(files):
+                write = functools.partial(_write_text, text=text)
+                _write_temp(targets[i], shown[i], write, False, made, fsync=True)
+                temps.append(made[-1])
+            with interrupts_deferred():
+                for t in targets:
+                    if t in existed:
+                        undo = t.parent / f".{t.name}.{os.getpid()}.{secrets.token_hex(6)}.tmp"
+                        with contextlib.suppress(OSError):  # no hard links: no undo
+                            os.link(t, undo, follow_symlinks=False)
+                            kept[t] = undo
+                try:
+                    for tmp, t in zip(temps, targets, strict=True):
+                        os.replace(tmp, t)
+                        made.remove(tmp)
+                        renamed.append(t)
+                except BaseException:
+                    for t in reversed(renamed):
+                        with contextlib.suppress(OSError):
+                            if t in kept:
+                                os.replace(kept.pop(t), t)
+                            elif t not in existed:  # else it is gone: the new file stays
+                                os.unlink(t)
+                    raise
+        except OSError as e:
+            raise OutputError(f"cannot write {shown[len(renamed)]}: {e.strerror or e}") from e
+        finally:
+            with interrupts_deferred():
+                _unlink_all(made)
+                _unlink_all(list(kept.values()))
+    for d in dict.fromkeys(t.parent for t in targets):  # the renames themselves on disk
+        with contextlib.suppress(OSError):
+            fd = os.open(d, os.O_RDONLY | os.O_DIRECTORY | os.O_CLOEXEC)
+            try:
+                os.fsync(fd)
+            finally:
+                os.close(fd)
+    return targets

@@ -26,7 +26,8 @@ def _first_bad_row(robot, motion, path) -> InputFileError:
 
 
 def cmd_torques(args: argparse.Namespace) -> int:
-    """Inverse dynamics of a user-given motion CSV."""
+    """Inverse dynamics of a user-given motion CSV: OUT.csv and its record
+    OUT.csv.inputs.json, written as one locked set (:func:`rrr_pin.results.write_file_set`)."""
     import numpy as np
 
     from ..batch import effort_polynomials, platform_rows
@@ -37,7 +38,7 @@ def cmd_torques(args: argparse.Namespace) -> int:
         torques_record,
         torques_record_path,
     )
-    from ..results import atomic_write_text, output_target
+    from ..results import output_target, write_file_set
     from ..run_folder import (
         check_motion_result,
         csv_text,
@@ -80,13 +81,12 @@ def cmd_torques(args: argparse.Namespace) -> int:
         for j, v in zip(at, values, strict=True):
             row[j] = v
         out_rows.append(row)
-    target = output_target(args.output, inputs=inputs)
     text = csv_text(header, out_rows)
     record = torques_record(args.motion, args.config, digests, cfg, args.output, text)
-    # the table first, then its record (which names the table's digest): a reader who
-    # sees an earlier record beside a new table can tell from that digest
-    atomic_write_text(target, text)
-    atomic_write_text(output_target(record_path, inputs=inputs), summary_json_text(record))
+    # one set, locked and renamed with signals held back; the table first, then its
+    # record (which names the table's digest), so after a SIGKILL between the two renames
+    # the earlier record beside the new table tells by that digest
+    write_file_set([(args.output, text), (record_path, summary_json_text(record))], inputs=inputs)
     print(f"wrote {args.output} ({n} rows) and {record_path}")
     return 0
 
