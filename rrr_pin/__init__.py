@@ -9,6 +9,7 @@ virtual-work model) and plans the masses' motion along a trajectory.
 # rrr_pin.trajectory.MOTION_KINDS when imported: importing them here, which runs before any
 # module of the package, fills the table before trajectory.from_params can be called
 from . import dxf_path, motion_file, waypoints  # noqa: F401
+from ._version import __version__  # noqa: F401 (the package's version, rrr_pin.__version__)
 from .closed_loop import ConstrainedInverseDynamics
 from .errors import (
     ConfigError,
@@ -34,8 +35,6 @@ from .robots.three_rrr.dynamics import (
 )
 from .robots.three_rrr.kinematics import LegKinematics, inverse_kinematics
 from .robots.three_rrr.model import LoadedModel, load, urdf_string
-
-__version__ = "0.1.0"
 
 __all__ = [
     "AffineForm",

@@ -194,8 +194,11 @@ class Mechanism(abc.ABC):
         """
         raise MechanismError(f"mechanism {format_value(self.kind)} has no URDF")
 
-    def mjcf(self) -> str:
+    def mjcf(self, timestep: float) -> str:
         """The MJCF text of MuJoCo's replay.
+
+        Args:
+            timestep: The replay's nominal time step [s] (``opt.timestep``).
 
         Raises:
             MechanismError: The mechanism has none.

@@ -51,14 +51,13 @@ Constraint softness
 from __future__ import annotations
 
 import time
-import xml.etree.ElementTree as ET
 from typing import Any, Dict, NamedTuple, Optional, Sequence, Tuple
 
 import numpy as np
 
 from .errors import MissingExtraError, RRRError
 from .params import RobotParams
-from .robots.three_rrr.model import ROD_AXIAL_INERTIA
+from .robots.three_rrr.mjcf import DEFAULT_SOLIMP, POINT_INERTIA, SOLVER_TOLERANCE, mjcf_text
 from .simulation import (
     DEFAULT_SUBSTEPS,
     PlannedMotion,
@@ -81,13 +80,6 @@ __all__ = [
     "simulate_mujoco",
 ]
 
-#: Rotational inertia [kg m^2] given to the sliding point mass (MuJoCo refuses zero).
-POINT_INERTIA = 1e-9
-#: Default impedance of the loop closures (d0, dwidth, width [m], midpoint, power).
-DEFAULT_SOLIMP = (0.9999, 0.9999, 0.001, 0.5, 2.0)
-#: Constraint solver tolerance (Newton).
-SOLVER_TOLERANCE = 1e-12
-
 #: MuJoCo tolerances: the issue's 1e-3 m goal for the position; 4e-3 rad moves a platform
 #: vertex (radius 0.25 m) by 1e-3 m; closure gap 1e-4 m. Measured on the paper run with the
 #: defaults: see the module docstring and the validate report.
@@ -107,21 +99,14 @@ def import_mujoco():
     return mujoco
 
 
-def _f(x: float) -> str:
-    return repr(float(x))
-
-
-def _v(*xs: float) -> str:
-    return " ".join(_f(x) for x in xs)
-
-
 def mjcf_string(
     robot: Optional[RobotParams] = None,
     timestep: float = 0.005 / DEFAULT_SUBSTEPS,
     solref: Optional[Tuple[float, float]] = None,
     solimp: Sequence[float] = DEFAULT_SOLIMP,
 ) -> str:
-    """MJCF of the manipulator (see the module docstring).
+    """MJCF of the manipulator (:func:`rrr_pin.robots.three_rrr.mjcf.mjcf_text`), at the
+    replay's default time step unless given.
 
     Args:
         robot: Parameters; the paper's if omitted.
@@ -132,162 +117,7 @@ def mjcf_string(
     Returns:
         The MJCF document (deterministic for given arguments).
     """
-    robot = robot or RobotParams()
-    if solref is None:
-        solref = (2.0 * timestep, 1.0)
-    root = ET.Element("mujoco", model="rrr_internal_redundancy")
-    ET.SubElement(root, "compiler", angle="radian", inertiafromgeom="false")
-    opt = ET.SubElement(
-        root,
-        "option",
-        timestep=_f(timestep),
-        integrator="RK4",
-        gravity="0 0 -9.81",
-        solver="Newton",
-        tolerance=_f(SOLVER_TOLERANCE),
-        iterations="100",
-        jacobian="dense",
-    )
-    ET.SubElement(opt, "flag", contact="disable")
-    world = ET.SubElement(root, "worldbody")
-    G = robot.base_points
-    l1, l2 = robot.l1, robot.l2
-    w = 0.02 * max(l1, l2)
-    I1, I2, Ie = robot.inertias
-    for i in range(3):
-        n = i + 1
-        prox = ET.SubElement(world, "body", name=f"leg{n}_proximal", pos=_v(G[i, 0], G[i, 1], 0))
-        ET.SubElement(prox, "joint", name=f"leg{n}_theta", type="hinge", axis="0 0 1")
-        ET.SubElement(
-            prox,
-            "inertial",
-            pos=_v(l1 / 2, 0, 0),
-            mass=_f(robot.m1),
-            diaginertia=_v(ROD_AXIAL_INERTIA, I1, I1),
-        )
-        ET.SubElement(
-            prox,
-            "geom",
-            type="capsule",
-            fromto=_v(0, 0, 0, l1, 0, 0),
-            size=_f(w),
-            contype="0",
-            conaffinity="0",
-            rgba="0.2 0.45 0.8 1",
-        )
-        dist = ET.SubElement(prox, "body", name=f"leg{n}_distal", pos=_v(l1, 0, 0))
-        ET.SubElement(dist, "joint", name=f"leg{n}_elbow", type="hinge", axis="0 0 1")
-        ET.SubElement(
-            dist,
-            "inertial",
-            pos="0 0 0",
-            mass=_f(robot.m2),
-            diaginertia=_v(ROD_AXIAL_INERTIA, I2, I2),
-        )
-        ET.SubElement(
-            dist,
-            "geom",
-            type="capsule",
-            fromto=_v(-l2, 0, w, l2, 0, w),
-            size=_f(0.6 * w),
-            contype="0",
-            conaffinity="0",
-            rgba="0.6 0.62 0.66 1",
-        )
-        ET.SubElement(dist, "site", name=f"leg{n}_tip", pos=_v(l2, 0, 0), size=_f(w))
-        if robot.ms > 0:
-            mass = ET.SubElement(dist, "body", name=f"leg{n}_mass", pos="0 0 0")
-            ET.SubElement(
-                mass,
-                "joint",
-                name=f"leg{n}_slider",
-                type="slide",
-                axis="1 0 0",
-                range=_v(-l2, l2),
-                limited="false",
-            )
-            ET.SubElement(
-                mass,
-                "inertial",
-                pos="0 0 0",
-                mass=_f(robot.ms),
-                diaginertia=_v(POINT_INERTIA, POINT_INERTIA, POINT_INERTIA),
-            )
-            ET.SubElement(
-                mass,
-                "geom",
-                type="box",
-                size=_v(1.5 * w, w, w),
-                pos=_v(0, 0, w),
-                contype="0",
-                conaffinity="0",
-                rgba="0.9 0.35 0.1 1",
-            )
-    plat = ET.SubElement(world, "body", name="platform", pos="0 0 0")
-    ET.SubElement(plat, "joint", name="platform_x", type="slide", axis="1 0 0")
-    ET.SubElement(plat, "joint", name="platform_y", type="slide", axis="0 1 0")
-    ET.SubElement(plat, "joint", name="platform_phi", type="hinge", axis="0 0 1")
-    ET.SubElement(
-        plat,
-        "inertial",
-        pos="0 0 0",
-        mass=_f(robot.me),
-        diaginertia=_v(Ie / 2, Ie / 2, Ie),
-    )
-    A = robot.platform_points
-    for i in range(3):
-        ET.SubElement(
-            plat, "site", name=f"platform_vertex{i + 1}", pos=_v(A[i, 0], A[i, 1], 0), size=_f(w)
-        )
-        nxt = A[(i + 1) % 3]
-        ET.SubElement(
-            plat,
-            "geom",
-            type="capsule",
-            size=_f(w),
-            contype="0",
-            conaffinity="0",
-            fromto=_v(A[i, 0], A[i, 1], 3 * w, nxt[0], nxt[1], 3 * w),
-            rgba="0.15 0.65 0.35 1",
-        )
-    eq = ET.SubElement(root, "equality")
-    for i in range(3):
-        ET.SubElement(
-            eq,
-            "connect",
-            name=f"loop{i + 1}",
-            body1=f"leg{i + 1}_distal",
-            body2="platform",
-            anchor=_v(l2, 0, 0),
-            solref=_v(*solref),
-            solimp=_v(*solimp),
-        )
-    act = ET.SubElement(root, "actuator")
-    for i in range(3):
-        ET.SubElement(
-            act,
-            "motor",
-            name=f"tau{i + 1}",
-            joint=f"leg{i + 1}_theta",
-            gear="1",
-            ctrllimited="false",
-        )
-    if robot.ms > 0:
-        for i in range(3):
-            ET.SubElement(
-                act,
-                "motor",
-                name=f"f{i + 1}",
-                joint=f"leg{i + 1}_slider",
-                gear="1",
-                ctrllimited="false",
-            )
-    ET.indent(root, space="  ")
-    return (
-        "<!-- Generated by rrr_pin.mujoco_model.mjcf_string; do not edit by hand. -->\n"
-        + ET.tostring(root, encoding="unicode")
-        + "\n"
-    )
+    return mjcf_text(robot, timestep, solref, solimp)
 
 
 class MujocoModel(NamedTuple):

@@ -242,7 +242,7 @@ def torques_record(
         null without a file); ``parameters.robot`` (as summary.json writes it); ``output``
         (``{"path", "sha256"}`` of the table, so a record beside another table shows).
     """
-    from . import __version__
+    from ._version import __version__
 
     def named(p: Union[str, Path]) -> Dict[str, Optional[str]]:
         return {"path": str(p), "sha256": digests[str(p)]}

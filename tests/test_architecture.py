@@ -13,12 +13,77 @@ otherwise sit on a circle through the package's re-exports.
 from __future__ import annotations
 
 import ast
+import fnmatch
 from collections.abc import Iterable, Mapping
 from pathlib import Path
 
 import pytest
 
 PACKAGE_DIR = Path(__file__).resolve().parent.parent / "rrr_pin"
+
+#: The architecture's tiers, bottom first: a module may import modules of its own tier and
+#: of the tiers below, never above (function-level imports counted). Each entry: (name,
+#: fnmatch patterns of dotted module names); every module of the package must match one.
+TIERS: list[tuple[str, list[str]]] = [
+    (
+        "foundation",
+        [
+            "rrr_pin._version",
+            "rrr_pin.errors",
+            "rrr_pin.signals",
+            "rrr_pin.summary",
+            "rrr_pin.bounds",
+            "rrr_pin.csv_table",
+            "rrr_pin.motion_csv",
+            "rrr_pin.mechanism",
+            "rrr_pin.robots",
+        ],
+    ),
+    ("configuration and file formats", ["rrr_pin.params", "rrr_pin.run_folder"]),
+    (
+        "robots and multibody",
+        [
+            "rrr_pin.robots.*",
+            "rrr_pin.closed_loop",
+            "rrr_pin.forward_dynamics",
+            # the 3-RRR's modules under their old names (aliases of robots.three_rrr.*)
+            "rrr_pin.kinematics",
+            "rrr_pin.batch",
+            "rrr_pin.dynamics",
+            "rrr_pin.model",
+            "rrr_pin.analytic",
+        ],
+    ),
+    (
+        "motion",
+        [
+            "rrr_pin.paths",
+            "rrr_pin.profiles",
+            "rrr_pin.trajectory",
+            "rrr_pin.fillets",
+            "rrr_pin.waypoints",
+            "rrr_pin.dxf_path",
+            "rrr_pin.motion_file",
+        ],
+    ),
+    ("planning", ["rrr_pin.redundancy", "rrr_pin.redundancy.*", "rrr_pin.run"]),
+    ("output", ["rrr_pin.provenance", "rrr_pin.results"]),
+    (
+        "replays",
+        ["rrr_pin.simulation", "rrr_pin.mujoco_model", "rrr_pin.validation", "rrr_pin.tracking*"],
+    ),
+    (
+        "studies and views",
+        [
+            "rrr_pin.sweep*",
+            "rrr_pin.studies",
+            "rrr_pin.studies.*",
+            "rrr_pin.figures",
+            "rrr_pin.visualization",
+        ],
+    ),
+    ("command line", ["rrr_pin.cli", "rrr_pin.cli.*", "rrr_pin.__main__", "rrr_pin"]),
+]
 
 #: Edges skipped by the cycle check, each ``(importer, imported): why it is left``. Empty:
 #: the modules on the circles found (params/motion_file, trajectory/dxf_path/waypoints/
@@ -207,6 +272,29 @@ def layers(graph: Mapping[str, Iterable[str]]) -> list[list[str]]:
     return [sorted(layer) for layer in out]
 
 
+def tier_of(module: str, tiers: list[tuple[str, list[str]]]) -> int | None:
+    """Index of the first tier whose patterns match ``module`` (None: no tier)."""
+    for k, (_, patterns) in enumerate(tiers):
+        if any(fnmatch.fnmatchcase(module, p) for p in patterns):
+            return k
+    return None
+
+
+def upward_edges(
+    graph: Mapping[str, Iterable[str]], tiers: list[tuple[str, list[str]]]
+) -> list[str]:
+    """Every edge from a module to one of a higher tier, and every module of no tier, as
+    lines naming them."""
+    out = [f"{m}: in no tier" for m in sorted(graph) if tier_of(m, tiers) is None]
+    for m in sorted(graph):
+        tm = tier_of(m, tiers)
+        for d in sorted(graph[m]):
+            td = tier_of(d, tiers)
+            if tm is not None and td is not None and td > tm:
+                out.append(f"{m} ({tiers[tm][0]}) imports {d} ({tiers[td][0]})")
+    return out
+
+
 def check_no_cycle(graph: Mapping[str, Iterable[str]]) -> None:
     """Fail, naming each cycle, if ``graph`` has one."""
     report = cycle_report(graph)
@@ -240,6 +328,11 @@ def test_allowed_edges_exist(graph):
     # an allowlisted edge that no longer exists is stale: drop it from ALLOWED_EDGES
     stale = [e for e in ALLOWED_EDGES if e[1] not in graph.get(e[0], ())]
     assert not stale, f"ALLOWED_EDGES lists edges the package no longer has: {stale}"
+
+
+def test_imports_run_down_the_tiers(graph):
+    bad = upward_edges(graph, TIERS)
+    assert not bad, "imports against the tiers:\n" + "\n".join(bad)
 
 
 def test_print_layers(graph, capsys):
@@ -338,3 +431,13 @@ def test_layers_of_an_acyclic_graph():
     g = {"a": set(), "b": {"a"}, "c": {"a", "b"}, "d": {"a"}}
     assert layers(g) == [["a"], ["b", "d"], ["c"]]
     assert strongly_connected(g) == []
+
+
+def test_an_upward_import_and_a_module_of_no_tier_fail():
+    tiers = [("low", ["p.low*"]), ("high", ["p.high"])]
+    graph = {"p.low": {"p.high"}, "p.low2": set(), "p.high": {"p.low"}, "p.stray": set()}
+    assert upward_edges(graph, tiers) == [
+        "p.stray: in no tier",
+        "p.low (low) imports p.high (high)",
+    ]
+    assert upward_edges({"p.low": set(), "p.high": {"p.low"}}, tiers) == []

@@ -6,7 +6,7 @@ import argparse
 from pathlib import Path
 from typing import NoReturn
 
-from .. import __version__
+from .._version import __version__
 from ..params import METHODS, OBJECTIVES, RETURN_RULES, TERMINALS
 from .options import MAX_SUBSTEPS, bounded, bounded_list, path_type
 from .replays import cmd_track, cmd_validate, cmd_viz

@@ -77,7 +77,7 @@ def study_record(
         the bytes of every file it names (``trajectory.motion``, ``trajectory.file``;
         ``"unreadable: <reason>"`` for one that cannot be read), now.
     """
-    from .. import __version__
+    from .._version import __version__
     from ..sweep_spec import file_digest
 
     parameters = base.to_dict()

@@ -98,10 +98,10 @@ class ThreeRRR(Mechanism):
 
         return urdf_string(self._params)
 
-    def mjcf(self) -> str:
-        from ...mujoco_model import mjcf_string
+    def mjcf(self, timestep: float) -> str:
+        from .mjcf import mjcf_text
 
-        return mjcf_string(self._params)
+        return mjcf_text(self._params, timestep)
 
 
 def _grid(rows: MechanismRows) -> GridRows:
