@@ -56,6 +56,18 @@ class ToyRows(NamedTuple):
     thdd: np.ndarray
     taubar: np.ndarray
 
+    @property
+    def pose(self) -> np.ndarray:  # the task: the arm angles
+        return self.th
+
+    @property
+    def twist(self) -> np.ndarray:
+        return self.thd
+
+    @property
+    def acc(self) -> np.ndarray:
+        return self.thdd
+
     def take(self, index) -> ToyRows:
         return ToyRows(*(a[index] for a in self))
 

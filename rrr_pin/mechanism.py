@@ -85,6 +85,21 @@ class MechanismRows(Protocol):
         """(N, actuated) baseline efforts [N m] (the planners' targets scale these)."""
         ...  # pragma: no cover
 
+    @property
+    def pose(self) -> np.ndarray:
+        """(N, task) task coordinates of the rows [m, rad]."""
+        ...  # pragma: no cover
+
+    @property
+    def twist(self) -> np.ndarray:
+        """(N, task) their time derivatives [m/s, rad/s]."""
+        ...  # pragma: no cover
+
+    @property
+    def acc(self) -> np.ndarray:
+        """(N, task) their second derivatives [m/s^2, rad/s^2]."""
+        ...  # pragma: no cover
+
     def take(self, index: Any) -> MechanismRows:
         """The rows ``index`` (a slice or an integer array: rows may repeat)."""
         ...  # pragma: no cover
@@ -175,6 +190,35 @@ class Mechanism(abc.ABC):
             sd: (N, internal) slider speeds [m/s].
             sdd: (N, internal) slider accelerations [m/s^2].
         """
+
+    def joint_columns(self, rows: MechanismRows) -> Dict[str, np.ndarray]:
+        """The mechanism's own columns of a result table (e.g. its joint angles [rad]),
+        by name, one value per row; none by default."""
+        return {}
+
+    def result_columns(self) -> Tuple[str, ...]:
+        """The columns of a run's result table, in file order: ``t``; the task
+        coordinates, their rates (suffix ``d``) and accelerations (``dd``); the
+        mechanism's :meth:`joint_columns`; ``s``, ``sd``, ``sdd`` per slider; ``tau``,
+        ``taubar`` per actuator; ``f`` per slider; ``phase``. (The names of the joint
+        columns come from :meth:`joint_column_names`.)"""
+        task = self.task_names
+        act, internal = range(1, self.sizes.actuated + 1), range(1, self.sizes.internal + 1)
+        return (
+            ("t",)
+            + task
+            + tuple(c + "d" for c in task)
+            + tuple(c + "dd" for c in task)
+            + self.joint_column_names()
+            + tuple(f"{p}{i}" for p in ("s", "sd", "sdd") for i in internal)
+            + tuple(f"{p}{i}" for p in ("tau", "taubar") for i in act)
+            + tuple(f"f{i}" for i in internal)
+            + ("phase",)
+        )
+
+    def joint_column_names(self) -> Tuple[str, ...]:
+        """Names of :meth:`joint_columns`, in file order; none by default."""
+        return ()
 
     def summary_parameters(self) -> Dict[str, Any]:
         """``parameters.robot`` of a summary: the parameters as plain values."""

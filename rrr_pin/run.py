@@ -38,6 +38,7 @@ from typing import Callable, Dict, Iterable, NamedTuple, Optional, Tuple
 import numpy as np
 
 from .errors import ConfigError, InputFileError, format_value
+from .mechanism import Mechanism, MechanismRows
 from .params import MAX_ROWS, Config
 from .redundancy.per_step import FALLBACK_RULES
 from .redundancy.planner import (
@@ -45,6 +46,7 @@ from .redundancy.planner import (
     OPTIMISED_PHASES,
     REST_TOL,
     GridRows,
+    Plan,
     PlanContext,
     RowAffine,
     final_steps,
@@ -67,6 +69,7 @@ __all__ = [
     "OPTIMISED_PHASES",
     "REST_TOL",
     "RunResult",
+    "result_columns",
     "rows_bound",
     "run",
 ]
@@ -94,13 +97,54 @@ class RunResult(NamedTuple):
         return self.report.to_dict()
 
 
+def result_columns(
+    robot: Mechanism,
+    t: np.ndarray,
+    rows: MechanismRows,
+    plan: Plan,
+    tau: np.ndarray,
+    f: np.ndarray,
+    phase: np.ndarray,
+) -> Dict[str, np.ndarray]:
+    """A run's result table, column name -> values, in the mechanism's file order
+    (:meth:`~rrr_pin.mechanism.Mechanism.result_columns`).
+
+    Args:
+        robot: The mechanism.
+        t: (n,) row times [s].
+        rows: The mechanism's rows (task motion, joint columns, baseline ``taubar``).
+        plan: The sliders' plan.
+        tau: (n, actuated) efforts [N m].
+        f: (n, internal) slider forces [N].
+        phase: (n,) phase labels.
+    """
+    out: Dict[str, np.ndarray] = {"t": t}
+    for j, c in enumerate(robot.task_names):
+        out[c] = rows.pose[:, j].copy()
+        out[c + "d"] = rows.twist[:, j].copy()
+        out[c + "dd"] = rows.acc[:, j].copy()
+    out.update(robot.joint_columns(rows))
+    slider = {"s": plan.s, "sd": plan.sd, "sdd": plan.sdd}
+    for i in range(robot.sizes.internal):
+        for name in ("s", "sd", "sdd"):
+            out[f"{name}{i + 1}"] = np.asarray(slider[name][:, i], float).copy()
+        out[f"f{i + 1}"] = f[:, i].copy()
+    taubar = rows.taubar
+    for i in range(robot.sizes.actuated):
+        out[f"tau{i + 1}"] = tau[:, i].copy()
+        out[f"taubar{i + 1}"] = taubar[:, i].copy()
+    columns: Dict[str, np.ndarray] = {c: out[c] for c in robot.result_columns() if c != "phase"}
+    columns["phase"] = phase
+    return columns
+
+
 def _stats(
     tau: np.ndarray, mask: Optional[np.ndarray] = None
 ) -> Tuple[Tuple[float, ...], Tuple[float, ...]]:
     """(peak |x|, rms x) per column, over the rows of ``mask`` (zeros when none)."""
     x = tau if mask is None else tau[mask]
     if x.shape[0] == 0:
-        return (0.0,) * 3, (0.0,) * 3
+        return (0.0,) * x.shape[1], (0.0,) * x.shape[1]
     return (
         tuple(float(v) for v in np.max(np.abs(x), axis=0)),
         tuple(float(v) for v in np.sqrt(np.mean(x**2, axis=0))),
@@ -241,24 +285,7 @@ def run(
         )
     t = np.arange(n, dtype=float) * dt
     t[:n_grid] = samples.t
-    out: Dict[str, np.ndarray] = {"t": t}
-    for j, c in enumerate(("x", "y", "phi")):
-        out[c] = rows.pose[:, j].copy()
-    for j, c in enumerate(("xd", "yd", "phid")):
-        out[c] = rows.twist[:, j].copy()
-    for j, c in enumerate(("xdd", "ydd", "phidd")):
-        out[c] = rows.acc[:, j].copy()
-    slider = {"s": plan.s, "sd": plan.sd, "sdd": plan.sdd}
-    for i in range(3):
-        out[f"theta{i + 1}"] = rows.kin.theta[:, i].copy()
-        out[f"beta{i + 1}"] = rows.kin.beta[:, i].copy()
-        for name in ("s", "sd", "sdd"):
-            out[f"{name}{i + 1}"] = np.asarray(slider[name][:, i], float).copy()
-        out[f"tau{i + 1}"] = tau[:, i].copy()
-        out[f"taubar{i + 1}"] = taubar[:, i].copy()
-        out[f"f{i + 1}"] = f[:, i].copy()
-    columns: Dict[str, np.ndarray] = {c: out[c] for c in CSV_COLUMNS if c != "phase"}
-    columns["phase"] = phase
+    columns = result_columns(robot, t, rows, plan, tau, f, phase)
     peak_tau, rms_tau = _stats(tau)
     peak_bar, rms_bar = _stats(taubar)
     # The acceleration of row k acts until t_k+1: the torque just before each row.

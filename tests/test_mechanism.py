@@ -108,6 +108,24 @@ def test_three_rrr_members():
         ThreeRRR("paper")  # type: ignore[arg-type]
 
 
+def test_three_rrr_result_columns_are_the_contract():
+    from rrr_pin.run_folder import RESULT_COLUMNS
+
+    robot = ThreeRRR()
+    assert robot.result_columns() == RESULT_COLUMNS
+    cols = run(Config()).columns
+    assert tuple(cols) == RESULT_COLUMNS
+
+
+def test_toy_arms_result_columns():
+    robot = _toy_module().ToyArms()
+    assert robot.result_columns() == (
+        "t", "theta1", "theta2", "theta1d", "theta2d", "theta1dd", "theta2dd",
+        "s1", "s2", "s3", "sd1", "sd2", "sd3", "sdd1", "sdd2", "sdd3",
+        "tau1", "tau2", "taubar1", "taubar2", "f1", "f2", "f3", "phase",
+    )  # fmt: skip
+
+
 def test_three_rrr_inputs_are_diagonal_on_states_it_was_not_derived_on():
     """``diagonal_inputs`` is a claim: B and C from the full Pinocchio closed-loop model
     (a second formulation) at random states have no off-diagonal entries beyond

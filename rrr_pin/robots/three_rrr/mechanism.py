@@ -21,6 +21,8 @@ __all__ = ["SIZES", "ThreeRRR"]
 
 #: Three legs: three base actuators, three sliders, the platform's (x, y, phi).
 SIZES = Sizes(actuated=3, internal=3, task=3)
+#: The leg angles of each row [rad], the result table's columns after the platform's.
+_JOINT_COLUMNS = tuple(f"{p}{i}" for p in ("theta", "beta") for i in (1, 2, 3))
 
 
 class ThreeRRR(Mechanism):
@@ -84,6 +86,17 @@ class ThreeRRR(Mechanism):
         self, rows: MechanismRows, s: np.ndarray, sd: np.ndarray, sdd: np.ndarray
     ) -> Tuple[np.ndarray, np.ndarray]:
         return _grid(rows).poly.efforts(s, sd, sdd)
+
+    def joint_column_names(self) -> Tuple[str, ...]:
+        return _JOINT_COLUMNS
+
+    def joint_columns(self, rows: MechanismRows) -> Dict[str, np.ndarray]:
+        kin = _grid(rows).kin
+        out = {}
+        for i in range(3):
+            out[f"theta{i + 1}"] = kin.theta[:, i].copy()
+            out[f"beta{i + 1}"] = kin.beta[:, i].copy()
+        return out
 
     def summary_parameters(self) -> Dict[str, Any]:
         import dataclasses
