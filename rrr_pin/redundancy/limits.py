@@ -101,8 +101,8 @@ class StepBounds(NamedTuple):
     """Bounds on the slider accelerations of one step.
 
     Attributes:
-        lb: Lower bounds [m/s^2] (3,).
-        ub: Upper bounds [m/s^2] (3,).
+        lb: Lower bounds [m/s^2], one per slider.
+        ub: Upper bounds [m/s^2], one per slider.
         lb_kind: Index into :data:`LIMIT_NAMES` of the limit giving each lower bound.
         ub_kind: Same for the upper bounds.
     """
@@ -119,8 +119,8 @@ def step_bounds(
     """Interval of slider accelerations that keeps every limit at the next step.
 
     Args:
-        s: Slider positions [m] (3,).
-        sd: Slider velocities [m/s] (3,).
+        s: Slider positions [m], one per slider.
+        sd: Slider velocities [m/s], one per slider.
         l2: Track half-length [m].
         sdot_max: Speed limit [m/s].
         sddot_max: Acceleration limit [m/s^2].

@@ -290,12 +290,12 @@ class Plan(NamedTuple):
     rest, until the masses are at rest at s = 0).
 
     Attributes:
-        s: (n, 3) slider positions at the rows' start [m].
-        sd: (n, 3) slider speeds [m/s].
-        sdd: (n, 3) slider accelerations held over each row [m/s^2].
+        s: (n, internal) slider positions at the rows' start [m].
+        sd: (n, internal) slider speeds [m/s].
+        sdd: (n, internal) slider accelerations held over each row [m/s^2].
         labels: Phase label per row (``ramp``, ``corner``, ``return``, ``hold``).
         laws: Motion law per row (:data:`LAWS`).
-        efforts: ``(tau, f)`` on the grid rows, (n_grid, 3) each [N m, N], when the
+        efforts: ``(tau, f)`` on the grid rows, (n_grid, actuated) and (n_grid, internal) [N m, N], when the
             planner computed them itself (its model's), else None (the run computes them
             from the effort polynomials).
         report: The planner's report.
@@ -376,9 +376,9 @@ class Planner(abc.ABC):
 
         Args:
             config: The whole configuration.
-            tau: (n, 3) actuator torques [N m].
-            f: (n, 3) slider forces [N].
-            taubar: (n, 3) baseline torques [N m].
+            tau: (n, actuated) actuator efforts [N m].
+            f: (n, internal) slider forces [N].
+            taubar: (n, actuated) baseline efforts [N m].
             optimised: (n,) rows in the optimised phases.
         """
         return None
