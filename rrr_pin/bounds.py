@@ -94,6 +94,7 @@ BOUNDS: Dict[str, Bound] = {
     "redundancy.sdot_max": Bound(1e-6, 1e3, "m/s"),
     "redundancy.sddot_max": Bound(1e-6, 1e6, "m/s^2"),
     "redundancy.force_weight": Bound(0.0, 1e12, "(N m)^2 / N^2", positive=False),
+    "redundancy.stroke": _LENGTH,
     "redundancy.max_iterations": Bound(1, 10000, "", positive=True, integer=True),
 }
 

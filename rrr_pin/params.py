@@ -458,6 +458,8 @@ class RedundancyParams:
             between optimised phases: ``"smooth"`` (default: smallest accelerations over
             the whole time to the next optimised phase) or ``"fastest"`` (fewest steps);
             :mod:`rrr_pin.redundancy.returning`.
+        stroke: Half-length of the sliders' travel [m]: ``|s_i| <= stroke`` for every
+            method; None (default) is the whole track, ``robot.l2``.
     """
 
     lambda_: float = 0.5
@@ -473,6 +475,7 @@ class RedundancyParams:
     max_iterations: int = 50
     tolerance: float = 1e-5
     return_rule: str = "smooth"
+    stroke: Optional[float] = None
 
     def __post_init__(self) -> None:
         _check_fields(self, "redundancy")
@@ -527,9 +530,15 @@ class Config:
     redundancy: RedundancyParams = field(default_factory=RedundancyParams)
 
     def __post_init__(self) -> None:
+        red, dt = self.redundancy, self.trajectory.dt
+        if red.stroke is not None and red.stroke > self.robot.l2:
+            raise ConfigError(
+                f"must be at most the track's half-length robot.l2 = {_fmt(self.robot.l2)} m, "
+                f"got {_fmt(red.stroke)}",
+                key="redundancy.stroke",
+            )
         # A mass at full speed brakes to rest in sdot_max / sddot_max seconds, planned step
         # by step: bounded like the rows of the run.
-        red, dt = self.redundancy, self.trajectory.dt
         steps = red.sdot_max / (red.sddot_max * dt)
         if steps > MAX_ROWS:
             raise ConfigError(
@@ -538,6 +547,13 @@ class Config:
                 f"{_fmt(red.sdot_max)} m/s; at most {MAX_ROWS:,}",
                 key="redundancy.sddot_max",
             )
+
+    @property
+    def stroke(self) -> float:
+        """The sliders' travel [m]: ``|s_i| <= stroke`` (``redundancy.stroke``, else the
+        whole track ``robot.l2``)."""
+        red = self.redundancy.stroke
+        return self.robot.l2 if red is None else red
 
     def to_dict(self) -> Dict[str, Dict[str, Any]]:
         """Plain dictionary with the TOML key names (``lambda``, not ``lambda_``)."""

@@ -168,7 +168,7 @@ def rows_bound(config: Config, phase: np.ndarray) -> Tuple[int, int]:
     """
     red, dt = config.redundancy, config.trajectory.dt
     n_grid = int(phase.shape[0])
-    fastest = longest_return_steps(config.robot.l2, red.sdot_max, red.sddot_max, dt)
+    fastest = longest_return_steps(config.stroke, red.sdot_max, red.sddot_max, dt)
     steps = fastest
     if red.return_rule == "smooth":
         optimised = np.isin(phase.astype(str), OPTIMISED_PHASES)

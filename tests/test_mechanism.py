@@ -339,3 +339,53 @@ def test_unknown_robot_key_lists_kind():
 
     with pytest.raises(ConfigError, match=r"unknown key \(known: I1, I2, Ie, base_radius, kind,"):
         config_from_dict({"robot": {"colour": "red"}})
+
+
+# ---------------------------------------------------------------------------------------
+# [redundancy] stroke
+
+
+@pytest.mark.parametrize(
+    "method, extra",
+    [("qp", {}), ("slsqp", {}), ("global", {"objective": "peak"})],
+)
+def test_stroke_bounds_every_method(method, extra):
+    """|s| <= stroke on every row, the bound binding (so the test sees it work), and the
+    masses back at rest at 0."""
+    from rrr_pin.params import TrajectoryParams
+
+    stroke = 0.02
+    cfg = Config(
+        trajectory=TrajectoryParams(side=0.1, corner_radius=0.02, dt=0.01),
+        redundancy=RedundancyParams(method=method, stroke=stroke, **extra),
+    )
+    cols = run(cfg).columns
+    s = np.column_stack([cols[f"s{i}"] for i in (1, 2, 3)])
+    # limits hold to the planners' relative round-off (1e-9 of the limit)
+    assert np.abs(s).max() <= stroke * (1 + 1e-9)
+    assert np.abs(s).max() >= 0.99 * stroke
+    # at rest at 0 on the last row: exactly (per-step), to round-off (global's solve)
+    assert_allclose(s[-1], 0.0, atol=1e-12)
+
+
+def test_stroke_is_checked_against_the_track():
+    with pytest.raises(ConfigError) as e:
+        Config(robot=RobotParams(l2=0.5), redundancy=RedundancyParams(stroke=0.6))
+    assert e.value.key == "redundancy.stroke"
+    assert str(e.value) == (
+        "redundancy.stroke: must be at most the track's half-length robot.l2 = 0.5 m, got 0.6"
+    )
+    assert Config(redundancy=RedundancyParams(stroke=0.3)).stroke == 0.3
+    assert Config().stroke == 1.0 and Config().to_dict()["redundancy"]["stroke"] is None
+
+
+def test_stroke_of_another_mechanism_is_checked_against_its_track():
+    toy = _toy_module()
+    cfg = Config(redundancy=RedundancyParams(solver="daqp", stroke=0.5))
+    with pytest.raises(ConfigError) as e:
+        plan_task(toy.ToyArms(), toy.swing(), cfg)
+    assert e.value.key == "redundancy.stroke"
+    assert "track's half-length 0.3 m of mechanism 'toy_arms', got 0.5" in str(e.value)
+    cfg = Config(redundancy=RedundancyParams(solver="daqp", stroke=0.1))
+    result = plan_task(toy.ToyArms(), toy.swing(), cfg)
+    assert 0.099 <= np.abs(result.plan.s).max() <= 0.1 * (1 + 1e-9)

@@ -36,6 +36,7 @@ _KD = Bound(0.0, 1e6, "1/s", positive=False)
 _OVERRIDES: Dict[Tuple[str, str], str] = {
     ("run", "--lambda"): "redundancy.lambda",
     ("run", "--sdot-max"): "redundancy.sdot_max",
+    ("run", "--stroke"): "redundancy.stroke",
     ("run", "--sddot-max"): "redundancy.sddot_max",
     ("run", "--force-weight"): "redundancy.force_weight",
     ("run", "--max-iterations"): "redundancy.max_iterations",

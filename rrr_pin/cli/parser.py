@@ -77,6 +77,11 @@ def build_parser() -> argparse.ArgumentParser:
     )
     p.add_argument("--sdot-max", type=bounded("run", "--sdot-max"), help="slider speed limit [m/s]")
     p.add_argument(
+        "--stroke",
+        type=bounded("run", "--stroke"),
+        help="slider travel [m]: |s| <= stroke (default robot.l2, the whole track)",
+    )
+    p.add_argument(
         "--sddot-max", type=bounded("run", "--sddot-max"), help="slider acceleration limit [m/s^2]"
     )
     p.add_argument("--baseline", choices=["none", "locked"], help="baseline for taubar")

@@ -180,6 +180,7 @@ _RUN_OVERRIDES = (
     ("global_solver", "global_solver"),
     ("max_iterations", "max_iterations"),
     ("return_rule", "return_rule"),
+    ("stroke", "stroke"),
 )
 
 

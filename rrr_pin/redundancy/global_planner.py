@@ -114,7 +114,7 @@ class GlobalPlanner(Planner):
 
         require_three_rrr(ctx, self.name)
         config, samples, rows = ctx.config, ctx.samples, ctx.rows
-        red, robot, dt = config.redundancy, config.robot, config.trajectory.dt
+        red, dt = config.redundancy, config.trajectory.dt
         settings = scp.GlobalSettings.from_config(config)
         # peak: also bound the torques where the platform's acceleration jumps inside a
         # step (the rows and the values just before them bound the rest)
@@ -165,7 +165,7 @@ class GlobalPlanner(Planner):
         active = {
             "sddot_max": np.abs(plan.u) >= red.sddot_max * (1.0 - tol),
             "sdot_max": np.abs(plan.sd) >= red.sdot_max * (1.0 - tol),
-            "position": np.abs(plan.s) >= robot.l2 * (1.0 - tol),
+            "position": np.abs(plan.s) >= settings.l2 * (1.0 - tol),
         }
         any_active = active["sddot_max"] | active["sdot_max"] | active["position"]
         report = PlannerReport(

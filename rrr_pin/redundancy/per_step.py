@@ -91,7 +91,7 @@ class PerStepPlanner(Planner):
         m = robot.sizes.internal
         step, st = self.stepper(ctx, optimised)
         nxt, longest = gaps(optimised)
-        returns = Returns(config, final_steps(longest, len(tphase)), robot.stroke, m)
+        returns = Returns(config, final_steps(longest, len(tphase)), ctx.stroke, m)
         n = len(tphase)
         out: Tuple[List[List[float]], ...] = ([], [], [])  # s, sd, sdd per row
         labels: List[str] = []
@@ -174,7 +174,7 @@ class QPPlanner(PerStepPlanner):
 
         red, dt, robot = ctx.config.redundancy, ctx.config.trajectory.dt, ctx.robot
         affine = robot.row_affine(ctx.rows, np.flatnonzero(optimised))
-        stepper = QPStepper(red, robot.stroke, dt, robot.diagonal_inputs, robot.kind)
+        stepper = QPStepper(red, ctx.stroke, dt, robot.diagonal_inputs, robot.kind)
         taubar = ctx.rows.taubar.tolist()
 
         def step(k: int, s: List[float], sd: List[float]) -> List[float]:
@@ -197,7 +197,7 @@ class SLSQPPlanner(PerStepPlanner):
 
         require_three_rrr(ctx, self.name)
         red, dt, rows = ctx.config.redundancy, ctx.config.trajectory.dt, ctx.rows
-        stepper = SLSQPStepper(ctx.dyn, red, ctx.config.robot.l2, dt)
+        stepper = SLSQPStepper(ctx.dyn, red, ctx.stroke, dt)
         taubar = rows.taubar.tolist()
 
         def step(k: int, s: List[float], sd: List[float]) -> List[float]:

@@ -98,6 +98,25 @@ class PlanContext(NamedTuple):
     mechanism: Optional[Mechanism] = None
 
     @property
+    def stroke(self) -> float:
+        """The sliders' travel [m]: ``redundancy.stroke``, else the whole track
+        (:attr:`Mechanism.stroke <rrr_pin.mechanism.Mechanism.stroke>`).
+
+        Raises:
+            ConfigError: ``redundancy.stroke`` is longer than the track.
+        """
+        given, track = self.config.redundancy.stroke, self.robot.stroke
+        if given is None:
+            return track
+        if given > track:
+            raise ConfigError(
+                f"must be at most the track's half-length {format_value(track)} m of "
+                f"mechanism {format_value(self.robot.kind)}, got {format_value(given)}",
+                key="redundancy.stroke",
+            )
+        return given
+
+    @property
     def robot(self) -> Mechanism:
         """:attr:`mechanism`, or the 3-RRR of ``config.robot`` when that is None."""
         if self.mechanism is not None:
@@ -179,7 +198,7 @@ class Returns:
     Args:
         config: The whole configuration (its limits, rule and dt).
         longest_gap: The run's longest time between optimised phases [rows].
-        stroke: Track half-length [m]; ``config.robot.l2`` (the 3-RRR's) when None.
+        stroke: The sliders' travel [m]; ``config.stroke`` (the 3-RRR's) when None.
         sliders: Number of sliders; 3 (the 3-RRR's) when None.
     """
 
@@ -191,7 +210,7 @@ class Returns:
         sliders: Optional[int] = None,
     ):
         red = config.redundancy
-        self.l2 = config.robot.l2 if stroke is None else stroke
+        self.l2 = config.stroke if stroke is None else stroke
         self.sliders = 3 if sliders is None else sliders
         self.vmax, self.amax = red.sdot_max, red.sddot_max
         self.dt, self.rule, self.final = config.trajectory.dt, red.return_rule, longest_gap
@@ -276,10 +295,13 @@ def start_return(
 
 def advance(s: List[float], sd: List[float], u: List[float], dt: float):
     """The next row's state by the motion law."""
+    # indexed comprehensions: the per-step loop's hottest line after the step itself
+    # (0.8 us a call for three sliders, against 2.6 us with zip(strict=True))
     half = 0.5 * dt * dt
+    sliders = range(len(s))
     return (
-        [x + v * dt + a * half for x, v, a in zip(s, sd, u, strict=True)],
-        [v + a * dt for v, a in zip(sd, u, strict=True)],
+        [s[i] + sd[i] * dt + u[i] * half for i in sliders],
+        [sd[i] + u[i] * dt for i in sliders],
     )
 
 
@@ -295,9 +317,9 @@ class Plan(NamedTuple):
         sdd: (n, internal) slider accelerations held over each row [m/s^2].
         labels: Phase label per row (``ramp``, ``corner``, ``return``, ``hold``).
         laws: Motion law per row (:data:`LAWS`).
-        efforts: ``(tau, f)`` on the grid rows, (n_grid, actuated) and (n_grid, internal) [N m, N], when the
-            planner computed them itself (its model's), else None (the run computes them
-            from the effort polynomials).
+        efforts: ``(tau, f)`` on the grid rows, (n_grid, actuated) [N m] and (n_grid,
+            internal) [N], when the planner computed them itself (its model's), else
+            None (the run computes them from the effort polynomials).
         report: The planner's report.
         returns: The returns' report.
     """

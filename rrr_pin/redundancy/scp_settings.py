@@ -145,7 +145,7 @@ class GlobalSettings:
             objective=red.objective,
             lambda_=red.lambda_,
             force_weight=red.force_weight,
-            l2=config.robot.l2,
+            l2=config.stroke,
             sdot_max=red.sdot_max,
             sddot_max=red.sddot_max,
             dt=config.trajectory.dt,
