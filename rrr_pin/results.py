@@ -1,23 +1,24 @@
-"""Writing results atomically: single files and whole result folders.
+"""Writing results: a set of files in a folder replaced as a whole, and the writers'
+names in one place.
 
-Every writer here writes to a temporary file or folder beside the target and moves it
-into place only once complete, so a failure never leaves a half-written result.
+A result folder D is written by :func:`folder_update`, the one folder writer: the set's
+files are built complete in a hidden folder beside D and swapped in with one
+``renameat2(2)`` (``RENAME_EXCHANGE``), under :func:`folder_lock` on D's parent and D;
+the set's earlier files go as a whole (also one not written this time), every other
+entry of D stays; SIGINT/SIGTERM/SIGHUP are held back across the swap and its
+bookkeeping; an optional check runs under the locks just before the swap. A run
+(:func:`write_run`), a study's outputs (:func:`rrr_pin.studies.write_study_files`) and
+track's files (:func:`rrr_pin.tracking.write_tracking`) are such updates.
 
-* Single files (:func:`atomic_write`): a temporary file and ``rename(2)``; the target
-  is checked by :func:`output_target` (symlinks written through, special files and a
-  command's own input refused).
-* A few single files as one set (:func:`write_file_set`, e.g. ``rrr-pin torques``' table
-  and its record): each written aside, then all renamed with SIGINT/SIGTERM/SIGHUP held
-  back, under a flock(2)-held lock file ``.<name>.rrr-pin-lock`` per target (removed
-  when released).
-* Sets of files in a folder (:func:`folder_update`, the one folder writer): built
-  complete in a hidden folder beside the destination D and swapped in with one
-  ``renameat2(2)`` (``RENAME_EXCHANGE``), under :func:`folder_lock` on D's parent and
-  D; the set's earlier files go as a whole (also one not written this time), every
-  other entry of D stays; SIGINT/SIGTERM/SIGHUP are held back across the swap and its
-  bookkeeping; an optional check runs under the locks just before the swap. A run
-  (:func:`write_run`), a study's outputs (:func:`rrr_pin.studies.write_study_files`)
-  and track's files (:func:`rrr_pin.tracking.write_tracking`) are such updates.
+The other writers live in the modules below this one and are re-exported here, so
+``from rrr_pin.results import ...`` reaches every writer:
+
+* :mod:`rrr_pin.atomic_files`: one file (:func:`atomic_write`, :func:`atomic_write_text`:
+  a temporary file and ``rename(2)``), its target checked by :func:`output_target`
+  (symlinks written through, special files and a command's own input refused).
+* :mod:`rrr_pin.output_locks`: :func:`folder_lock` and :data:`LOCK_TIMEOUT_S`.
+* :mod:`rrr_pin.file_sets`: a few single files as one set (:func:`write_file_set`,
+  e.g. ``rrr-pin torques``' table and its record).
 
 The files' columns and formats, and the readers of run folders and motion CSVs, are in
 :mod:`rrr_pin.run_folder` (re-exported here under their old names).
@@ -26,21 +27,16 @@ The files' columns and formats, and the readers of run folders and motion CSVs, 
 from __future__ import annotations
 
 import contextlib
-import ctypes
 import errno
-import functools
-import hashlib
 import os
 import re
 import secrets
 import shutil
 import stat
-import time
 from pathlib import Path
 from typing import (
     Any,
     Callable,
-    Dict,
     Iterable,
     Iterator,
     List,
@@ -53,7 +49,19 @@ from typing import (
 
 import numpy as np
 
+from .atomic_files import (
+    _ATOMIC_TMP_RE,
+    _RENAME_EXCHANGE,
+    _RENAME_NOREPLACE,
+    _renameat2,
+    _temp_prefix,
+    atomic_write,
+    atomic_write_text,
+    output_target,
+)
 from .errors import OutputError
+from .file_sets import write_file_set
+from .output_locks import LOCK_TIMEOUT_S, _flock, _make_parents, _remove_created, folder_lock
 from .run_folder import (
     MOTION_COLUMNS,
     PLATFORM_COLUMNS,
@@ -69,13 +77,6 @@ from .run_folder import (
     trajectory_csv_text,
 )
 from .signals import interrupts_deferred
-
-try:
-    import fcntl
-
-    _HAVE_FLOCK = True
-except ImportError:  # pragma: no cover - not POSIX: writers are not serialised
-    _HAVE_FLOCK = False
 
 __all__ = [
     "FolderUpdate",
@@ -104,193 +105,6 @@ __all__ = [
 ]
 
 
-def output_target(
-    path: Union[str, Path], inputs: Sequence[Union[str, Path]] = (), what: str = "output"
-) -> Path:
-    """The file an output named ``path`` really writes, after refusing unsafe targets.
-
-    A symbolic link is written through (its target is replaced, the link stays); an
-    existing target must be a regular file; a target that is one of ``inputs`` (the same
-    file, also through links) is refused, so an input is never overwritten by its output.
-
-    Args:
-        path: The output path the user gave.
-        inputs: Files read by the same command.
-        what: What the output is, for messages.
-
-    Returns:
-        The absolute path to write (the symlink's target, else ``path``).
-
-    Raises:
-        OutputError: Empty path, a directory, a special file (character or block device,
-            FIFO, socket), a symlink loop, or one of the inputs.
-    """
-    if str(path) == "":
-        raise OutputError(f"the {what} path is empty")
-    p = Path(path)
-    target = Path(os.path.realpath(p))
-    try:
-        st = os.stat(target)
-    except FileNotFoundError:
-        return target
-    except OSError as e:
-        raise OutputError(f"cannot write {p}: {e.strerror or e}") from e
-    if stat.S_ISDIR(st.st_mode):
-        raise OutputError(f"cannot write {p}: it is a directory")
-    if not stat.S_ISREG(st.st_mode):
-        raise OutputError(
-            f"cannot write {p}: it is a {_file_kind(st.st_mode)}; an {what} "
-            "must be a regular file or a new path"
-        )
-    for inp in inputs:
-        try:
-            same = os.path.samefile(target, inp)
-        except OSError:
-            continue
-        if same:
-            raise OutputError(
-                f"cannot write {p}: it is the input file {inp}; choose another {what} path"
-            )
-    return target
-
-
-def _file_kind(mode: int) -> str:
-    for test, name in (
-        (stat.S_ISCHR, "character device"),
-        (stat.S_ISBLK, "block device"),
-        (stat.S_ISFIFO, "FIFO (named pipe)"),
-        (stat.S_ISSOCK, "socket"),
-    ):
-        if test(mode):
-            return name
-    return "special file"  # pragma: no cover - every kind is named above
-
-
-def atomic_write(
-    path: Union[str, Path], write: Callable[[Any], None], binary: bool = False
-) -> None:
-    """Write a file through a temporary file beside it and an atomic rename.
-
-    The target is checked by :func:`output_target` first: a symlink is written through,
-    a special file or a directory is refused. An existing file keeps its permission bits.
-
-    Args:
-        path: Target file.
-        write: Called with the open temporary file; writes the content.
-        binary: Open the file in binary mode (else UTF-8 text, no newline translation).
-
-    Raises:
-        OutputError: The target is not a regular file, or the directory or the file
-            cannot be written.
-    """
-    shown = Path(path)
-    p = output_target(path)
-    made: List[Path] = []
-    try:
-        _write_temp(p, shown, write, binary, made)
-        with interrupts_deferred():  # renamed and forgotten in one step
-            os.replace(made[0], p)
-            made.clear()
-    except OSError as e:
-        raise OutputError(f"cannot write {shown}: {e.strerror or e}") from e
-    finally:
-        _unlink_all(made)
-
-
-def _write_temp(
-    p: Path,
-    shown: Path,
-    write: Callable[[Any], None],
-    binary: bool,
-    made: List[Path],
-    *,
-    fsync: bool = False,
-) -> None:
-    """Write a complete temporary file ``.<name>.<pid>.<hex>.tmp`` beside ``p``.
-
-    The file is appended to ``made`` as soon as it exists (before any interrupt can
-    land), so the caller removes it whatever happens; it has ``p``'s permission bits
-    when ``p`` exists.
-
-    Raises:
-        OutputError: The temporary file cannot be created.
-        OSError: Writing it fails.
-    """
-    parent = p.parent
-    try:
-        mode: Optional[int] = stat.S_IMODE(os.stat(p).st_mode)
-    except OSError:
-        mode = None
-    _remove_dead_temp_files(parent, p.name)
-    tmp = parent / f".{p.name}.{os.getpid()}.{secrets.token_hex(6)}.tmp"
-    with interrupts_deferred():  # created and recorded in one step
-        try:
-            # O_EXCL: never another's file; 0o666 under the umask: the usual file mode
-            fd = os.open(tmp, os.O_WRONLY | os.O_CREAT | os.O_EXCL | os.O_CLOEXEC, 0o666)
-        except OSError as e:
-            raise OutputError(f"cannot write to {shown.parent}: {e.strerror or e}") from e
-        made.append(tmp)
-    with os.fdopen(fd, "wb" if binary else "w", **({} if binary else _TEXT)) as fh:
-        if mode is not None:
-            os.fchmod(fd, mode)
-        write(fh)
-        if fsync:
-            fh.flush()
-            os.fsync(fd)
-
-
-def _write_text(fh: Any, text: str) -> None:
-    fh.write(text)
-
-
-#: How :func:`atomic_write` opens a text file: UTF-8, no newline translation.
-_TEXT: Mapping[str, Any] = {"encoding": "utf-8", "newline": ""}
-
-
-def _unlink_all(paths: List[Path]) -> None:
-    """Remove the files of ``paths`` (this process's own temporary files) and empty the
-    list, each one forgotten as it goes."""
-    with interrupts_deferred():
-        while paths:
-            with contextlib.suppress(OSError):
-                os.unlink(paths[-1])
-            paths.pop()
-
-
-def _remove_dead_temp_files(parent: Path, name: str) -> None:
-    """Remove temporary files of :func:`atomic_write` for ``name`` left by a killed
-    writer (the process id in their name no longer runs)."""
-    try:
-        entries = [e.name for e in os.scandir(parent) if e.name.startswith(f".{name}.")]
-    except OSError:
-        return
-    for entry in entries:
-        m = _ATOMIC_TMP_RE.fullmatch(entry)
-        if m is None or m.group(1) != name:
-            continue
-        pid = int(entry[len(name) + 2 :].split(".", 1)[0])
-        try:
-            os.kill(pid, 0)
-            continue  # alive (or not ours to signal): maybe writing now
-        except ProcessLookupError:
-            pass
-        except OSError:
-            continue
-        with contextlib.suppress(OSError):
-            os.unlink(parent / entry)
-
-
-def atomic_write_text(path: Union[str, Path], text: str) -> None:
-    """Write ``text`` to ``path`` atomically (see :func:`atomic_write`).
-
-    Raises:
-        OutputError: The directory cannot be written.
-    """
-    atomic_write(path, lambda fh: fh.write(text))
-
-
-# ------------------------------------------------------------------ result folders
-#
 # A result folder D is built complete in a hidden folder beside it (same parent, so the
 # same filesystem) and swapped in with one renameat2(2) call: RENAME_EXCHANGE when D
 # exists, RENAME_NOREPLACE when it does not. A reader of D sees the whole old result or
@@ -308,16 +122,6 @@ RESULT_FILES: Tuple[str, ...] = (
     "tracking.png",
 )
 _FIGURE_RE = re.compile(r"fig\d+_\w+\.png")
-#: Temporary files of :func:`atomic_write` (``.<name>.<pid>.<hex>.tmp``).
-_ATOMIC_TMP_RE = re.compile(r"\.(.+)\.\d+\.[0-9a-f]{12}\.tmp")
-#: How long a writer waits for another one writing the same result folder or file [s].
-LOCK_TIMEOUT_S = 300.0
-#: Name part that marks rrr-pin's hidden build folders: ``.<D name>.rrr-pin-<hex>``.
-_TMP_TAG = ".rrr-pin-"
-
-_RENAME_NOREPLACE = 1
-_RENAME_EXCHANGE = 2
-_AT_FDCWD = -100
 
 
 def is_result_file(name: str) -> bool:
@@ -326,55 +130,6 @@ def is_result_file(name: str) -> bool:
     if m is not None:
         name = m.group(1)
     return name in RESULT_FILES or _FIGURE_RE.fullmatch(name) is not None
-
-
-def _temp_prefix(name: str) -> str:
-    """Prefix of D's hidden build folders (within the 255-byte name limit)."""
-    if len(name.encode()) > 200:
-        name = name[:150] + "~" + hashlib.sha256(name.encode()).hexdigest()[:12]
-    return f".{name}{_TMP_TAG}"
-
-
-_renameat2_fn: Any = None
-
-
-def _libc_renameat2() -> Any:
-    """libc's renameat2 (glibc >= 2.28), or None."""
-    global _renameat2_fn
-    if _renameat2_fn is None:
-        fn: Any = False
-        try:
-            libc = ctypes.CDLL(None, use_errno=True)
-            fn = libc.renameat2
-            fn.argtypes = [
-                ctypes.c_int,
-                ctypes.c_char_p,
-                ctypes.c_int,
-                ctypes.c_char_p,
-                ctypes.c_uint,
-            ]
-            fn.restype = ctypes.c_int
-        except (OSError, AttributeError):
-            fn = False
-        _renameat2_fn = fn
-    return _renameat2_fn or None
-
-
-def _renameat2(src: Path, dst: Path, flags: int) -> bool:
-    """rename(2) with ``flags``; False when libc, kernel or filesystem cannot do it.
-
-    Raises:
-        OSError: Any other failure of the call.
-    """
-    fn = _libc_renameat2()
-    if fn is None:
-        return False
-    if fn(_AT_FDCWD, os.fsencode(src), _AT_FDCWD, os.fsencode(dst), flags) == 0:
-        return True
-    err = ctypes.get_errno()
-    if err in (errno.ENOSYS, errno.EINVAL, errno.EOPNOTSUPP, errno.ENOTSUP):
-        return False
-    raise OSError(err, os.strerror(err), str(src), None, str(dst))
 
 
 def _swap_in(tmp: Path, out: Path) -> Optional[Path]:
@@ -470,140 +225,6 @@ def _remove_stale(parent: Path, prefix: str, keep: Path, drop: Callable[[str], b
         ):
             rescued += _dispose(parent / e.name, keep, drop)
     return rescued
-
-
-@contextlib.contextmanager
-def folder_lock(
-    folder: Union[str, Path],
-    what: Optional[str] = None,
-    timeout_s: float = LOCK_TIMEOUT_S,
-    *,
-    create: bool = False,
-) -> Iterator[None]:
-    """Hold flock(2) on a folder: writers of one result folder take turns.
-
-    The lock lives with the open folder (released when the process ends, also on
-    SIGKILL), so nothing is left behind. After waiting, the path is checked to still
-    name the locked folder (another writer may have swapped it), else it is retried.
-
-    Args:
-        folder: The folder (it must exist unless ``create``).
-        what: How to name it in messages (default ``folder``).
-        timeout_s: Longest wait [s].
-        create: Create the folder and its missing parents first; those created are
-            removed again (if still empty) when the block fails.
-
-    Raises:
-        OutputError: Empty path (with ``create``), the folder cannot be created or
-            opened, or another writer held it for ``timeout_s``.
-    """
-    created: List[Path] = []
-    if create:
-        if str(folder) == "":
-            raise OutputError("the output folder path is empty")
-        try:
-            with interrupts_deferred():  # what was created is known before any interrupt
-                created = _make_parents(Path(folder))
-        except OSError as e:
-            raise OutputError(f"cannot create {folder}: {e.strerror or e}") from e
-        if not os.path.isdir(folder):
-            raise OutputError(f"{folder} exists and is not a directory")
-    try:
-        with _flock(folder, str(folder) if what is None else what, timeout_s):
-            yield
-    except BaseException:
-        _remove_created(created)
-        raise
-
-
-@contextlib.contextmanager
-def _flock(
-    path: Union[str, Path], shown: str, timeout_s: float, *, lock_file: bool = False
-) -> Iterator[None]:
-    """:func:`folder_lock` on an existing folder or, with ``lock_file``, on the lock file
-    ``path`` (created when missing, removed again on release while still held, so a
-    writer waiting on the removed file retries on the path's new one)."""
-    if not _HAVE_FLOCK:  # pragma: no cover
-        yield
-        return
-    deadline = time.monotonic() + timeout_s
-    if lock_file:  # O_NOFOLLOW: a symbolic link planted at the name is refused
-        flags = os.O_RDWR | os.O_CREAT | os.O_NOFOLLOW | os.O_CLOEXEC
-    else:
-        flags = os.O_RDONLY | os.O_DIRECTORY | os.O_CLOEXEC
-    fd = -1
-    mine = False  # the lock is held on the file the path names
-    try:
-        while True:
-            with interrupts_deferred():  # opened (a lock file created) and recorded at once
-                try:
-                    fd = os.open(path, flags, 0o666)
-                except OSError as e:
-                    verb = "write" if lock_file else "open"
-                    raise OutputError(f"cannot {verb} {shown}: {e.strerror or e}") from e
-            while True:
-                with interrupts_deferred():  # taken and recorded at once
-                    try:
-                        fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
-                        held = True
-                    except BlockingIOError:
-                        held = False
-                    mine = held and _names(path, fd, follow=not lock_file)
-                if held:
-                    break
-                if time.monotonic() > deadline:
-                    raise OutputError(
-                        f"another rrr-pin process has been writing {shown} for "
-                        f"{timeout_s:g} s; try again when it has finished"
-                    )
-                time.sleep(0.02)
-            if mine:
-                break
-            # another writer swapped the folder or removed the lock file: the path's new one
-            with interrupts_deferred():
-                os.close(fd)
-                fd = -1
-            if not lock_file and not os.path.isdir(path):
-                raise OutputError(f"{shown} disappeared while waiting for another writer")
-        yield
-    finally:
-        with interrupts_deferred():
-            if fd >= 0:
-                if lock_file and mine:
-                    with contextlib.suppress(OSError):
-                        os.unlink(path)
-                os.close(fd)
-
-
-def _names(path: Union[str, Path], fd: int, *, follow: bool) -> bool:
-    """Whether ``path`` still names the file open as ``fd``."""
-    try:
-        now = os.stat(path, follow_symlinks=follow)
-    except FileNotFoundError:
-        return False
-    st = os.fstat(fd)
-    return (now.st_dev, now.st_ino) == (st.st_dev, st.st_ino)
-
-
-def _make_parents(folder: Path) -> List[Path]:
-    """Create ``folder`` and its missing ancestors; the created ones, outermost first."""
-    missing = []
-    p = folder
-    while not p.exists():
-        missing.append(p)
-        p = p.parent
-    for d in reversed(missing):
-        os.mkdir(d, 0o777)
-    return list(reversed(missing))
-
-
-def _remove_created(created: Sequence[Path]) -> None:
-    """Remove the folders :func:`_make_parents` created, innermost first, if still empty."""
-    for d in reversed(created):
-        try:
-            os.rmdir(d)
-        except OSError:
-            break
 
 
 class FolderUpdate:
@@ -848,109 +469,3 @@ def write_run(
         if figures is not None:
             figures(up.path)
     return up.written
-
-
-# ------------------------------------------------------------------ sets of files
-
-
-def write_file_set(
-    files: Sequence[Tuple[Union[str, Path], str]],
-    *,
-    inputs: Sequence[Union[str, Path]] = (),
-    lock_timeout_s: float = LOCK_TIMEOUT_S,
-) -> List[Path]:
-    """Write a few text files (in any folders) as one set, so they always come from the
-    same call: e.g. ``rrr-pin torques``' table and its record.
-
-    * Each target is checked by :func:`output_target` (a symlink is written through; a
-      directory, a special file or one of ``inputs`` is refused) before anything is
-      written, and again once locked.
-    * Each file has a lock file ``.<name>.rrr-pin-lock`` beside its target, held with
-      flock(2) (as :func:`folder_lock` holds a folder) from before the first temporary
-      file to after the last rename, and removed on release; the locks are taken in
-      one order (sorted by path), so writers of overlapping sets take turns and never
-      wait on each other in a circle. A writer killed by SIGKILL leaves its lock file,
-      which the next writer takes over and removes.
-    * Every file is first written complete and fsynced to a temporary file beside its
-      target (as :func:`atomic_write` does); then the targets are replaced with
-      ``rename(2)``, in the order given, with SIGINT, SIGTERM and SIGHUP held back
-      (:func:`~rrr_pin.signals.interrupts_deferred`): a signal takes effect only after
-      the last rename. A rename that fails puts the files already renamed back as they
-      were (the earlier ones, kept as hard links; a file that did not exist is removed).
-    * On an error or interruption before the renames nothing is replaced and only what
-      this call created (its temporary files) is removed.
-
-    Only SIGKILL or a power loss between two renames can leave a mixed set; a set whose
-    last file records the others' digests shows it.
-
-    Args:
-        files: (path, text) pairs, written as UTF-8 with no newline translation, renamed
-            in this order.
-        inputs: Files read by the same command (never overwritten).
-        lock_timeout_s: Longest wait for another writer of any of the files [s].
-
-    Returns:
-        The files written (symbolic links resolved), in the order given.
-
-    Raises:
-        OutputError: A target is refused (also two paths naming one file), another
-            writer held one for ``lock_timeout_s``, or a file cannot be written.
-    """
-    shown = [Path(path) for path, _ in files]
-    targets = [output_target(path, inputs=inputs) for path, _ in files]
-    for i, t in enumerate(targets):
-        if t in targets[:i]:
-            j = targets.index(t)
-            raise OutputError(f"cannot write {shown[i]}: it is the same file as {shown[j]}")
-    made: List[Path] = []  # this call's temporary files not yet renamed
-    kept: Dict[Path, Path] = {}  # target -> hard link to the file it replaces (the undo)
-    renamed: List[Path] = []
-    with contextlib.ExitStack() as locks:
-        for i in sorted(range(len(targets)), key=lambda i: str(targets[i])):
-            t = targets[i]
-            lock = t.parent / (_temp_prefix(t.name) + "lock")
-            locks.enter_context(_flock(lock, str(shown[i]), lock_timeout_s, lock_file=True))
-        try:
-            for i, (path, _) in enumerate(files):
-                if output_target(path, inputs=inputs) != targets[i]:
-                    raise OutputError(f"{shown[i]} changed while waiting for another writer")
-            existed = {t for t in targets if os.path.lexists(t)}
-            temps = []
-            for i, (_, text) in enumerate(files):
-                write = functools.partial(_write_text, text=text)
-                _write_temp(targets[i], shown[i], write, False, made, fsync=True)
-                temps.append(made[-1])
-            with interrupts_deferred():
-                for t in targets:
-                    if t in existed:
-                        undo = t.parent / f".{t.name}.{os.getpid()}.{secrets.token_hex(6)}.tmp"
-                        with contextlib.suppress(OSError):  # no hard links: no undo
-                            os.link(t, undo, follow_symlinks=False)
-                            kept[t] = undo
-                try:
-                    for tmp, t in zip(temps, targets, strict=True):
-                        os.replace(tmp, t)
-                        made.remove(tmp)
-                        renamed.append(t)
-                except BaseException:
-                    for t in reversed(renamed):
-                        with contextlib.suppress(OSError):
-                            if t in kept:
-                                os.replace(kept.pop(t), t)
-                            elif t not in existed:  # else it is gone: the new file stays
-                                os.unlink(t)
-                    raise
-        except OSError as e:
-            raise OutputError(f"cannot write {shown[len(renamed)]}: {e.strerror or e}") from e
-        finally:
-            with interrupts_deferred():
-                _unlink_all(made)
-                _unlink_all(list(kept.values()))
-    for d in dict.fromkeys(t.parent for t in targets):  # the renames themselves on disk
-        with contextlib.suppress(OSError):
-            fd = os.open(d, os.O_RDONLY | os.O_DIRECTORY | os.O_CLOEXEC)
-            try:
-                os.fsync(fd)
-            finally:
-                os.close(fd)
-    return targets

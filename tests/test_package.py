@@ -71,15 +71,21 @@ def test_modules_found():
     assert len(MODULES) >= 20
 
 
-def _private_uses_of_results(source: str) -> list:
-    """``results``'s private names (``_x``) a module's source uses: imported from it
-    (``from .results import _x``) or read off it (``results._x``, ``res._x`` after
-    ``from . import results as res``)."""
+#: The writer modules (``rrr_pin/<name>.py``), one family: their private names (``_x``)
+#: are their building blocks, used inside the family only.
+WRITERS = ("atomic_files", "file_sets", "output_locks", "results")
+
+
+def _private_uses_of_writers(source: str) -> list:
+    """The writer modules' private names (``_x``) a module's source uses, each as
+    ``"module._x"``: imported from one (``from .results import _x``, ``from
+    rrr_pin.atomic_files import _x``) or read off one (``results._x``, ``res._x`` after
+    ``from . import results as res``, ``rrr_pin.output_locks._x``)."""
     import ast
 
-    if "results" not in source:
+    if not any(w in source for w in WRITERS):
         return []
-    bound = set()  # local names of the results module
+    bound = {}  # local name -> the writer module it names
     found = []
     attributes = []
     for node in ast.walk(ast.parse(source)):
@@ -88,45 +94,64 @@ def _private_uses_of_results(source: str) -> list:
                 attributes.append(node)
         elif isinstance(node, ast.ImportFrom):
             module = node.module or ""
-            if module in ("results", "rrr_pin.results"):
-                found += [a.name for a in node.names if a.name.startswith("_")]
-            elif module in ("", "rrr_pin"):
-                bound |= {a.asname or a.name for a in node.names if a.name == "results"}
+            for w in WRITERS:
+                if module in (w, f"rrr_pin.{w}"):
+                    found += [f"{w}.{a.name}" for a in node.names if a.name.startswith("_")]
+            if module in ("", "rrr_pin"):
+                bound |= {a.asname or a.name: a.name for a in node.names if a.name in WRITERS}
         elif isinstance(node, ast.Import):
-            bound |= {a.asname for a in node.names if a.name == "rrr_pin.results" and a.asname}
+            for a in node.names:
+                w = a.name.removeprefix("rrr_pin.")
+                if w in WRITERS and a.name == f"rrr_pin.{w}" and a.asname:
+                    bound[a.asname] = w
     for node in attributes:
         v = node.value
-        if (isinstance(v, ast.Name) and v.id in bound) or (
-            isinstance(v, ast.Attribute) and v.attr == "results"
-        ):
-            found.append(node.attr)
+        if isinstance(v, ast.Name) and v.id in bound:
+            found.append(f"{bound[v.id]}.{node.attr}")
+        elif isinstance(v, ast.Attribute) and v.attr in WRITERS:
+            found.append(f"{v.attr}.{node.attr}")
     return found
 
 
 def test_the_private_name_scan_finds_each_form():
-    # the scan below must be able to fail: each way of reaching a private name is found
-    assert _private_uses_of_results("from .results import LOCK_TIMEOUT_S, _swap_in") == ["_swap_in"]
-    assert _private_uses_of_results("from ..results import (\n    _dispose,\n)") == ["_dispose"]
-    assert _private_uses_of_results("from . import results as res\nres._make_temp_dir(p)") == [
-        "_make_temp_dir"
+    # the scan below must be able to fail: each way of reaching a private name is found,
+    # for each module of the family
+    scan = _private_uses_of_writers
+    assert scan("from .results import LOCK_TIMEOUT_S, _swap_in") == ["results._swap_in"]
+    assert scan("from ..results import (\n    _dispose,\n)") == ["results._dispose"]
+    assert scan("from . import results as res\nres._make_temp_dir(p)") == ["results._make_temp_dir"]
+    assert scan("import rrr_pin.results\nrrr_pin.results._remove(p)") == ["results._remove"]
+    assert scan("from .atomic_files import output_target, _write_temp") == [
+        "atomic_files._write_temp"
     ]
-    assert _private_uses_of_results("import rrr_pin.results\nrrr_pin.results._remove(p)") == [
-        "_remove"
+    assert scan("from rrr_pin.output_locks import _flock") == ["output_locks._flock"]
+    assert scan("from .. import file_sets\nfile_sets._x()") == ["file_sets._x"]
+    assert scan("import rrr_pin.output_locks as ol\nol._names(p, 3)") == ["output_locks._names"]
+    assert scan("import rrr_pin.atomic_files\nrrr_pin.atomic_files._renameat2(a, b, 2)") == [
+        "atomic_files._renameat2"
     ]
-    assert _private_uses_of_results("from .results import folder_update\nx._y") == []
+    assert scan("from .results import folder_update\nx._y") == []
+    assert scan("from .run_folder import _x\nfrom .output_locks import folder_lock") == []
 
 
-def test_no_module_uses_a_private_name_of_results():
-    """One folder writer: the other modules write through results' public functions
-    (folder_update, folder_lock, atomic_write, ...), never its building blocks."""
+def test_no_module_uses_a_private_name_of_the_writers():
+    """One folder writer: the other modules write through the writers' public functions
+    (folder_update, folder_lock, atomic_write, write_file_set, ...), never their building
+    blocks; the writer modules use each other's."""
     from pathlib import Path
 
     root = Path(rrr_pin.__file__).parent
+    family = {root / f"{w}.py" for w in WRITERS}
+    assert all(p.is_file() for p in family), "a writer module of WRITERS is missing"
+    # the scan sees the family's own uses (so it reads real code, not only the samples)
+    assert "atomic_files._renameat2" in _private_uses_of_writers(
+        (root / "results.py").read_text(encoding="utf-8")
+    )
     bad = {
         str(p.relative_to(root)): uses
         for p in sorted(root.rglob("*.py"))
-        if p.name != "results.py" or p.parent != root
-        for uses in [_private_uses_of_results(p.read_text(encoding="utf-8"))]
+        if p not in family
+        for uses in [_private_uses_of_writers(p.read_text(encoding="utf-8"))]
         if uses
     }
     assert bad == {}

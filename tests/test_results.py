@@ -22,7 +22,7 @@ import numpy as np
 import pytest
 from children import default_signals, handles, read_all
 
-from rrr_pin import results
+from rrr_pin import atomic_files, results
 from rrr_pin.errors import OutputError
 from rrr_pin.results import is_result_file, output_target, write_run
 
@@ -230,7 +230,7 @@ def test_stale_build_folder_of_a_killed_run_is_removed_and_user_files_rescued(tm
 def test_fallback_without_renameat2(tmp_path, monkeypatch):
     """Where renameat2 is missing (old libc or kernel, some filesystems) two renames are
     used; the result is the same."""
-    monkeypatch.setattr(results, "_libc_renameat2", lambda: None)
+    monkeypatch.setattr(atomic_files, "_libc_renameat2", lambda: None)
     d = tmp_path / "D"
     write_run(d, *tiny_columns(1.0), figures=fake_figures())
     (d / "notes.txt").write_text("mine")
@@ -248,9 +248,9 @@ def test_renameat2_exchange_is_used_here(tmp_path):
     b.mkdir()
     (a / "x").write_text("a")
     (b / "x").write_text("b")
-    if results._libc_renameat2() is None:
+    if atomic_files._libc_renameat2() is None:
         pytest.skip("libc without renameat2")
-    assert results._renameat2(a, b, results._RENAME_EXCHANGE)
+    assert atomic_files._renameat2(a, b, atomic_files._RENAME_EXCHANGE)
     assert (a / "x").read_text() == "b" and (b / "x").read_text() == "a"
 
 
