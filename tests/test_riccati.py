@@ -9,6 +9,7 @@ which the Riccati recursion never reads.
 from __future__ import annotations
 
 import gc
+import weakref
 
 import numpy as np
 import pytest
@@ -221,10 +222,11 @@ def test_rows_not_in_pairs(dyn, motion):
     assert _objective(sub, r.z) == pytest.approx(_objective(sub, ref.x), abs=OBJECTIVE_TOL)
 
 
-def test_paired_memo(dyn, motion, monkeypatch):
-    """Whether the rows are paired is scanned once per stage problem (the memo, by the
-    identity of its rows' arrays); a problem with other rows is scanned anew, and the
-    answer is each one's own; the memo holds no problem alive."""
+def test_paired_cache(dyn, motion, monkeypatch):
+    """Whether the rows are paired is scanned once per stage problem by a run's
+    :class:`riccati.SolverCache` (by the identity of its rows' arrays); a problem with
+    other rows is scanned anew, and the answer is each one's own; without a cache every
+    call scans; the cache holds no problem alive."""
     from rrr_pin.redundancy import _compiled
 
     prob, _ = _subproblem(dyn, motion, "peak", "rest", 1)
@@ -232,22 +234,23 @@ def test_paired_memo(dyn, motion, monkeypatch):
     scans = []
     real = _compiled.paired_rows
     monkeypatch.setattr(_compiled, "paired_rows", lambda *a: scans.append(1) or real(*a))
-    monkeypatch.setattr(riccati, "_PAIRED_MEMO", [])
-    assert riccati._paired(st) and riccati._paired(st)
+    cache = riccati.SolverCache()
+    assert riccati._paired(st, cache) and cache.paired(st)
     assert len(scans) == 1
     keep = np.arange(st.g.shape[0]) != 7
     odd = st._replace(g=st.g[keep], g_row=st.g_row[keep], c=st.c[keep], h=st.h[keep])
-    assert not riccati._paired(odd) and not riccati._paired(odd)
-    assert riccati._paired(st)
+    assert not cache.paired(odd) and not cache.paired(odd)
+    assert cache.paired(st)
     assert len(scans) == 2
     for _ in range(riccati.PAIRED_MEMO_SIZE):  # other rows push it out
-        riccati._paired(st._replace(g=st.g.copy()))
-    assert riccati._paired(st) and len(scans) == 3 + riccati.PAIRED_MEMO_SIZE
-    # the memo keeps no rows alive: once a problem is gone, so is its entry's array
+        cache.paired(st._replace(g=st.g.copy()))
+    assert cache.paired(st) and len(scans) == 3 + riccati.PAIRED_MEMO_SIZE
+    assert riccati._paired(st) and riccati._paired(st)  # (no cache: a scan each)
+    assert len(scans) == 5 + riccati.PAIRED_MEMO_SIZE
+    # the cache keeps no rows alive: once a problem is gone, so is its rows' array
     other = st._replace(g=st.g.copy())
-    riccati._paired(other)
-    ref = riccati._PAIRED_MEMO[0][0][0]
-    assert ref() is other.g
+    cache.paired(other)
+    ref = weakref.ref(other.g)
     del other
     gc.collect()
     assert ref() is None
@@ -549,10 +552,12 @@ def test_a_failed_warm_start_is_retried_cold(dyn, monkeypatch):
     cold = scp.optimise(dyn, m, settings)
     real = riccati.solve
 
-    def fails_warm(problem, settings=riccati.IpmSettings(), z0=None, warm=None, eliminate=True):
+    def fails_warm(
+        problem, settings=riccati.IpmSettings(), z0=None, warm=None, eliminate=True, cache=None
+    ):
         if warm is not None:
             raise SolverError("patched: a warm start fails", problem=problem)
-        return real(problem, settings, z0, None, eliminate)
+        return real(problem, settings, z0, None, eliminate, cache)
 
     monkeypatch.setattr(riccati, "solve", fails_warm)
     res = scp.optimise(dyn, m, settings)

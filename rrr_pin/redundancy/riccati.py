@@ -49,9 +49,8 @@ solver's.
 
 from __future__ import annotations
 
-import functools
 import weakref
-from typing import List, NamedTuple, Optional, Tuple
+from typing import Dict, List, NamedTuple, Optional, Tuple
 
 import numpy as np
 import qpsolvers
@@ -64,6 +63,7 @@ __all__ = [
     "DualBound",
     "IpmResult",
     "IpmSettings",
+    "SolverCache",
     "StageProblem",
     "WarmStart",
     "dual_bound",
@@ -203,11 +203,11 @@ def _coefficients(dt: float) -> Tuple[np.ndarray, np.ndarray]:
     return np.array([1.0, dt, 0.5 * dt * dt]), np.array([0.0, 1.0, dt])
 
 
-@functools.lru_cache(maxsize=8)
 def _expected_equalities(n: int, dt: float, rest: bool) -> sp.csr_matrix:
     """The equalities of :class:`rrr_pin.redundancy.scp_problem._Layout`: for every step k and
     slider i the rows 2 (3k + i) (s) and 2 (3k + i) + 1 (sd) of ``x_{k+1} - F z_k = 0``,
-    then s_0, sd_0 = 0 and (rest) the last row's 9 variables = 0."""
+    then s_0, sd_0 = 0 and (rest) the last row's 9 variables = 0. (Built per call: only a
+    problem without its stage form, never one of the SCP's, is read this way.)"""
     F = dynamics_matrix(dt)
     rows, cols, vals = [], [], []
     for k in range(n - 1):
@@ -336,6 +336,7 @@ def solve(
     z0: Optional[np.ndarray] = None,
     warm: Optional[WarmStart] = None,
     eliminate: bool = True,
+    cache: Optional[SolverCache] = None,
 ) -> IpmResult:
     """Solve a subproblem of the SCP by the structured interior-point method.
 
@@ -346,6 +347,8 @@ def solve(
             from; zeros if omitted (the masses at rest satisfy them).
         warm: Multipliers to start from (a cold start if omitted).
         eliminate: Try the eliminated end at rest first (False: the carried form only).
+        cache: The run's :class:`SolverCache` (what this solve asks of it is computed
+            anew without one).
 
     Returns:
         The last iterate and its multipliers (a bound left out of the solve by
@@ -382,7 +385,7 @@ def solve(
     start = np.zeros(q.shape[0]) if z0 is None else np.array(z0, float)
     if start.shape != q.shape:
         raise SolverError("riccati: the start point has the wrong size", problem=problem)
-    paired = _paired(st)
+    paired = _paired(st, cache)
     mg = st.h.shape[0]
     alpha, beta = _coefficients(dt)
 
@@ -414,7 +417,11 @@ def solve(
         Gn = np.zeros((6, mp))
         if rest and not elim:  # the last free row's value function is nu' x
             Gn[:, mp - 6 :] = np.eye(6)
-        T3, T2, Winv = _rest_maps(dt) if elim else (np.zeros((9, 6)),) * 2 + (np.zeros((12, 12)),)
+        T3, T2, Winv = (
+            (_rest_maps(dt) if cache is None else cache.rest_maps(dt))
+            if elim
+            else (np.zeros((9, 6)),) * 2 + (np.zeros((12, 12)),)
+        )
         z = z_start.copy()
         with interrupts_deferred():  # (see rrr_pin.signals)
             it, status, y, ze_b, ze_g = ipm(
@@ -500,7 +507,7 @@ def solve(
     # is unbounded below without the rows), and those a solution breaks
     points: List[np.ndarray] = []
     if settings.bound_screen > 0.0:
-        points = [start] if warm is not None else _free_minimiser(problem, st, start)
+        points = [start] if warm is not None else _free_minimiser(problem, st, start, cache)
     if not points:
         return attempt(start, warm, has_lo, has_up)
     span = np.where(has_lo & has_up, ub - lb, np.inf)
@@ -536,7 +543,10 @@ def solve(
 
 
 def _free_minimiser(
-    problem: qpsolvers.Problem, st: StageProblem, start: np.ndarray
+    problem: qpsolvers.Problem,
+    st: StageProblem,
+    start: np.ndarray,
+    cache: Optional[SolverCache] = None,
 ) -> List[np.ndarray]:
     """[start, the minimiser of the objective over the equalities alone], or [] where
     that has no minimum (peak; an accelerations' block not positive definite): the
@@ -545,7 +555,7 @@ def _free_minimiser(
         return []
     n = st.Q.shape[0]
     zero = WarmStart(np.zeros(6 * n + (9 if st.rest else 0)), None, np.zeros(9 * n), 0.0)
-    free = dual_bound(problem, zero, start)
+    free = dual_bound(problem, zero, start, cache)
     return [] if free is None else [start, free.z]
 
 
@@ -572,7 +582,12 @@ class DualBound(NamedTuple):
     z: np.ndarray
 
 
-def dual_bound(problem: qpsolvers.Problem, warm: WarmStart, z0: np.ndarray) -> Optional[DualBound]:
+def dual_bound(
+    problem: qpsolvers.Problem,
+    warm: WarmStart,
+    z0: np.ndarray,
+    cache: Optional[SolverCache] = None,
+) -> Optional[DualBound]:
     """A bound of the subproblem's optimal decrease from the Lagrangian dual function at
     the multipliers of ``warm`` (weak duality: for any multipliers of the right signs the
     minimum of the Lagrangian over the equalities is at most the optimum), by one Riccati
@@ -590,6 +605,7 @@ def dual_bound(problem: qpsolvers.Problem, warm: WarmStart, z0: np.ndarray) -> O
         problem: The subproblem in stage form (:func:`stage_problem`).
         warm: The multipliers (a previous subproblem's, :class:`WarmStart`).
         z0: A point that satisfies the equalities (the current plan).
+        cache: The run's :class:`SolverCache`, as :func:`solve`'s.
 
     Returns:
         The bound, or None where there is none: an end at rest on fewer than 5 rows, no
@@ -624,7 +640,7 @@ def dual_bound(problem: qpsolvers.Problem, warm: WarmStart, z0: np.ndarray) -> O
     lin = (st.q.ravel() + mu_up - mu_lo).reshape(n, 9)
     if mg:
         gt = np.zeros((n, 9))
-        coef_t = row_transpose(st.g, st.g_row, st.c, mu_g, _paired(st), gt)
+        coef_t = row_transpose(st.g, st.g_row, st.c, mu_g, _paired(st, cache), gt)
         if peak:
             # t's coefficient q_t + c' mu must vanish: mu scaled (any mu >= 0 bounds)
             if not -coef_t > 0.0:
@@ -643,7 +659,11 @@ def dual_bound(problem: qpsolvers.Problem, warm: WarmStart, z0: np.ndarray) -> O
     dt = st.dt
     elim = st.rest
     first = n - 4 if elim else n - 1
-    T3, T2, _ = _rest_maps(dt) if elim else (np.zeros((9, 6)),) * 2 + (None,)
+    T3, T2, _ = (
+        (_rest_maps(dt) if cache is None else cache.rest_maps(dt))
+        if elim
+        else (np.zeros((9, 6)),) * 2 + (None,)
+    )
     dz = np.zeros((n, 9))
     alpha, beta = _coefficients(dt)
     if lagrangian_step(st.Q, qx + lin, alpha, beta, first, elim, T3, T2, dz) >= 0:
@@ -675,45 +695,32 @@ def _stage_multipliers(y: np.ndarray, n: int) -> np.ndarray:
     return out
 
 
-#: The last :data:`PAIRED_MEMO_SIZE` answers of :func:`_paired`, by the identity of the
-#: rows' arrays (g, c, g_row): the solver, its working-set rounds, the dual bound and
-#: each check of a solution ask it of one problem (measured on the paper run's
-#: ``peak``: 16 scans of its 8,250 rows per run, ~3 ms of ~100, against 8, one per
-#: subproblem and per working set). Weak references, so that the memo keeps no problem
-#: alive (a long path's rows are ~10 MB) and an identity is not mistaken for that of a
-#: later array; a problem with other rows has other arrays (``_replace``). The arrays
-#: are never written after they are built.
-_PAIRED_MEMO: List[Tuple[Tuple[weakref.ref[np.ndarray], ...], bool]] = []
+#: Stage problems whose pairing a :class:`SolverCache` remembers (the solver, its
+#: working-set rounds, the dual bound and each check of a solution ask it of one problem:
+#: measured on the paper run's ``peak``, 16 scans of its 8,250 rows per run, ~3 ms of
+#: ~100, against 8 with the memory, one per subproblem and per working set).
 PAIRED_MEMO_SIZE = 4
 
 
-def _paired(st: StageProblem) -> bool:
+def _paired(st: StageProblem, cache: Optional[SolverCache] = None) -> bool:
     """Whether the rows come in pairs g, -g with one c and one row (the epigraph's two
-    sides of each torque, as the SCP writes them): then assembled once per pair."""
+    sides of each torque, as the SCP writes them): then assembled once per pair. Asked
+    of ``cache`` where given (remembered there), else scanned."""
+    if cache is not None:
+        return cache.paired(st)
     from ._compiled import paired_rows
 
-    rows = (st.g, st.c, st.g_row)
-    for refs, answer in tuple(_PAIRED_MEMO):  # (a copy: other threads may insert)
-        if all(ref() is a for ref, a in zip(refs, rows, strict=True)):
-            return answer
     # (compiled)
     with interrupts_deferred():
-        answer = bool(
+        return bool(
             paired_rows(
                 np.ascontiguousarray(st.g, dtype=float),
                 np.ascontiguousarray(st.c, dtype=float),
                 np.ascontiguousarray(st.g_row, dtype=np.int64),
             )
         )
-    try:
-        entry = (tuple(weakref.ref(a) for a in rows), answer)
-    except TypeError:  # (not arrays: not remembered)
-        return answer
-    _PAIRED_MEMO[:] = [entry, *_PAIRED_MEMO[: PAIRED_MEMO_SIZE - 1]]
-    return answer
 
 
-@functools.lru_cache(maxsize=8)
 def _rest_maps(dt: float) -> Tuple[np.ndarray, np.ndarray, np.ndarray]:
     """The end at rest as maps of x_{n-3} (``terminal = "rest"``).
 
@@ -740,6 +747,50 @@ def _rest_maps(dt: float) -> Tuple[np.ndarray, np.ndarray, np.ndarray]:
     E_T = np.vstack([np.eye(6), np.zeros((3, 6))])
     W = np.block([[E_T, -F.T], [B.T, np.zeros((3, 6))]])
     return T3, T2, np.linalg.inv(W)
+
+
+class SolverCache:
+    """What the structured solver computes once and reuses over the subproblems of one
+    SCP run: the end at rest's maps per time step (:func:`_rest_maps`) and, for the last
+    :data:`PAIRED_MEMO_SIZE` stage problems asked, whether their rows come in pairs
+    (:func:`_paired`).
+
+    Owned by the run (its :class:`~rrr_pin.redundancy.scp_workspace.ScpWorkspace`) and
+    dropped with it; :func:`solve`, :func:`dual_bound` and the SCP's checks take it as
+    ``cache`` and compute anew without one. A run's subproblems are solved one after
+    the other in one thread, so it takes no lock; it is not for sharing between threads.
+
+    The pairings are remembered by the identity of the rows' arrays (g, c, g_row): a
+    problem with other rows has other arrays (``_replace``), and the arrays are never
+    written after they are built. Weak references, so that the cache keeps no
+    subproblem alive (a long path's rows are ~10 MB) and an identity is not mistaken
+    for that of a later array.
+    """
+
+    def __init__(self) -> None:
+        self._rest: Dict[float, Tuple[np.ndarray, np.ndarray, np.ndarray]] = {}
+        self._pairings: List[Tuple[Tuple[weakref.ref[np.ndarray], ...], bool]] = []
+
+    def rest_maps(self, dt: float) -> Tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """:func:`_rest_maps` of time step ``dt`` [s], computed once (only read)."""
+        maps = self._rest.get(dt)
+        if maps is None:
+            maps = self._rest[dt] = _rest_maps(dt)
+        return maps
+
+    def paired(self, st: StageProblem) -> bool:
+        """:func:`_paired` of ``st``, scanned once per rows' arrays."""
+        rows = (st.g, st.c, st.g_row)
+        for refs, answer in self._pairings:
+            if all(ref() is a for ref, a in zip(refs, rows, strict=True)):
+                return answer
+        answer = _paired(st)
+        try:
+            entry = (tuple(weakref.ref(a) for a in rows), answer)
+        except TypeError:  # (not arrays: not remembered)
+            return answer
+        self._pairings[:] = [entry, *self._pairings[: PAIRED_MEMO_SIZE - 1]]
+        return answer
 
 
 def _result(

@@ -117,7 +117,6 @@ from .scp_model import (  # noqa: F401
     quadratic_form,
 )
 from .scp_objectives import (  # noqa: F401
-    _TARGETS_MEMO,
     PEAK_EFFORT_WEIGHT,
     Curvature,
     _positive,
@@ -138,7 +137,6 @@ from .scp_problem import (  # noqa: F401
     REGULARISATION_REL,
     StagedProblem,
     _BuiltOnDemand,
-    _cached_layout,
     _CscPattern,
     _feasible,
     _Layout,
@@ -149,16 +147,15 @@ from .scp_problem import (  # noqa: F401
     violations,
 )
 from .scp_samples import (  # noqa: F401
-    _SAMPLES_MEMO,
     PathLinearisation,
     PlatformMotion,
     SliderPlan,
     StepSamples,
     _chain,
     _compute_samples,
+    _compute_targets,
     _sample_products,
     _Samples,
-    _samples,
     _stack_samples,
     breakpoint_samples,
     effort_maps,
@@ -215,6 +212,7 @@ from .scp_verify import (  # noqa: F401
     _verify,
     verify_solution,
 )
+from .scp_workspace import ScpWorkspace, _samples  # noqa: F401
 
 #: The first subproblem, and those after a step that predicted a relative decrease of at
 #: least this, are solved with :data:`~rrr_pin.redundancy.scp_settings.EARLY_OPTIONS`.
@@ -410,10 +408,10 @@ def _corrected_trial(
         rejected: The rejected subproblem's solution.
         iteration, solver, working, session: As :func:`solve_working_set`.
     """
-    settings, plan = at.settings, at.plan
-    shift = model_error(settings, at.motion, plan, at.lin, trial, lin_trial)
+    settings, plan, ws = at.settings, at.plan, at.workspace
+    shift = model_error(settings, at.motion, plan, at.lin, trial, lin_trial, ws)
     problem = at.problem(radius, shift)
-    z0 = iterate_variables(settings, plan, at.lin, at.motion, at.J)
+    z0 = iterate_variables(settings, plan, at.lin, at.motion, at.J, ws)
     warm = warm_start(rejected, WARM_FLOOR_MAX)
     t0 = time.perf_counter()
     try:
@@ -426,18 +424,19 @@ def _corrected_trial(
             session,
             z0,
             warm,
+            ws.riccati,
         )
     except SolverError:
         return None
     qp_time = time.perf_counter() - t0
-    if not verify_solution(problem, sol, z0).ok:
+    if not verify_solution(problem, sol, z0, ws.riccati).ok:
         return None
     fixed = _plan_from_solution(sol.z, plan.s.shape[0], settings)
     if not _feasible(fixed, settings):
         return None
     lin_fixed = linearise_poly(poly, fixed)
     return _Correction(
-        fixed, lin_fixed, plan_objective(settings, at.motion, fixed, lin_fixed), sol, qp_time
+        fixed, lin_fixed, plan_objective(settings, at.motion, fixed, lin_fixed, ws), sol, qp_time
     )
 
 
@@ -472,7 +471,10 @@ def optimise(
     """
     check_solver(settings.solver)
     n = motion.pose.shape[0]
+    # what this plan computes once and reuses (its index structure, the last iterate's
+    # samples, the solver's cache): the plan's own, dropped with it
     layout = _layout(settings, motion, n)
+    workspace = ScpWorkspace()
     if initial is None:
         plan = integrate_plan(np.zeros((n, 3)), settings.dt)
     else:
@@ -488,9 +490,9 @@ def optimise(
     stacked = sample_polynomials(poly, motion)
     session = PiqpSession()
     lin = linearise_poly(poly, plan)
-    J = plan_objective(settings, motion, plan, lin)
+    J = plan_objective(settings, motion, plan, lin, workspace)
     # (the default start is the held-mass plan itself)
-    J_held = J if initial is None else held_objective(settings, motion, poly)
+    J_held = J if initial is None else held_objective(settings, motion, poly, workspace)
     radius = INITIAL_RADIUS
     history: List[Iteration] = []
     inexact = infeasible = retries = 0
@@ -510,7 +512,7 @@ def optimise(
             # peak: the curvature needs the multipliers of a previous subproblem (the first
             # step is first-order: the effort term's curvature alone made PIQP retry)
             curv = (
-                curvature(settings, motion, poly, lin, plan, mult, stacked)
+                curvature(settings, motion, poly, lin, plan, mult, stacked, workspace)
                 if settings.second_order and (settings.objective != "peak" or mult is not None)
                 else None
             )
@@ -518,7 +520,7 @@ def optimise(
             # rows (the first moves the plan too far for one to pay: measured 108 against
             # 90 ms on the paper run)
             working = (
-                working_components(settings, motion, plan, lin, last_sol)
+                working_components(settings, motion, plan, lin, last_sol, workspace)
                 if settings.objective == "peak" and it > 0
                 else None
             )
@@ -533,7 +535,7 @@ def optimise(
                 warm = warm_start(last_sol, floor, J_sol / J if J > 0 else 1.0)
                 certify = rel <= CERTIFY_BELOW
                 early = rel >= EARLY_ABOVE
-            at = _Iterate(settings, motion, plan, lin, J, layout, curv)
+            at = _Iterate(settings, motion, plan, lin, J, layout, curv, workspace)
             step = _verified_step(
                 at, radius, it + 1, session, solver, working, warm, certify, early
             )
@@ -584,7 +586,7 @@ def optimise(
             if trial is None or predicted is None or sol is None:  # (not for a verified step)
                 raise SolverError(f"global SCP iteration {it + 1}: a verified step without a plan")
             lin_trial = linearise_poly(poly, trial)
-            J_trial = plan_objective(settings, motion, trial, lin_trial)
+            J_trial = plan_objective(settings, motion, trial, lin_trial, workspace)
             accepted = (J - J_trial) / predicted >= ACCEPT_RATIO
             corrected = False
             if not accepted and SECOND_ORDER_CORRECTION and settings.objective == "peak":
@@ -670,6 +672,7 @@ __all__ = [
     "PathPolynomials",
     "PiqpSession",
     "PlatformMotion",
+    "ScpWorkspace",
     "SliderPlan",
     "StagedProblem",
     "StepSamples",

@@ -6,7 +6,7 @@ subproblem's scale."""
 
 from __future__ import annotations
 
-from typing import List, NamedTuple, Optional, Tuple
+from typing import NamedTuple, Optional, Tuple
 
 import numpy as np
 
@@ -17,14 +17,13 @@ from .scp_samples import (
     PlatformMotion,
     SliderPlan,
     _sample_products,
-    _Samples,
-    _samples,
     _stack_samples,
     linearise_poly,
     sample_polynomials,
     sample_weights,
 )
 from .scp_settings import GlobalSettings
+from .scp_workspace import ScpWorkspace, _samples, _targets
 
 __all__ = [
     "Curvature",
@@ -91,38 +90,25 @@ def objective_value(
     return _sample_objective(settings, taus, fs, target, sample_weights(n), n)
 
 
-def _targets(settings: GlobalSettings, motion: PlatformMotion, smp: _Samples) -> np.ndarray:
-    """Target torque of every sample: ``lambda taubar`` for ``tracking`` (a row's, and
-    the next row's for the value just before it: the platform's state is continuous
-    there), else 0; 0 for the extra samples (no weight in the sums). Read-only: the same
-    for every iterate of a run, so the last one is kept (compared by identity, as
-    :func:`_samples`' arguments)."""
-    if _TARGETS_MEMO:
-        a, b, shape, out = _TARGETS_MEMO[0]
-        if a is settings and b is motion and shape == smp.tau.shape:
-            return out  # type: ignore[return-value]
-    out = np.zeros_like(smp.tau)
-    if settings.objective == "tracking":
-        n = motion.taubar.shape[0]
-        out[: 2 * n - 1] = settings.lambda_ * _stack_samples(motion.taubar, None)
-    out.flags.writeable = False
-    _TARGETS_MEMO[:] = [(settings, motion, smp.tau.shape, out)]
-    return out
-
-
-#: :func:`_targets`' last arguments and result.
-_TARGETS_MEMO: List[Tuple[object, ...]] = []
-
-
 def plan_objective(
-    settings: GlobalSettings, motion: PlatformMotion, plan: SliderPlan, lin: PathLinearisation
+    settings: GlobalSettings,
+    motion: PlatformMotion,
+    plan: SliderPlan,
+    lin: PathLinearisation,
+    workspace: Optional[ScpWorkspace] = None,
 ) -> float:
     """The objective the optimisation minimises, at a plan with efforts ``lin``: the
     rows and the values just before them (:func:`objective_value`), and for ``peak``
-    also the samples of :attr:`PlatformMotion.extra`."""
-    smp = _samples(settings, motion, plan, lin)
+    also the samples of :attr:`PlatformMotion.extra`. ``workspace``: the plan's
+    (:class:`~rrr_pin.redundancy.scp_workspace.ScpWorkspace`), if any."""
+    smp = _samples(settings, motion, plan, lin, workspace)
     return _sample_objective(
-        settings, smp.tau, smp.f, _targets(settings, motion, smp), smp.weight, plan.s.shape[0]
+        settings,
+        smp.tau,
+        smp.f,
+        _targets(settings, motion, smp, workspace),
+        smp.weight,
+        plan.s.shape[0],
     )
 
 
@@ -151,6 +137,7 @@ def curvature(
     plan: SliderPlan,
     multipliers: Optional[np.ndarray] = None,
     stacked: Optional[PathPolynomials] = None,
+    workspace: Optional[ScpWorkspace] = None,
 ) -> Curvature:
     """Second-order term of the SQP model at the iterate ``lin`` was taken at.
 
@@ -173,11 +160,14 @@ def curvature(
             (None: first iteration, none known yet).
         stacked: :func:`sample_polynomials` of ``poly`` and ``motion``, if computed
             (the same for every iteration of a run).
+        workspace: The plan's :class:`~rrr_pin.redundancy.scp_workspace.ScpWorkspace`,
+            if any.
     """
     n = lin.tau.shape[0]
-    smp = _samples(settings, motion, plan, lin)
+    smp = _samples(settings, motion, plan, lin, workspace)
     w_tau, _ = _weights(settings, n)
-    weights = 2.0 * w_tau * smp.weight[:, None] * (smp.tau - _targets(settings, motion, smp))
+    target = _targets(settings, motion, smp, workspace)
+    weights = 2.0 * w_tau * smp.weight[:, None] * (smp.tau - target)
     if multipliers is not None:
         weights = weights + multipliers
     if stacked is None:
@@ -209,6 +199,7 @@ def model_value(
     new: SliderPlan,
     curv: Optional[Curvature] = None,
     exact: bool = False,
+    workspace: Optional[ScpWorkspace] = None,
 ) -> float:
     """The model's value at ``new`` (same units as :func:`plan_objective`).
 
@@ -216,13 +207,16 @@ def model_value(
     value and gradient at ``plan``). With ``curv``: plus its second-order term, the
     convex part (what the subproblem minimises) or, with ``exact``, the whole of it (then
     the model is the objective's second-order Taylor expansion for the sums of squares).
+    ``workspace``: the plan's (:class:`~rrr_pin.redundancy.scp_workspace.ScpWorkspace`),
+    if any.
     """
     n = plan.s.shape[0]
-    smp = _samples(settings, motion, plan, lin)
+    smp = _samples(settings, motion, plan, lin, workspace)
     xn = np.concatenate([new.s, new.sd, new.u], axis=1)
     tau = smp.c_tau + _sample_products(smp.J_tau, xn, smp.step)
     f = smp.c_f + _sample_products(smp.J_f, xn, smp.step) if settings.force_weight else smp.c_f
-    val = _sample_objective(settings, tau, f, _targets(settings, motion, smp), smp.weight, n)
+    target = _targets(settings, motion, smp, workspace)
+    val = _sample_objective(settings, tau, f, target, smp.weight, n)
     if curv is not None:
         blocks = curv.exact if exact else curv.convex
         val += 0.5 * quadratic_form(blocks, new.s - plan.s, new.sd - plan.sd, new.u - plan.u)
@@ -236,25 +230,31 @@ def model_error(
     lin: PathLinearisation,
     trial: SliderPlan,
     lin_trial: PathLinearisation,
+    workspace: Optional[ScpWorkspace] = None,
 ) -> np.ndarray:
     """(M, 3) the torque samples at ``trial`` minus their linear model around ``plan``
     (:class:`_Samples`: the same samples, the same order) [N m]. The efforts are
     quadratic in the sliders' state, so this is the model's whole second-order term
-    at the trial step."""
-    smp = _samples(settings, motion, plan, lin)
+    at the trial step. ``workspace``: the plan's
+    (:class:`~rrr_pin.redundancy.scp_workspace.ScpWorkspace`), if any."""
+    smp = _samples(settings, motion, plan, lin, workspace)
     x = np.concatenate([trial.s, trial.sd, trial.u], axis=1)
-    return _samples(settings, motion, trial, lin_trial).tau - (
+    return _samples(settings, motion, trial, lin_trial, workspace).tau - (
         smp.c_tau + _sample_products(smp.J_tau, x, smp.step)
     )
 
 
 def held_objective(
-    settings: GlobalSettings, motion: PlatformMotion, poly: PathPolynomials
+    settings: GlobalSettings,
+    motion: PlatformMotion,
+    poly: PathPolynomials,
+    workspace: Optional[ScpWorkspace] = None,
 ) -> float:
-    """The objective with the masses held at s = 0 (always feasible)."""
+    """The objective with the masses held at s = 0 (always feasible). ``workspace``: the
+    plan's (:class:`~rrr_pin.redundancy.scp_workspace.ScpWorkspace`), if any."""
     z = np.zeros((poly.n, 3))
     held = SliderPlan(z, z, z)
-    return plan_objective(settings, motion, held, linearise_poly(poly, held))
+    return plan_objective(settings, motion, held, linearise_poly(poly, held), workspace)
 
 
 def _positive(J: float) -> float:
@@ -267,11 +267,12 @@ def problem_scale(
     motion: PlatformMotion,
     plan: SliderPlan,
     objective: Optional[float] = None,
+    workspace: Optional[ScpWorkspace] = None,
 ) -> float:
     """Factor of the subproblem's objective: 1 / (objective at the iterate ``plan``), so
     that the QP's objective is 1 at the current plan (for a zero objective: 1).
     ``objective``: that objective where the caller has it (:func:`plan_objective`'s
-    value; computed if None)."""
+    value; computed if None, with the plan's ``workspace`` if any)."""
     if objective is None:
-        objective = plan_objective(settings, motion, plan, lin)
+        objective = plan_objective(settings, motion, plan, lin, workspace)
     return 1.0 / _positive(objective)

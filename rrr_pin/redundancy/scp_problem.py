@@ -19,7 +19,6 @@ from .scp_objectives import (
     Curvature,
     _positive,
     _sample_objective,
-    _targets,
     _weights,
     problem_scale,
 )
@@ -27,10 +26,10 @@ from .scp_samples import (
     PathLinearisation,
     PlatformMotion,
     SliderPlan,
-    _samples,
     integrate_plan,
 )
 from .scp_settings import GlobalSettings
+from .scp_workspace import ScpWorkspace, _samples, _targets
 
 __all__ = [
     "StagedProblem",
@@ -63,15 +62,29 @@ class _Layout:
     Every effort sample depends on the state of one row (:class:`_Samples`: the value
     just before row k+1 through row k's law), so P is block diagonal (one 9x9 block per
     row, the sum of its samples' terms) and each peak row has 10 entries.
+
+    The sparse matrices' structures (:attr:`A`, :attr:`P_pattern`, :attr:`G_pattern`)
+    are built on first use and kept by the layout: the structured solver reads the stage
+    form and never asks for them, so a plan with it does not build them (a few ms on the
+    paper run's 679 rows, ~60 ms on the 8,696-row path's ``peak``).
     """
 
     def __init__(self, n: int, dt: float, terminal: str, peak: bool, steps: np.ndarray):
         self.n, self.peak = n, peak
+        self.dt, self.rest = dt, terminal == "rest"
+        self.steps = steps
         w = 9
         self.nz = w * n + (1 if peak else 0)
         self.x_index = w * np.arange(n)[:, None] + np.arange(9)[None, :]  # (n, 9)
-        m = steps.shape[0]
-        # Equalities A z = 0: integration between rows, start, end.
+        # the equalities: integration between rows (2 per slider and step), start, end
+        self.b = np.zeros(6 * (n - 1) + 6 + (9 if self.rest else 0))
+        if peak:
+            self.t_index = w * n
+
+    @functools.cached_property
+    def A(self) -> sp.csc_matrix:
+        """Equalities A z = 0: integration between rows, start, end."""
+        n, dt, w = self.n, self.dt, 9
         k = np.arange(n - 1)
         a, b = (w * k)[:, None], (w * (k + 1))[:, None]
         i = np.arange(3)[None, :]
@@ -86,56 +99,56 @@ class _Layout:
         vals = [np.tile([1.0, -1.0, -dt, -0.5 * dt * dt], me), np.tile([1.0, -1.0, -dt], me)]
         r = 2 * me
         fixed = list(range(6))  # s_0, sd_0
-        if terminal == "rest":
+        if self.rest:
             fixed += [w * (n - 1) + j for j in range(9)]
         rows.append(r + np.arange(len(fixed)))
         cols.append(np.array(fixed))
         vals.append(np.ones(len(fixed)))
         r += len(fixed)
-        self.A = sp.csc_matrix(
+        return sp.csc_matrix(
             (np.concatenate(vals), (np.concatenate(rows), np.concatenate(cols))), shape=(r, self.nz)
         )
-        self.b = np.zeros(r)
-        # Block-diagonal 9x9 pattern of P (row-major within each block).
+
+    @functools.cached_property
+    def P_pattern(self) -> _CscPattern:
+        """Block-diagonal 9x9 pattern of P (row-major within each block)."""
+        n, w = self.n, 9
         kk = np.arange(n)[:, None, None]
         ii = np.arange(9)[None, :, None]
         jj = np.arange(9)[None, None, :]
         P_rows = np.broadcast_to(w * kk + ii, (n, 9, 9)).ravel()
         P_cols = np.broadcast_to(w * kk + jj, (n, 9, 9)).ravel()
-        self.P_pattern = _CscPattern(P_rows, P_cols, (self.nz, self.nz))
-        if peak:
-            self.t_index = w * n
-            # Rows 2 (3j + i) and 2 (3j + i) + 1: +-(dtau_ji . x_step_j) - t <= -+c_ji.
-            base = np.repeat(self.x_index[steps], 3, axis=0)  # (3m, 9)
-            tcol = np.full(3 * m, self.t_index)
-            G_rows = np.concatenate(
-                [
-                    np.repeat(2 * np.arange(3 * m), 9),
-                    np.repeat(2 * np.arange(3 * m) + 1, 9),
-                    2 * np.arange(3 * m),
-                    2 * np.arange(3 * m) + 1,
-                ]
-            )
-            G_cols = np.concatenate([base.ravel(), base.ravel(), tcol, tcol])
-            self.G_pattern = _CscPattern(G_rows, G_cols, (6 * m, self.nz))
+        return _CscPattern(P_rows, P_cols, (self.nz, self.nz))
 
-
-@functools.lru_cache(maxsize=8)
-def _cached_layout(n: int, dt: float, terminal: str, peak: bool, steps: bytes) -> _Layout:
-    return _Layout(n, dt, terminal, peak, np.frombuffer(steps, dtype=np.int64))
+    @functools.cached_property
+    def G_pattern(self) -> _CscPattern:
+        """Pattern of the epigraph rows (``peak`` only): rows 2 (3j + i) and
+        2 (3j + i) + 1 are +-(dtau_ji . x_step_j) - t <= -+c_ji."""
+        m = self.steps.shape[0]
+        base = np.repeat(self.x_index[self.steps], 3, axis=0)  # (3m, 9)
+        tcol = np.full(3 * m, self.t_index)
+        G_rows = np.concatenate(
+            [
+                np.repeat(2 * np.arange(3 * m), 9),
+                np.repeat(2 * np.arange(3 * m) + 1, 9),
+                2 * np.arange(3 * m),
+                2 * np.arange(3 * m) + 1,
+            ]
+        )
+        G_cols = np.concatenate([base.ravel(), base.ravel(), tcol, tcol])
+        return _CscPattern(G_rows, G_cols, (6 * m, self.nz))
 
 
 def _layout(settings: GlobalSettings, motion: PlatformMotion, n: int) -> _Layout:
-    """The :class:`_Layout` of a grid and its samples, built once per process (its arrays
-    are only read; building one takes a few ms on the paper run's 679 rows)."""
+    """The :class:`_Layout` of a grid and its samples. :func:`~rrr_pin.redundancy.scp.optimise`
+    builds one per plan and hands it to every subproblem (its arrays are only read;
+    building one takes a few ms on the paper run's 679 rows)."""
     k = np.arange(n, dtype=np.int64)
     parts = [k, k[:-1]]
     if motion.extra is not None:
         parts.append(np.asarray(motion.extra.step, dtype=np.int64))
     steps = np.concatenate(parts)
-    return _cached_layout(
-        n, settings.dt, settings.terminal, settings.objective == "peak", steps.tobytes()
-    )
+    return _Layout(n, settings.dt, settings.terminal, settings.objective == "peak", steps)
 
 
 class _CscPattern:
@@ -168,6 +181,7 @@ def build_problem(
     curv: Optional[Curvature] = None,
     objective: Optional[float] = None,
     tau_shift: Optional[np.ndarray] = None,
+    workspace: Optional[ScpWorkspace] = None,
 ) -> qpsolvers.Problem:
     """The convex subproblem around ``plan`` as a sparse ``qpsolvers.Problem``.
 
@@ -186,6 +200,8 @@ def build_problem(
         tau_shift: ``peak`` only: (M, 3) added to the torque samples' linear models
             in the epigraph rows (a second-order correction, :func:`_corrected_trial`)
             [N m].
+        workspace: The plan's :class:`~rrr_pin.redundancy.scp_workspace.ScpWorkspace`,
+            if any.
 
     Returns:
         The QP in z (see :class:`_Layout`). Its objective is the model divided by the
@@ -196,11 +212,10 @@ def build_problem(
 
     n = plan.s.shape[0]
     peak = settings.objective == "peak"
-    if layout is None:
-        layout = _layout(settings, motion, n)
-    smp = _samples(settings, motion, plan, lin)
+    lay = _layout(settings, motion, n) if layout is None else layout
+    smp = _samples(settings, motion, plan, lin, workspace)
     w_tau, w_f = _weights(settings, n)
-    target = _targets(settings, motion, smp)
+    target = _targets(settings, motion, smp, workspace)
     if objective is None:
         objective = _sample_objective(settings, smp.tau, smp.f, target, smp.weight, n)
     scale = 1.0 / _positive(objective)
@@ -249,9 +264,8 @@ def build_problem(
             scale,
         )
     Q_st, q_st = H, g
-    pattern = layout.P_pattern
-    q = np.zeros(layout.nz)
-    q[layout.x_index] = q_st
+    q = np.zeros(lay.nz)
+    q[lay.x_index] = q_st
     # Bounds: limits, trust region on s.
     l2, v, a_ = settings.l2, settings.sdot_max, settings.sddot_max
     from ._compiled import stage_bounds
@@ -273,10 +287,10 @@ def build_problem(
         )
     G_ineq: Optional[Callable[[], sp.csc_matrix]] = None
     h: Optional[np.ndarray] = None
-    lb_z, ub_z = np.zeros(layout.nz), np.full(layout.nz, np.inf)  # t >= 0 for peak
-    lb_z[layout.x_index], ub_z[layout.x_index] = lb, ub
+    lb_z, ub_z = np.zeros(lay.nz), np.full(lay.nz, np.inf)  # t >= 0 for peak
+    lb_z[lay.x_index], ub_z[lay.x_index] = lb, ub
     if peak:
-        q[layout.t_index] = 1.0
+        q[lay.t_index] = 1.0
         # in the subproblem's units: t' = scale t (1 at the iterate), rows times scale;
         # the stage form's rows 2r and 2r + 1 are the two sides of torque sample r
         # (compiled: one pass instead of NumPy's eight, 0.6 -> 0.1 ms on the paper run)
@@ -296,11 +310,10 @@ def build_problem(
                 g_row,
                 h,
             )
-        G_pattern = layout.G_pattern
 
         def G_ineq() -> sp.csc_matrix:  # (built on demand: StagedProblem)
             ones = -np.ones(3 * m)
-            return G_pattern.fill(
+            return lay.G_pattern.fill(
                 np.concatenate([g_st[0::2].ravel(), g_st[1::2].ravel(), ones, ones])
             )
 
@@ -327,15 +340,15 @@ def build_problem(
         c_st,
         np.asarray(h_st, float),
     )
-    # (copies: the layout is shared by every subproblem of the grid, :func:`_layout`, and
+    # (copies: the layout is shared by every subproblem of the plan, :func:`_layout`, and
     # the solver interfaces need writeable arrays)
     return StagedProblem(
-        lambda: pattern.fill(Q_st.ravel()),
+        lambda: lay.P_pattern.fill(Q_st.ravel()),
         q,
         G_ineq,
         h,
-        layout.A.copy,
-        layout.b.copy(),
+        lambda: lay.A.copy(),
+        lay.b.copy(),
         lb_z,
         ub_z,
         stages=stages,
@@ -390,14 +403,15 @@ def iterate_variables(
     lin: PathLinearisation,
     motion: PlatformMotion,
     objective: Optional[float] = None,
+    workspace: Optional[ScpWorkspace] = None,
 ) -> np.ndarray:
     """The current plan as the subproblem's variables z (with ``t' = scale max |tau|``
-    over every sample for ``peak``, :func:`problem_scale`; ``objective`` as there): a
-    feasible point of every subproblem built around it."""
+    over every sample for ``peak``, :func:`problem_scale`; ``objective`` and
+    ``workspace`` as there): a feasible point of every subproblem built around it."""
     z = np.concatenate([plan.s, plan.sd, plan.u], axis=1).ravel()
     if settings.objective == "peak":
-        scale = problem_scale(settings, lin, motion, plan, objective)
-        smp = _samples(settings, motion, plan, lin)
+        scale = problem_scale(settings, lin, motion, plan, objective, workspace)
+        smp = _samples(settings, motion, plan, lin, workspace)
         z = np.append(z, scale * float(np.max(np.abs(smp.tau))))
     return z
 

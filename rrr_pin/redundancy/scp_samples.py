@@ -3,7 +3,8 @@ the platform's motion (:class:`PlatformMotion`, with the samples inside the step
 trajectory's breakpoints), the plan (:class:`SliderPlan`, integrated exactly from its
 accelerations), the efforts and their derivatives along it (:class:`PathLinearisation`,
 from the dynamics or the effort polynomials), and every effort sample the objective counts
-with its linear model in its row's state (:class:`_Samples`, kept for the last iterate)."""
+with its linear model in its row's state (:class:`_Samples`) and its target
+(:func:`_compute_targets`)."""
 
 from __future__ import annotations
 
@@ -335,28 +336,11 @@ class _Samples(NamedTuple):
     c_f: np.ndarray
 
 
-#: The last :func:`_samples` call's arguments and result: an SCP iteration asks for the
-#: samples of one iterate several times (model, scale, subproblem, curvature). Compared
-#: by identity; the arguments are immutable NamedTuples and frozen settings, and the
-#: entry keeps them alive, so an identity cannot be reused by another object.
-_SAMPLES_MEMO: List[Tuple[object, ...]] = []
-
-
-def _samples(
-    settings: GlobalSettings, motion: PlatformMotion, plan: SliderPlan, lin: PathLinearisation
-) -> _Samples:
-    if _SAMPLES_MEMO:
-        a, b, c, d, out = _SAMPLES_MEMO[0]
-        if a is settings and b is motion and c is plan and d is lin:
-            return out  # type: ignore[return-value]
-    out = _compute_samples(settings, motion, plan, lin)
-    _SAMPLES_MEMO[:] = [(settings, motion, plan, lin, out)]
-    return out
-
-
 def _compute_samples(
     settings: GlobalSettings, motion: PlatformMotion, plan: SliderPlan, lin: PathLinearisation
 ) -> _Samples:
+    """The :class:`_Samples` of ``plan`` with efforts ``lin`` (computed; a plan's
+    :class:`~rrr_pin.redundancy.scp_workspace.ScpWorkspace` keeps the last iterate's)."""
     from ._compiled import row_samples
 
     n = plan.s.shape[0]
@@ -427,6 +411,22 @@ def _compute_samples(
         J_f = np.broadcast_to(0.0, J_tau.shape)
         c_f = np.broadcast_to(0.0, tau.shape)
     return _Samples(step, offset, weight, tau, f, J_tau, J_f, c_tau, c_f)
+
+
+def _compute_targets(
+    settings: GlobalSettings, motion: PlatformMotion, shape: Tuple[int, ...]
+) -> np.ndarray:
+    """Target torque of every sample (``shape``: the samples' (M, 3)): ``lambda taubar``
+    for ``tracking`` (a row's, and the next row's for the value just before it: the
+    platform's state is continuous there), else 0; 0 for the extra samples (no weight in
+    the sums). Read-only: the same for every iterate of a run (a plan's
+    :class:`~rrr_pin.redundancy.scp_workspace.ScpWorkspace` keeps it)."""
+    out = np.zeros(shape)
+    if settings.objective == "tracking":
+        n = motion.taubar.shape[0]
+        out[: 2 * n - 1] = settings.lambda_ * _stack_samples(motion.taubar, None)
+    out.flags.writeable = False
+    return out
 
 
 def _sample_products(J: np.ndarray, x: np.ndarray, step: np.ndarray) -> np.ndarray:

@@ -16,11 +16,12 @@ import scipy.sparse as sp
 
 from ..errors import SolverError
 from . import scp_settings, scp_verify, solvers
-from .riccati import WarmStart
+from .riccati import SolverCache, WarmStart
 from .scp_problem import StagedProblem
-from .scp_samples import PathLinearisation, PlatformMotion, SliderPlan, _samples
+from .scp_samples import PathLinearisation, PlatformMotion, SliderPlan
 from .scp_settings import GlobalSettings
 from .scp_verify import SubproblemSolution, _row_products
+from .scp_workspace import ScpWorkspace, _samples
 
 __all__ = [
     "PiqpSession",
@@ -110,6 +111,7 @@ def solve_working_set(
     session: Optional[PiqpSession] = None,
     start: Optional[np.ndarray] = None,
     warm: Optional[WarmStart] = None,
+    cache: Optional[SolverCache] = None,
 ) -> SubproblemSolution:
     """Solve a ``peak`` subproblem on a subset of its epigraph constraints.
 
@@ -126,16 +128,16 @@ def solve_working_set(
     Args:
         problem: The whole subproblem (:func:`build_problem`).
         working: Boolean mask over the components (``G.shape[0] / 2``) to start with.
-        solver, iteration, options, session, start: As :func:`solve_problem`.
+        solver, iteration, options, session, start, cache: As :func:`solve_problem`.
         warm: As :func:`solve_problem`, over all the rows; each round after the first
             starts from the previous round's solution.
     """
     h = problem.h
     if h is None:
-        return solve_problem(problem, solver, iteration, options, session, start, warm)
+        return solve_problem(problem, solver, iteration, options, session, start, warm, cache)
     keep = np.asarray(working, bool).copy()
     st = getattr(problem, "stages", None)
-    Gmul = _row_products(problem)[0]
+    Gmul = _row_products(problem, cache)[0]
     csr: List[sp.csr_matrix] = []  # G by rows, built if a solver asks for a restriction
 
     def restricted(rows: np.ndarray) -> sp.csc_matrix:
@@ -163,7 +165,7 @@ def solve_working_set(
         sub_warm = None
         if warm is not None and warm.z_ineq is not None:
             sub_warm = warm._replace(z_ineq=np.asarray(warm.z_ineq, float)[rows])
-        sol = solve_problem(sub, solver, iteration, options, session, start, sub_warm)
+        sol = solve_problem(sub, solver, iteration, options, session, start, sub_warm, cache)
         full = sol
         if sol.z_ineq is not None:
             z_ineq = np.zeros(h.shape[0])
@@ -177,7 +179,7 @@ def solve_working_set(
         keep[bad] = True
         if warm is not None:
             warm = warm_start(full, warm.floor) or warm
-    return solve_problem(problem, solver, iteration, options, session, start, warm)
+    return solve_problem(problem, solver, iteration, options, session, start, warm, cache)
 
 
 #: A ``peak`` subproblem starts from the torque components within this fraction of the
@@ -192,6 +194,7 @@ def working_components(
     plan: SliderPlan,
     lin: PathLinearisation,
     sol: Optional[SubproblemSolution] = None,
+    workspace: Optional[ScpWorkspace] = None,
 ) -> np.ndarray:
     """The epigraph components a ``peak`` subproblem around ``plan`` starts from
     (:func:`solve_working_set`): the torques within :data:`WORKING_SET_FRACTION` of the
@@ -204,8 +207,9 @@ def working_components(
     reach it from far below (measured on the paper square at dt 0.0025 s: two
     components at a breakpoint's step, at 2 % of the peak, went to twice the
     subproblem's peak in the second subproblem's first round, left out of it: a second
-    round, 58 against 47 interior-point iterations in all)."""
-    smp = _samples(settings, motion, plan, lin)
+    round, 58 against 47 interior-point iterations in all). ``workspace``: the plan's
+    (:class:`~rrr_pin.redundancy.scp_workspace.ScpWorkspace`), if any."""
+    smp = _samples(settings, motion, plan, lin, workspace)
     mag = np.abs(smp.tau).ravel()
     keep = mag >= WORKING_SET_FRACTION * float(np.max(mag))
     ex = motion.extra
@@ -250,6 +254,7 @@ def solve_problem(
     session: Optional[PiqpSession] = None,
     start: Optional[np.ndarray] = None,
     warm: Optional[WarmStart] = None,
+    cache: Optional[SolverCache] = None,
 ) -> SubproblemSolution:
     """Solve the subproblem (the caller verifies the answer, :func:`verify_solution`).
 
@@ -279,7 +284,7 @@ def solve_problem(
             from . import riccati
 
             eliminate = session.eliminate_end if session is not None else True
-            r = riccati.solve(problem, riccati.IpmSettings(**opts), start, warm, eliminate)
+            r = riccati.solve(problem, riccati.IpmSettings(**opts), start, warm, eliminate, cache)
             if session is not None and not r.eliminated:
                 session.eliminate_end = False
             return SubproblemSolution(r.z, r.converged, r.y, r.z_ineq, r.z_box)
@@ -333,9 +338,12 @@ def _solve(
     session: Optional[PiqpSession],
     start: np.ndarray,
     warm: Optional[WarmStart],
+    cache: Optional[SolverCache] = None,
 ) -> SubproblemSolution:
     """:func:`solve_working_set` from ``working`` where the problem has epigraph rows and
-    a working set is given, else :func:`solve_problem`."""
+    a working set is given, else :func:`solve_problem` (``cache`` as there)."""
     if problem.h is not None and working is not None:
-        return solve_working_set(problem, working, solver, iteration, options, session, start, warm)
-    return solve_problem(problem, solver, iteration, options, session, start, warm)
+        return solve_working_set(
+            problem, working, solver, iteration, options, session, start, warm, cache
+        )
+    return solve_problem(problem, solver, iteration, options, session, start, warm, cache)

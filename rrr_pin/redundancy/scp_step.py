@@ -13,13 +13,14 @@ import qpsolvers
 
 from ..errors import SolverError
 from . import scp_settings
-from .riccati import WarmStart, dual_bound
+from .riccati import SolverCache, WarmStart, dual_bound
 from .scp_objectives import Curvature, _positive, model_value
 from .scp_problem import _feasible, _Layout, _plan_from_solution, build_problem, iterate_variables
 from .scp_samples import PathLinearisation, PlatformMotion, SliderPlan
 from .scp_settings import GlobalSettings
 from .scp_solve import PiqpSession, _solve
 from .scp_verify import SubproblemSolution, verify_solution
+from .scp_workspace import ScpWorkspace
 
 __all__: List[str] = []
 
@@ -34,8 +35,9 @@ DUAL_BOUND = "dual bound"
 
 class _Iterate(NamedTuple):
     """The plan a subproblem is built around, with what building it takes
-    (:func:`build_problem`): ``J`` is :func:`plan_objective` at ``plan``, ``curv`` the
-    second-order term (None: first-order)."""
+    (:func:`build_problem`): ``J`` is :func:`plan_objective` at ``plan``, ``layout`` the
+    plan's index structure, ``curv`` the second-order term (None: first-order),
+    ``workspace`` the plan's :class:`~rrr_pin.redundancy.scp_workspace.ScpWorkspace`."""
 
     settings: GlobalSettings
     motion: PlatformMotion
@@ -44,6 +46,7 @@ class _Iterate(NamedTuple):
     J: float
     layout: _Layout
     curv: Optional[Curvature]
+    workspace: ScpWorkspace
 
     def problem(self, radius: float, tau_shift: Optional[np.ndarray] = None) -> qpsolvers.Problem:
         """The subproblem on trust radius ``radius`` [m] (:func:`build_problem`)."""
@@ -57,6 +60,7 @@ class _Iterate(NamedTuple):
             self.curv,
             self.J,
             tau_shift,
+            self.workspace,
         )
 
 
@@ -135,9 +139,17 @@ def _verified_step(
     ``bound`` set, its ``predicted`` that bound. ``early``: the first attempt with
     :data:`~rrr_pin.redundancy.scp_settings.EARLY_OPTIONS` (the step's ``gap`` is then its
     gap tolerance)."""
-    settings, motion, plan, lin, J, _, curv = at
+    settings, motion, plan, lin, J, curv, ws = (
+        at.settings,
+        at.motion,
+        at.plan,
+        at.lin,
+        at.J,
+        at.curv,
+        at.workspace,
+    )
     n = plan.s.shape[0]
-    z0 = iterate_variables(settings, plan, lin, motion, J)
+    z0 = iterate_variables(settings, plan, lin, motion, J, ws)
     qp_time, failures, infeasible = 0.0, [], 0
     for k, att in enumerate(_attempts(solver or settings.solver, early)):
         rad = radius * att.radius_factor
@@ -145,20 +157,22 @@ def _verified_step(
         t0 = time.perf_counter()
         w = warm if k == 0 else None
         if w is not None and certify:
-            bound = _dual_certificate(settings, problem, w, z0, J)
+            bound = _dual_certificate(settings, problem, w, z0, J, ws.riccati)
             if bound is not None:
                 qp_time += time.perf_counter() - t0
                 return _Step(
                     True, None, bound, rad, None, qp_time, 0, 0, False, "", None, DUAL_BOUND, True
                 )
         try:
-            sol = _solve(problem, working, att.solver, iteration, att.options, session, z0, w)
+            sol = _solve(
+                problem, working, att.solver, iteration, att.options, session, z0, w, ws.riccati
+            )
         except SolverError as e:
             qp_time += time.perf_counter() - t0
             failures.append(f"{att.label}: {e}")
             continue
         qp_time += time.perf_counter() - t0
-        check = verify_solution(problem, sol, z0)
+        check = verify_solution(problem, sol, z0, ws.riccati)
         if not check.ok:
             failures.append(f"{att.label}: {check.message}")
             continue
@@ -167,7 +181,7 @@ def _verified_step(
             infeasible += 1
             failures.append(f"{att.label}: a limit broken after the clean-up")
             continue
-        predicted = J - model_value(settings, motion, plan, lin, trial, curv)
+        predicted = J - model_value(settings, motion, plan, lin, trial, curv, workspace=ws)
         if predicted < -PREDICTED_TOL * max(abs(J), 1e-300):
             failures.append(
                 f"{att.label}: predicted decrease {predicted / abs(J):.2e} (relative) < 0"
@@ -209,14 +223,16 @@ def _dual_certificate(
     warm: WarmStart,
     z0: np.ndarray,
     J: float,
+    cache: Optional[SolverCache] = None,
 ) -> Optional[float]:
     """The dual bound of the subproblem's predicted decrease at the multipliers of
     ``warm`` (in the objective's units, round-off included) where it is at most the
     stopping tolerance's decrease, else None (no bound, or a larger one: the subproblem
     is then solved). Weak duality makes it a bound of every step's prediction, the
-    subproblem's optimum included, so the loop may stop on it as on a solved step's."""
+    subproblem's optimum included, so the loop may stop on it as on a solved step's.
+    ``cache``: the run's :class:`~rrr_pin.redundancy.riccati.SolverCache`, if any."""
     try:
-        db = dual_bound(problem, warm, z0)
+        db = dual_bound(problem, warm, z0, cache)
     except SolverError:
         return None
     if db is None:

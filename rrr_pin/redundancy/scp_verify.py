@@ -11,7 +11,7 @@ import numpy as np
 import qpsolvers
 
 from ..signals import interrupts_deferred
-from .riccati import _dot
+from .riccati import SolverCache, _dot
 
 __all__ = [
     "SubproblemSolution",
@@ -78,18 +78,27 @@ class Verification(NamedTuple):
 
 
 def verify_solution(
-    problem: qpsolvers.Problem, sol: SubproblemSolution, z0: np.ndarray
+    problem: qpsolvers.Problem,
+    sol: SubproblemSolution,
+    z0: np.ndarray,
+    cache: Optional[SolverCache] = None,
 ) -> Verification:
     """Accept a subproblem's solution only if it is one: primal feasible, a KKT point
     (dual residual, multiplier signs, complementarity) and no worse than the current
     plan ``z0`` (a feasible point) on the subproblem's own objective, within
-    :data:`PRIMAL_TOL`, :data:`DUAL_TOL`, :data:`OBJECTIVE_TOL`."""
+    :data:`PRIMAL_TOL`, :data:`DUAL_TOL`, :data:`OBJECTIVE_TOL`. ``cache``: the run's
+    :class:`~rrr_pin.redundancy.riccati.SolverCache` (the rows' pairing), if any."""
     # (one block for the compiled products inside, which would each swap the handlers)
     with interrupts_deferred():
-        return _verify(problem, sol, z0)
+        return _verify(problem, sol, z0, cache)
 
 
-def _verify(problem: qpsolvers.Problem, sol: SubproblemSolution, z0: np.ndarray) -> Verification:
+def _verify(
+    problem: qpsolvers.Problem,
+    sol: SubproblemSolution,
+    z0: np.ndarray,
+    cache: Optional[SolverCache] = None,
+) -> Verification:
     z = sol.z
     q = problem.q
     if problem.b is None:
@@ -102,9 +111,9 @@ def _verify(problem: qpsolvers.Problem, sol: SubproblemSolution, z0: np.ndarray)
     rows = problem.h is not None
     Gz: Optional[np.ndarray] = None  # (once: the primal residual and the complementarity)
     if rows:
-        Gmul, GTmul = _row_products(problem)
+        Gmul, GTmul = _row_products(problem, cache)
         Gz = Gmul(z)
-    primal = max(_primal_residual(problem, z, Gz), 0.0)
+    primal = max(_primal_residual(problem, z, Gz, cache), 0.0)
 
     Pmul = _hessian_product(problem)
 
@@ -170,10 +179,12 @@ def _hessian_product(problem: qpsolvers.Problem) -> Callable[[np.ndarray], np.nd
 
 def _row_products(
     problem: qpsolvers.Problem,
+    cache: Optional[SolverCache] = None,
 ) -> Tuple[Callable[[np.ndarray], np.ndarray], Callable[[np.ndarray], np.ndarray]]:
     """(x -> G x, v -> G' v): by the stage form's rows ``g_r . x_k(r) + c_r t`` where the
     problem carries one (the same numbers as G, :class:`StagedProblem`), else by the
-    matrix."""
+    matrix. ``cache``: the run's :class:`~rrr_pin.redundancy.riccati.SolverCache` (the
+    rows' pairing), if any."""
     st = getattr(problem, "stages", None)
     if st is None:
         G: Any = problem.G
@@ -185,7 +196,7 @@ def _row_products(
     nz = 9 * n
     # (compiled, each pair of rows g, -g formed once: G x in 0.13 against 0.71 ms by
     # NumPy's einsum, G' v in 0.18 ms, on the paper run's peak subproblem, 8,250 rows)
-    paired = _paired(st)
+    paired = _paired(st, cache)
 
     def rows(x: np.ndarray) -> np.ndarray:
         out = np.empty(st.h.shape[0])
@@ -246,10 +257,13 @@ def _equality_products(
 
 
 def _primal_residual(
-    problem: qpsolvers.Problem, x: np.ndarray, Gx: Optional[np.ndarray] = None
+    problem: qpsolvers.Problem,
+    x: np.ndarray,
+    Gx: Optional[np.ndarray] = None,
+    cache: Optional[SolverCache] = None,
 ) -> float:
     """The largest violation of the equalities, the bounds and the rows at ``x``
-    (``Gx``: G x, if formed)."""
+    (``Gx``: G x, if formed; ``cache`` as :func:`_row_products`')."""
     res = [
         0.0,
         float(np.max(np.abs(_equality_products(problem)[0](x) - problem.b))),
@@ -258,6 +272,6 @@ def _primal_residual(
     ]
     if problem.h is not None:
         if Gx is None:
-            Gx = _row_products(problem)[0](x)
+            Gx = _row_products(problem, cache)[0](x)
         res.append(float(np.max(Gx - problem.h)))
     return max(res)
