@@ -39,7 +39,10 @@ TIERS: list[tuple[str, list[str]]] = [
             "rrr_pin.robots",
         ],
     ),
-    ("configuration and file formats", ["rrr_pin.params", "rrr_pin.run_folder"]),
+    (
+        "configuration and file formats",
+        ["rrr_pin.trajectory_params", "rrr_pin.params", "rrr_pin.run_folder"],
+    ),
     (
         "robots and multibody",
         [
@@ -67,7 +70,16 @@ TIERS: list[tuple[str, list[str]]] = [
         ],
     ),
     ("planning", ["rrr_pin.redundancy", "rrr_pin.redundancy.*", "rrr_pin.run"]),
-    ("output", ["rrr_pin.provenance", "rrr_pin.results"]),
+    (
+        "output",
+        [
+            "rrr_pin.atomic_files",
+            "rrr_pin.output_locks",
+            "rrr_pin.file_sets",
+            "rrr_pin.provenance",
+            "rrr_pin.results",
+        ],
+    ),
     (
         "replays",
         ["rrr_pin.simulation", "rrr_pin.mujoco_model", "rrr_pin.validation", "rrr_pin.tracking*"],

@@ -67,6 +67,14 @@ ALLOWED_STATE: Dict[Tuple[str, str], str] = {
     ("rrr_pin.trajectory", "MOTION_KINDS"): (
         "the registry of motion kinds, filled by the register decorator at import"
     ),
+    ("rrr_pin.robots", "_REGISTERED"): (
+        "the robot registry (kind -> factory): the built-in kinds, the installed "
+        "packages' entry points and register(), a table of the process, like MOTION_KINDS"
+    ),
+    ("rrr_pin.robots", "_ENTRY_POINTS_READ"): (
+        "whether the installed packages' entry points were read into the registry (once "
+        "per process)"
+    ),
     ("rrr_pin.cli.entry", "_signal_received"): (
         "the signal the process received: a signal goes to the process, not to a run"
     ),
@@ -74,11 +82,11 @@ ALLOWED_STATE: Dict[Tuple[str, str], str] = {
         "the depth of the deferred-signal blocks: signals go to the process's main "
         "thread, so their handling is the process's"
     ),
-    ("rrr_pin.results", "_renameat2_fn"): (
+    ("rrr_pin.atomic_files", "_renameat2_fn"): (
         "libc's renameat2 looked up once per process (a function of the C library, "
         "the same whatever the input)"
     ),
-    ("rrr_pin.kinematics", "_GEOMETRY"): (
+    ("rrr_pin.robots.three_rrr.kinematics", "_GEOMETRY"): (
         "per-robot constants of the fast inverse kinematics (keyed by the robot, which "
         "the entry keeps): not yet moved to an owner (issue 31)"
     ),
