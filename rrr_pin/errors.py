@@ -67,7 +67,8 @@ class KinematicsError(RRRError):
 
     Attributes:
         leg: Index of the leg (1-based) concerned, if one.
-        pose: Platform pose (x, y, phi) [m, m, rad] at which it happened.
+        pose: Platform pose (x, y, phi) [m, m, rad] at which it happened, or the end
+            point (x, y) [m] of a mechanism whose task has no orientation.
         time: Time [s] along a trajectory, when known.
     """
 
@@ -92,7 +93,10 @@ class KinematicsError(RRRError):
             parts.append(f"t = {self.time:.6g} s")
         if self.leg is not None:
             parts.append(f"leg {self.leg}")
-        if self.pose is not None:
+        if self.pose is not None and len(self.pose) == 2:  # a task point (x, y): the five-bar
+            x, y = self.pose
+            parts.append(f"pose (x={x:.6g} m, y={y:.6g} m)")
+        elif self.pose is not None:
             x, y, phi = self.pose
             parts.append(f"pose (x={x:.6g} m, y={y:.6g} m, phi={phi:.6g} rad)")
         prefix = ", ".join(parts)

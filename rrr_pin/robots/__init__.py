@@ -1,7 +1,8 @@
 """The robots: every :class:`~rrr_pin.mechanism.Mechanism` by ``kind``, in one registry.
 
 The package's own robots are listed here by the module that holds them (imported only
-when asked for: the 3-RRR is ``"3rrr"``, :mod:`rrr_pin.robots.three_rrr`). Other
+when asked for: the 3-RRR is ``"3rrr"``, :mod:`rrr_pin.robots.three_rrr`; the five-bar
+``"five_bar"``, :mod:`rrr_pin.robots.five_bar`). Other
 packages add theirs through the entry-point group ``rrr_pin.robots``, one entry per
 kind, whose object is a factory called with the mechanism's parameters (or with none, for
 its defaults)::
@@ -41,7 +42,10 @@ ENTRY_POINT_GROUP = "rrr_pin.robots"
 #: ``[robot] kind`` when the configuration gives none.
 DEFAULT_KIND = "3rrr"
 #: The package's own robots: kind -> ``"module:attribute"`` of the factory.
-BUILTIN: Dict[str, str] = {"3rrr": "rrr_pin.robots.three_rrr:ThreeRRR"}
+BUILTIN: Dict[str, str] = {
+    "3rrr": "rrr_pin.robots.three_rrr:ThreeRRR",
+    "five_bar": "rrr_pin.robots.five_bar:FiveBar",
+}
 
 #: ``factory(params=None) -> Mechanism``: builds a mechanism (its defaults when None).
 Factory = Callable[..., Mechanism]

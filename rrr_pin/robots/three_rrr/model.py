@@ -39,6 +39,7 @@ __all__ = [
     "default_urdf_path",
     "default_urdf_text",
     "load",
+    "load_urdf_text",
     "parse_loop_closures",
     "urdf_string",
 ]
@@ -320,6 +321,22 @@ def load(source: Union[None, RobotParams, str, Path] = None, package_dirs=None) 
             text = Path(source).read_text(encoding="utf-8")
         except OSError as e:
             raise ModelError(f"cannot read URDF {source}: {e}") from e
+    return load_urdf_text(text, package_dirs)
+
+
+def load_urdf_text(text: str, package_dirs=None) -> LoadedModel:
+    """Load a URDF document (any robot's, loop closures optional) into Pinocchio.
+
+    Args:
+        text: The URDF text.
+        package_dirs: Package directories for mesh lookup (for URDFs with meshes).
+
+    Returns:
+        The model, data, constraint models and datas, visual model, closures and URDF text.
+
+    Raises:
+        ModelError: Invalid URDF, or a closure naming an unknown frame.
+    """
     closures = parse_loop_closures(text)
     try:
         model = pin.buildModelFromXML(text)

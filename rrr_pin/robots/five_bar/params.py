@@ -1,0 +1,100 @@
+"""The five-bar's parameters: a frozen dataclass checked like the 3-RRR's ``[robot]``.
+
+The keys are the ``[robot]`` keys of a five-bar configuration (``kind = "five_bar"``):
+``FiveBarParams(**table)`` builds one from them. Each number is checked against its sane
+range (:data:`rrr_pin.bounds.BOUNDS`, the 3-RRR's ranges for the keys the two robots
+share; :data:`BASE_DISTANCE_BOUND` for the one key the 3-RRR lacks), and a bad value is
+a :class:`~rrr_pin.errors.ConfigError` naming ``robot.<key>``.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, fields
+from typing import Any, Optional, Tuple
+
+from ...bounds import Bound, check_number
+from ...errors import ConfigError, format_value
+
+__all__ = ["BASE_DISTANCE_BOUND", "FiveBarParams"]
+
+#: Sane range of ``robot.base_distance`` |G1 G2| [m] (the range of the other lengths).
+BASE_DISTANCE_BOUND = Bound(1e-6, 1e3, "m")
+
+
+def _filled(value: Optional[float], name: str) -> float:
+    if value is None:  # pragma: no cover - __post_init__ fills every None in
+        raise AssertionError(f"FiveBarParams.{name} was not filled in")
+    return value
+
+
+@dataclass(frozen=True)
+class FiveBarParams:
+    """Geometry and inertia of the five-bar (2-RRR) with a sliding mass on each distal link.
+
+    Base joints G1 = (0, 0) and G2 = (base_distance, 0); proximal link i from G_i to the
+    elbow B_i, distal link i a track of length 2 l2 centred on B_i whose end B_i + l2 e_i
+    is the end point C, where the two distal links meet.
+
+    Attributes:
+        base_distance: |G1 G2| [m].
+        l1: Proximal link length |G_i B_i| [m].
+        l2: Half-length of the distal track, |B_i C| [m]; the slider spans s in [-l2, l2].
+        m1: Proximal link mass [kg] (uniform rod, centre of mass at its middle).
+        m2: Distal track mass [kg] (centre of mass at B_i).
+        ms: Sliding point mass [kg]; 0 gives the bare five-bar.
+        me: Point mass at the end point C [kg].
+        I1: Proximal link inertia about its centre of mass [kg m^2]; default m1 l1^2 / 12.
+        I2: Distal track inertia about B_i [kg m^2]; default m2 (2 l2)^2 / 12.
+        working_mode: Per-leg branch sign, that of z((B_i - G_i) x (C - G_i)).
+    """
+
+    base_distance: float = 0.5
+    l1: float = 1.0
+    l2: float = 1.0
+    m1: float = 1.0
+    m2: float = 2.0
+    ms: float = 3.0
+    me: float = 0.5
+    I1: Optional[float] = None
+    I2: Optional[float] = None
+    working_mode: Tuple[int, int] = (-1, 1)
+
+    def __post_init__(self) -> None:
+        for f in fields(self):
+            value = getattr(self, f.name)
+            if f.name == "working_mode" or (value is None and f.default is None):
+                continue
+            key = f"robot.{f.name}"
+            check_number(key, value, BASE_DISTANCE_BOUND if f.name == "base_distance" else None)
+        defaults = {"I1": self.m1 * self.l1**2 / 12.0, "I2": self.m2 * (2.0 * self.l2) ** 2 / 12.0}
+        for key, default in defaults.items():
+            value = getattr(self, key)
+            object.__setattr__(self, key, float(default if value is None else value))
+        for key in ("base_distance", "l1", "l2", "m1", "m2", "ms", "me"):
+            object.__setattr__(self, key, float(getattr(self, key)))
+        wm = self.working_mode
+        if (
+            not isinstance(wm, (tuple, list))
+            or len(wm) != 2
+            or any(isinstance(w, bool) or w not in (1, -1) for w in wm)
+        ):
+            raise ConfigError(
+                f"must be two values each +1 or -1, got {format_value(wm)}",
+                key="robot.working_mode",
+            )
+        object.__setattr__(self, "working_mode", tuple(int(w) for w in wm))
+
+    @property
+    def inertias(self) -> Tuple[float, float]:
+        """``(I1, I2)`` with the defaults filled in [kg m^2]."""
+        return _filled(self.I1, "I1"), _filled(self.I2, "I2")
+
+    def with_(self, **changes: Any) -> FiveBarParams:
+        """A copy with some fields replaced (the inertias re-defaulted unless given, when
+        a mass or length they derive from changes)."""
+        data = {f.name: getattr(self, f.name) for f in fields(self)}
+        for key, deps in (("I1", ("m1", "l1")), ("I2", ("m2", "l2"))):
+            if key not in changes and any(k in changes for k in deps):
+                data[key] = None
+        data.update(changes)
+        return FiveBarParams(**data)
