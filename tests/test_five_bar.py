@@ -22,7 +22,7 @@ from rrr_pin.errors import (
     UnreachablePoseError,
 )
 from rrr_pin.mechanism import Sizes
-from rrr_pin.params import Config, TrajectoryParams
+from rrr_pin.params import Config, RedundancyParams, TrajectoryParams
 from rrr_pin.redundancy.task_plan import TaskMotion, plan_task
 from rrr_pin.robots.five_bar import FiveBar, FiveBarParams, FiveBarRows
 from rrr_pin.robots.five_bar.efforts import efforts as direct_efforts
@@ -574,12 +574,13 @@ def square_motion() -> TaskMotion:
     return TaskMotion(smp.t, smp.pose[:, :2], smp.twist[:, :2], smp.acc[:, :2], smp.phase)
 
 
-def test_per_step_plan_of_the_square():
+@pytest.mark.parametrize("baseline", ["none", "locked"])
+def test_per_step_plan_of_the_square(baseline):
     """The closed-form per-step QP plans the square: limits respected, the masses at rest
     at s = 0 at the end, the objective below the masses-held-at-0 value, and the peaks
-    of the bare five-bar, the masses held at 0 and the plan printed."""
+    of the baseline, the masses held at 0 and the plan printed."""
     robot = robots.mechanism("five_bar")
-    config = Config()
+    config = Config(redundancy=RedundancyParams(baseline=baseline))
     red = config.redundancy
     result = plan_task(robot, square_motion(), config)
     plan = result.plan
@@ -593,7 +594,7 @@ def test_per_step_plan_of_the_square():
     opt = np.isin(np.array(plan.labels, dtype=str), ["ramp", "corner"])
     held = float(np.sum((held_tau[opt] - red.lambda_ * result.taubar[opt]) ** 2))
     peaks = {
-        "bare (taubar)": np.abs(result.taubar).max(axis=0),
+        f"baseline {baseline} (taubar)": np.abs(result.taubar).max(axis=0),
         "held at 0": np.abs(held_tau).max(axis=0),
         "per-step plan": np.abs(result.tau).max(axis=0),
         "per-step plan, optimised rows": np.abs(result.tau[opt]).max(axis=0),
@@ -601,6 +602,8 @@ def test_per_step_plan_of_the_square():
     text = ", ".join(f"{k} {np.round(v, 4).tolist()} N m" for k, v in peaks.items())
     print(f"peak |tau|: {text}; objective {result.objective:.6g}, held at 0 {held:.6g}")
     assert result.objective is not None and result.objective < held, text
-    # on the optimised rows the sliders have the authority to reach lambda taubar
-    # (|b| = ms l1 |sin(beta - theta)| ~ 3 N m per m/s^2, well inside sddot_max)
-    assert np.all(peaks["per-step plan, optimised rows"] < 0.5 * peaks["held at 0"]), text
+    # on this square the sliders have the authority to reach lambda taubar on every
+    # optimised row (|b| = ms l1 |sin(beta - theta)| ~ 3 N m per m/s^2, the accelerations
+    # needed inside sddot_max): the objective is round-off, not merely lower
+    gap = np.abs(result.tau[opt] - red.lambda_ * result.taubar[opt]).max()
+    assert gap < 1e-6, (gap, text)
