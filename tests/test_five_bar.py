@@ -607,3 +607,13 @@ def test_per_step_plan_of_the_square(baseline):
     # needed inside sddot_max): the objective is round-off, not merely lower
     gap = np.abs(result.tau[opt] - red.lambda_ * result.taubar[opt]).max()
     assert gap < 1e-6, (gap, text)
+
+
+def test_result_columns_are_the_five_bar_contract():
+    """The result table's columns of the five-bar, in file order."""
+    from rrr_pin import robots
+
+    assert robots.mechanism("five_bar").result_columns() == tuple(
+        "t,x,y,xd,yd,xdd,ydd,theta1,theta2,beta1,beta2,s1,s2,sd1,sd2,sdd1,sdd2,"
+        "tau1,tau2,taubar1,taubar2,f1,f2,phase".split(",")
+    )

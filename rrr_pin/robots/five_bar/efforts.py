@@ -31,7 +31,7 @@ velocity along e(beta_i) is B_i's plus sd_i. With ``c = cos(beta_i - theta_i)``,
 
 The efforts are linear in the Q's, so per row
 
-    tau_k = tau0_k + sum_j [Ts_kj s_j + Tss_kj s_j^2 + Tssd_kj s_j sd_j] + Tsd_k sd_k
+    tau_k = tau0_k + sum_j [Ts_kj s_j + Tss_kj s_j^2 + Tssd_kj s_j sd_j] + Tsd_kk sd_k
             + b_k sdd_k,
     f_j   = f0_j + fs_j s_j + fsdd_j sdd_j,
 
@@ -45,73 +45,17 @@ inverse dynamics of the generated URDF and a model written separately.
 
 from __future__ import annotations
 
-from typing import NamedTuple, Optional, Tuple
+from typing import Optional, Tuple
 
 import numpy as np
 from numpy.typing import ArrayLike
 
 from ...errors import format_value
+from ..polynomials import EffortPolynomials, _mv
 from .kinematics import FiveBarKinematics
 from .params import FiveBarParams
 
 __all__ = ["EffortPolynomials", "baseline_efforts", "effort_polynomials", "efforts"]
-
-
-class EffortPolynomials(NamedTuple):
-    """Coefficients of the efforts' exact polynomial form on N rows (module docstring).
-
-    Attributes:
-        tau0: Torques with the masses at rest at s = 0 [N m], (N, 2).
-        Ts: Coefficient of s_j in tau_k [N m / m], (N, 2, 2) ([n, k, j]).
-        Tsd: Coefficient of sd_k in tau_k [N m / (m/s)], (N, 2) (no sd_j, j != k, term).
-        Tss: Coefficient of s_j^2 in tau_k [N m / m^2], (N, 2, 2).
-        Tssd: Coefficient of s_j sd_j in tau_k [N m / (m^2/s)], (N, 2, 2).
-        b: d tau_k / d sdd_k [N m / (m/s^2)], (N, 2); d tau_k / d sdd_j = 0 for j != k.
-        f0: Slider forces at s = 0, sdd = 0 [N], (N, 2).
-        fs: d f_j / d s_j [N / m], (N, 2).
-        fsdd: d f_j / d sdd_j [N / (m/s^2)], (N, 2) (the sliding mass).
-    """
-
-    tau0: np.ndarray
-    Ts: np.ndarray
-    Tsd: np.ndarray
-    Tss: np.ndarray
-    Tssd: np.ndarray
-    b: np.ndarray
-    f0: np.ndarray
-    fs: np.ndarray
-    fsdd: np.ndarray
-
-    def __len__(self) -> int:
-        return int(self.tau0.shape[0])
-
-    def affine(
-        self, s: ArrayLike, sd: ArrayLike
-    ) -> Tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
-        """``(tau_c, b, f_c, fsdd)`` at slider state (s, sd) [m, m/s], each (N, 2):
-        ``tau = tau_c + b * sdd`` [N m], ``f = f_c + fsdd * sdd`` [N] (element-wise)."""
-        s = np.asarray(s, dtype=float)
-        sd = np.asarray(sd, dtype=float)
-        tau_c = (
-            self.tau0
-            + _mv(self.Ts, s)
-            + _mv(self.Tss, s * s)
-            + _mv(self.Tssd, s * sd)
-            + self.Tsd * sd
-        )
-        return tau_c, self.b, self.f0 + self.fs * s, self.fsdd
-
-    def efforts(self, s: ArrayLike, sd: ArrayLike, sdd: ArrayLike) -> Tuple[np.ndarray, np.ndarray]:
-        """Base torques tau [N m] and slider forces f [N], each (N, 2), at (s, sd, sdd)
-        [m, m/s, m/s^2]."""
-        tau_c, b, f_c, fsdd = self.affine(s, sd)
-        sdd = np.asarray(sdd, dtype=float)
-        return tau_c + b * sdd, f_c + fsdd * sdd
-
-
-def _mv(M: np.ndarray, v: np.ndarray) -> np.ndarray:
-    """Batched (N, 2, 2) x (N, 2) -> (N, 2)."""
-    return np.einsum("nkj,nj->nk", M, v)
 
 
 class _ClosureMap:
@@ -208,7 +152,7 @@ def effort_polynomials(params: FiveBarParams, kin: FiveBarKinematics) -> EffortP
     return EffortPolynomials(
         tau0,
         Ts,
-        2.0 * ms * l1 * c * bd,
+        (2.0 * ms * l1 * c * bd)[:, :, None] * np.eye(2),  # sd_k acts on tau_k alone
         Tss,
         Tssd,
         ms * l1 * sn,

@@ -26,6 +26,10 @@ __all__ = ["FiveBar", "SIZES"]
 SIZES = Sizes(actuated=2, internal=2, task=2)
 
 
+#: The leg angles of each row [rad], the result table's columns after the end point's.
+_JOINT_COLUMNS = ("theta1", "theta2", "beta1", "beta2")
+
+
 class FiveBar(Mechanism):
     """The five-bar with a sliding mass on each distal link (``kind = "five_bar"``).
 
@@ -48,7 +52,7 @@ class FiveBar(Mechanism):
             )
 
     def __repr__(self) -> str:
-        return f"FiveBar({self._params!r})"
+        return "FiveBar(" + repr(self._params) + ")"
 
     def __eq__(self, other: object) -> bool:
         return isinstance(other, FiveBar) and other._params == self._params
@@ -89,6 +93,17 @@ class FiveBar(Mechanism):
         self, rows: MechanismRows, s: np.ndarray, sd: np.ndarray, sdd: np.ndarray
     ) -> Tuple[np.ndarray, np.ndarray]:
         return _rows(rows).poly.efforts(s, sd, sdd)
+
+    def joint_column_names(self) -> Tuple[str, ...]:
+        return _JOINT_COLUMNS
+
+    def joint_columns(self, rows: MechanismRows) -> Dict[str, np.ndarray]:
+        kin = _rows(rows).kin
+        out = {}
+        for i in range(2):
+            out[f"theta{i + 1}"] = kin.theta[:, i].copy()
+            out[f"beta{i + 1}"] = kin.beta[:, i].copy()
+        return out
 
     def summary_parameters(self) -> Dict[str, Any]:
         p = self._params

@@ -35,6 +35,21 @@ class FiveBarRows(NamedTuple):
     taubar: np.ndarray
     poly: EffortPolynomials
 
+    @property
+    def pose(self) -> np.ndarray:
+        """(N, 2) end point C [m]."""
+        return self.kin.pose
+
+    @property
+    def twist(self) -> np.ndarray:
+        """(N, 2) its velocity [m/s]."""
+        return self.kin.twist
+
+    @property
+    def acc(self) -> np.ndarray:
+        """(N, 2) its acceleration [m/s^2]."""
+        return self.kin.acc
+
     def take(self, index: Any) -> FiveBarRows:
         """The rows ``index`` (a slice or an integer array: rows may repeat)."""
         return FiveBarRows(
@@ -99,7 +114,7 @@ class FiveBarRowAffine:
                 poly.Ts[rows].reshape(n, 4),
                 poly.Tss[rows].reshape(n, 4),
                 poly.Tssd[rows].reshape(n, 4),
-                poly.Tsd[rows],
+                np.diagonal(poly.Tsd[rows], axis1=1, axis2=2),
                 poly.b[rows],
                 poly.f0[rows],
                 poly.fs[rows],
