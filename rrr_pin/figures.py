@@ -14,7 +14,7 @@ the figures take.
 from __future__ import annotations
 
 from pathlib import Path
-from typing import Dict, List, Mapping, Optional, Sequence, Tuple, Union
+from typing import Any, Dict, List, Mapping, Optional, Sequence, Tuple, Union
 
 import numpy as np
 from numpy.typing import ArrayLike
@@ -237,8 +237,9 @@ def _fig4_torques(
     """One panel per base actuator: tau_i and taubar_i against t."""
     t = c["t"]
     base = BASELINE_LABELS[baseline]
-    fig = _new_figure(8.0, 9.0)
-    axes = fig.subplots(3, 1, sharex=True)
+    n = _count(c, "tau")
+    fig = _new_figure(8.0, 3.0 * n)
+    axes = np.atleast_1d(fig.subplots(n, 1, sharex=True))
     for i, ax in enumerate(axes, start=1):
         _shade(ax, spans, colours)
         ax.plot(t, c[f"tau{i}"], color="tab:blue", lw=1.4, label=f"τ{i}, with internal redundancy")
@@ -267,12 +268,13 @@ def _fig5_sliders(c: Mapping[str, np.ndarray], title: str, lam: Optional[float],
     )
     for ax, (key, label) in zip(axes, rows, strict=True):
         _shade(ax, spans, colours)
-        for i in (1, 2, 3):
-            ax.plot(t, c[f"{key}{i}"], color=_SLIDER_COLOURS[i - 1], lw=1.3, label=f"slider {i}")
+        for i in range(1, _count(c, "s") + 1):
+            colour = _SLIDER_COLOURS[(i - 1) % len(_SLIDER_COLOURS)]
+            ax.plot(t, c[f"{key}{i}"], color=colour, lw=1.3, label=f"slider {i}")
         ax.axhline(0.0, color="0.5", lw=0.6, zorder=1)
         ax.set_ylabel(label)
         ax.grid(True, alpha=0.3)
-    axes[0].legend(loc="upper right", fontsize="small", ncols=3)
+    axes[0].legend(loc="upper right", fontsize="small", ncols=_count(c, "s"))
     axes[-1].set_xlabel("t [s]")
     handles = _phase_handles(spans, colours)
     if handles:
@@ -281,13 +283,35 @@ def _fig5_sliders(c: Mapping[str, np.ndarray], title: str, lam: Optional[float],
     return fig
 
 
+def _count(columns: Mapping[str, Any], prefix: str) -> int:
+    """How many columns ``prefix1``, ``prefix2``, ... there are (actuators, sliders)."""
+    n = 0
+    while f"{prefix}{n + 1}" in columns:
+        n += 1
+    return n
+
+
+def _plotted_columns(columns: Mapping[str, Any]) -> Tuple[str, ...]:
+    """The columns the figures draw: the end point's motion, each actuator's tau and
+    taubar, each slider's s, sd, sdd and f, and the phase (the 3-RRR's table has them all; a
+    robot with other sizes has its own counts)."""
+    n_act, n_int = max(_count(columns, "tau"), 1), max(_count(columns, "s"), 1)
+    return (
+        ("t", "x", "y", "xd", "yd", "xdd", "ydd")
+        + tuple(f"{p}{i}" for p in ("tau", "taubar") for i in range(1, n_act + 1))
+        + tuple(f"{p}{i}" for p in ("s", "sd", "sdd", "f") for i in range(1, n_int + 1))
+    )
+
+
 def _checked_columns(columns: Mapping[str, np.ndarray]) -> Dict[str, np.ndarray]:
-    """The contract's columns as 1-D arrays of one length (floats, phase as str)."""
-    missing = [c for c in RESULT_COLUMNS if c not in columns]
+    """The plotted columns (:func:`_plotted_columns`) as 1-D arrays of one length
+    (floats, phase as str)."""
+    names = _plotted_columns(columns)
+    missing = [c for c in names + ("phase",) if c not in columns]
     if missing:
         raise ValueError(f"missing column(s) {', '.join(missing)}")
     out: Dict[str, np.ndarray] = {}
-    for name in NUMERIC_COLUMNS:
+    for name in names:
         arr = np.asarray(columns[name], dtype=float)
         if arr.ndim != 1:
             raise ValueError(f"column {format_value(name)} must be 1-D, got shape {arr.shape}")

@@ -191,6 +191,15 @@ class Mechanism(abc.ABC):
             sdd: (N, internal) slider accelerations [m/s^2].
         """
 
+    def efforts_before_rows(
+        self, rows: MechanismRows, s: np.ndarray, sd: np.ndarray, sdd: np.ndarray
+    ) -> Tuple[np.ndarray, np.ndarray]:
+        """(tau, f) just before rows 1 .. N-1, each (N-1, ...) [N m], [N]: the task and
+        sliders at row k+1's state while the acceleration is still row k's (the motion law
+        holds row k's sdd over [t_k, t_k+1]), so these and the rows' own efforts bound the
+        efforts' jumps. By default from :meth:`efforts` on rows 1 .. N-1."""
+        return self.efforts(rows.take(slice(1, None)), s[1:], sd[1:], sdd[:-1])
+
     def joint_columns(self, rows: MechanismRows) -> Dict[str, np.ndarray]:
         """The mechanism's own columns of a result table (e.g. its joint angles [rad]),
         by name, one value per row; none by default."""

@@ -56,7 +56,7 @@ from typing import Any, Dict, NamedTuple, Optional, Sequence, Tuple
 import numpy as np
 
 from .errors import MissingExtraError, RRRError
-from .params import RobotParams
+from .params import RobotParams, three_rrr_robot
 from .robots.three_rrr.mjcf import DEFAULT_SOLIMP, POINT_INERTIA, SOLVER_TOLERANCE, mjcf_text
 from .simulation import (
     DEFAULT_SUBSTEPS,
@@ -206,7 +206,7 @@ def simulate_mujoco(
         MissingExtraError: mujoco is not installed.
     """
     mujoco = import_mujoco()
-    robot = plan.config.robot
+    robot = three_rrr_robot(plan.config, "the MuJoCo replay")
     sched = schedule if schedule is not None else build_schedule(plan, substeps, inputs)
     h_nom = plan.dt / sched.substeps
     if solref is None:

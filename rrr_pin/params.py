@@ -30,7 +30,9 @@ from .bounds import (
     check_number,
 )
 from .errors import ConfigError, format_value
+from .mechanism import Mechanism
 from .motion_csv import time_step
+from .robots.five_bar.params import FiveBarParams
 from .trajectory_params import FILE_KEYS, PATHS, TrajectoryParams, check_fields
 
 _check_fields = check_fields  # (its name here before it moved below)
@@ -52,8 +54,11 @@ __all__ = [
     "PATHS",
     "RETURN_RULES",
     "ROBOT_KIND",
+    "ROBOT_TABLES",
+    "ROBOT_TRAJECTORY_DEFAULTS",
     "RedundancyParams",
     "RobotParams",
+    "RobotTable",
     "TERMINALS",
     "TrajectoryParams",
     "VERTEX_ANGLES_DEG",
@@ -63,6 +68,7 @@ __all__ = [
     "load_config",
     "read_toml",
     "resolve_file_keys",
+    "three_rrr_robot",
 ]
 
 #: Directions (deg) of the platform vertices A_i from P at phi = 0, and of G_i from
@@ -272,15 +278,33 @@ class RedundancyParams:
             )
 
 
+#: ``[robot] kind`` of the 3-RRR, the default (a configuration may omit it).
+ROBOT_KIND = "3rrr"
+#: The ``[robot]`` table of each built-in robot, by kind.
+ROBOT_TABLES: Dict[str, Type[Any]] = {ROBOT_KIND: RobotParams, "five_bar": FiveBarParams}
+#: ``[trajectory]`` defaults that depend on the robot, by kind: where its default path
+#: starts (the five-bar's workspace is elsewhere than the 3-RRR's; the square of side
+#: 0.17 m then spans x 0.165..0.335 m, y 1.30..1.47 m).
+ROBOT_TRAJECTORY_DEFAULTS: Dict[str, Dict[str, Any]] = {"five_bar": {"start": (0.335, 1.345)}}
+#: The parameters a configuration's ``[robot]`` holds (:data:`ROBOT_TABLES`).
+RobotTable = Union[RobotParams, FiveBarParams]
+
+
 @dataclass(frozen=True)
 class Config:
     """A whole configuration: robot, trajectory and redundancy settings."""
 
-    robot: RobotParams = field(default_factory=RobotParams)
+    robot: RobotTable = field(default_factory=RobotParams)
     trajectory: TrajectoryParams = field(default_factory=TrajectoryParams)
     redundancy: RedundancyParams = field(default_factory=RedundancyParams)
 
     def __post_init__(self) -> None:
+        if not isinstance(self.robot, tuple(ROBOT_TABLES.values())):
+            raise ConfigError(
+                f"must be the parameters of a built-in robot ({', '.join(ROBOT_TABLES)}), "
+                f"got {type(self.robot).__name__}",
+                key="robot",
+            )
         red, dt = self.redundancy, self.trajectory.dt
         if red.stroke is not None and red.stroke > self.robot.l2:
             raise ConfigError(
@@ -300,6 +324,18 @@ class Config:
             )
 
     @property
+    def kind(self) -> str:
+        """``[robot] kind``: which robot :attr:`robot` describes."""
+        return next(k for k, cls in ROBOT_TABLES.items() if isinstance(self.robot, cls))
+
+    @property
+    def mechanism(self) -> Mechanism:
+        """The robot as a :class:`~rrr_pin.mechanism.Mechanism` (its registry entry)."""
+        from .robots import mechanism  # (the registry: below the configuration)
+
+        return mechanism(self.kind, self.robot)
+
+    @property
     def stroke(self) -> float:
         """The sliders' travel [m]: ``|s_i| <= stroke`` (``redundancy.stroke``, else the
         whole track ``robot.l2``)."""
@@ -313,11 +349,16 @@ class Config:
             table = dataclasses.asdict(getattr(self, name))
             if name == "redundancy":
                 table["lambda"] = table.pop("lambda_")
+            if name == "robot" and self.kind != ROBOT_KIND:
+                # another robot names its kind first (a 3-RRR's table is as it always was)
+                table = {"kind": self.kind, **table}
             out[name] = {k: list(v) if isinstance(v, tuple) else v for k, v in table.items()}
         return out
 
 
-_Table = Union[Type[RobotParams], Type[TrajectoryParams], Type[RedundancyParams]]
+_Table = Union[
+    Type[RobotParams], Type[FiveBarParams], Type[TrajectoryParams], Type[RedundancyParams]
+]
 _TABLES: Dict[str, _Table] = {
     "robot": RobotParams,
     "trajectory": TrajectoryParams,
@@ -340,8 +381,30 @@ def _expected_type(cls: _Table, name: str) -> Any:
     return _NUMBER
 
 
-#: ``[robot] kind`` of the 3-RRR, the default (a configuration may omit it).
-ROBOT_KIND = "3rrr"
+def _kind_of(data: Mapping[str, Any]) -> str:
+    """The ``[robot] kind`` a TOML-shaped configuration gives (checked when its table is
+    read), the 3-RRR's when none."""
+    robot = data.get("robot")
+    kind = robot.get("kind", ROBOT_KIND) if isinstance(robot, Mapping) else ROBOT_KIND
+    return kind if isinstance(kind, str) else ROBOT_KIND
+
+
+def three_rrr_robot(config: Config, what: str) -> RobotParams:
+    """``config.robot`` when it is the 3-RRR's, for what only the 3-RRR has so far.
+
+    Args:
+        config: The configuration.
+        what: What needs the 3-RRR, named in the message (e.g. ``"rrr-pin validate"``).
+
+    Raises:
+        ConfigError: Another robot (key ``robot.kind``).
+    """
+    if isinstance(config.robot, RobotParams):
+        return config.robot
+    raise ConfigError(
+        f"{what} supports only the 3-RRR so far, not {format_value(config.kind)}",
+        key="robot.kind",
+    )
 
 
 def check_robot_kind(kind: Any, source: Optional[str] = None) -> None:
@@ -361,7 +424,7 @@ def check_robot_kind(kind: Any, source: Optional[str] = None) -> None:
             key="robot.kind",
             source=source,
         )
-    if kind == ROBOT_KIND:
+    if kind in ROBOT_TABLES:
         return
     from .robots import kinds  # (the registry: below the configuration, imported late)
 
@@ -374,7 +437,7 @@ def check_robot_kind(kind: Any, source: Optional[str] = None) -> None:
         )
     raise ConfigError(
         f"mechanism {format_value(kind)} is registered, but a configuration runs only "
-        f"{format_value(ROBOT_KIND)} so far: plan it with "
+        f"the built-in robots ({', '.join(ROBOT_TABLES)}) so far: plan it with "
         "rrr_pin.redundancy.task_plan.plan_task",
         key="robot.kind",
         source=source,
@@ -419,6 +482,7 @@ def config_from_dict(
         if table == "robot" and "kind" in value:
             entries = {k: v for k, v in value.items() if k != "kind"}
             check_robot_kind(value["kind"], source)
+            cls = ROBOT_TABLES[value["kind"]]
         for key, v in entries.items():
             name = _RENAMES.get((table, key), key)
             if name not in cls.__dataclass_fields__ or name.endswith("_") and key == name:
@@ -464,12 +528,17 @@ def config_from_dict(
             kwargs[name] = v
         if table == "trajectory":
             _resolve_files(kwargs, base_dir)
+            for key, default in ROBOT_TRAJECTORY_DEFAULTS.get(_kind_of(data), {}).items():
+                kwargs.setdefault(key, default)
         try:
             parts[table] = cls(**kwargs)
         except ConfigError as e:
             raise ConfigError(
                 str(e).split(": ", 1)[-1] if e.key else str(e), key=e.key, source=source
             ) from None
+    defaults = ROBOT_TRAJECTORY_DEFAULTS.get(_kind_of(data))
+    if defaults and "trajectory" not in parts:
+        parts["trajectory"] = TrajectoryParams(**defaults)
     try:
         return Config(**parts)
     except ConfigError as e:  # a rule across tables

@@ -39,7 +39,7 @@ import numpy as np
 
 from .errors import ConfigError, InputFileError, format_value
 from .mechanism import Mechanism, MechanismRows
-from .params import MAX_ROWS, Config
+from .params import MAX_ROWS, Config, RobotParams
 from .redundancy.per_step import FALLBACK_RULES
 from .redundancy.planner import (
     LAWS,
@@ -53,6 +53,7 @@ from .redundancy.planner import (
     gaps,
     platform_rows,
     rest_rows,
+    task_motion,
 )
 from .redundancy.planners import get_planner
 from .redundancy.returning import longest_return_steps
@@ -231,23 +232,30 @@ def run(
     """
     red = config.redundancy
     dt = config.trajectory.dt
-    robot = ThreeRRR(config.robot)
+    robot = config.mechanism
+    three_rrr = isinstance(robot, ThreeRRR)
     planner = get_planner(red.method)
     # a motion file's rows are checked between rows too (motion_file.check_reachable):
-    # after the bound on the run's rows below, which is cheaper
+    # after the bound on the run's rows below, which is cheaper; another robot's rows
+    # are checked by its own rows() (at the rows, and its singularity between them)
     motion = bool(config.trajectory.motion)
-    traj = from_params(config.trajectory, robot=config.robot, check=not motion)
+    traj = from_params(
+        config.trajectory,
+        robot=config.robot if isinstance(config.robot, RobotParams) else None,
+        check=three_rrr and not motion,
+    )
     planner.check(config)
     samples = traj.sample_grid()
     # the rows after the grid are the planner's: bounded before any of them is computed
     _check_rows(config, traj, np.asarray(samples.phase))
-    if motion:
+    if motion and isinstance(config.robot, RobotParams):
         from .motion_file import check_reachable
 
         check_reachable(traj.motion, config.robot)
-    # the per-call dynamics (Pinocchio) only for the planners that evaluate it per call
+    # the per-call dynamics (Pinocchio) only for the planners that evaluate it per call,
+    # which plan only the 3-RRR (they refuse another robot when they plan)
     dyn = None
-    if planner.needs_dynamics:
+    if planner.needs_dynamics and isinstance(config.robot, RobotParams):
         dyn = dynamics if dynamics is not None else RRRDynamics(config.robot)
         if dyn.robot != config.robot:
             raise ValueError("run(): the dynamics given are not of config.robot")
@@ -255,7 +263,7 @@ def run(
     n_grid = samples.t.shape[0]
 
     t_start = time.perf_counter()
-    rows = robot.rows(samples.t, samples.pose, samples.twist, samples.acc, red.baseline)
+    rows = robot.rows(samples.t, *task_motion(robot, samples), red.baseline)
     ctx = PlanContext(config, traj, samples, rows, dyn, robot)
     plan = planner.plan(ctx, progress)
     bad = sorted(set(plan.laws) - set(LAWS))
@@ -268,10 +276,10 @@ def run(
     if n > n_grid:
         rows = rows.concat(rest_rows(ctx, n_grid, n - n_grid))
     if plan.efforts is None:
-        tau, f = rows.poly.efforts(plan.s, plan.sd, plan.sdd)
+        tau, f = robot.efforts(rows, plan.s, plan.sd, plan.sdd)
     else:
-        extra = rows.take(slice(n_grid, None)).poly
-        tau_x, f_x = extra.efforts(plan.s[n_grid:], plan.sd[n_grid:], plan.sdd[n_grid:])
+        extra = rows.take(slice(n_grid, None))
+        tau_x, f_x = robot.efforts(extra, plan.s[n_grid:], plan.sd[n_grid:], plan.sdd[n_grid:])
         tau, f = np.vstack([plan.efforts[0], tau_x]), np.vstack([plan.efforts[1], f_x])
     wall = time.perf_counter() - t_start
 
@@ -289,7 +297,7 @@ def run(
     peak_tau, rms_tau = _stats(tau)
     peak_bar, rms_bar = _stats(taubar)
     # The acceleration of row k acts until t_k+1: the torque just before each row.
-    tau_before, _ = rows.poly.efforts_before_rows(plan.s, plan.sd, plan.sdd)
+    tau_before, _ = robot.efforts_before_rows(rows, plan.s, plan.sd, plan.sdd)
     peak_before = _stats(tau_before)[0]
     phases, counts = np.unique(phase, return_counts=True)
     summary = Summary(

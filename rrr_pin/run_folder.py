@@ -277,7 +277,9 @@ def summary_json_text(summary: Mapping[str, Any]) -> str:
     return json.dumps(summary, indent=2, default=_json_default) + "\n"
 
 
-def read_trajectory_csv(path: Union[str, Path]) -> Dict[str, np.ndarray]:
+def read_trajectory_csv(
+    path: Union[str, Path], contract: Sequence[str] = RESULT_COLUMNS
+) -> Dict[str, np.ndarray]:
     """Read a result CSV (docs/results.md, "trajectory.csv") into a column mapping.
 
     Blank lines are skipped. Cells are read by :func:`parse_cell` and may be ``nan`` or
@@ -285,6 +287,8 @@ def read_trajectory_csv(path: Union[str, Path]) -> Dict[str, np.ndarray]:
 
     Args:
         path: The CSV file.
+        contract: The columns the table must have (the robot's result columns; the
+            3-RRR's by default).
 
     Returns:
         One array per column of the file: float arrays [SI units] for every contract
@@ -302,7 +306,7 @@ def read_trajectory_csv(path: Union[str, Path]) -> Dict[str, np.ndarray]:
     dup = sorted({h for h in header if header.count(h) > 1})
     if dup:
         raise InputFileError(f"duplicate column(s) {', '.join(dup)}", path=str(p))
-    missing = [col for col in RESULT_COLUMNS if col not in header]
+    missing = [col for col in contract if col not in header]
     if missing:
         raise InputFileError(
             f"missing column(s) {', '.join(missing)}",
@@ -319,7 +323,7 @@ def read_trajectory_csv(path: Union[str, Path]) -> Dict[str, np.ndarray]:
             )
 
     out: Dict[str, np.ndarray] = {}
-    numeric = set(NUMERIC_COLUMNS)
+    numeric = set(NUMERIC_COLUMNS) | (set(contract) - {"phase"})
     for k, name in enumerate(header):
         cells = [row[k].strip() for row in rows]
         if name == "phase":
@@ -398,9 +402,11 @@ def load_run(
     if not run_dir.is_dir():
         raise InputFileError("run folder not found", path=str(run_dir))
     if config_path is not None:
-        columns = read_trajectory_csv(run_dir / TRAJECTORY_NAME)
-        return load_config(config_path), columns
-    sp = run_dir / SUMMARY_NAME
-    summary = read_summary(sp, hint)
-    columns = read_trajectory_csv(run_dir / TRAJECTORY_NAME)
-    return config_from_dict(summary["parameters"], source=str(sp)), columns
+        config = load_config(config_path)
+    else:
+        sp = run_dir / SUMMARY_NAME
+        summary = read_summary(sp, hint)
+        config = config_from_dict(summary["parameters"], source=str(sp))
+    # the table the run's robot writes (the configuration says which robot)
+    contract = config.mechanism.result_columns()
+    return config, read_trajectory_csv(run_dir / TRAJECTORY_NAME, contract)

@@ -96,7 +96,7 @@ from .forward_dynamics import (
     ForwardDynamics,
     rk4_step,
 )
-from .params import Config
+from .params import Config, three_rrr_robot
 from .robots.three_rrr.dynamics import RRRDynamics
 from .trajectory import Trajectory, TrajectorySamples, from_params
 
@@ -208,9 +208,10 @@ class PlannedMotion:
         dynamics: Optional[RRRDynamics] = None,
     ):
         self.config = config
+        robot = three_rrr_robot(config, "a replay")
         self.dt = float(config.trajectory.dt)
-        self.trajectory: Trajectory = from_params(config.trajectory, robot=config.robot)
-        self.dyn = dynamics if dynamics is not None else RRRDynamics(config.robot)
+        self.trajectory: Trajectory = from_params(config.trajectory, robot=robot)
+        self.dyn = dynamics if dynamics is not None else RRRDynamics(robot)
         self.t = np.asarray(columns["t"], float)
         self.phase = np.asarray(columns["phase"]).astype(str)
         self.pose = np.column_stack([np.asarray(columns[c], float) for c in ("x", "y", "phi")])

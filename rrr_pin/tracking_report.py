@@ -13,7 +13,7 @@ from typing import Any, Dict, Mapping, NamedTuple, Optional, Tuple, Union
 import numpy as np
 
 from .errors import ConfigError, InputFileError, ValidationError, format_value
-from .params import Config
+from .params import Config, three_rrr_robot
 from .provenance import RunInputs, check_sources, read_run
 from .robots.three_rrr.dynamics import Baseline
 from .simulation import DEFAULT_SUBSTEPS, PlannedMotion, Schedule, build_schedule
@@ -147,7 +147,8 @@ def prepare_tracking(
         ConfigError: The run's robot has no sliding mass.
     """
     t_start = time.perf_counter()
-    if not config.robot.ms > 0.0:
+    robot = three_rrr_robot(config, "rrr-pin track")
+    if not robot.ms > 0.0:
         raise ConfigError(
             "tracking needs the run's robot to carry sliding masses, got ms = "
             f"{format_value(config.robot.ms)} kg",
@@ -157,7 +158,7 @@ def prepare_tracking(
         plan = PlannedMotion(config, columns)
     except ValidationError as e:
         raise InputFileError(str(e), path=source) from e
-    baseline = Baseline(config.robot, config.redundancy.baseline)
+    baseline = Baseline(robot, config.redundancy.baseline)
     taubar_err = check_taubar(plan, columns, baseline, source)
     sched = build_schedule(plan, substeps, "planned")
     plant_m = Plant(plan.dyn, lock_sliders=False)

@@ -28,7 +28,7 @@ from pathlib import Path
 from typing import Any, Dict, List, NamedTuple, Optional, Sequence, Tuple, Union
 
 from .errors import ConfigError, format_value
-from .params import Config
+from .params import Config, three_rrr_robot
 from .provenance import RunInputs, check_sources, run_inputs
 from .run_folder import load_run
 from .simulation import (
@@ -178,7 +178,7 @@ def check_columns(config: Config, columns: Dict[str, Any]) -> ColumnCheck:
     from .robots.three_rrr.dynamics import Baseline, RRRDynamics
     from .robots.three_rrr.kinematics import inverse_kinematics
 
-    robot = config.robot
+    robot = three_rrr_robot(config, "rrr-pin validate")
     dyn = RRRDynamics(robot)
     base = Baseline(robot, config.redundancy.baseline)
 

@@ -33,7 +33,7 @@ from typing import Any, Callable, ContextManager, Dict, Iterator, NamedTuple, Op
 import numpy as np
 
 from .errors import InputFileError, KinematicsError, MissingExtraError, RRRError
-from .params import Config, RobotParams
+from .params import Config, RobotParams, three_rrr_robot
 from .run_folder import load_run as _load_run_folder
 from .signals import TERMINATION_SIGNALS, signal_handlers
 
@@ -111,8 +111,8 @@ class RunData(NamedTuple):
 
     @property
     def robot(self) -> RobotParams:
-        """The run's robot parameters."""
-        return self.config.robot
+        """The run's robot parameters (the 3-RRR's: the viewer draws the 3-RRR so far)."""
+        return three_rrr_robot(self.config, "rrr-pin viz")
 
 
 def load_run(run_dir: Union[str, Path]) -> RunData:
@@ -133,6 +133,7 @@ def load_run(run_dir: Union[str, Path]) -> RunData:
     """
     folder = Path(run_dir)
     config, c = _load_run_folder(folder, hint=" (not a run folder?)")
+    three_rrr_robot(config, "rrr-pin viz")  # (the scene draws the 3-RRR so far)
 
     def cols(*names: str) -> np.ndarray:
         return np.column_stack([np.asarray(c[n], dtype=float) for n in names])

@@ -30,7 +30,7 @@ def cmd_torques(args: argparse.Namespace) -> int:
     OUT.csv.inputs.json, written as one locked set (:func:`rrr_pin.results.write_file_set`)."""
     import numpy as np
 
-    from ..params import load_config
+    from ..params import load_config, three_rrr_robot
     from ..provenance import (
         check_read_unchanged,
         file_sha256,
@@ -55,7 +55,8 @@ def cmd_torques(args: argparse.Namespace) -> int:
     # the bytes the rows were computed from
     digests = {str(p): file_sha256(p) for p in inputs}
     cfg = load_config(args.config)
-    motion = read_motion_csv(args.motion, track=cfg.robot.l2)
+    robot = three_rrr_robot(cfg, "rrr-pin torques")
+    motion = read_motion_csv(args.motion, track=robot.l2)
     check_read_unchanged(digests)
     computed = torque_columns()
     # Columns the command computes replace input columns of the same name (a run's own
@@ -64,7 +65,6 @@ def cmd_torques(args: argparse.Namespace) -> int:
     at = [header.index(c) for c in computed]
     # All rows at once, with the run's own arithmetic (rrr_pin.batch), so a run's
     # trajectory.csv comes back to the last bit.
-    robot = cfg.robot
     # Overflowing rows give inf or NaN, refused below naming the cell.
     with np.errstate(over="ignore", invalid="ignore"):
         try:
@@ -97,7 +97,7 @@ def cmd_run(args: argparse.Namespace) -> int:
 
     from ..params import load_config
     from ..results import write_run
-    from ..run import CSV_COLUMNS, run
+    from ..run import run
 
     motion = None if args.motion is None else {"trajectory": {"motion": str(args.motion)}}
     cfg = load_config(args.config, overrides=motion)
@@ -141,11 +141,12 @@ def cmd_run(args: argparse.Namespace) -> int:
                 result.columns, folder, baseline=red.baseline, lam=red.lambda_, method=method
             )
 
-    written = write_run(args.out, result.columns, result.summary, CSV_COLUMNS, figures)
+    order = list(cfg.mechanism.result_columns())  # the 3-RRR's: CSV_COLUMNS
+    written = write_run(args.out, result.columns, result.summary, order, figures)
     sm = result.report
     print(f"wrote {len(written)} files to {args.out}/ ({sm.steps} steps, {sm.wall_time_s:.3f} s)")
     print("actuator   peak|tau|  peak|taubar|   rms|tau|  rms|taubar|  [N m]")
-    for i in range(3):
+    for i in range(len(sm.peak_tau)):
         print(
             f"   {i + 1}     {sm.peak_tau[i]:9.4f}  {sm.peak_taubar[i]:11.4f}  "
             f"{sm.rms_tau[i]:9.4f}  {sm.rms_taubar[i]:11.4f}"

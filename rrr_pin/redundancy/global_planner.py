@@ -15,7 +15,7 @@ from typing import Optional, Tuple
 
 import numpy as np
 
-from ..params import Config
+from ..params import Config, three_rrr_robot
 from ..summary import GlobalReport, PlannerReport, Summary
 from . import scp, scp_settings
 from .planner import (
@@ -55,11 +55,12 @@ def platform_motion(config: Config, objective: Optional[str] = None) -> scp.Plat
     from ..trajectory import from_params
     from . import scp
 
+    robot = three_rrr_robot(config, "platform_motion")
     traj = from_params(config.trajectory)
     grid = traj.sample_grid()
-    base = Baseline(config.robot, config.redundancy.baseline)
+    base = Baseline(robot, config.redundancy.baseline)
     kins = [
-        inverse_kinematics(config.robot, p, v, a)
+        inverse_kinematics(robot, p, v, a)
         for p, v, a in zip(grid.pose, grid.twist, grid.acc, strict=True)
     ]
     taubar = np.array(
@@ -69,7 +70,7 @@ def platform_motion(config: Config, objective: Optional[str] = None) -> scp.Plat
         ]
     )
     extra = (
-        scp.breakpoint_samples(RRRDynamics(config.robot), traj, np.asarray(grid.t, float))
+        scp.breakpoint_samples(RRRDynamics(robot), traj, np.asarray(grid.t, float))
         if objective == "peak"
         else None
     )

@@ -49,6 +49,7 @@ __all__ = [
     "REST_TOL",
     "Returns",
     "RowAffine",
+    "TRAJECTORY_COORDINATES",
     "advance",
     "concat_rows",
     "final_steps",
@@ -59,6 +60,7 @@ __all__ = [
     "rest_rows",
     "return_block",
     "start_return",
+    "task_motion",
 ]
 
 #: Trajectory phases in which the masses are optimised.
@@ -118,12 +120,10 @@ class PlanContext(NamedTuple):
 
     @property
     def robot(self) -> Mechanism:
-        """:attr:`mechanism`, or the 3-RRR of ``config.robot`` when that is None."""
+        """:attr:`mechanism`, or the robot of ``config.robot`` when that is None."""
         if self.mechanism is not None:
             return self.mechanism
-        from ..robots.three_rrr import ThreeRRR
-
-        return ThreeRRR(self.config.robot)
+        return self.config.mechanism
 
 
 def require_three_rrr(ctx: PlanContext, method: str) -> None:
@@ -158,10 +158,62 @@ def rest_rows(ctx: PlanContext, first: int, count: int) -> Any:
     ):
         # the motion rests at its end point: one row's kinematics and coefficients,
         # repeated (the same numbers the batch would compute on every row)
-        one = robot.rows(times[:1], ends.pose[:1], ends.twist[:1], ends.acc[:1], baseline)
+        one = robot.rows(times[:1], *task_motion(robot, ends, rows=slice(0, 1)), baseline)
         return one.take(np.zeros(count, dtype=int))
     smp = ctx.traj.sample_many(times)
-    return robot.rows(times, smp.pose, smp.twist, smp.acc, baseline)
+    return robot.rows(times, *task_motion(robot, smp), baseline)
+
+
+#: The coordinates a trajectory gives, in its pose columns: the platform's or end
+#: effector's position and orientation (a robot's task is some of them).
+TRAJECTORY_COORDINATES = ("x", "y", "phi")
+
+
+def task_motion(
+    robot: Mechanism, samples: Any, rows: Optional[slice] = None
+) -> Tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """(pose, twist, acc) of a trajectory's samples in the robot's task coordinates.
+
+    A trajectory samples (x, y, phi); a robot whose task is (x, y) takes those two, and
+    the motion must then keep phi at 0 (a robot without an orientation cannot follow one).
+
+    Args:
+        robot: The mechanism (its ``task_names``, a subset of
+            :data:`TRAJECTORY_COORDINATES`).
+        samples: The trajectory's samples (``pose``, ``twist``, ``acc``, (N, 3)).
+        rows: The rows to take (all when None).
+
+    Raises:
+        ConfigError: The motion turns phi for a robot without it (key
+            ``trajectory.phi``, with the first such time when the samples have times).
+    """
+    sl = slice(None) if rows is None else rows
+    pose, twist, acc = samples.pose[sl], samples.twist[sl], samples.acc[sl]
+    task = robot.task_names
+    if task == TRAJECTORY_COORDINATES:
+        return pose, twist, acc
+    try:
+        cols = [TRAJECTORY_COORDINATES.index(c) for c in task]
+    except ValueError:
+        raise ConfigError(
+            f"mechanism {format_value(robot.kind)}'s task {list(task)} is not made of the "
+            f"trajectory's coordinates {list(TRAJECTORY_COORDINATES)}",
+            key="robot.kind",
+        ) from None
+    rest = [j for j in range(len(TRAJECTORY_COORDINATES)) if j not in cols]
+    moved = np.any(pose[:, rest] != 0.0, axis=1) | np.any(twist[:, rest] != 0.0, axis=1)
+    moved |= np.any(acc[:, rest] != 0.0, axis=1)
+    if np.any(moved):
+        k = int(np.argmax(moved))
+        t = getattr(samples, "t", None)
+        when = f" at t = {format_value(float(t[sl][k]))} s" if t is not None else ""
+        names = ", ".join(TRAJECTORY_COORDINATES[j] for j in rest)
+        raise ConfigError(
+            f"mechanism {format_value(robot.kind)} has no {names}: the motion gives "
+            f"{names} = {format_value(float(pose[k, rest[0]]))}{when}; keep it 0",
+            key="trajectory.phi",
+        )
+    return pose[:, cols], twist[:, cols], acc[:, cols]
 
 
 def gaps(optimised: np.ndarray) -> Tuple[List[Optional[int]], int]:

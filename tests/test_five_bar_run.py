@@ -1,0 +1,159 @@
+"""The five-bar through the configuration and the command line (``[robot] kind =
+"five_bar"``): its run, its result table and summary, and the commands that refuse it
+(naming ``robot.kind``) until they support it."""
+
+from __future__ import annotations
+
+import csv
+import json
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from rrr_pin.errors import ConfigError
+from rrr_pin.params import Config, TrajectoryParams, config_from_dict
+from rrr_pin.redundancy.task_plan import TaskMotion, plan_task
+from rrr_pin.robots.five_bar import FiveBar, FiveBarParams
+from rrr_pin.run import run
+from rrr_pin.trajectory import from_params
+
+#: Bound on one console-script call [s] (about 2 s idle).
+TIMEOUT_S = 300
+#: The five-bar's result table (the contract of its trajectory.csv).
+COLUMNS = (
+    "t,x,y,xd,yd,xdd,ydd,theta1,theta2,beta1,beta2,s1,s2,sd1,sd2,sdd1,sdd2,"
+    "tau1,tau2,taubar1,taubar2,f1,f2,phase"
+).split(",")
+
+
+def _cli(*args: str, cwd: Path) -> subprocess.CompletedProcess:
+    return subprocess.run(
+        [sys.executable, "-m", "rrr_pin", *args],
+        capture_output=True,
+        text=True,
+        cwd=cwd,
+        timeout=TIMEOUT_S,
+    )
+
+
+@pytest.fixture(scope="module")
+def five_bar_run(tmp_path_factory):
+    """A five-bar run folder written by ``rrr-pin run`` from a configuration that names
+    only the kind."""
+    folder = tmp_path_factory.mktemp("five_bar")
+    (folder / "five_bar.toml").write_text('[robot]\nkind = "five_bar"\n')
+    proc = _cli("run", "--config", "five_bar.toml", "--out", "run", cwd=folder)
+    assert proc.returncode == 0, proc.stderr
+    return folder, proc
+
+
+def test_config_of_kind_five_bar():
+    cfg = config_from_dict({"robot": {"kind": "five_bar", "ms": 2.0}})
+    assert cfg.kind == "five_bar" and isinstance(cfg.robot, FiveBarParams)
+    assert cfg.robot.ms == 2.0 and isinstance(cfg.mechanism, FiveBar)
+    # the five-bar's default path starts in its own workspace
+    assert cfg.trajectory.start == (0.335, 1.345)
+    given = config_from_dict({"robot": {"kind": "five_bar"}, "trajectory": {"start": [0.3, 1.3]}})
+    assert given.trajectory.start == (0.3, 1.3)
+    d = cfg.to_dict()["robot"]
+    assert list(d) == [
+        "kind", "base_distance", "l1", "l2", "m1", "m2", "ms", "me", "I1", "I2", "working_mode"
+    ]  # fmt: skip
+    assert d == cfg.mechanism.summary_parameters()
+    # a summary's parameters read back as the same configuration
+    assert config_from_dict(cfg.to_dict()) == cfg
+
+
+def test_five_bar_table_refuses_3rrr_keys():
+    with pytest.raises(ConfigError) as e:
+        config_from_dict({"robot": {"kind": "five_bar", "platform_radius": 0.2}})
+    assert e.value.key == "robot.platform_radius"
+    assert str(e.value).startswith("robot.platform_radius: unknown key (known: I1, I2, base_")
+
+
+@pytest.mark.slow
+def test_run_writes_the_five_bar_table(five_bar_run):
+    folder, proc = five_bar_run
+    out = folder / "run"
+    with open(out / "trajectory.csv", newline="") as fh:
+        header = next(csv.reader(fh))
+    assert header == COLUMNS
+    assert sorted(p.name for p in out.iterdir()) == [
+        "fig2_position.png", "fig3_speed.png", "fig4_torques.png", "fig5_sliders.png",
+        "summary.json", "trajectory.csv",
+    ]  # fmt: skip
+    summary = json.loads((out / "summary.json").read_text())
+    assert summary["parameters"]["robot"]["kind"] == "five_bar"
+    assert len(summary["peak_tau"]) == len(summary["peak_taubar"]) == 2
+    # one line per actuator in the printed table
+    assert proc.stdout.count("\n   1 ") == 1 and "\n   2 " in proc.stdout
+    assert "\n   3 " not in proc.stdout
+
+
+def test_run_is_plan_task_on_the_same_motion():
+    """The configuration route and the row-by-row route plan the same rows: the same
+    arithmetic, so the same bits."""
+    cfg = config_from_dict({"robot": {"kind": "five_bar"}})
+    cols = run(cfg).columns
+    smp = from_params(cfg.trajectory).sample_grid()
+    assert not np.any(smp.pose[:, 2]) and not np.any(smp.acc[:, 2])  # the square keeps phi 0
+    motion = TaskMotion(smp.t, smp.pose[:, :2], smp.twist[:, :2], smp.acc[:, :2], smp.phase)
+    task = plan_task(cfg.mechanism, motion, cfg)
+    for i in (1, 2):
+        assert np.array_equal(task.plan.s[:, i - 1], cols[f"s{i}"])
+        assert np.array_equal(task.tau[:, i - 1], cols[f"tau{i}"])
+        assert np.array_equal(task.taubar[:, i - 1], cols[f"taubar{i}"])
+    # every limit on every row (the planner's relative round-off, 1e-9 of the limit)
+    red = cfg.redundancy
+    s = np.column_stack([cols["s1"], cols["s2"]])
+    sd = np.column_stack([cols["sd1"], cols["sd2"]])
+    sdd = np.column_stack([cols["sdd1"], cols["sdd2"]])
+    assert np.abs(s).max() <= cfg.stroke * (1 + 1e-9)
+    assert np.abs(sd).max() <= red.sdot_max * (1 + 1e-9)
+    assert np.abs(sdd).max() <= red.sddot_max * (1 + 1e-9)
+    assert cols["phase"][-1] == "hold" and not np.any(s[-1]) and not np.any(sd[-1])
+
+
+def test_a_path_that_turns_phi_is_refused():
+    cfg = Config(robot=FiveBarParams(), trajectory=TrajectoryParams(start=(0.335, 1.345), phi=0.1))
+    with pytest.raises(ConfigError) as e:
+        run(cfg)
+    assert e.value.key == "trajectory.phi"
+    assert (
+        "mechanism 'five_bar' has no phi: the motion gives phi = 0.1 at t = 0.0 s; keep it 0"
+        in str(e.value)
+    )
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize(
+    "args, what",
+    [
+        (["validate", "run"], "rrr-pin validate"),
+        (["track", "run", "--tau-max", "20"], "rrr-pin track"),
+        (["viz", "run", "--html", "view.html"], "rrr-pin viz"),
+        (["torques", "motion.csv", "--config", "five_bar.toml", "-o", "t.csv"], "rrr-pin torques"),
+    ],
+)
+def test_commands_that_refuse_the_five_bar_say_so(five_bar_run, args, what):
+    folder, _ = five_bar_run
+    (folder / "motion.csv").write_text("x,y,phi\n0.3,1.3,0\n")
+    before = sorted(p.name for p in (folder / "run").iterdir())
+    proc = _cli(*args, cwd=folder)
+    assert proc.returncode == 2, proc.stderr
+    assert proc.stderr.strip().endswith(
+        f"error: robot.kind: {what} supports only the 3-RRR so far, not 'five_bar'"
+    )
+    assert sorted(p.name for p in (folder / "run").iterdir()) == before
+    assert not (folder / "view.html").exists() and not (folder / "t.csv").exists()
+
+
+@pytest.mark.parametrize("method", ["slsqp", "global"])
+def test_methods_that_plan_only_the_3rrr_refuse_it(method):
+    cfg = config_from_dict({"robot": {"kind": "five_bar"}, "redundancy": {"method": method}})
+    with pytest.raises(ConfigError) as e:
+        run(cfg)
+    assert e.value.key == "redundancy.method"
