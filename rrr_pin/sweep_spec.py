@@ -247,10 +247,11 @@ def spec_from_dict(
 
         base_in = resolve_file_keys(base_in, base_dir)
     base = _merge(base, base_in)
-    from .params import config_from_dict
+    from .params import config_from_dict, three_rrr_robot
 
     try:
-        config_from_dict(base)
+        # sweep.csv has the 3-RRR's columns (three actuators) so far
+        three_rrr_robot(config_from_dict(base), "rrr-pin sweep")
     except ConfigError as e:
         raise ConfigError(str(e), key="base", source=source) from None
 
@@ -309,7 +310,7 @@ def expand_cases(spec: SweepSpec) -> List[Case]:
             and the key; ``key`` is the offending dotted key); or two cases are the same
             configuration.
     """
-    from .params import config_from_dict
+    from .params import config_from_dict, three_rrr_robot
 
     keys = spec.keys
     ranges = [range(len(v)) for _, v in spec.grid]
@@ -333,6 +334,7 @@ def expand_cases(spec: SweepSpec) -> List[Case]:
             data[table] = {**data[table], name: copy.deepcopy(value)}
         try:
             cfg = config_from_dict(data)
+            three_rrr_robot(cfg, "rrr-pin sweep")
         except ConfigError as e:
             bad.append((n, e, values))
             continue

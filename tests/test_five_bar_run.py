@@ -157,3 +157,15 @@ def test_methods_that_plan_only_the_3rrr_refuse_it(method):
     with pytest.raises(ConfigError) as e:
         run(cfg)
     assert e.value.key == "redundancy.method"
+
+
+def test_a_sweep_of_the_five_bar_is_refused_up_front(tmp_path):
+    from rrr_pin.sweep_spec import load_spec
+
+    spec = tmp_path / "sweep.toml"
+    spec.write_text('[base.robot]\nkind = "five_bar"\n[grid]\n"redundancy.lambda" = [0.0, 0.5]\n')
+    with pytest.raises(ConfigError) as e:
+        load_spec(spec)
+    assert str(e.value) == (
+        f"{spec}: base: robot.kind: rrr-pin sweep supports only the 3-RRR so far, not 'five_bar'"
+    )
