@@ -169,3 +169,12 @@ def test_a_sweep_of_the_five_bar_is_refused_up_front(tmp_path):
     assert str(e.value) == (
         f"{spec}: base: robot.kind: rrr-pin sweep supports only the 3-RRR so far, not 'five_bar'"
     )
+
+
+def test_the_example_configuration_is_the_default_five_bar():
+    """examples/five_bar.toml spells out the defaults: the same configuration as the
+    kind alone."""
+    from rrr_pin.params import load_config
+
+    example = Path(__file__).resolve().parent.parent / "examples" / "five_bar.toml"
+    assert load_config(example) == config_from_dict({"robot": {"kind": "five_bar"}})
