@@ -12,6 +12,7 @@ configuration gives none, is read by :func:`rrr_pin.motion_csv.time_step`.
 from __future__ import annotations
 
 import dataclasses
+import functools
 import math
 import sys
 from dataclasses import dataclass, field, fields
@@ -167,6 +168,21 @@ class RobotParams:
         """A_i in the platform frame {N} as a (3, 2) array [m]."""
         ang = np.radians(VERTEX_ANGLES_DEG)
         return self.platform_radius * np.stack([np.cos(ang), np.sin(ang)], axis=1)
+
+    @functools.cached_property
+    def leg_constants(self) -> Tuple[float, float, float, Tuple[Tuple[float, ...], ...], float]:
+        """The fast inverse kinematics' constants as Python floats: ``(l1, l2,
+        platform_radius, legs, l1 l2)`` with ``legs[i] = (Gx, Gy, ax, ay, working_mode)``
+        (G_i in {O}, A_i in {N}) [m]. Computed once and kept by the instance (frozen, so
+        they cannot go stale; not a field: equality, hashing and ``asdict`` ignore it)."""
+        G = self.base_points.tolist()
+        a = self.platform_points.tolist()
+        legs = tuple(
+            (float(G[i][0]), float(G[i][1]), float(a[i][0]), float(a[i][1]), float(w))
+            for i, w in enumerate(self.working_mode)
+        )
+        l1, l2 = float(self.l1), float(self.l2)
+        return (l1, l2, float(self.platform_radius), legs, l1 * l2)
 
     @property
     def inertias(self) -> Tuple[float, float, float]:

@@ -86,10 +86,6 @@ ALLOWED_STATE: Dict[Tuple[str, str], str] = {
         "libc's renameat2 looked up once per process (a function of the C library, "
         "the same whatever the input)"
     ),
-    ("rrr_pin.robots.three_rrr.kinematics", "_GEOMETRY"): (
-        "per-robot constants of the fast inverse kinematics (keyed by the robot, which "
-        "the entry keeps): not yet moved to an owner (issue 31)"
-    ),
     ("rrr_pin.sweep", "_LOCAL"): (
         "the robot models a sweep's worker thread reuses between its cases "
         "(threading.local, one per thread): not yet moved to an owner (issue 31)"

@@ -100,8 +100,6 @@ def platform_vertices(robot: RobotParams, pose: Sequence[float]) -> np.ndarray:
 # Scalar code per leg: for three legs, Python floats and ``math`` beat numpy 3-vectors by
 # an order of magnitude. Same formulas and operation order as the reference below.
 
-_GEOMETRY: dict = {}
-_GEOMETRY_MAX = 64
 _F64 = np.dtype(np.float64)
 _REAL = frozenset((float, int, np.float64))
 # Per leg the fast path appends (theta, beta, thetad, betad, thetadd, betadd, Ax, Ay, Bx,
@@ -116,30 +114,9 @@ _FIELD_ORDER = itemgetter(
 
 
 def _geometry(robot: RobotParams) -> tuple:
-    """Per-robot constants of the inverse kinematics as Python floats (cached)."""
-    entry = _GEOMETRY.get(id(robot))
-    if entry is not None and entry[0] is robot:
-        return entry[1]
-    G = np.asarray(robot.base_points, dtype=float).tolist()
-    a = np.asarray(robot.platform_points, dtype=float).tolist()
-    legs = tuple(
-        (
-            float(G[i][0]),
-            float(G[i][1]),
-            float(a[i][0]),
-            float(a[i][1]),
-            float(robot.working_mode[i]),
-        )
-        for i in range(3)
-    )
-    l1, l2 = float(robot.l1), float(robot.l2)
-    geo = (l1, l2, float(robot.platform_radius), legs, l1 * l2)
-    if len(_GEOMETRY) >= _GEOMETRY_MAX:
-        _GEOMETRY.clear()
-    # RobotParams is frozen. The robot itself is kept in the entry, so that its id cannot
-    # be reused by another object while the entry exists.
-    _GEOMETRY[id(robot)] = (robot, geo)
-    return geo
+    """Per-robot constants of the inverse kinematics as Python floats (the robot's own,
+    :attr:`~rrr_pin.params.RobotParams.leg_constants`, computed once per instance)."""
+    return robot.leg_constants
 
 
 def _floats3(v, name: str) -> list:
