@@ -208,3 +208,55 @@ def test_the_command_refuses_the_other_study_s_folder_before_running(tmp_path):
     )
     assert r.stdout == ""
     assert _contents(out) == before
+
+
+@pytest.mark.slow
+def test_the_command_runs_and_records_its_config(tmp_path):
+    """``--config`` is the robot and path every run of the study starts from: recorded
+    in study.json by path and content, and what the peaks were computed on (a lighter
+    sliding mass changes the per-step peak, not the bare robot's)."""
+    (tmp_path / "light.toml").write_text("[robot]\nms = 1.0\n")
+    args = ["--speeds", "0.2,0.2,0.1", "--tau-max", "10", "--refine", "0", "--no-figure"]
+
+    def study(*extra: str, out: str) -> dict:
+        r = subprocess.run(
+            [EXE, "study", "torque-limit", *args, "--out", out, *extra],
+            capture_output=True,
+            text=True,
+            cwd=tmp_path,
+            timeout=600,
+        )
+        assert r.returncode == 0, r.stderr
+        return _read(tmp_path / out)
+
+    rec = study("--config", "light.toml", out="light")
+    assert rec["config"] == {"path": "light.toml", "sha256": _sha(tmp_path / "light.toml")}
+    assert rec["parameters"]["robot"]["ms"] == 1.0
+    peaks = (tmp_path / "light" / "peaks.csv").read_text().splitlines()
+    default = study(out="default")
+    assert default["parameters"]["robot"]["ms"] == 3.0
+    base = (tmp_path / "default" / "peaks.csv").read_text().splitlines()
+    assert peaks[0] == base[0]  # the same columns
+    head = peaks[0].split(",")
+    row, row0 = peaks[1].split(","), base[1].split(",")
+    bare = head.index(next(c for c in head if c.startswith("bare")))
+    qp = head.index(next(c for c in head if c.startswith("per_step") or c.startswith("qp")))
+    assert row[bare] == row0[bare] and row[qp] != row0[qp]
+
+
+def test_the_studies_refuse_the_five_bar_naming_the_kind(tmp_path):
+    (tmp_path / "fb.toml").write_text('[robot]\nkind = "five_bar"\n')
+    for study in ("torque-limit", "tracking"):
+        r = subprocess.run(
+            [EXE, "study", study, "--config", "fb.toml", "--out", "s"],
+            capture_output=True,
+            text=True,
+            cwd=tmp_path,
+            timeout=300,
+        )
+        assert r.returncode == 2
+        assert r.stderr.strip() == (
+            f"rrr-pin study: error: robot.kind: rrr-pin study {study} supports only the "
+            "3-RRR so far, not 'five_bar'"
+        )
+        assert not (tmp_path / "s").exists()

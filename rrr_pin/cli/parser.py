@@ -326,6 +326,12 @@ def build_parser() -> argparse.ArgumentParser:
         help="run on the sweep engine: a local Dask cluster of N processes "
         "(default: neither, the study runs in this process)",
     )
+    q.add_argument(
+        "--config",
+        type=path_type,
+        help="TOML configuration: the robot, path and settings every run starts from "
+        "(default: the paper's; the study sets each run's speed and method)",
+    )
     q.add_argument("--no-figure", action="store_true", help="skip the PNG")
     q.set_defaults(func=cmd_study_torque_limit)
 
@@ -392,6 +398,12 @@ def build_parser() -> argparse.ArgumentParser:
         type=bounded("study tracking", "--workers"),
         help="run on the sweep engine: a local Dask cluster of N processes "
         "(default: neither, the study runs in this process)",
+    )
+    q.add_argument(
+        "--config",
+        type=path_type,
+        help="TOML configuration: the robot, path and settings every run starts from "
+        "(default: the paper's; the study sets each run's speed and method)",
     )
     q.add_argument("--no-figure", action="store_true", help="skip the PNG")
     q.set_defaults(func=cmd_study_tracking)

@@ -57,6 +57,7 @@ def cmd_study_torque_limit(args: argparse.Namespace) -> int:
 
     check_counts(args.speeds, args.tau_max, args.refine)  # before an engine starts
     _check_out(args.out)
+    base = _study_config(args, "rrr-pin study torque-limit")
     with _study_engine(args) as client:
         run_command(
             args.speeds,
@@ -64,8 +65,10 @@ def cmd_study_torque_limit(args: argparse.Namespace) -> int:
             args.refine,
             args.out,
             figure=not args.no_figure,
+            base=base,
             progress=progress,
             client=client,
+            config_path=args.config,
         )
     return 0
 
@@ -79,6 +82,7 @@ def cmd_study_tracking(args: argparse.Namespace) -> int:
     TrackingParams(tau_max=1.0, kp=args.kp, kd=args.kd, f_max=args.f_max, substeps=args.substeps)
     check_counts(args.speeds, args.tau_max)
     _check_out(args.out)
+    base = _study_config(args, "rrr-pin study tracking")
     with _study_engine(args) as client:
         run_command(
             args.speeds,
@@ -90,10 +94,23 @@ def cmd_study_tracking(args: argparse.Namespace) -> int:
             substeps=args.substeps,
             threshold_m=args.threshold,
             figure=not args.no_figure,
+            base=base,
             client=client,
+            config_path=args.config,
             progress=lambda it, n, desc: progress_bar(it, n, desc, "speed"),
         )
     return 0
+
+
+def _study_config(args: argparse.Namespace, what: str):
+    """The configuration every run of a study starts from: ``--config``'s, or the
+    defaults; refused (exit 2, naming robot.kind) for a robot the studies do not run."""
+    from ..params import load_config, three_rrr_robot
+
+    base = load_config(args.config)
+    # the studies plan with the global method and track: the 3-RRR's so far
+    three_rrr_robot(base, what)
+    return base
 
 
 def _check_out(out) -> None:

@@ -68,7 +68,7 @@ def study_record(
         base: Configuration every run of the study starts from.
         options: The study's own options as parsed (those that change its numbers).
         config_path: The configuration file ``base`` was read from, or None (the
-            built-in configuration: the studies take no ``--config``).
+            built-in configuration, without ``--config``).
 
     Returns:
         ``{"study", "rrr_pin_version", "config": {"path", "sha256"}, "inputs":

@@ -177,6 +177,7 @@ def run_command(
     base: Optional[Config] = None,
     progress: Optional[Progress] = None,
     client: Any = None,
+    config_path: Optional[Path] = None,
 ) -> List[Path]:
     """The study as ``rrr-pin study torque-limit`` runs it: tables printed, files written.
 
@@ -189,6 +190,8 @@ def run_command(
         base: Configuration every run starts from (default: the defaults).
         progress: Progress-bar wrapper.
         client: A Dask client for the grid's runs, or None.
+        config_path: The configuration file ``base`` was read from (``--config``), or
+            None.
 
     Returns:
         The files written.
@@ -203,7 +206,15 @@ def run_command(
     """
     check_study_folder(out, "torque-limit")  # before the runs, not after them
     t0 = time.perf_counter()
-    res = study(base or Config(), speeds, ratings, refine, progress=progress, client=client)
+    res = study(
+        base or Config(),
+        speeds,
+        ratings,
+        refine,
+        progress=progress,
+        client=client,
+        config_path=config_path,
+    )
     total = time.perf_counter() - t0
     print(
         "peak |tau| [N m] (max over actuators and rows) per grid speed; t qp / t glob: "

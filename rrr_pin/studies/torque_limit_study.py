@@ -5,6 +5,7 @@ engine), the inversion per case and rating (:func:`study`), and what it measured
 
 from __future__ import annotations
 
+from pathlib import Path
 from typing import (
     Any,
     Callable,
@@ -15,6 +16,7 @@ from typing import (
     Optional,
     Sequence,
     Tuple,
+    Union,
 )
 
 from ..params import Config
@@ -70,6 +72,7 @@ def study(
     refine: int = 0,
     progress: Optional[Progress] = None,
     client: Any = None,
+    config_path: Optional[Union[str, Path]] = None,
 ) -> StudyResult:
     """Run the study.
 
@@ -82,6 +85,8 @@ def study(
         client: A Dask client (:func:`rrr_pin.sweep.dask_client`): the grid's runs are
             made there, one task each (:func:`grid_record`); the bisection, sequential by
             nature, runs here. None: everything here. Same numbers either way.
+        config_path: The configuration file ``base`` was read from (recorded in
+            study.json with its SHA-256), or None for the built-in configuration.
 
     Returns:
         The :class:`StudyResult`.
@@ -101,6 +106,7 @@ def study(
             "tau_max": [float(t) for t in tau_max],
             "refine": int(refine),
         },
+        config_path,
     )
     prog = progress or _no_progress
     runner = Runner(base)

@@ -198,6 +198,7 @@ def study_tracking(
     threshold_m: float = DEFAULT_THRESHOLD_M,
     progress: Optional[Progress] = None,
     client: Any = None,
+    config_path: Optional[Path] = None,
 ) -> TrackingStudy:
     """Run the study (see the module docstring).
 
@@ -212,6 +213,8 @@ def study_tracking(
         progress: ``progress(iterable, total, description)`` wrapper.
         client: A Dask client (:func:`rrr_pin.sweep.dask_client`): one task per speed
             (:func:`speed_task`); None runs them here, in order. Same numbers either way.
+        config_path: The configuration file ``base`` was read from (recorded in
+            study.json with its SHA-256), or None for the built-in configuration.
 
     Raises:
         ConfigError: Bad gains, limits, substeps or threshold; too many speeds, ratings
@@ -244,6 +247,7 @@ def study_tracking(
             "substeps": params[0].substeps,
             "threshold_m": float(threshold_m),
         },
+        config_path,
     )
     results: Dict[str, List[List[CaseResult]]] = {c: [[] for _ in ratings] for c in CASES}
     steps: List[Optional[int]] = []
@@ -549,8 +553,12 @@ def run_command(
     base: Optional[Config] = None,
     progress: Optional[Progress] = None,
     client: Any = None,
+    config_path: Optional[Path] = None,
 ) -> List[Path]:
     """The study as ``rrr-pin study tracking`` runs it: tables printed, files written.
+
+    ``base`` (read from ``config_path`` by ``--config``) is the robot, path and settings
+    every run starts from; the defaults when None.
 
     Returns:
         The files written.
@@ -565,7 +573,17 @@ def run_command(
     """
     check_study_folder(out, "tracking")  # before the runs, not after them
     st = study_tracking(
-        base or Config(), speeds, ratings, kp, kd, f_max, substeps, threshold_m, progress, client
+        base or Config(),
+        speeds,
+        ratings,
+        kp,
+        kd,
+        f_max,
+        substeps,
+        threshold_m,
+        progress,
+        client,
+        config_path=config_path,
     )
     print(
         f"max distance to the planned path (kp {kp:.6g} 1/s^2, kd {kd:.6g} 1/s, "
