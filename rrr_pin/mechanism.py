@@ -18,15 +18,27 @@ here and know nothing else of the robot. A mechanism knows nothing of planning. 
 others are registered by ``kind`` in :mod:`rrr_pin.robots`, also from other packages
 through the entry-point group ``rrr_pin.robots`` (docs/mechanisms.md).
 
-The members a mechanism may lack (a URDF for Pinocchio, an MJCF for MuJoCo's replay, a
-drawing for figures) raise :class:`~rrr_pin.errors.MechanismError` by default, naming
-the mechanism and what it lacks, so a command that needs one fails with one line.
+The members a mechanism may lack (a URDF for Pinocchio, an MJCF for MuJoCo's replay, the
+scene of the meshcat viewer, a drawing for figures) raise
+:class:`~rrr_pin.errors.MechanismError` by default, naming the mechanism and what it
+lacks, so a command that needs one fails with one line.
 """
 
 from __future__ import annotations
 
 import abc
-from typing import Any, Callable, ClassVar, Dict, List, NamedTuple, Protocol, Sequence, Tuple
+from typing import (
+    Any,
+    Callable,
+    ClassVar,
+    Dict,
+    List,
+    Mapping,
+    NamedTuple,
+    Protocol,
+    Sequence,
+    Tuple,
+)
 
 import numpy as np
 
@@ -257,3 +269,66 @@ class Mechanism(abc.ABC):
             MechanismError: The mechanism has none.
         """
         raise MechanismError(f"mechanism {format_value(self.kind)} has no MJCF (no MuJoCo replay)")
+
+    # -- the meshcat viewer's scene (rrr-pin viz); a mechanism without one lacks them ----
+
+    def tree_configurations(self, columns: Mapping[str, np.ndarray]) -> np.ndarray:
+        """The configuration q of the Pinocchio tree of :meth:`urdf` at each row of a
+        result table (its joint angles [rad], slider positions [m] and, for a tree that
+        has one, the end effector's placement), (N, nq).
+
+        Args:
+            columns: A result table's columns by name (:meth:`result_columns`), the
+                numeric ones as (N,) float arrays.
+
+        Raises:
+            MechanismError: The mechanism has no viewer scene.
+            KinematicsError: A row cannot be placed (naming its time).
+        """
+        raise _no_scene(self, "tree configurations")
+
+    def base_points(self) -> np.ndarray:
+        """Where each base actuator sits in the plane, (actuated, 2) [m] (the viewer's
+        torque discs are centred there).
+
+        Raises:
+            MechanismError: The mechanism has no viewer scene.
+        """
+        raise _no_scene(self, "base points")
+
+    def workspace_points(self, columns: Mapping[str, np.ndarray]) -> np.ndarray:
+        """Points of the plane the robot covers along the rows of a result table
+        (base, joints, track ends, path), (M, 2) [m]: what the viewer's camera frames.
+
+        Args:
+            columns: As :meth:`tree_configurations`.
+
+        Raises:
+            MechanismError: The mechanism has no viewer scene.
+        """
+        raise _no_scene(self, "workspace points")
+
+    def visual_width(self) -> float:
+        """Width of the links in the URDF's visual geometry [m]: the viewer draws the
+        path that far above the links and the torque discs below them.
+
+        Raises:
+            MechanismError: The mechanism has no viewer scene.
+        """
+        raise _no_scene(self, "visual width")
+
+    def torque_marker_radius(self) -> float:
+        """Radius [m] of the viewer's torque disc at an actuator's peak |tau| of the run
+        (the disc's radius scales with |tau_i|).
+
+        Raises:
+            MechanismError: The mechanism has no viewer scene.
+        """
+        raise _no_scene(self, "torque marker radius")
+
+
+def _no_scene(mechanism: Mechanism, what: str) -> MechanismError:
+    """The refusal of a viewer member a mechanism lacks."""
+    return MechanismError(
+        f"mechanism {format_value(mechanism.kind)} has no {what} (no meshcat scene for rrr-pin viz)"
+    )

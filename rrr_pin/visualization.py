@@ -1,10 +1,15 @@
 """Meshcat visualization of a run folder (behind the ``viz`` extra).
 
-The scene is built from the URDF's visual geometry through Pinocchio's
-``pinocchio.visualize.MeshcatVisualizer``: base triangle, proximal links, distal tracks,
-sliding masses (orange) and platform, plus the planned path (the ``x, y`` columns) drawn
-in the plane as a line and, optionally, one disc per base actuator at G_i whose radius
-scales with |tau_i| (red for tau_i > 0, purple for tau_i < 0). The run plays as a meshcat
+The robot is the run's (``config.mechanism``): any mechanism with a URDF and the
+viewer's members of :class:`~rrr_pin.mechanism.Mechanism` (:meth:`tree_configurations`,
+:meth:`base_points`, :meth:`workspace_points`, :meth:`visual_width`,
+:meth:`torque_marker_radius`), the 3-RRR and the five-bar among them. The scene is built
+from the URDF's visual geometry through Pinocchio's
+``pinocchio.visualize.MeshcatVisualizer`` (the 3-RRR's base triangle, proximal links,
+distal tracks, sliding masses (orange) and platform; the five-bar's base bar, legs,
+sliders and end point), plus the planned path (the ``x, y`` columns) drawn in the plane
+as a line and, optionally, one disc per base actuator at G_i whose radius scales with
+|tau_i| (red for tau_i > 0, purple for tau_i < 0). The run plays as a meshcat
 animation with one key frame per CSV row at the run's time stamps, so it plays at real
 speed and meshcat's "Animations" controls replay and scrub it.
 
@@ -32,8 +37,9 @@ from typing import Any, Callable, ContextManager, Dict, Iterator, NamedTuple, Op
 
 import numpy as np
 
-from .errors import InputFileError, KinematicsError, MissingExtraError, RRRError
-from .params import Config, RobotParams, three_rrr_robot
+from .errors import InputFileError, MechanismError, MissingExtraError, RRRError, format_value
+from .mechanism import Mechanism
+from .params import Config, RobotTable
 from .run_folder import load_run as _load_run_folder
 from .signals import TERMINATION_SIGNALS, signal_handlers
 
@@ -87,14 +93,22 @@ class RunData(NamedTuple):
         config: The run's configuration (from summary.json's ``parameters``).
         t: Row times [s] (N,).
         dt: Time step of the run [s].
-        pose: (N, 3) platform pose x, y, phi [m, m, rad].
-        twist: (N, 3) platform velocity.
-        acc: (N, 3) platform acceleration.
-        s: (N, 3) slider positions [m].
-        sd: (N, 3) slider velocities [m/s].
-        sdd: (N, 3) slider accelerations [m/s^2].
-        tau: (N, 3) base torques [N m].
-        taubar: (N, 3) baseline torques [N m].
+        pose: (N, task) task coordinates (the 3-RRR's x, y, phi; the five-bar's x, y)
+            [m, rad].
+        twist: (N, task) their rates [m/s, rad/s].
+        acc: (N, task) their accelerations [m/s^2, rad/s^2].
+        s: (N, internal) slider positions [m].
+        sd: (N, internal) slider velocities [m/s].
+        sdd: (N, internal) slider accelerations [m/s^2].
+        tau: (N, actuated) base torques [N m].
+        taubar: (N, actuated) baseline torques [N m].
+        columns: The table's numeric columns by name (the robot's result columns but
+            ``phase``), (N,) each.
+        mechanism: The run's robot (``config.mechanism``).
+        q: (N, nq) the tree configuration of the mechanism's URDF at each row
+            (:meth:`~rrr_pin.mechanism.Mechanism.tree_configurations`).
+        workspace: (M, 2) points the robot covers [m]
+            (:meth:`~rrr_pin.mechanism.Mechanism.workspace_points`): what the camera frames.
     """
 
     config: Config
@@ -108,18 +122,23 @@ class RunData(NamedTuple):
     sdd: np.ndarray
     tau: np.ndarray
     taubar: np.ndarray
+    columns: Dict[str, np.ndarray]
+    mechanism: Mechanism
+    q: np.ndarray
+    workspace: np.ndarray
 
     @property
-    def robot(self) -> RobotParams:
-        """The run's robot parameters (the 3-RRR's: the viewer draws the 3-RRR so far)."""
-        return three_rrr_robot(self.config, "rrr-pin viz")
+    def robot(self) -> RobotTable:
+        """The run's robot parameters (``config.robot``: the 3-RRR's or the five-bar's)."""
+        return self.config.robot
 
 
 def load_run(run_dir: Union[str, Path]) -> RunData:
     """Read a run folder written by ``rrr-pin run`` (trajectory.csv and summary.json).
 
     The files are read by :func:`rrr_pin.run_folder.load_run`; this adds the arrays the
-    scene needs.
+    scene needs, the rows' tree configurations and workspace from the run's mechanism
+    (so a robot the viewer cannot draw is refused before a server starts).
 
     Args:
         run_dir: The folder.
@@ -130,29 +149,45 @@ def load_run(run_dir: Union[str, Path]) -> RunData:
     Raises:
         InputFileError: Missing or malformed summary.json or trajectory.csv.
         ConfigError: summary.json's parameters are invalid.
+        MechanismError: The run's robot has no URDF or lacks a viewer member.
+        KinematicsError: A row cannot be placed (names its time).
     """
     folder = Path(run_dir)
     config, c = _load_run_folder(folder, hint=" (not a run folder?)")
-    three_rrr_robot(config, "rrr-pin viz")  # (the scene draws the 3-RRR so far)
-
-    def cols(*names: str) -> np.ndarray:
-        return np.column_stack([np.asarray(c[n], dtype=float) for n in names])
-
+    mech = config.mechanism
     t = np.asarray(c["t"], dtype=float)
     if t.size > 1 and not np.all(np.diff(t) > 0):
         raise InputFileError("t does not increase", path=str(folder / "trajectory.csv"), column="t")
+    columns = {k: np.asarray(v, dtype=float) for k, v in c.items() if k != "phase"}
+    task = mech.task_names
+    act, internal = range(1, mech.sizes.actuated + 1), range(1, mech.sizes.internal + 1)
+
+    def cols(names: Any) -> np.ndarray:
+        return np.column_stack([columns[n] for n in names]).reshape(len(t), -1)
+
+    mech.urdf()  # (a mechanism without one has no scene: refused here, before a server)
+    q = np.asarray(mech.tree_configurations(columns), dtype=float)
+    if q.ndim != 2 or q.shape[0] != len(t):
+        raise MechanismError(
+            f"mechanism {format_value(mech.kind)} gave tree configurations of shape "
+            f"{q.shape} for {len(t)} rows"
+        )
     return RunData(
         config=config,
         t=t,
         dt=float(config.trajectory.dt),
-        pose=cols("x", "y", "phi"),
-        twist=cols("xd", "yd", "phid"),
-        acc=cols("xdd", "ydd", "phidd"),
-        s=cols("s1", "s2", "s3"),
-        sd=cols("sd1", "sd2", "sd3"),
-        sdd=cols("sdd1", "sdd2", "sdd3"),
-        tau=cols("tau1", "tau2", "tau3"),
-        taubar=cols("taubar1", "taubar2", "taubar3"),
+        pose=cols(task),
+        twist=cols(c + "d" for c in task),
+        acc=cols(c + "dd" for c in task),
+        s=cols(f"s{i}" for i in internal),
+        sd=cols(f"sd{i}" for i in internal),
+        sdd=cols(f"sdd{i}" for i in internal),
+        tau=cols(f"tau{i}" for i in act),
+        taubar=cols(f"taubar{i}" for i in act),
+        columns=columns,
+        mechanism=mech,
+        q=q,
+        workspace=np.asarray(mech.workspace_points(columns), dtype=float).reshape(-1, 2),
     )
 
 
@@ -290,29 +325,11 @@ def _stop(vis: Any) -> None:
         window.zmq_socket.close(linger=0)
 
 
-def _rows_q(run: RunData, dyn: Any) -> np.ndarray:
-    """Tree configuration q per row (N, nq)."""
-    out = []
-    for k in range(len(run.t)):
-        try:
-            st = dyn.state(run.pose[k], run.twist[k], run.acc[k], run.s[k], run.sd[k], run.sdd[k])
-        except KinematicsError as e:
-            raise e.at_time(float(run.t[k])) from None
-        out.append(st.q)
-    return np.array(out)
-
-
 def workspace_points(run: RunData) -> np.ndarray:
-    """Points the robot reaches: G_i, the path, and B_i, A_i and the track ends at 50
-    instants of the run (M, 2) [m]; what the camera frames."""
-    from .robots.three_rrr.kinematics import inverse_kinematics
-
-    robot = run.robot
-    pts = [robot.base_points[:, :2], run.pose[:, :2]]
-    for k in np.unique(np.linspace(0, len(run.t) - 1, min(len(run.t), 50)).astype(int)):
-        kin = inverse_kinematics(robot, run.pose[k], check_singularity=False)
-        pts += [kin.A, kin.B, 2.0 * kin.B - kin.A]  # track A'_i A_i is centred on B_i
-    return np.vstack(pts)
+    """Points the robot reaches (M, 2) [m], what the camera frames: the mechanism's
+    :meth:`~rrr_pin.mechanism.Mechanism.workspace_points` of the run (the base joints,
+    the path, and the joints and track ends at 50 instants)."""
+    return run.workspace
 
 
 def camera_target_and_height(run: RunData, margin: float = 1.12) -> Tuple[np.ndarray, float]:
@@ -328,7 +345,7 @@ def camera_target_and_height(run: RunData, margin: float = 1.12) -> Tuple[np.nda
     """
     pts = workspace_points(run)
     lo, hi = pts.min(axis=0), pts.max(axis=0)
-    reach = 0.04 * max(run.robot.l1, run.robot.l2)  # link widths, markers
+    reach = 2.0 * run.mechanism.visual_width()  # link widths, markers
     half = (hi - lo) / 2.0 + reach
     half_h = max(half[1], half[0] / CAMERA_ASPECT) * margin
     return (lo + hi) / 2.0, half_h / math.tan(math.radians(CAMERA_FOV_DEG) / 2.0)
@@ -373,8 +390,9 @@ def torque_marker_scale(run: RunData) -> float:
 
 
 def torque_marker_radius(run: RunData) -> float:
-    """Radius [m] of a torque marker at :func:`torque_marker_scale`."""
-    return 0.3 * run.robot.l1
+    """Radius [m] of a torque marker at :func:`torque_marker_scale` (the mechanism's
+    :meth:`~rrr_pin.mechanism.Mechanism.torque_marker_radius`)."""
+    return float(run.mechanism.torque_marker_radius())
 
 
 def _marker_pose(g: np.ndarray, z: float, r: float) -> np.ndarray:
@@ -388,7 +406,7 @@ def _marker_pose(g: np.ndarray, z: float, r: float) -> np.ndarray:
 def _torque_markers(vis: Any, mg: Any, run: RunData, z: float, thickness: float, k0: int) -> None:
     r_max, peak = torque_marker_radius(run), torque_marker_scale(run)
     for i, (g, scales) in enumerate(
-        zip(run.robot.base_points, _marker_scales(run, k0, peak), strict=True)
+        zip(run.mechanism.base_points(), _marker_scales(run, k0, peak), strict=True)
     ):
         for sign, colour, r in zip(("pos", "neg"), TORQUE_COLOURS, scales, strict=True):
             node = vis[f"{TORQUE_NODE}/leg{i + 1}_{sign}"]
@@ -401,7 +419,7 @@ def _torque_markers(vis: Any, mg: Any, run: RunData, z: float, thickness: float,
 def _marker_scales(run: RunData, k: int, peak: float) -> list:
     """Per leg, (positive, negative) marker radius scales at row k (|tau| / peak)."""
     out = []
-    for i in range(3):
+    for i in range(run.tau.shape[1]):
         tau = float(run.tau[k, i])
         r = abs(tau) / peak if math.isfinite(tau) else 0.0
         r = max(r, _HIDDEN)
@@ -426,7 +444,8 @@ def build_scene(
         run: The run (:func:`load_run`).
         show_robot: Draw the manipulator (from the URDF's visual geometry).
         show_path: Draw the planned path (x, y) as a line in the plane.
-        torque_markers: Draw a disc at each G_i scaling with |tau_i|.
+        torque_markers: Draw a disc at each G_i (the mechanism's base points) scaling
+            with |tau_i|.
         play: Start the animation as soon as a browser shows the scene; with ``False``
             the animation is loaded paused (meshcat's controls still play it).
         time: Time [s] of the row the scene shows before the animation runs (and while
@@ -438,29 +457,33 @@ def build_scene(
 
     Raises:
         MeshcatMissingError: meshcat is not installed.
-        KinematicsError: A row of the run cannot be reached (names its time).
+        MechanismError: The run's tree configurations do not fit its URDF's model.
     """
     import pinocchio as pin
 
     meshcat, mg, MeshcatVisualizer = _import_meshcat()
     from pinocchio.visualize.meshcat_visualizer import applyScalingOnHomegeneousTransform
 
-    from .robots.three_rrr.dynamics import RRRDynamics
+    from .robots.three_rrr.model import load_urdf_text
 
     n = len(run.t)
     k0 = 0 if time is None else int(np.argmin(np.abs(run.t - time)))
-    w = 0.02 * max(run.robot.l1, run.robot.l2)  # link width of the URDF visuals
+    w = run.mechanism.visual_width()  # link width of the URDF visuals
     _set_camera(vis, run)
     fps = 1.0 / run.dt
     anim = meshcat.animation.Animation(default_framerate=fps)
     nodes = []
     if show_robot:
-        dyn = RRRDynamics(run.robot)
-        lm = dyn.loaded
+        lm = load_urdf_text(run.mechanism.urdf())
+        qs = run.q
+        if qs.shape[1] != lm.model.nq:
+            raise MechanismError(
+                f"mechanism {format_value(run.mechanism.kind)} gave tree configurations of "
+                f"{qs.shape[1]} coordinates for a URDF with nq = {lm.model.nq}"
+            )
         viz = MeshcatVisualizer(lm.model, visual_model=lm.visual_model)
         viz.initViewer(viewer=vis)
         viz.loadViewerModel(rootNodeName=ROBOT_NODE)
-        qs = _rows_q(run, dyn)
         viz.display(qs[k0])
         moving = [g for g in viz.visual_model.geometryObjects if g.parentJoint != 0]
         names = [viz.getViewerNodeName(g, pin.GeometryType.VISUAL) for g in moving]
@@ -487,7 +510,11 @@ def build_scene(
                     frame[f"{TORQUE_NODE}/leg{i + 1}_{sign}"].set_property(
                         "scale", "vector3", [r, 1.0, r]
                     )
-        nodes += [f"{TORQUE_NODE}/leg{i + 1}_{sign}" for i in range(3) for sign in ("pos", "neg")]
+        nodes += [
+            f"{TORQUE_NODE}/leg{i + 1}_{sign}"
+            for i in range(run.tau.shape[1])
+            for sign in ("pos", "neg")
+        ]
     if anim.clips:
         vis.set_animation(anim, play=play, repetitions=1)
     return {

@@ -1,6 +1,6 @@
 """The five-bar through the configuration and the command line (``[robot] kind =
-"five_bar"``): its run, its result table and summary, and the commands that refuse it
-(naming ``robot.kind``) until they support it."""
+"five_bar"``): its run, its result table and summary, ``viz``'s page, and the commands
+that refuse it (naming ``robot.kind``) until they support it."""
 
 from __future__ import annotations
 
@@ -134,7 +134,6 @@ def test_a_path_that_turns_phi_is_refused():
     [
         (["validate", "run"], "rrr-pin validate"),
         (["track", "run", "--tau-max", "20"], "rrr-pin track"),
-        (["viz", "run", "--html", "view.html"], "rrr-pin viz"),
         (["torques", "motion.csv", "--config", "five_bar.toml", "-o", "t.csv"], "rrr-pin torques"),
     ],
 )
@@ -149,6 +148,21 @@ def test_commands_that_refuse_the_five_bar_say_so(five_bar_run, args, what):
     )
     assert sorted(p.name for p in (folder / "run").iterdir()) == before
     assert not (folder / "view.html").exists() and not (folder / "t.csv").exists()
+
+
+@pytest.mark.slow
+def test_viz_draws_the_five_bar(five_bar_run):
+    """``rrr-pin viz RUN --html`` writes the five-bar's page and nothing in the run
+    (tests/test_visualization.py renders it and checks the drawing)."""
+    pytest.importorskip("meshcat", reason="meshcat is not installed (pip install 'rrr-pin[viz]')")
+    folder, _ = five_bar_run
+    before = sorted(p.name for p in (folder / "run").iterdir())
+    proc = _cli("viz", "run", "--html", "view.html", cwd=folder)
+    assert proc.returncode == 0, proc.stderr
+    assert proc.stdout.strip() == "wrote view.html (self-contained page, plays offline)"
+    text = (folder / "view.html").read_text(encoding="utf-8")
+    assert "new MeshCat.Viewer" in text and "<script src" not in text
+    assert sorted(p.name for p in (folder / "run").iterdir()) == before
 
 
 @pytest.mark.parametrize("method", ["slsqp", "global"])

@@ -108,6 +108,53 @@ def test_three_rrr_members():
         ThreeRRR("paper")  # type: ignore[arg-type]
 
 
+def test_the_viewer_members_are_optional():
+    """A mechanism without a meshcat scene (the toy arms) refuses each viewer member
+    with a MechanismError naming its kind and the member."""
+    robot = _toy_module().ToyArms()
+    cols = {"t": np.zeros(2)}
+    for call, what in (
+        (lambda: robot.tree_configurations(cols), "tree configurations"),
+        (robot.base_points, "base points"),
+        (lambda: robot.workspace_points(cols), "workspace points"),
+        (robot.visual_width, "visual width"),
+        (robot.torque_marker_radius, "torque marker radius"),
+    ):
+        with pytest.raises(MechanismError) as e:
+            call()
+        assert str(e.value) == (
+            f"mechanism 'toy_arms' has no {what} (no meshcat scene for rrr-pin viz)"
+        )
+
+
+def test_three_rrr_viewer_members():
+    """The 3-RRR's scene: its tree configurations close the three loops (each leg's tip
+    on its platform vertex, Pinocchio's forward kinematics), the base points are G_i."""
+    import pinocchio as pin
+
+    from rrr_pin.robots.three_rrr.model import load_urdf_text
+
+    robot = ThreeRRR()
+    cols = {k: np.asarray(v) for k, v in run(Config()).columns.items() if k != "phase"}
+    q = robot.tree_configurations(cols)
+    model = load_urdf_text(robot.urdf()).model
+    data = model.createData()
+    assert q.shape == (len(cols["t"]), model.nq)
+    worst = 0.0
+    for k in range(0, len(q), 7):
+        pin.framesForwardKinematics(model, data, q[k])
+        for i in (1, 2, 3):
+            tip = data.oMf[model.getFrameId(f"leg{i}_tip")].translation
+            vertex = data.oMf[model.getFrameId(f"platform_vertex{i}")].translation
+            worst = max(worst, float(np.abs(tip - vertex).max()))
+    # closed-form inverse kinematics of 1 m links: round-off, ~1e-15 m
+    assert worst <= 1e-12
+    assert np.array_equal(robot.base_points(), RobotParams().base_points)
+    pts = robot.workspace_points(cols)
+    assert pts.shape[1] == 2 and np.isin(cols["x"], pts[:, 0]).all()
+    assert robot.visual_width() == 0.02 and robot.torque_marker_radius() == 0.3
+
+
 def test_three_rrr_result_columns_are_the_contract():
     from rrr_pin.run_folder import RESULT_COLUMNS
 

@@ -1,5 +1,9 @@
 """``rrr-pin viz``: meshcat scenes of a run, rendered in a real (headless) browser.
 
+Every robot the viewer draws is checked: the 3-RRR's paper run and the five-bar's run of
+examples/five_bar.toml (the tests taking ``case`` run on both); the animation's timing
+is checked on the 3-RRR's.
+
 Debian's chromium renders the pages with SwiftShader (software WebGL) and takes
 screenshots (static pages offline: network requests go to a refusing proxy); the tests
 compare pixels, projecting the run's kinematics through the viewer's top-down camera:
@@ -12,7 +16,10 @@ compare pixels, projecting the run's kinematics through the viewer's top-down ca
   differs after 2 s and 5 s of browser (virtual) time, shows the platform where the run
   has it near t = 2 s (real speed) and, after 5 s, exactly the last row;
 - no server: no meshcat server process is left after ``--html``, after Ctrl-C or
-  SIGTERM of the live server (whose page chromium also renders), or after this module.
+  SIGTERM of the live server (whose page chromium also renders), or after this module;
+- placed: the five-bar's tree configurations put both legs' tips on the table's (x, y)
+  (Pinocchio's forward kinematics); a robot without the viewer's members is refused
+  (exit 8, one line, nothing written).
 
 Skipped (with the reason) when meshcat or chromium is missing.
 """
@@ -27,7 +34,7 @@ import subprocess
 import sys
 import tempfile
 from pathlib import Path
-from typing import Sequence, Tuple
+from typing import NamedTuple, Sequence, Tuple
 
 import numpy as np
 import pytest
@@ -65,6 +72,8 @@ CHROMIUM_FLAGS = (
 PIXEL_TOL = 40
 #: Times [s] of the still pages (two sides of the square).
 T1, T2 = 0.9, 2.2
+#: The five-bar's configuration (every key its default).
+FIVE_BAR_TOML = Path(__file__).resolve().parent.parent / "examples" / "five_bar.toml"
 
 
 def rrr_pin(*args: str, **kw) -> subprocess.CompletedProcess:
@@ -109,10 +118,9 @@ def run(run_dir):
     return viz.load_run(run_dir)
 
 
-@pytest.fixture(scope="module")
-def pages(run, run_dir, tmp_path_factory):
-    """Static pages: the CLI's (playing), an empty scene, and stills at T1 and T2."""
-    d = tmp_path_factory.mktemp("pages")
+def make_pages(run, run_dir: Path, d: Path, names: Sequence[str]) -> dict:
+    """Static pages: the CLI's (playing) and those of ``names`` among an empty scene,
+    stills at T1 and T2, the markers' still and the last row's."""
     r = rrr_pin("viz", str(run_dir), "--html", str(d / "run.html"))
     assert r.returncode == 0, r.stderr
     # (a server the child left is reparented to this process: conftest's subreaper)
@@ -125,10 +133,52 @@ def pages(run, run_dir, tmp_path_factory):
         "markers": dict(play=False, time=marker_time(run)),
         "last": dict(play=False, time=float(run.t[-1])),
     }
-    for name, opts in scenes.items():
-        (d / f"{name}.html").write_text(viz.static_html(run, **opts), encoding="utf-8")
+    for name in names:
+        (d / f"{name}.html").write_text(viz.static_html(run, **scenes[name]), encoding="utf-8")
         out[name] = d / f"{name}.html"
     return out
+
+
+@pytest.fixture(scope="module")
+def pages(run, run_dir, tmp_path_factory):
+    """The 3-RRR's pages, every scene."""
+    names = ("empty", "still1", "still2", "markers", "last")
+    return make_pages(run, run_dir, tmp_path_factory.mktemp("pages"), names)
+
+
+@pytest.fixture(scope="module")
+def fb_run_dir(tmp_path_factory) -> Path:
+    out = tmp_path_factory.mktemp("viz") / "five_bar_run"
+    r = rrr_pin("run", "--config", str(FIVE_BAR_TOML), "--out", str(out), "--no-figures")
+    assert r.returncode == 0, r.stderr
+    return out
+
+
+@pytest.fixture(scope="module")
+def fb_run(fb_run_dir):
+    return viz.load_run(fb_run_dir)
+
+
+@pytest.fixture(scope="module")
+def fb_pages(fb_run, fb_run_dir, tmp_path_factory):
+    """The five-bar's pages: those the tests on every robot use."""
+    names = ("empty", "still2", "markers")
+    return make_pages(fb_run, fb_run_dir, tmp_path_factory.mktemp("fb_pages"), names)
+
+
+class Case(NamedTuple):
+    """One robot's run and pages."""
+
+    run_dir: Path
+    run: viz.RunData
+    pages: dict
+
+
+@pytest.fixture(scope="module", params=["3rrr", "five_bar"])
+def case(request) -> Case:
+    """Each robot the viewer draws: the 3-RRR's paper run, the five-bar's."""
+    prefix = "" if request.param == "3rrr" else "fb_"
+    return Case(*(request.getfixturevalue(prefix + n) for n in ("run_dir", "run", "pages")))
 
 
 def marker_time(run) -> float:
@@ -219,16 +269,25 @@ class Camera:
 
 
 def robot_points(run, t: float) -> dict:
-    """G_i, B_i, A_i and the slider centres S_i at the row nearest to t."""
+    """At the row nearest to t: G_i, B_i, the slider centres S_i and the 3-RRR's A_i
+    (from its inverse kinematics) or the five-bar's end point C (the row's x, y; its
+    legs' B_i and tracks from the table's theta_i, beta_i)."""
     k = int(np.argmin(np.abs(run.t - t)))
-    kin = inverse_kinematics(run.robot, run.pose[k])
-    u = (kin.A - kin.B) / run.robot.l2
-    return {
-        "G": run.robot.base_points[:, :2],
-        "B": kin.B,
-        "A": kin.A,
-        "S": kin.B + run.s[k][:, None] * u,
-    }
+    if run.mechanism.kind == "3rrr":
+        kin = inverse_kinematics(run.robot, run.pose[k])
+        u = (kin.A - kin.B) / run.robot.l2
+        return {
+            "G": run.robot.base_points[:, :2],
+            "B": kin.B,
+            "A": kin.A,
+            "S": kin.B + run.s[k][:, None] * u,
+        }
+    assert run.mechanism.kind == "five_bar"
+    G = run.mechanism.base_points()
+    th, be = (np.array([run.columns[f"{a}{i}"][k] for i in (1, 2)]) for a in ("theta", "beta"))
+    B = G + run.robot.l1 * np.column_stack([np.cos(th), np.sin(th)])
+    e = np.column_stack([np.cos(be), np.sin(be)])
+    return {"G": G, "B": B, "C": run.pose[k : k + 1, :2], "S": B + run.s[k][:, None] * e}
 
 
 def window(img: np.ndarray, cam: Camera, p, r: int = 3) -> np.ndarray:
@@ -290,7 +349,8 @@ def test_not_a_run_folder(tmp_path):
     assert r.returncode == 6 and "summary.json not found" in r.stderr
 
 
-def test_html_is_self_contained_and_animated(pages, run):
+def test_html_is_self_contained_and_animated(case):
+    pages = case.pages
     text = pages["run"].read_text(encoding="utf-8")
     assert "wrote" in pages["cli_stdout"] and "plays offline" in pages["cli_stdout"]
     assert "new MeshCat.Viewer" in text  # meshcat's viewer inlined ...
@@ -299,8 +359,14 @@ def test_html_is_self_contained_and_animated(pages, run):
     assert not [p for p in pages["run"].parent.iterdir() if p.name.startswith(".")]
 
 
-def test_scene_description(run):
+#: Per robot, its moving bodies in the URDF: per leg proximal, distal, slider; then the
+#: 3-RRR's three platform edges, the five-bar's end point (fixed on leg 1's tip).
+MOVING_BODIES = {"3rrr": 3 * 3 + 3, "five_bar": 2 * 3 + 1}
+
+
+def test_scene_description(case):
     """build_scene animates every moving body once per CSV row, at the run's time step."""
+    run = case.run
     with viz.meshcat_server() as vis:
         info = viz.build_scene(vis, run)
         proc = vis.window.server_proc
@@ -310,12 +376,17 @@ def test_scene_description(run):
     assert info["fps"] == pytest.approx(1.0 / run.dt)
     assert info["duration"] == pytest.approx(run.t[-1])
     moving = [n for n in info["nodes"] if n.startswith(viz.ROBOT_NODE)]
-    assert len(moving) == 3 * 3 + 3  # proximal, distal, slider per leg; platform edges
-    assert any("mass" in n for n in moving) and any("platform" in n for n in moving)
+    markers = [n for n in info["nodes"] if n.startswith(viz.TORQUE_NODE)]
+    assert len(moving) == MOVING_BODIES[run.mechanism.kind]
+    assert len(markers) == 2 * run.mechanism.sizes.actuated  # a disc per sign per actuator
+    assert len(moving) + len(markers) == len(info["nodes"])
+    top = "platform" if run.mechanism.kind == "3rrr" else "end_effector"
+    assert any("mass" in n for n in moving) and any(top in n for n in moving)
 
 
-def test_robot_is_drawn(browser, pages, run, tmp_path):
+def test_robot_is_drawn(browser, case, tmp_path):
     """The robot appears (against an empty scene) where its kinematics puts it."""
+    run, pages = case.run, case.pages
     cam = Camera(run)
     empty = screenshot(browser, pages["empty"].as_uri(), tmp_path / "empty.png")
     playing = screenshot(browser, pages["run"].as_uri(), tmp_path / "run.png")
@@ -332,27 +403,33 @@ def test_robot_is_drawn(browser, pages, run, tmp_path):
     outside[rows, cols] = False
     assert outside.sum() < 0.02 * outside.size  # drawn inside the predicted box
     # the base (fixed) is drawn at every G_i on both pages
-    for g in run.robot.base_points:
+    for g in run.mechanism.base_points():
         for img in (playing, still):
             assert differs(window(img, cam, g), window(empty, cam, g)).any()
     # the still page at T2: every joint and slider where the kinematics says
     pts = robot_points(run, T2)
-    for name in ("B", "A", "S"):
+    for name in sorted(set(pts) - {"G"}):
         for i, p in enumerate(pts[name]):
             assert differs(window(still, cam, p), window(empty, cam, p)).any(), (name, i)
     for i, p in enumerate(pts["S"]):
         assert is_orange(window(still, cam, p, 2)).any(), f"slider {i + 1} not orange"
     assert is_orange(still).sum() > 30 and not is_orange(empty).any()
+    if "C" in pts:  # the five-bar's end point: its green disc on the row's (x, y)
+        z = 2.5 * run.mechanism.visual_width()  # the disc's top face (z = 2 w + w / 2)
+        c, r = cam.px(pts["C"][0], z)
+        disc = is_green(still[r - 3 : r + 4, c - 3 : c + 4])  # radius 2 w: about 8 px
+        assert disc.mean() > 0.6, "end point not green"  # (the path line crosses it)
 
 
-def test_torque_markers_follow_the_sign(browser, pages, run, tmp_path):
+def test_torque_markers_follow_the_sign(browser, case, tmp_path):
     """Discs at G_i: radius |tau_i| / peak * radius, red for tau_i > 0, purple below."""
+    run, pages = case.run, case.pages
     cam = Camera(run)
     img = screenshot(browser, pages["markers"].as_uri(), tmp_path / "markers.png")
     k = int(np.argmin(np.abs(run.t - marker_time(run))))
     r_px = viz.torque_marker_radius(run) / viz.torque_marker_scale(run) * cam.scale
     checked = 0
-    for i, g in enumerate(run.robot.base_points):
+    for i, g in enumerate(run.mechanism.base_points()):
         radius = abs(run.tau[k, i]) * r_px
         if radius < 12:
             continue  # too small to sample around the base joint
@@ -375,7 +452,7 @@ def test_torque_markers_follow_the_sign(browser, pages, run, tmp_path):
         )
         assert want.sum() >= 18 and other.sum() == 0, (i, run.tau[k, i])
         checked += 1
-    assert checked == 3
+    assert checked == run.mechanism.sizes.actuated
 
 
 def test_animation_moves_at_real_speed(browser, pages, run, tmp_path):
@@ -419,7 +496,8 @@ def test_animation_moves_at_real_speed(browser, pages, run, tmp_path):
     assert 1.5 < t_mid <= 3.2
 
 
-def test_live_server_serves_and_stops_on_ctrl_c(browser, pages, run, run_dir, tmp_path):
+def test_live_server_serves_and_stops_on_ctrl_c(browser, case, tmp_path):
+    run, run_dir, pages = case.run, case.run_dir, case.pages
     servers: set = set()
     exe = Path(sys.executable).with_name("rrr-pin")
     # default signal dispositions in the child: a suite run under nohup or by a CI
@@ -443,7 +521,7 @@ def test_live_server_serves_and_stops_on_ctrl_c(browser, pages, run, run_dir, tm
         n_live = int(differs(shot, empty)[rows, cols].sum())
         print(f"live page: {n_live} pixels differ from the empty scene in the robot's box")
         assert n_live > 3000
-        for g in run.robot.base_points:
+        for g in run.mechanism.base_points():
             assert differs(window(shot, cam, g), window(empty, cam, g)).any()
         assert proc.poll() is None  # still serving
         proc.send_signal(signal.SIGINT)  # what Ctrl-C in its terminal sends
@@ -478,3 +556,52 @@ def test_live_server_sigterm_leaves_no_server(run_dir):
         kill_group(proc)
         for pid, _ in live(servers):
             os.kill(pid, signal.SIGKILL)
+
+
+# ----------------------------------------------------------------- the five-bar's scene
+
+
+def test_five_bar_rows_put_both_tips_on_the_path(fb_run):
+    """The tree configurations the scene animates close the five-bar's loop on the
+    table's (x, y): forward kinematics through Pinocchio of the URDF the viewer loads."""
+    import pinocchio as pin
+
+    from rrr_pin.robots.three_rrr.model import load_urdf_text
+
+    run = fb_run
+    model = load_urdf_text(run.mechanism.urdf()).model
+    data = model.createData()
+    tips = [model.getFrameId(f"leg{i}_tip") for i in (1, 2)]
+    assert run.q.shape == (len(run.t), model.nq)
+    worst = 0.0
+    for k in range(len(run.t)):
+        pin.framesForwardKinematics(model, data, run.q[k])
+        for f in tips:
+            p = data.oMf[f].translation
+            worst = max(worst, float(np.abs(p[:2] - run.pose[k]).max()), abs(float(p[2])))
+    print(f"five-bar tips off the table's (x, y) over {len(run.t)} rows: {worst:.2e} m")
+    # the table's angles come from closed-form inverse kinematics of (x, y) and are
+    # written in round-trip form: the chains of 1 m links end on (x, y) to round-off
+    # (~1e-15 m); 1e-12 m would catch any mislaid coordinate or sign
+    assert worst <= 1e-12
+    # the sliders ride their tracks at the table's s
+    for i in (1, 2):
+        jid = model.getJointId(f"leg{i}_slider")
+        assert np.array_equal(run.q[:, model.idx_qs[jid]], run.s[:, i - 1])
+
+
+def test_a_robot_without_the_viewer_members_is_refused(fb_run_dir, tmp_path, monkeypatch, capsys):
+    """A mechanism lacking a viewer member (here the five-bar with the interface's default
+    tree_configurations) is refused in one line, exit 8, before any server or file."""
+    from rrr_pin.cli import main
+    from rrr_pin.mechanism import Mechanism
+    from rrr_pin.robots.five_bar import FiveBar
+
+    monkeypatch.setattr(FiveBar, "tree_configurations", Mechanism.tree_configurations)
+    assert main(["viz", str(fb_run_dir), "--html", str(tmp_path / "x.html")]) == 8
+    err = capsys.readouterr().err
+    assert err.strip() == (
+        "rrr-pin viz: error: mechanism 'five_bar' has no tree configurations "
+        "(no meshcat scene for rrr-pin viz)"
+    )
+    assert not list(tmp_path.iterdir()) and not own_servers()

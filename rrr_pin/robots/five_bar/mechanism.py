@@ -11,7 +11,7 @@ holds and the per-step QP is exact per slider in closed form.
 
 from __future__ import annotations
 
-from typing import Any, Dict, Optional, Tuple
+from typing import Any, Dict, Mapping, Optional, Sequence, Tuple
 
 import numpy as np
 
@@ -28,6 +28,8 @@ SIZES = Sizes(actuated=2, internal=2, task=2)
 
 #: The leg angles of each row [rad], the result table's columns after the end point's.
 _JOINT_COLUMNS = ("theta1", "theta2", "beta1", "beta2")
+#: A leg's columns that place it: absolute angles [rad] and slider position [m].
+_LEG_COLUMNS = ("theta", "beta", "s")
 
 
 class FiveBar(Mechanism):
@@ -117,6 +119,44 @@ class FiveBar(Mechanism):
         from .model import urdf_string
 
         return urdf_string(self._params)
+
+    def tree_configurations(self, columns: Mapping[str, np.ndarray]) -> np.ndarray:
+        """The tree's q per row, from the table's leg angles ``theta``, ``beta`` and
+        sliders ``s`` (:func:`~rrr_pin.robots.five_bar.model.tree_motion`'s layout)."""
+        from .model import closed_loop_dynamics, tree_configurations
+
+        theta, beta, s = (_cols(columns, [f"{c}{i}" for i in (1, 2)]) for c in _LEG_COLUMNS)
+        return tree_configurations(closed_loop_dynamics(self._params), theta, beta, s)
+
+    def base_points(self) -> np.ndarray:
+        return np.array([[0.0, 0.0], [self._params.base_distance, 0.0]])
+
+    def workspace_points(self, columns: Mapping[str, np.ndarray]) -> np.ndarray:
+        """G_i, the path, and B_i and both track ends (C among them) at 50 instants of
+        the rows."""
+        p = self._params
+        theta, beta = (_cols(columns, [f"{c}{i}" for i in (1, 2)]) for c in _LEG_COLUMNS[:2])
+        n = len(theta)
+        k = np.unique(np.linspace(0, n - 1, min(n, 50)).astype(int))
+        G = self.base_points()
+        B = G + p.l1 * np.stack([np.cos(theta[k]), np.sin(theta[k])], axis=-1)  # (K, 2, 2)
+        e = np.stack([np.cos(beta[k]), np.sin(beta[k])], axis=-1)
+        ends = [B.reshape(-1, 2), (B + p.l2 * e).reshape(-1, 2), (B - p.l2 * e).reshape(-1, 2)]
+        return np.vstack([G, _cols(columns, ["x", "y"]), *ends])
+
+    def visual_width(self) -> float:
+        from .model import visual_width
+
+        return visual_width(self._params)
+
+    def torque_marker_radius(self) -> float:
+        """min(0.3 l1, 0.45 base_distance) [m]: the two discs never overlap."""
+        return min(0.3 * self._params.l1, 0.45 * self._params.base_distance)
+
+
+def _cols(columns: Mapping[str, np.ndarray], names: Sequence[str]) -> np.ndarray:
+    """(N, len(names)) float array of the named columns of a result table."""
+    return np.column_stack([np.asarray(columns[k], dtype=float) for k in names])
 
 
 def _rows(rows: MechanismRows) -> FiveBarRows:

@@ -33,8 +33,10 @@ __all__ = [
     "FiveBarTree",
     "closed_loop_dynamics",
     "load",
+    "tree_configurations",
     "tree_motion",
     "urdf_string",
+    "visual_width",
 ]
 
 #: The actuated joints in the order of the efforts (tau1, tau2, f1, f2).
@@ -94,6 +96,11 @@ def _joint(
         ET.SubElement(j, "limit", effort=_f(effort), velocity="100", lower=_f(lo), upper=_f(hi))
 
 
+def visual_width(params: FiveBarParams) -> float:
+    """Width of the links in the URDF's visual geometry [m] (2 % of the longer link)."""
+    return 0.02 * max(params.l1, params.l2)
+
+
 def urdf_string(params: Optional[FiveBarParams] = None, name: str = "five_bar") -> str:
     """The five-bar's URDF, its loop closure included (deterministic text).
 
@@ -104,7 +111,7 @@ def urdf_string(params: Optional[FiveBarParams] = None, name: str = "five_bar") 
     p = FiveBarParams() if params is None else params
     l1, l2 = p.l1, p.l2
     I1, I2 = p.inertias
-    w = 0.02 * max(l1, l2)  # visual width of the links [m]
+    w = visual_width(p)
     root = ET.Element("robot", name=name)
     for mat, rgba in _COLOURS.items():
         ET.SubElement(ET.SubElement(root, "material", name=mat), "color", rgba=_xyz(*rgba))
@@ -236,3 +243,18 @@ def tree_motion(
             vec[idx[f"leg{n}_elbow"]] = be[i] - th[i]  # relative to the proximal link
             vec[idx[f"leg{n}_slider"]] = sl[i]
     return q, v, a
+
+
+def tree_configurations(
+    tree: FiveBarTree, theta: np.ndarray, beta: np.ndarray, s: np.ndarray
+) -> np.ndarray:
+    """The tree's q at N states, (N, nq): from each row's absolute leg angles theta and
+    beta [rad] and slider positions s [m], each (N, 2), as :func:`tree_motion` lays
+    them out."""
+    zero = (0.0, 0.0)
+    return np.array(
+        [
+            tree_motion(tree, th, be, (zero, zero), (zero, zero), sl, zero, zero)[0]
+            for th, be, sl in zip(theta, beta, s, strict=True)
+        ]
+    ).reshape(len(theta), tree.dynamics.model.nq)

@@ -9,7 +9,7 @@ the per-step QP is exact per slider in closed form.
 
 from __future__ import annotations
 
-from typing import Any, Dict, Optional, Tuple
+from typing import Any, Dict, Mapping, Optional, Sequence, Tuple
 
 import numpy as np
 
@@ -23,6 +23,8 @@ __all__ = ["SIZES", "ThreeRRR"]
 SIZES = Sizes(actuated=3, internal=3, task=3)
 #: The leg angles of each row [rad], the result table's columns after the platform's.
 _JOINT_COLUMNS = tuple(f"{p}{i}" for p in ("theta", "beta") for i in (1, 2, 3))
+#: Suffixes of a coordinate's value, rate and acceleration columns (``x``, ``xd``, ``xdd``).
+_RATES = ("", "d", "dd")
 
 
 class ThreeRRR(Mechanism):
@@ -115,6 +117,54 @@ class ThreeRRR(Mechanism):
         from .mjcf import mjcf_text
 
         return mjcf_text(self._params, timestep)
+
+    def tree_configurations(self, columns: Mapping[str, np.ndarray]) -> np.ndarray:
+        """The tree's q per row, from the platform pose and the sliders (the inverse
+        kinematics of :meth:`RRRDynamics.state`, which checks each row)."""
+        from ...errors import KinematicsError
+        from .dynamics import RRRDynamics
+
+        dyn = RRRDynamics(self._params)
+        pose, twist, acc = (_cols(columns, [c + d for c in ("x", "y", "phi")]) for d in _RATES)
+        s, sd, sdd = (_cols(columns, [f"s{d}{i}" for i in (1, 2, 3)]) for d in _RATES)
+        t = columns["t"]
+        out = []
+        for k in range(len(t)):
+            try:
+                st = dyn.state(pose[k], twist[k], acc[k], s[k], sd[k], sdd[k])
+            except KinematicsError as e:
+                raise e.at_time(float(t[k])) from None
+            out.append(st.q)
+        return np.array(out).reshape(len(t), dyn.model.nq)
+
+    def base_points(self) -> np.ndarray:
+        return np.array(self._params.base_points[:, :2])
+
+    def workspace_points(self, columns: Mapping[str, np.ndarray]) -> np.ndarray:
+        """G_i, the path, and B_i, A_i and the track ends at 50 instants of the rows."""
+        from .kinematics import inverse_kinematics
+
+        pose = _cols(columns, ["x", "y", "phi"])
+        pts = [self.base_points(), pose[:, :2]]
+        n = len(pose)
+        for k in np.unique(np.linspace(0, n - 1, min(n, 50)).astype(int)):
+            kin = inverse_kinematics(self._params, pose[k], check_singularity=False)
+            pts += [kin.A, kin.B, 2.0 * kin.B - kin.A]  # track A'_i A_i is centred on B_i
+        return np.vstack(pts)
+
+    def visual_width(self) -> float:
+        from .model import visual_width
+
+        return visual_width(self._params)
+
+    def torque_marker_radius(self) -> float:
+        """0.3 l1 [m]."""
+        return 0.3 * self._params.l1
+
+
+def _cols(columns: Mapping[str, np.ndarray], names: Sequence[str]) -> np.ndarray:
+    """(N, len(names)) float array of the named columns of a result table."""
+    return np.column_stack([np.asarray(columns[k], dtype=float) for k in names])
 
 
 def _grid(rows: MechanismRows) -> GridRows:

@@ -42,6 +42,7 @@ __all__ = [
     "load_urdf_text",
     "parse_loop_closures",
     "urdf_string",
+    "visual_width",
 ]
 
 
@@ -123,6 +124,11 @@ def _edges(parent: ET.Element, material: str, pts: np.ndarray, width: float, z: 
         )
 
 
+def visual_width(robot: RobotParams) -> float:
+    """Width of the links in the URDF's visual geometry [m] (2 % of the longer link)."""
+    return 0.02 * max(robot.l1, robot.l2)
+
+
 def urdf_string(robot: Optional[RobotParams] = None, name: str = "rrr_internal_redundancy") -> str:
     """Generate the URDF of a manipulator, loop-closure elements included.
 
@@ -135,7 +141,7 @@ def urdf_string(robot: Optional[RobotParams] = None, name: str = "rrr_internal_r
     """
     robot = robot or RobotParams()
     l1, l2 = robot.l1, robot.l2
-    w = 0.02 * max(l1, l2)  # visual width of the links [m]
+    w = visual_width(robot)
     root = ET.Element("robot", name=name)
     for mat, rgba in _COLOURS.items():
         m = ET.SubElement(root, "material", name=mat)
