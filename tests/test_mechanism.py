@@ -395,7 +395,13 @@ def test_unknown_robot_key_lists_kind():
 
 @pytest.mark.parametrize(
     "method, extra",
-    [("qp", {}), ("slsqp", {}), ("global", {"objective": "peak"})],
+    [
+        ("qp", {}),
+        ("slsqp", {}),
+        # (slow: the first global plan of a worker loads, or after an install compiles,
+        # the kernels: 50 s measured on a loaded machine)
+        pytest.param("global", {"objective": "peak"}, marks=pytest.mark.slow),
+    ],
 )
 def test_stroke_bounds_every_method(method, extra):
     """|s| <= stroke on every row, the bound binding (so the test sees it work), and the
