@@ -191,6 +191,37 @@ class Mechanism(abc.ABC):
             sdd: (N, internal) slider accelerations [m/s^2].
         """
 
+    def effort_polynomials(self, rows: MechanismRows) -> Any:
+        """The efforts of the rows as exact polynomials in each row's slider state, for
+        a mechanism whose slider i acts on effort i alone (``actuated == internal``,
+        B and C diagonal): a :class:`rrr_pin.robots.polynomials.EffortPolynomials` of
+        the N rows. The global planner (``redundancy.method = "global"``) plans
+        the mechanisms that give them.
+
+        Args:
+            rows: The rows (:meth:`rows`).
+
+        Raises:
+            MechanismError: The mechanism gives none (the default).
+        """
+        raise MechanismError(f"mechanism {format_value(self.kind)} gives no effort polynomials")
+
+    def task_polynomials(self, pose: np.ndarray, twist: np.ndarray, acc: np.ndarray) -> Any:
+        """:meth:`effort_polynomials` at N task states that need not be rows of a
+        motion (the global planner's samples inside a step, where the task's
+        acceleration jumps): no check between consecutive states.
+
+        Args:
+            pose: (N, task) task coordinates [m, rad].
+            twist: (N, task) their time derivatives [m/s, rad/s].
+            acc: (N, task) their second derivatives [m/s^2, rad/s^2].
+
+        Raises:
+            KinematicsError: A state out of reach or singular.
+            MechanismError: The mechanism gives none (the default).
+        """
+        raise MechanismError(f"mechanism {format_value(self.kind)} gives no effort polynomials")
+
     def joint_columns(self, rows: MechanismRows) -> Dict[str, np.ndarray]:
         """The mechanism's own columns of a result table (e.g. its joint angles [rad]),
         by name, one value per row; none by default."""

@@ -135,7 +135,7 @@ class GlobalReport:
     worse_than_held_mass: bool
     qp_time_s: float
     history: Tuple[Dict[str, Any], ...]
-    peak_tau_breakpoints: Optional[Tuple[float, float, float]] = None
+    peak_tau_breakpoints: Optional[Tuple[float, ...]] = None
 
     def to_dict(self) -> Dict[str, Any]:
         return {

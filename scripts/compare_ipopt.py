@@ -65,7 +65,9 @@ def for_objective(motion: scp.PlatformMotion, cfg: Config, objective: str) -> sc
 
 
 class IpoptProblem:
-    """The NLP of the global method for IPOPT (module docstring)."""
+    """The NLP of the global method for IPOPT (module docstring), for any number of
+    sliders ns (one per effort, read from ``poly``: the 3-RRR's 3, the five-bar's 2;
+    tests/test_scp_sizes.py solves the five-bar's)."""
 
     def __init__(
         self,
@@ -77,13 +79,14 @@ class IpoptProblem:
     ):
         ca = _casadi()
         n, dt = poly.n, settings.dt
-        self.n, self.settings, self.motion = n, settings, motion
+        ns = poly.tau0.shape[1]  # sliders, one per effort (3 on the 3-RRR)
+        self.n, self.ns, self.settings, self.motion = n, ns, settings, motion
         peak = settings.objective == "peak"
-        S, SD, U = (ca.SX.sym(name, n, 3) for name in ("s", "sd", "u"))
+        S, SD, U = (ca.SX.sym(name, n, ns) for name in ("s", "sd", "u"))
         taus = []
-        for k in range(3):
+        for k in range(ns):
             tk = ca.DM(poly.tau0[:, k]) + ca.DM(poly.b[:, k]) * U[:, k]
-            for j in range(3):
+            for j in range(ns):
                 tk = tk + (
                     ca.DM(poly.Ts[:, k, j]) * S[:, j]
                     + ca.DM(poly.Tsd[:, k, j]) * SD[:, j]
@@ -104,8 +107,8 @@ class IpoptProblem:
             ca.vec(S[1:, :] - S[:-1, :] - dt * SD[:-1, :] - 0.5 * dt * dt * U[:-1, :]),
             ca.vec(SD[1:, :] - SD[:-1, :] - dt * U[:-1, :]),
         ]
-        lbg = [np.zeros(6 * (n - 1))]
-        ubg = [np.zeros(6 * (n - 1))]
+        lbg = [np.zeros(2 * ns * (n - 1))]
+        ubg = [np.zeros(2 * ns * (n - 1))]
         if peak:
             t = ca.SX.sym("t")
             parts.append(t)
@@ -121,9 +124,9 @@ class IpoptProblem:
                 SDe = SD[st.tolist(), :] + ca.DM(o) * U[st.tolist(), :]
                 Ue = U[st.tolist(), :]
                 cols = []
-                for k in range(3):
+                for k in range(ns):
                     tk = ca.DM(ex.poly.tau0[:, k]) + ca.DM(ex.poly.b[:, k]) * Ue[:, k]
-                    for j in range(3):
+                    for j in range(ns):
                         tk = tk + (
                             ca.DM(ex.poly.Ts[:, k, j]) * Se[:, j]
                             + ca.DM(ex.poly.Tsd[:, k, j]) * SDe[:, j]
@@ -140,7 +143,7 @@ class IpoptProblem:
             target = (
                 settings.lambda_ * motion.taubar
                 if settings.objective == "tracking"
-                else np.zeros((n, 3))
+                else np.zeros((n, ns))
             )
             T = ca.DM(target)
             f = half(TAU - T) + 0.5 * ca.sumsqr(TAUB - T[1:, :])
@@ -149,12 +152,12 @@ class IpoptProblem:
         x = ca.vertcat(*parts)
         m = scp.LIMIT_MARGIN
         l2, v, a = settings.l2 * (1 - m), settings.sdot_max * (1 - m), settings.sddot_max
-        lbx = np.concatenate([np.full(3 * n, -l2), np.full(3 * n, -v), np.full(3 * n, -a)])
+        lbx = np.concatenate([np.full(ns * n, -l2), np.full(ns * n, -v), np.full(ns * n, -a)])
         ubx = -lbx
         # start at rest at s = 0; with terminal = "rest" also the last row (s, sd, sdd)
-        fixed = [c * n for c in range(6)]  # row 0 of s1..s3, sd1..sd3
+        fixed = [c * n for c in range(2 * ns)]  # row 0 of every s_i, sd_i
         if settings.terminal == "rest":
-            fixed += [c * n + n - 1 for c in range(9)]
+            fixed += [c * n + n - 1 for c in range(3 * ns)]
         lbx[fixed] = 0.0
         ubx[fixed] = 0.0
         if peak:
@@ -186,8 +189,8 @@ class IpoptProblem:
         out = self.solver(x0=x0, lbx=self.lbx, ubx=self.ubx, lbg=self.lbg, ubg=self.ubg)
         elapsed = time.perf_counter() - t0
         x = np.asarray(out["x"]).ravel()
-        n = self.n
-        s, sd, u = (x[c * 3 * n : (c + 1) * 3 * n].reshape(3, n).T for c in range(3))
+        n, ns = self.n, self.ns
+        s, sd, u = (x[c * ns * n : (c + 1) * ns * n].reshape(ns, n).T for c in range(3))
         return scp.SliderPlan(s, sd, u), elapsed, self.solver.stats()["return_status"]
 
 
@@ -281,7 +284,7 @@ def main() -> int:
             t_build = time.perf_counter()
             nlp = IpoptProblem(settings, motion, poly, args.mu_strategy, args.ipopt_tol)
             t_build = time.perf_counter() - t_build
-            zero = scp.integrate_plan(np.zeros((n, 3)), settings.dt)
+            zero = scp.integrate_plan(np.zeros(poly.tau0.shape), settings.dt)
             t_peak = float(np.max(np.abs(poly.tau0)))
             for label, x0 in (
                 ("IPOPT cold", nlp.x0(zero, t_peak)),

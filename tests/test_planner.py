@@ -51,7 +51,8 @@ def test_unknown_planner_names_the_key():
 
 
 def test_dynamics_only_for_the_planners_that_evaluate_it():
-    assert {n for n, p in PLANNERS.items() if p.needs_dynamics} == {"slsqp", "global"}
+    # (the global method reads the mechanism's effort polynomials, not the per-call model)
+    assert {n for n, p in PLANNERS.items() if p.needs_dynamics} == {"slsqp"}
 
 
 class HeldPlanner(Planner):

@@ -20,6 +20,7 @@ __all__ = [
     "ipm",
     "paired_rows",
     "rank1_terms",
+    "row_product",
     "row_products",
     "row_transpose",
 ]
@@ -31,7 +32,8 @@ __all__ = [
 #: cached ipm would keep the old code: scripts/generate_factor.py rewrites these
 #: digests, tests/test_compiled.py checks them.
 INLINED_DIGESTS = {
-    "_compiled_factor.py": "ac68274d445d2af05db094e570acb3d616416ced5a9026b411926a64aae9232e",
+    "_compiled_factor.py": "f73738e63688d6a699a9b9de751f8f6f4f32c0360bda825e7fb4bd1de91db5c8",
+    "_compiled_factor_sizes.py": "c61239995a9416d2143aaf09abe15e91c4bba220bb20a1a8ae7206bf44323782",
 }
 
 
@@ -44,7 +46,7 @@ def gz(g, g_row, c, z, t, out, paired):
             k = g_row[r]
             acc = c[r] * t
             acc2 = acc
-            for i in range(9):
+            for i in range(g.shape[1]):
                 p = g[r, i] * z[k, i]
                 acc += p
                 acc2 -= p
@@ -54,14 +56,14 @@ def gz(g, g_row, c, z, t, out, paired):
     for r in range(g.shape[0]):
         k = g_row[r]
         acc = c[r] * t
-        for i in range(9):
+        for i in range(g.shape[1]):
             acc += g[r, i] * z[k, i]
         out[r] = acc
 
 
 @_inner
 def gtv(g, g_row, c, v, out, paired):
-    """out (n, 9) += sum_r v_r g_r on row k(r); returns sum_r v_r c_r (t's part).
+    """out (n, 3 ns) += sum_r v_r g_r on row k(r); returns sum_r v_r c_r (t's part).
     (``paired``: as in :func:`gz`.)"""
     acc_t = 0.0
     if paired:
@@ -69,7 +71,7 @@ def gtv(g, g_row, c, v, out, paired):
             k = g_row[r]
             v0 = v[r]
             v1 = v[r + 1]
-            for i in range(9):
+            for i in range(g.shape[1]):
                 gi = g[r, i]
                 out[k, i] = out[k, i] + v0 * gi - v1 * gi
             acc_t += v0 * c[r]
@@ -77,7 +79,7 @@ def gtv(g, g_row, c, v, out, paired):
         return acc_t
     for r in range(g.shape[0]):
         k = g_row[r]
-        for i in range(9):
+        for i in range(g.shape[1]):
             out[k, i] += v[r] * g[r, i]
         acc_t += v[r] * c[r]
     return acc_t
@@ -91,7 +93,7 @@ def rank1_terms(g, g_row, c, sig_g, t_col, paired, Q, C, touched):
     ``paired``: rows 2c and 2c + 1 are g and -g with one c (the epigraph's two sides of
     one torque), summed as one rank-1 term. The rank-1 terms fill the upper triangles,
     mirrored at the end. (touched: the rows with rank-1 terms.)"""
-    n = Q.shape[0]
+    n, nv = Q.shape[0], Q.shape[1]
     C[:, :, :] = 0.0
     dtt = 0.0
     step = 2 if paired else 1
@@ -103,21 +105,37 @@ def rank1_terms(g, g_row, c, sig_g, t_col, paired, Q, C, touched):
         else:
             s = sig_g[r]
             sc = s * c[r]
-        for i in range(9):
+        for i in range(nv):
             gi = s * g[r, i]
             if gi != 0.0:
-                for j in range(i, 9):
+                for j in range(i, nv):
                     Q[k, i, j] += gi * g[r, j]
         if t_col >= 0:
-            for i in range(9):
+            for i in range(nv):
                 C[k, i, t_col] += sc * g[r, i]
             dtt += s * c[r] * c[r]
     for k in range(n):
         if touched[k]:
-            for i in range(9):
+            for i in range(nv):
                 for j in range(i):
                     Q[k, i, j] = Q[k, j, i]
     return dtt
+
+
+@_inner
+def row_product(Q0, zs, k, touched, Qe, Qz):
+    """Qz = Q0[k] zs[k], and Q0[k] copied into Qe[k] where ``touched``: :func:`ipm`'s
+    product of any size (the 3-RRR's 9 variables are unrolled there, the same sums in
+    the same order)."""
+    nw = Q0.shape[1]
+    for a in range(nw):
+        acc = 0.0
+        for j in range(nw):
+            qaj = Q0[k, a, j]
+            acc += qaj * zs[k, j]
+            if touched:
+                Qe[k, a, j] = qaj
+        Qz[a] = acc
 
 
 @_inner
@@ -255,7 +273,7 @@ def ipm(
     iteration cap, 2 a Newton system not positive definite.
 
     ``warm``: start the multipliers from ``ze_b0`` and ``ze_g0`` (floored at ``zeta0``)
-    and the dynamics' multipliers from ``y0`` (n - 1, 6) instead of zeta0 and 0 (a
+    and the dynamics' multipliers from ``y0`` (n - 1, 2 ns) instead of zeta0 and 0 (a
     previous, similar subproblem's solution; the slacks are floored by ``floor`` as in
     a cold start).
 
@@ -271,15 +289,20 @@ def ipm(
     right-hand side. The predictor's multipliers y are not formed. Each quantity is
     computed by the same operations in the same order as by separate loops over every
     variable with absent bounds at 0, so the iterates are those of that formulation bit
-    for bit."""
-    n = Q0.shape[0]
-    nz = 9 * n
+    for bit.
+
+    The sizes come from the blocks: Q0 (n, 3 ns, 3 ns) for ns sliders (the rows'
+    (s, sd, u)); the state is (s, sd), 2 ns."""
+    n, nw = Q0.shape[0], Q0.shape[1]
+    ns = nw // 3
+    nx = 2 * ns
+    nz = nw * n
     nv = z.shape[0]
     peak = t_col >= 0
     mp = Gn.shape[1]
     mg = h.shape[0]
     mb = b_var.shape[0]
-    zs = z[:nz].reshape(n, 9)
+    zs = z[:nz].reshape(n, nw)
     m_all = mb + mg
     # the bounds' slacks, multipliers, residuals, slack inverses, steps, affine products
     w_b = np.zeros(mb)
@@ -301,39 +324,39 @@ def ipm(
         w_g[r] = max(h[r] - Gz[r], floor * max(1.0, abs(h[r])))
         if warm:
             ze_g[r] = max(zeta0, ze_g0[r])
-    y = np.zeros((n - 1, 6))
+    y = np.zeros((n - 1, nx))
     if warm:
         y[:, :] = y0
-    y_new = np.zeros((n - 1, 6))
+    y_new = np.zeros((n - 1, nx))
     # work arrays
-    L = np.zeros((n, 3, 3))
-    K = np.zeros((n, 3, 6))
-    M = np.zeros((n, 3, mp))
-    Pm = np.zeros((n + 1, 6, 6))
-    Gam = np.zeros((n + 1, 6, mp))
+    L = np.zeros((n, ns, ns))
+    K = np.zeros((n, ns, nx))
+    M = np.zeros((n, ns, mp))
+    Pm = np.zeros((n + 1, nx, nx))
+    Gam = np.zeros((n + 1, nx, mp))
     Psi = np.zeros((mp, mp))
-    Zw = np.zeros((9, mp))
+    Zw = np.zeros((nw, mp))
     Qe = Q0.copy()  # (the rows without rank-1 terms keep Q0's off-diagonal entries)
-    Ce = np.zeros((n, 9, mp))
+    Ce = np.zeros((n, nw, mp))
     touched = np.zeros(n, np.bool_)  # the rows with rank-1 terms
     for r in range(mg):
         touched[g_row[r]] = True
-    pv = np.zeros((n + 1, 6))
-    kk = np.zeros((n, 3))
+    pv = np.zeros((n + 1, nx))
+    kk = np.zeros((n, ns))
     psi = np.zeros(mp)
     pi = np.zeros(mp)
     dz = np.zeros(nv)
-    dzs = dz[:nz].reshape(n, 9)
-    Qz = np.zeros(9)
-    ayr = np.zeros(9)
-    GT = np.zeros((n, 9))
+    dzs = dz[:nz].reshape(n, nw)
+    Qz = np.zeros(nw)
+    ayr = np.zeros(nw)
+    GT = np.zeros((n, nw))
     r_b = np.zeros(mb)
     r_g = np.zeros(mg)
     r_d0 = np.zeros(nv)
     iw_b = np.zeros(mb)
     iw_g = np.zeros(mg)
     s_g = np.zeros(mg)
-    rhs = np.zeros((n, 9))
+    rhs = np.zeros((n, nw))
     v_g = np.zeros(mg)
     dw_b = np.zeros(mb)
     dw_g = np.zeros(mg)
@@ -368,7 +391,7 @@ def ipm(
                 w_g[r] += a_p * dw_g[r]
                 ze_g[r] += a_d * dze_g[r]
             for k in range(n - 1):
-                for a in range(6):
+                for a in range(nx):
                     if keep:
                         best_y[k, a] = y[k, a]
                     y[k, a] += a_d * (y_new[k, a] - y[k, a])
@@ -382,42 +405,46 @@ def ipm(
         # r_c = w zeta (+ affine products - sigma mu); v = (zeta r_w - r_c) / w
         for k in range(n):
             if upd:
-                for j in range(9):
+                for j in range(nw):
                     if keep:
-                        best_z[9 * k + j] = zs[k, j]
-                    zs[k, j] += a_p * dz[9 * k + j]
+                        best_z[nw * k + j] = zs[k, j]
+                    zs[k, j] += a_p * dz[nw * k + j]
             # Q0 z, and the Newton matrix's block diagonal Q0 + diag(sigma) (the rows
-            # without rank-1 terms keep Q0's off-diagonal entries from the start)
-            z0, z1, z2, z3, z4 = zs[k, 0], zs[k, 1], zs[k, 2], zs[k, 3], zs[k, 4]
-            z5, z6, z7, z8 = zs[k, 5], zs[k, 6], zs[k, 7], zs[k, 8]
-            for a in range(9):
-                q0, q1, q2 = Q0[k, a, 0], Q0[k, a, 1], Q0[k, a, 2]
-                q3, q4, q5 = Q0[k, a, 3], Q0[k, a, 4], Q0[k, a, 5]
-                q6, q7, q8 = Q0[k, a, 6], Q0[k, a, 7], Q0[k, a, 8]
-                acc = 0.0 + q0 * z0 + q1 * z1 + q2 * z2 + q3 * z3 + q4 * z4
-                Qz[a] = acc + q5 * z5 + q6 * z6 + q7 * z7 + q8 * z8
-                if touched[k]:
-                    Qe[k, a, 0] = q0
-                    Qe[k, a, 1] = q1
-                    Qe[k, a, 2] = q2
-                    Qe[k, a, 3] = q3
-                    Qe[k, a, 4] = q4
-                    Qe[k, a, 5] = q5
-                    Qe[k, a, 6] = q6
-                    Qe[k, a, 7] = q7
-                    Qe[k, a, 8] = q8
+            # without rank-1 terms keep Q0's off-diagonal entries from the start); the
+            # 3-RRR's 9 variables unrolled (the same sums in the same order as the loop)
+            if nw == 9:
+                z0, z1, z2, z3, z4 = zs[k, 0], zs[k, 1], zs[k, 2], zs[k, 3], zs[k, 4]
+                z5, z6, z7, z8 = zs[k, 5], zs[k, 6], zs[k, 7], zs[k, 8]
+                for a in range(9):
+                    q0, q1, q2 = Q0[k, a, 0], Q0[k, a, 1], Q0[k, a, 2]
+                    q3, q4, q5 = Q0[k, a, 3], Q0[k, a, 4], Q0[k, a, 5]
+                    q6, q7, q8 = Q0[k, a, 6], Q0[k, a, 7], Q0[k, a, 8]
+                    acc = 0.0 + q0 * z0 + q1 * z1 + q2 * z2 + q3 * z3 + q4 * z4
+                    Qz[a] = acc + q5 * z5 + q6 * z6 + q7 * z7 + q8 * z8
+                    if touched[k]:
+                        Qe[k, a, 0] = q0
+                        Qe[k, a, 1] = q1
+                        Qe[k, a, 2] = q2
+                        Qe[k, a, 3] = q3
+                        Qe[k, a, 4] = q4
+                        Qe[k, a, 5] = q5
+                        Qe[k, a, 6] = q6
+                        Qe[k, a, 7] = q7
+                        Qe[k, a, 8] = q8
+            else:
+                row_product(Q0, zs, k, touched[k], Qe, Qz)
             # A' y on the row's variables, for the dynamics rows x_{k+1} - F z_k
-            for j in range(9):
+            for j in range(nw):
                 ayr[j] = 0.0
             if k >= 1:
-                for j in range(6):
+                for j in range(nx):
                     ayr[j] += y[k - 1, j]
             if k < n - 1:
                 for a in range(3):
-                    for i0 in range(3):
-                        ayr[3 * a + i0] -= alpha[a] * y[k, i0] + beta[a] * y[k, 3 + i0]
-            for j in range(9):
-                i = 9 * k + j
+                    for i0 in range(ns):
+                        ayr[ns * a + i0] -= alpha[a] * y[k, i0] + beta[a] * y[k, ns + i0]
+            for j in range(nw):
+                i = nw * k + j
                 qzj = Qz[j]
                 pzmax = max(pzmax, abs(qzj))
                 b0, b1 = b_start[i], b_start[i + 1]
@@ -473,7 +500,7 @@ def ipm(
             GT[:, :] = 0.0
             vt = gtv(g, g_row, c, v_g, GT, paired)
             for k in range(n):
-                for j in range(9):
+                for j in range(nw):
                     rhs[k, j] += GT[k, j]
         mu = gap / m_all
         dual = dual / (1.0 + max(qmax, pzmax))
@@ -506,8 +533,8 @@ def ipm(
                     GT[:, :] = 0.0
                 vt = gtv(g, g_row, c, v_g, GT, paired)
                 for k in range(n):
-                    for j in range(9):
-                        i = 9 * k + j
+                    for j in range(nw):
+                        i = nw * k + j
                         b0, b1 = b_start[i], b_start[i + 1]
                         if b0 == b1:
                             rhs[k, j] = r_d0[i] - 0.0 + 0.0 + (GT[k, j] if mg > 0 else 0.0)
@@ -626,7 +653,7 @@ def row_products(g, g_row, c, z, t, paired, out):
 
 @_jit(F2, I1, F1, F1, b1, F2)
 def row_transpose(g, g_row, c, v, paired, out):
-    """out (n, 9) += sum_r v_r g_r on row k(r); returns sum_r v_r c_r: G' v by the stage
+    """out (n, 3 ns) += sum_r v_r g_r on row k(r); returns sum_r v_r c_r: G' v by the stage
     form's rows (:func:`gtv`)."""
     return gtv(g, g_row, c, v, out, paired)
 

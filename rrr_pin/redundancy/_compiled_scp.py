@@ -36,12 +36,14 @@ __all__ = [
 
 @_jit(F3, F2, F2)
 def block_matvec(Q, z, out):
-    """out[k] = Q[k] @ z[k] for 9x9 blocks (the IPM's, and the verification's products by
-    the stage form, :func:`rrr_pin.redundancy.scp.verify_solution`)."""
+    """out[k] = Q[k] @ z[k] for the rows' (3 ns)x(3 ns) blocks (the IPM's, and the
+    verification's products by the stage form,
+    :func:`rrr_pin.redundancy.scp.verify_solution`)."""
+    nv = Q.shape[1]
     for k in range(Q.shape[0]):
-        for i in range(9):
+        for i in range(nv):
             acc = 0.0
-            for j in range(9):
+            for j in range(nv):
                 acc += Q[k, i, j] * z[k, j]
             out[k, i] = acc
 
@@ -212,13 +214,14 @@ def _psd_part_jacobi(blocks, b, A, V, out):
 @_jit(F3, F2, F1, I1, F3, F2)
 def weighted_normal_rows(J, r, w, step, H, g):
     """H[step_j] += w_j J_j' J_j and g[step_j] += w_j J_j' r_j over the samples j
-    (J: (M, 3, 9), r: (M, 3), w: (M,)): the Gauss-Newton blocks of weighted sums of
+    (J: (M, ns, 3 ns), r: (M, ns), w: (M,); ns sliders): the Gauss-Newton blocks of weighted sums of
     squares ``w_j ||r_j + J_j x||^2 / 2`` per row (the SCP's subproblem objective).
     The blocks' upper triangles are summed, then mirrored into the rows touched, whose
     lower triangles are overwritten (H must come in symmetric; it leaves symmetric to the
     last bit): 0.25 against 0.46 ms per call for summing every entry, on the paper run's
     1,357 samples."""
     n = H.shape[0]
+    ne, nv = J.shape[1], J.shape[2]
     touched = np.zeros(n, np.bool_)
     for m_ in range(J.shape[0]):
         k = step[m_]
@@ -226,18 +229,18 @@ def weighted_normal_rows(J, r, w, step, H, g):
         if wm == 0.0:
             continue
         touched[k] = True
-        for a in range(3):
+        for a in range(ne):
             ra = wm * r[m_, a]
-            for i in range(9):
+            for i in range(nv):
                 ja = wm * J[m_, a, i]
                 if ja == 0.0:
                     continue
                 g[k, i] += ra * J[m_, a, i]
-                for j in range(i, 9):
+                for j in range(i, nv):
                     H[k, i, j] += ja * J[m_, a, j]
     for k in range(n):
         if touched[k]:
-            for i in range(9):
+            for i in range(nv):
                 for j in range(i):
                     H[k, i, j] = H[k, j, i]
 
@@ -247,31 +250,34 @@ def stage_blocks(H, g, reg, Hc, s, sd, u, scale):
     """The subproblem's row blocks from the Gauss-Newton sums of
     :func:`weighted_normal_rows`, in place: ``H <- scale (2 (H + reg I_u) + Hc)`` and
     ``g <- scale (2 g - Hc xbar)``. ``reg`` is added to the accelerations' diagonal
-    (6..8); ``Hc`` (n, 3, 3, 3) is the curvature's block per row and slider j in its
-    (s_j, sd_j, u_j), i.e. on the entries (3a + j, 3c + j), taken about the iterate
-    ``xbar = (s, sd, u)`` (each (n, 3)); an empty ``Hc`` (0 rows) adds none. (One pass
+    (2 ns .. 3 ns - 1, ns sliders); ``Hc`` (n, ns, 3, 3) is the curvature's block per row
+    and slider j in its (s_j, sd_j, u_j), i.e. on the entries (ns a + j, ns c + j), taken
+    about the iterate ``xbar = (s, sd, u)`` (each (n, ns)); an empty ``Hc`` (0 rows) adds
+    none. (One pass
     over the rows instead of NumPy's seven temporaries: 0.15 against 1.6 ms per
     subproblem on the paper run, line-profiled.)"""
     n = H.shape[0]
+    ns = s.shape[1]
+    nv = 3 * ns
     curv = Hc.shape[0] > 0
     for k in range(n):
-        for i in range(9):
-            for j in range(9):
+        for i in range(nv):
+            for j in range(nv):
                 v = H[k, i, j]
-                if i == j and i >= 6:
+                if i == j and i >= 2 * ns:
                     v += reg
                 H[k, i, j] = 2.0 * v
             g[k, i] = 2.0 * g[k, i]
         if curv:
-            for j in range(3):
+            for j in range(ns):
                 x0, x1, x2 = s[k, j], sd[k, j], u[k, j]
                 for a in range(3):
                     for c in range(3):
-                        H[k, 3 * a + j, 3 * c + j] += Hc[k, j, a, c]
+                        H[k, ns * a + j, ns * c + j] += Hc[k, j, a, c]
                     hx = Hc[k, j, a, 0] * x0 + Hc[k, j, a, 1] * x1 + Hc[k, j, a, 2] * x2
-                    g[k, 3 * a + j] -= hx
-        for i in range(9):
-            for j in range(9):
+                    g[k, ns * a + j] -= hx
+        for i in range(nv):
+            for j in range(nv):
                 H[k, i, j] = scale * H[k, i, j]
             g[k, i] = scale * g[k, i]
 
@@ -280,13 +286,13 @@ def stage_blocks(H, g, reg, Hc, s, sd, u, scale):
 def curvature_rows(hss, hsd, offset, step, out):
     """out[step_j, i] += M_j' [[hss_ji, hsd_ji], [hsd_ji, 0]] M_j per sample j and
     slider i, M_j = [[1, o, o^2/2], [0, 1, o]] (o = offset_j): a sample's curvature in
-    its own (s, sd) as a block in its row's (s, sd, u) (out: (n, 3, 3, 3))."""
+    its own (s, sd) as a block in its row's (s, sd, u) (out: (n, ns, 3, 3))."""
     for m_ in range(hss.shape[0]):
         k = step[m_]
         o = offset[m_]
         m0 = (1.0, o, 0.5 * o * o)
         m1 = (0.0, 1.0, o)
-        for i in range(3):
+        for i in range(hss.shape[1]):
             a = hss[m_, i]
             b = hsd[m_, i]
             if a == 0.0 and b == 0.0:
@@ -299,62 +305,63 @@ def curvature_rows(hss, hsd, offset, step, out):
 @_jit(F3, F2, I1, F2)
 def sample_products(J, x, step, out):
     """out[m] = J[m] @ x[step[m]]: the linear part of each effort sample's model
-    (J: (M, 3, 9) its derivatives in its step's row state, x: (n, 9) the rows' states;
+    (J: (M, ns, 3 ns) its derivatives in its step's row state, x: (n, 3 ns) the rows'
+    states;
     measured on the paper run's 1,357 samples: 51 against 175 us for NumPy's einsum of
     the gathered states)."""
     for m_ in range(J.shape[0]):
         k = step[m_]
         for a in range(J.shape[1]):
             acc = 0.0
-            for i in range(9):
+            for i in range(J.shape[2]):
                 acc += J[m_, a, i] * x[k, i]
             out[m_, a] = acc
 
 
 @_jit(F2, F3, F3, F3, F3, F2, F2, F2, F2, F2, F2, F2, F2, F2, F3, F3, F2, F2)
 def linearise_rows(tau0, Ts, Tsd, Tss, Tssd, b, f0, fs, fsdd, s, sd, u, tau, f, dtau, df, tb, fb):
-    """The efforts of the path's rows at the slider state (s, sd, u) (each (n, 3)) from
-    their polynomials (:class:`rrr_pin.redundancy.scp_model.PathPolynomials`), with
-    their derivatives in (s, sd, u) (dtau, df: (n, 3, 9), every entry written) and the
-    efforts just before rows 1..n-1 (tb, fb: (n - 1, 3); the rows' own with the previous
-    row's acceleration, exact: the efforts are affine in it). One pass instead of
-    NumPy's ~30 temporaries."""
-    n = s.shape[0]
+    """The efforts of the path's rows at the slider state (s, sd, u) (each (n, ns), ns
+    sliders) from their polynomials (:class:`rrr_pin.redundancy.scp_model.PathPolynomials`),
+    with their derivatives in (s, sd, u) (dtau, df: (n, ns, 3 ns), every entry written)
+    and the efforts just before rows 1..n-1 (tb, fb: (n - 1, ns); the rows' own with the
+    previous row's acceleration, exact: the efforts are affine in it). One pass instead
+    of NumPy's ~30 temporaries."""
+    n, ns = s.shape[0], s.shape[1]
     for k in range(n):
-        for a in range(3):
+        for a in range(ns):
             t = tau0[k, a]
             acc = 0.0
-            for j in range(3):
+            for j in range(ns):
                 acc += Ts[k, a, j] * s[k, j]
             t += acc
             acc = 0.0
-            for j in range(3):
+            for j in range(ns):
                 acc += Tsd[k, a, j] * sd[k, j]
             t += acc
             acc = 0.0
-            for j in range(3):
+            for j in range(ns):
                 acc += Tss[k, a, j] * (s[k, j] * s[k, j])
             t += acc
             acc = 0.0
-            for j in range(3):
+            for j in range(ns):
                 acc += Tssd[k, a, j] * (s[k, j] * sd[k, j])
             t += acc
             tau[k, a] = t + b[k, a] * u[k, a]
             f[k, a] = f0[k, a] + fs[k, a] * s[k, a] + fsdd[k, a] * u[k, a]
-            for j in range(3):
+            for j in range(ns):
                 dtau[k, a, j] = (
                     Ts[k, a, j] + 2.0 * Tss[k, a, j] * s[k, j] + Tssd[k, a, j] * sd[k, j]
                 )
-                dtau[k, a, 3 + j] = Tsd[k, a, j] + Tssd[k, a, j] * s[k, j]
-                dtau[k, a, 6 + j] = 0.0
+                dtau[k, a, ns + j] = Tsd[k, a, j] + Tssd[k, a, j] * s[k, j]
+                dtau[k, a, 2 * ns + j] = 0.0
                 df[k, a, j] = 0.0
-                df[k, a, 3 + j] = 0.0
-                df[k, a, 6 + j] = 0.0
-            dtau[k, a, 6 + a] = b[k, a]
+                df[k, a, ns + j] = 0.0
+                df[k, a, 2 * ns + j] = 0.0
+            dtau[k, a, 2 * ns + a] = b[k, a]
             df[k, a, a] = fs[k, a]
-            df[k, a, 6 + a] = fsdd[k, a]
+            df[k, a, 2 * ns + a] = fsdd[k, a]
     for k in range(1, n):
-        for a in range(3):
+        for a in range(ns):
             du = u[k - 1, a] - u[k, a]
             tb[k - 1, a] = tau[k, a] + b[k, a] * du
             fb[k - 1, a] = f[k, a] + fsdd[k, a] * du
@@ -362,26 +369,27 @@ def linearise_rows(tau0, Ts, Tsd, Tss, Tssd, b, f0, fs, fsdd, s, sd, u, tau, f, 
 
 @_inner
 def _sample_model(d, src, o, val, k, s, sd, u, J, c, m_):
-    """J[m_] = the derivatives d[src] (3, 9) in the sliders' own (s, sd, sdd) at ``o`` [s]
+    """J[m_] = the derivatives d[src] (ns, 3 ns) in the sliders' own (s, sd, sdd) at ``o`` [s]
     into step k, carried to row k's state x = (s, sd, u) through the step's law
     s = s_k + o sd_k + o^2/2 u_k, sd = sd_k + o u_k (o = 0: the row's own, unchanged);
     c[m_] = val - J[m_] x_k, the linear model's constant."""
     h2 = 0.5 * o * o
-    for a in range(3):
-        for j in range(3):
+    ns = s.shape[1]
+    for a in range(ns):
+        for j in range(ns):
             d0 = d[src, a, j]
-            d1 = d[src, a, 3 + j]
-            d2 = d[src, a, 6 + j]
+            d1 = d[src, a, ns + j]
+            d2 = d[src, a, 2 * ns + j]
             J[m_, a, j] = d0
-            J[m_, a, 3 + j] = d1 + o * d0
-            J[m_, a, 6 + j] = d2 + (h2 * d0 + o * d1)
+            J[m_, a, ns + j] = d1 + o * d0
+            J[m_, a, 2 * ns + j] = d2 + (h2 * d0 + o * d1)
         acc = 0.0
-        for j in range(3):
+        for j in range(ns):
             acc += J[m_, a, j] * s[k, j]
-        for j in range(3):
-            acc += J[m_, a, 3 + j] * sd[k, j]
-        for j in range(3):
-            acc += J[m_, a, 6 + j] * u[k, j]
+        for j in range(ns):
+            acc += J[m_, a, ns + j] * sd[k, j]
+        for j in range(ns):
+            acc += J[m_, a, 2 * ns + j] * u[k, j]
         c[m_, a] = val[a] - acc
 
 
@@ -391,7 +399,7 @@ def row_samples(tau, tb, dtau, s, sd, u, dt, J, c):
     rows 0..n-1 (J_j = dtau_j, the rows' own derivatives), then the values just before
     rows 1..n-1 (row k + 1's derivatives carried through row k's law over a whole step
     dt: s = s_k + dt sd_k + dt^2/2 u_k, sd = sd_k + dt u_k) in the state x = (s, sd, u)
-    of row k. J: (2n - 1, 3, 9), c: (2n - 1, 3) (the first 2n - 1 rows written)."""
+    of row k. J: (2n - 1, ns, 3 ns), c: (2n - 1, ns) (the first 2n - 1 rows written)."""
     n = s.shape[0]
     for m_ in range(n):
         _sample_model(dtau, m_, 0.0, tau[m_], m_, s, sd, u, J, c, m_)
@@ -401,17 +409,18 @@ def row_samples(tau, tb, dtau, s, sd, u, dt, J, c):
 
 @_jit(F2, F3, F3, F1, I1, F4)
 def sample_curvature_rows(w, Tss, Tssd, offset, step, out):
-    """out[step_j] += the curvature of ``w_j . tau_j`` (w: (M, 3)) per sample j, in its
-    row's (s, sd, u) per slider (out: (n, 3, 3, 3)): the torques' second derivatives in
+    """out[step_j] += the curvature of ``w_j . tau_j`` (w: (M, ns)) per sample j, in its
+    row's (s, sd, u) per slider (out: (n, ns, 3, 3)): the torques' second derivatives in
     the sample's own (s_i, sd_i) are ``[[2 sum_a w_a Tss_ai, sum_a w_a Tssd_ai],
-    [., 0]]`` (Tss, Tssd: (M, 3, 3)), carried to the row as in :func:`curvature_rows`."""
-    hss = np.empty((w.shape[0], 3))
-    hsd = np.empty((w.shape[0], 3))
+    [., 0]]`` (Tss, Tssd: (M, ns, ns)), carried to the row as in :func:`curvature_rows`."""
+    ns = w.shape[1]
+    hss = np.empty((w.shape[0], ns))
+    hsd = np.empty((w.shape[0], ns))
     for m_ in range(w.shape[0]):
-        for i in range(3):
+        for i in range(ns):
             a_ss = 0.0
             a_sd = 0.0
-            for a in range(3):
+            for a in range(ns):
                 a_ss += w[m_, a] * Tss[m_, a, i]
                 a_sd += w[m_, a] * Tssd[m_, a, i]
             hss[m_, i] = 2.0 * a_ss
@@ -422,19 +431,21 @@ def sample_curvature_rows(w, Tss, Tssd, offset, step, out):
 @_jit(F1, i8, f8, f8, b1, f8, F2, F2, F2)
 def clean_up(z, n, a, margin, rest, dt, s, sd, u):
     """The SCP's clean-up of a subproblem's solution z (rows' (s, sd, u) in its first
-    9 n entries): accelerations clipped to +-a; at rest, the last row's set to 0 and the
-    minimum-norm correction of the free rows' (|u| < a (1 - margin), not the last)
-    accelerations that brings each slider to rest on the last row, clipped again; then
-    (s, sd) integrated exactly from rest at 0 (s, sd, u: (n, 3), written)."""
+    3 ns n entries, ns sliders): accelerations clipped to +-a; at rest, the last row's
+    set to 0 and the minimum-norm correction of the free rows' (|u| < a (1 - margin), not
+    the last) accelerations that brings each slider to rest on the last row, clipped
+    again; then (s, sd) integrated exactly from rest at 0 (s, sd, u: (n, ns), written)."""
+    ns = u.shape[1]
+    nv = 3 * ns
     for k in range(n):
-        for i in range(3):
-            v = z[9 * k + 6 + i]
+        for i in range(ns):
+            v = z[nv * k + 2 * ns + i]
             u[k, i] = min(max(v, -a), a)
     if rest and n > 2:
-        for i in range(3):
+        for i in range(ns):
             u[n - 1, i] = 0.0
         lim = a * (1.0 - margin)
-        for i in range(3):
+        for i in range(ns):
             # end state (s, sd) on the last row: E u with E[0, k] = dt^2 (m - 1/2),
             # E[1, k] = dt, m = n - 1 - k steps to go
             e0 = 0.0
@@ -467,68 +478,71 @@ def clean_up(z, n, a, margin, rest, dt, s, sd, u):
 
 @_jit(F2, f8, F2, F2)
 def integrate_rows(u, dt, s, sd):
-    """(s, sd) (n, 3) of piecewise-constant accelerations u (n, 3) from rest at 0,
+    """(s, sd) (n, ns) of piecewise-constant accelerations u (n, ns) from rest at 0,
     exactly: sd_k+1 = sd_k + dt u_k, s_k+1 = s_k + dt sd_k + dt^2/2 u_k."""
-    n = u.shape[0]
+    n, ns = u.shape[0], u.shape[1]
     h2 = 0.5 * dt * dt
-    for i in range(3):
+    for i in range(ns):
         s[0, i] = 0.0
         sd[0, i] = 0.0
     for k in range(1, n):
-        for i in range(3):
+        for i in range(ns):
             sd[k, i] = sd[k - 1, i] + dt * u[k - 1, i]
             s[k, i] = s[k - 1, i] + (dt * sd[k - 1, i] + h2 * u[k - 1, i])
 
 
 @_jit(F2, f8, b1, F1)
 def dynamics_rows(zs, dt, rest, out):
-    """A z of the stage form's equalities (zs: (n, 9) rows' (s, sd, u)): entries
-    2 (3k + i) and 2 (3k + i) + 1 are slider i's integration of s and sd from row k to
-    k + 1, then the first row's (s, sd) and, at rest, the last row's 9 variables."""
-    n = zs.shape[0]
+    """A z of the stage form's equalities (zs: (n, 3 ns) rows' (s, sd, u), ns sliders):
+    entries 2 (ns k + i) and 2 (ns k + i) + 1 are slider i's integration of s and sd from
+    row k to k + 1, then the first row's (s, sd) and, at rest, the last row's 3 ns
+    variables."""
+    n, nv = zs.shape[0], zs.shape[1]
+    ns = nv // 3
     h2 = 0.5 * dt * dt
-    me = 3 * (n - 1)
+    me = ns * (n - 1)
     for k in range(n - 1):
-        for i in range(3):
-            r = 2 * (3 * k + i)
-            out[r] = zs[k + 1, i] - zs[k, i] - dt * zs[k, 3 + i] - h2 * zs[k, 6 + i]
-            out[r + 1] = zs[k + 1, 3 + i] - zs[k, 3 + i] - dt * zs[k, 6 + i]
-    for i in range(6):
+        for i in range(ns):
+            r = 2 * (ns * k + i)
+            out[r] = zs[k + 1, i] - zs[k, i] - dt * zs[k, ns + i] - h2 * zs[k, 2 * ns + i]
+            out[r + 1] = zs[k + 1, ns + i] - zs[k, ns + i] - dt * zs[k, 2 * ns + i]
+    for i in range(2 * ns):
         out[2 * me + i] = zs[0, i]
     if rest:
-        for i in range(9):
-            out[2 * me + 6 + i] = zs[n - 1, i]
+        for i in range(nv):
+            out[2 * me + 2 * ns + i] = zs[n - 1, i]
 
 
 @_jit(F1, f8, b1, F2)
 def dynamics_transpose(v, dt, rest, out):
-    """out (n, 9) += A' v for the equalities of :func:`dynamics_rows`."""
-    n = out.shape[0]
+    """out (n, 3 ns) += A' v for the equalities of :func:`dynamics_rows`."""
+    n, nv = out.shape[0], out.shape[1]
+    ns = nv // 3
     h2 = 0.5 * dt * dt
-    me = 3 * (n - 1)
+    me = ns * (n - 1)
     for k in range(n - 1):
-        for i in range(3):
-            ys = v[2 * (3 * k + i)]
-            yv = v[2 * (3 * k + i) + 1]
+        for i in range(ns):
+            ys = v[2 * (ns * k + i)]
+            yv = v[2 * (ns * k + i) + 1]
             out[k + 1, i] += ys
-            out[k + 1, 3 + i] += yv
+            out[k + 1, ns + i] += yv
             out[k, i] -= ys
-            out[k, 3 + i] -= dt * ys + yv
-            out[k, 6 + i] -= h2 * ys + dt * yv
-    for i in range(6):
+            out[k, ns + i] -= dt * ys + yv
+            out[k, 2 * ns + i] -= h2 * ys + dt * yv
+    for i in range(2 * ns):
         out[0, i] += v[2 * me + i]
     if rest:
-        for i in range(9):
-            out[n - 1, i] += v[2 * me + 6 + i]
+        for i in range(nv):
+            out[n - 1, i] += v[2 * me + 2 * ns + i]
 
 
 @_jit(F4, F2, F2, F2)
 def block_quadratic(H, d0, d1, d2):
-    """``sum_k,j d_kj' H_kj d_kj`` with d_kj = (d0, d1, d2)[k, j] (each (n, 3)) for blocks
-    H (n, 3, 3, 3): :func:`rrr_pin.redundancy.scp_model.quadratic_form` of 3x3 blocks."""
+    """``sum_k,j d_kj' H_kj d_kj`` with d_kj = (d0, d1, d2)[k, j] (each (n, ns)) for blocks
+    H (n, ns, 3, 3): :func:`rrr_pin.redundancy.scp_model.quadratic_form` of 3x3 blocks."""
     acc = 0.0
     for k in range(H.shape[0]):
-        for j in range(3):
+        for j in range(H.shape[1]):
             x0 = d0[k, j]
             x1 = d1[k, j]
             x2 = d2[k, j]
@@ -561,14 +575,16 @@ def bound_complementarity(z, lb, ub, zb):
 @_jit(F3, F2, I1, f8, F2, I1, F1)
 def epigraph_rows(J, c, step, scale, g, g_row, h):
     """The ``peak`` epigraph's rows in stage form, two per sample m and torque a
-    (r = 3 m + a): ``scale (c + J x) <= t`` and ``-scale (c + J x) <= t`` on the sample's
-    row, i.e. g[2r] = scale J[m, a], g[2r + 1] = -g[2r], h[2r] = -scale c[m, a],
-    h[2r + 1] = -h[2r] (J: (M, 3, 9), c: (M, 3); g: (6M, 9), g_row, h: (6M,))."""
+    (r = ns m + a, ns torques): ``scale (c + J x) <= t`` and ``-scale (c + J x) <= t`` on
+    the sample's row, i.e. g[2r] = scale J[m, a], g[2r + 1] = -g[2r], h[2r] = -scale
+    c[m, a], h[2r + 1] = -h[2r] (J: (M, ns, 3 ns), c: (M, ns); g: (2 ns M, 3 ns), g_row,
+    h: (2 ns M,))."""
+    ns, nv = J.shape[1], J.shape[2]
     for m_ in range(J.shape[0]):
         k = step[m_]
-        for a in range(3):
-            r = 2 * (3 * m_ + a)
-            for i in range(9):
+        for a in range(ns):
+            r = 2 * (ns * m_ + a)
+            for i in range(nv):
                 v = scale * J[m_, a, i]
                 g[r, i] = v
                 g[r + 1, i] = -v
@@ -582,11 +598,11 @@ def epigraph_rows(J, c, step, scale, g, g_row, h):
 @_jit(I1, F1, F2, F2, F2, F2, F2, F2)
 def step_states(step, offset, s, sd, u, s_out, sd_out, u_out):
     """The sliders' state at instants ``offset`` [s] into steps ``step`` on the step's
-    law: s = s_k + o sd_k + o^2/2 u_k, sd = sd_k + o u_k, sdd = u_k (outputs (m, 3))."""
+    law: s = s_k + o sd_k + o^2/2 u_k, sd = sd_k + o u_k, sdd = u_k (outputs (m, ns))."""
     for m_ in range(step.shape[0]):
         k = step[m_]
         o = offset[m_]
-        for i in range(3):
+        for i in range(s.shape[1]):
             s_out[m_, i] = s[k, i] + o * sd[k, i] + 0.5 * o * o * u[k, i]
             sd_out[m_, i] = sd[k, i] + o * u[k, i]
             u_out[m_, i] = u[k, i]
@@ -595,27 +611,28 @@ def step_states(step, offset, s, sd, u, s_out, sd_out, u_out):
 @_jit(F2, F3, F1, I1, F2, F2, F2, F3, F2)
 def point_samples(tau, dtau, offset, step, s, sd, u, J, c):
     """Linear models ``tau_m ~ c_m + J_m x_step_m`` of effort samples at instants
-    ``offset`` into their steps (tau: (m, 3) their efforts, dtau: (m, 3, 9) derivatives in
+    ``offset`` into their steps (tau: (m, ns) their efforts, dtau: (m, ns, 3 ns) derivatives in
     their own (s, sd, sdd)), in the state x = (s, sd, u) of their step's row: the
     derivatives carried through the step's law (as :func:`row_samples` does over a whole
-    step). J: (m, 3, 9), c: (m, 3)."""
+    step). J: (m, ns, 3 ns), c: (m, ns)."""
     for m_ in range(step.shape[0]):
         _sample_model(dtau, m_, offset[m_], tau[m_], step[m_], s, sd, u, J, c, m_)
 
 
 @_jit(F2, F2, f8, f8, f8, f8, F2, F2)
 def stage_bounds(s, sd, radius, l2m, vm, a, lb, ub):
-    """The subproblem's bounds of the rows' (s, sd, u) (lb, ub: (n, 9)): positions within
-    +-l2m and the trust radius about the iterate s, speeds within +-vm, accelerations
-    within +-a; the iterate itself always inside its box (it may sit in the margin band
-    of the limits)."""
+    """The subproblem's bounds of the rows' (s, sd, u) (lb, ub: (n, 3 ns), ns sliders):
+    positions within +-l2m and the trust radius about the iterate s, speeds within +-vm,
+    accelerations within +-a; the iterate itself always inside its box (it may sit in the
+    margin band of the limits)."""
+    ns = s.shape[1]
     for k in range(s.shape[0]):
-        for i in range(3):
+        for i in range(ns):
             x = s[k, i]
             lb[k, i] = min(max(-l2m, x - radius), x)
             ub[k, i] = max(min(l2m, x + radius), x)
             v = sd[k, i]
-            lb[k, 3 + i] = min(-vm, v)
-            ub[k, 3 + i] = max(vm, v)
-            lb[k, 6 + i] = -a
-            ub[k, 6 + i] = a
+            lb[k, ns + i] = min(-vm, v)
+            ub[k, ns + i] = max(vm, v)
+            lb[k, 2 * ns + i] = -a
+            ub[k, 2 * ns + i] = a

@@ -11,13 +11,15 @@ iterate).
 from __future__ import annotations
 
 import time
-from typing import Optional, Tuple
+from typing import Any, Optional, Tuple
 
 import numpy as np
 
+from ..errors import ConfigError, MechanismError, format_value
+from ..mechanism import Mechanism
 from ..params import Config
 from ..summary import GlobalReport, PlannerReport, Summary
-from . import scp, scp_settings
+from . import scp, scp_model, scp_settings
 from .planner import (
     CONSTANT_ACCELERATION,
     OPTIMISED_PHASES,
@@ -31,7 +33,6 @@ from .planner import (
     final_steps,
     finish_at_rest,
     gaps,
-    require_three_rrr,
     start_return,
 )
 from .solvers import check_global_solver
@@ -78,10 +79,47 @@ def platform_motion(config: Config, objective: Optional[str] = None) -> scp.Plat
     )
 
 
+def _polynomials(robot: Mechanism, rows: Any, method: str) -> scp_model.PathPolynomials:
+    """The rows' effort polynomials (:meth:`Mechanism.effort_polynomials
+    <rrr_pin.mechanism.Mechanism.effort_polynomials>`), checked against the rows.
+
+    Raises:
+        ConfigError: The mechanism gives none, or they do not fit its sizes (key
+            ``redundancy.method``).
+    """
+    try:
+        poly = scp_model.PathPolynomials(*robot.effort_polynomials(rows))
+    except MechanismError as e:
+        raise ConfigError(
+            f"method {format_value(method)} plans the mechanisms that give their efforts "
+            f"as polynomials: {e}; mechanism {format_value(robot.kind)} plans with "
+            "method 'qp'",
+            key="redundancy.method",
+        ) from e
+    n, ns = np.asarray(rows.taubar).shape
+    sizes = robot.sizes
+    if (
+        sizes.actuated != sizes.internal
+        or poly.tau0.shape != (n, ns)
+        or poly.Ts.shape != (n, ns, ns)
+        or ns != sizes.internal
+    ):
+        raise ConfigError(
+            f"method {format_value(method)} needs one slider per effort; mechanism "
+            f"{format_value(robot.kind)} has {sizes.actuated} efforts and "
+            f"{sizes.internal} sliders, its polynomials {poly.tau0.shape} for "
+            f"{n} rows",
+            key="redundancy.method",
+        )
+    return poly
+
+
 class GlobalPlanner(Planner):
     """``global``: sequential convex programming over the whole trajectory."""
 
     name = "global"
+    # (the efforts come from the mechanism's polynomials: no per-call model)
+    needs_dynamics = False
     options = ("objective", "terminal", "global_solver", "max_iterations")
 
     def check(self, config: Config) -> None:
@@ -112,40 +150,33 @@ class GlobalPlanner(Planner):
     def plan(self, ctx: PlanContext, progress: Optional[Progress]) -> Plan:
         from . import scp
 
-        require_three_rrr(ctx, self.name)
-        config, samples, rows = ctx.config, ctx.samples, ctx.rows
+        config, samples, rows, robot = ctx.config, ctx.samples, ctx.rows, ctx.robot
         red, dt = config.redundancy, config.trajectory.dt
-        settings = scp.GlobalSettings.from_config(config)
+        poly = _polynomials(robot, rows, self.name)
+        settings = scp.GlobalSettings.from_config(config, l2=ctx.stroke)
+
+        def breakpoints() -> Optional[scp.StepSamples]:
+            # the samples just inside the steps where the task's acceleration jumps (the
+            # trajectory's breakpoints; none for a motion given row by row, plan_task)
+            if ctx.traj is None:
+                return None
+            return scp.breakpoint_samples(robot, ctx.traj, np.asarray(samples.t, float))
+
         # peak: also bound the torques where the platform's acceleration jumps inside a
         # step (the rows and the values just before them bound the rest)
-        extra = (
-            scp.breakpoint_samples(ctx.dyn, ctx.traj, np.asarray(samples.t, float))
-            if red.objective == "peak"
-            else None
-        )
-        motion = scp.PlatformMotion(
-            rows.pose,
-            rows.twist,
-            rows.acc,
-            [rows.leg_kinematics(k) for k in range(len(rows.kin))],
-            rows.taubar,
-            extra,
-        )
+        extra = breakpoints() if red.objective == "peak" else None
+        motion = scp.PlatformMotion(rows.pose, rows.twist, rows.acc, (), rows.taubar, extra)
         t0 = time.perf_counter()
-        res = scp.optimise(ctx.dyn, motion, settings, progress=progress)
+        res = scp.optimise(None, motion, settings, progress=progress, poly=poly)
         optimise_time = time.perf_counter() - t0
         plan = res.plan
         # the torques where the platform's acceleration jumps inside a step (both sides),
         # for every objective (peak bounds them; the rows' columns do not show them)
-        bp = (
-            extra
-            if red.objective == "peak"
-            else scp.breakpoint_samples(ctx.dyn, ctx.traj, np.asarray(samples.t, float))
-        )
-        peak_bp: Optional[Tuple[float, float, float]] = None
+        bp = extra if red.objective == "peak" else breakpoints()
+        peak_bp: Optional[Tuple[float, ...]] = None
         if bp is not None and bp.step.size:
             m = np.max(np.abs(scp.step_sample_efforts(bp, plan)[0]), axis=0)
-            peak_bp = (float(m[0]), float(m[1]), float(m[2]))
+            peak_bp = tuple(float(v) for v in m)
         phase = np.asarray(samples.phase).astype(str)
         optimised = np.isin(phase, OPTIMISED_PHASES)
         at_rest = np.all(

@@ -66,6 +66,7 @@ from .riccati_stages import (
 
 __all__ = [
     "DualBound",
+    "FACTOR_SIZES",
     "IpmResult",
     "IpmSettings",
     "SolverCache",
@@ -162,6 +163,13 @@ class IpmResult(NamedTuple):
     rounds: int = 1
 
 
+#: The slider counts with a compiled factorisation kernel (``factor_<ns>`` of
+#: :mod:`rrr_pin.redundancy._compiled_factor_sizes`, scripts/generate_factor.py's
+#: ``SIZES``; tests/test_scp_sizes.py checks that they agree): :func:`solve` refuses
+#: another count with a :class:`~rrr_pin.errors.SolverError`.
+FACTOR_SIZES = (2, 3)
+
+
 #: The floor of the slacks and multipliers when the carried form continues from the
 #: eliminated form's best iterate (:func:`solve`). Measured on the 8,696-row peak path's
 #: first subproblem: 6 iterations continued against 16 from the start (floors 1e-6 .. 1e-10
@@ -209,6 +217,15 @@ def solve(
     if not isinstance(st, StageProblem):
         st = stage_problem(problem)
     n, dt, rest = st.Q.shape[0], st.dt, st.rest
+    ns = st.sliders
+    nx, nw = 2 * ns, 3 * ns
+    if ns not in FACTOR_SIZES:
+        raise SolverError(
+            f"riccati: no factorisation kernel for {ns} sliders (it has "
+            f"{', '.join(str(k) for k in FACTOR_SIZES)}: add the size to SIZES in "
+            "scripts/generate_factor.py, or use another redundancy.global_solver)",
+            solver="riccati",
+        )
     try:
         from ._compiled import bound_list, ipm
     except ImportError as e:  # numba is a dependency; a broken install lands here
@@ -216,8 +233,8 @@ def solve(
             f"the riccati solver needs numba ({e}): pip install numba", solver="riccati"
         ) from e
     peak = st.peak
-    free = np.ones((n, 9), bool)
-    free[0, :6] = False
+    free = np.ones((n, nw), bool)
+    free[0, :nx] = False
     if rest:
         free[n - 1] = False
     free_full = np.append(free.ravel(), True) if peak else free.ravel()
@@ -238,19 +255,19 @@ def solve(
     def multipliers(w: Optional[WarmStart]) -> Tuple[np.ndarray, ...]:
         # the kernel's warm-start arrays (empty for a cold start)
         if w is None:
-            return np.zeros(0), np.zeros(0), np.zeros(0), np.zeros((0, 6))
+            return np.zeros(0), np.zeros(0), np.zeros(0), np.zeros((0, nx))
         zb = np.asarray(w.z_box, float)
         zi = np.zeros(0) if w.z_ineq is None else np.asarray(w.z_ineq, float)
-        if zb.shape != q.shape or zi.shape != (mg,) or w.y.shape[0] < 6 * (n - 1):
+        if zb.shape != q.shape or zi.shape != (mg,) or w.y.shape[0] < nx * (n - 1):
             raise SolverError("riccati: the warm start has the wrong size", problem=problem)
-        return np.maximum(-zb, 0.0), np.maximum(zb, 0.0), zi, _stage_multipliers(w.y, n)
+        return np.maximum(-zb, 0.0), np.maximum(zb, 0.0), zi, _stage_multipliers(w.y, n, ns)
 
     first_start = multipliers(warm)
 
     def run(
         elim: bool, z_start: np.ndarray, w: Optional[WarmStart], lo: np.ndarray, up: np.ndarray
     ) -> IpmResult:
-        # the end at rest eliminated (elim) or its 6 multipliers carried as parameters;
+        # the end at rest eliminated (elim) or its 2 ns multipliers carried as parameters;
         # from z_start and the multipliers of w (a cold start if None); the bounds where
         # lo / up
         ze_lo0, ze_up0, ze_g0, y0 = first_start if w is warm else multipliers(w)
@@ -259,14 +276,14 @@ def solve(
             floor, zeta0 = settings.start_floor, settings.start_multiplier
         else:
             floor = zeta0 = float(w.floor)
-        mp = (1 if peak else 0) + (6 if rest and not elim else 0)
-        Gn = np.zeros((6, mp))
+        mp = (1 if peak else 0) + (nx if rest and not elim else 0)
+        Gn = np.zeros((nx, mp))
         if rest and not elim:  # the last free row's value function is nu' x
-            Gn[:, mp - 6 :] = np.eye(6)
+            Gn[:, mp - nx :] = np.eye(nx)
         T3, T2, Winv = (
-            (_rest_maps(dt) if cache is None else cache.rest_maps(dt))
+            (_rest_maps(dt, ns) if cache is None else cache.rest_maps(dt, ns))
             if elim
-            else (np.zeros((9, 6)),) * 2 + (np.zeros((12, 12)),)
+            else (np.zeros((nw, nx)),) * 2 + (np.zeros((4 * ns, 4 * ns)),)
         )
         z = z_start.copy()
         with interrupts_deferred():  # (see rrr_pin.signals)
@@ -399,8 +416,10 @@ def _free_minimiser(
     Lagrangian at zero multipliers, by :func:`dual_bound`."""
     if st.peak:
         return []
-    n = st.Q.shape[0]
-    zero = WarmStart(np.zeros(6 * n + (9 if st.rest else 0)), None, np.zeros(9 * n), 0.0)
+    n, ns = st.Q.shape[0], st.sliders
+    zero = WarmStart(
+        np.zeros(2 * ns * n + (3 * ns if st.rest else 0)), None, np.zeros(3 * ns * n), 0.0
+    )
     free = dual_bound(problem, zero, start, cache)
     return [] if free is None else [start, free.z]
 
@@ -467,7 +486,11 @@ def dual_bound(
     if not isinstance(st, StageProblem):
         st = stage_problem(problem)
     n, peak, mg = st.Q.shape[0], st.peak, st.h.shape[0]
-    nz = 9 * n
+    ns = st.sliders
+    nw = 3 * ns
+    if ns not in FACTOR_SIZES:
+        return None
+    nz = nw * n
     nv = nz + (1 if peak else 0)
     zb = np.asarray(warm.z_box, float)
     zi = np.zeros(0) if warm.z_ineq is None else np.asarray(warm.z_ineq, float)
@@ -483,9 +506,9 @@ def dual_bound(
     mu_up = np.where(np.isfinite(ub), np.maximum(zb[:nz], 0.0), 0.0)
     mu_lo = np.where(np.isfinite(lb), np.maximum(-zb[:nz], 0.0), 0.0)
     mu_g = np.maximum(zi, 0.0)
-    lin = (st.q.ravel() + mu_up - mu_lo).reshape(n, 9)
+    lin = (st.q.ravel() + mu_up - mu_lo).reshape(n, nw)
     if mg:
-        gt = np.zeros((n, 9))
+        gt = np.zeros((n, nw))
         coef_t = row_transpose(st.g, st.g_row, st.c, mu_g, _paired(st, cache), gt)
         if peak:
             # t's coefficient q_t + c' mu must vanish: mu scaled (any mu >= 0 bounds)
@@ -499,23 +522,23 @@ def dual_bound(
         return None
     const = -_dot(mu_up[mu_up > 0], ub[mu_up > 0]) + _dot(mu_lo[mu_lo > 0], lb[mu_lo > 0])
     const -= _dot(mu_g, st.h)
-    x0 = z0[:nz].reshape(n, 9)
-    qx = np.zeros((n, 9))
+    x0 = z0[:nz].reshape(n, nw)
+    qx = np.zeros((n, nw))
     block_matvec(st.Q, x0, qx)
     dt = st.dt
     elim = st.rest
     first = n - 4 if elim else n - 1
     T3, T2, _ = (
-        (_rest_maps(dt) if cache is None else cache.rest_maps(dt))
+        (_rest_maps(dt, ns) if cache is None else cache.rest_maps(dt, ns))
         if elim
-        else (np.zeros((9, 6)),) * 2 + (None,)
+        else (np.zeros((nw, 2 * ns)),) * 2 + (None,)
     )
-    dz = np.zeros((n, 9))
+    dz = np.zeros((n, nw))
     alpha, beta = _coefficients(dt)
     if lagrangian_step(st.Q, qx + lin, alpha, beta, first, elim, T3, T2, dz) >= 0:
         return None
     x = x0 + dz
-    qz = np.zeros((n, 9))
+    qz = np.zeros((n, nw))
     block_matvec(st.Q, x, qz)
     quad, linear = 0.5 * _dot(x.ravel(), qz.ravel()), _dot(lin.ravel(), x.ravel())
     quad0, linear0 = 0.5 * _dot(x0.ravel(), qx.ravel()), _dot(st.q.ravel(), x0.ravel())
@@ -530,14 +553,15 @@ def dual_bound(
     return DualBound(f0 - lagrangian, float(error), z)
 
 
-def _stage_multipliers(y: np.ndarray, n: int) -> np.ndarray:
-    """The dynamics' multipliers (n - 1, 6) from the problem's order (inverse of
-    :func:`_result`'s)."""
-    # (row 2 (3k + i) is slider i's s at step k, the next one its sd)
-    pairs = np.asarray(y[: 6 * (n - 1)], float).reshape(n - 1, 3, 2)
-    out = np.empty((n - 1, 6))
-    out[:, :3] = pairs[:, :, 0]
-    out[:, 3:] = pairs[:, :, 1]
+def _stage_multipliers(y: np.ndarray, n: int, sliders: int = 3) -> np.ndarray:
+    """The dynamics' multipliers (n - 1, 2 ns) of ns = ``sliders`` from the problem's
+    order (inverse of :func:`_result`'s)."""
+    ns = sliders
+    # (row 2 (ns k + i) is slider i's s at step k, the next one its sd)
+    pairs = np.asarray(y[: 2 * ns * (n - 1)], float).reshape(n - 1, ns, 2)
+    out = np.empty((n - 1, 2 * ns))
+    out[:, :ns] = pairs[:, :, 0]
+    out[:, ns:] = pairs[:, :, 1]
     return out
 
 
@@ -567,31 +591,33 @@ def _paired(st: StageProblem, cache: Optional[SolverCache] = None) -> bool:
         )
 
 
-def _rest_maps(dt: float) -> Tuple[np.ndarray, np.ndarray, np.ndarray]:
+def _rest_maps(dt: float, sliders: int = 3) -> Tuple[np.ndarray, np.ndarray, np.ndarray]:
     """The end at rest as maps of x_{n-3} (``terminal = "rest"``).
 
     The last row is fixed at 0, so row n-2 must reach it in one step: per slider
     u = -sd / dt and s + dt/2 sd = 0; that is a condition on x_{n-2} = F z_{n-3}, which
     fixes row n-3's acceleration, u = -(s + 3/2 dt sd) / dt^2. Rows n-3 and n-2 are then
-    ``z = T3 x_{n-3}`` and ``z = T2 x_{n-3}`` (9x6 each), and the recursion runs from row
-    n-4 with no multiplier of the end condition to carry. Their dynamics' multipliers
-    follow from the stationarity of row n-2's variables and row n-3's accelerations: the
-    constant 12x12 system [E' -F'; B' 0] (y_{n-3}, y_{n-2}) = (-g_{n-2}, g_{n-3,u}),
-    returned inverted.
+    ``z = T3 x_{n-3}`` and ``z = T2 x_{n-3}`` ((3 ns)x(2 ns) each, ns = ``sliders``), and
+    the recursion runs from row n-4 with no multiplier of the end condition to carry.
+    Their dynamics' multipliers follow from the stationarity of row n-2's variables and
+    row n-3's accelerations: the constant (4 ns)x(4 ns) system [E' -F'; B' 0]
+    (y_{n-3}, y_{n-2}) = (-g_{n-2}, g_{n-3,u}), returned inverted.
 
     Returns:
         (T3, T2, Winv).
     """
-    eye = np.eye(3)
-    zero = np.zeros((3, 3))
-    F = dynamics_matrix(dt)
-    A, B = F[:, :6], F[:, 6:]
+    ns = sliders
+    nx = 2 * ns
+    eye = np.eye(ns)
+    zero = np.zeros((ns, ns))
+    F = dynamics_matrix(dt, ns)
+    A, B = F[:, :nx], F[:, nx:]
     K3 = -np.hstack([eye, 1.5 * dt * eye]) / (dt * dt)
-    T3 = np.vstack([np.eye(6), K3])
+    T3 = np.vstack([np.eye(nx), K3])
     Kd = np.hstack([zero, -eye / dt])
-    T2 = np.vstack([np.eye(6), Kd]) @ (A + B @ K3)
-    E_T = np.vstack([np.eye(6), np.zeros((3, 6))])
-    W = np.block([[E_T, -F.T], [B.T, np.zeros((3, 6))]])
+    T2 = np.vstack([np.eye(nx), Kd]) @ (A + B @ K3)
+    E_T = np.vstack([np.eye(nx), np.zeros((ns, nx))])
+    W = np.block([[E_T, -F.T], [B.T, np.zeros((ns, nx))]])
     return T3, T2, np.linalg.inv(W)
 
 
@@ -614,14 +640,15 @@ class SolverCache:
     """
 
     def __init__(self) -> None:
-        self._rest: Dict[float, Tuple[np.ndarray, np.ndarray, np.ndarray]] = {}
+        self._rest: Dict[Tuple[float, int], Tuple[np.ndarray, np.ndarray, np.ndarray]] = {}
         self._pairings: List[Tuple[Tuple[weakref.ref[np.ndarray], ...], bool]] = []
 
-    def rest_maps(self, dt: float) -> Tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """:func:`_rest_maps` of time step ``dt`` [s], computed once (only read)."""
-        maps = self._rest.get(dt)
+    def rest_maps(self, dt: float, sliders: int = 3) -> Tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """:func:`_rest_maps` of time step ``dt`` [s] and ``sliders``, computed once (only
+        read)."""
+        maps = self._rest.get((dt, sliders))
         if maps is None:
-            maps = self._rest[dt] = _rest_maps(dt)
+            maps = self._rest[(dt, sliders)] = _rest_maps(dt, sliders)
         return maps
 
     def paired(self, st: StageProblem) -> bool:
@@ -651,31 +678,32 @@ def _result(
     iterations: int,
 ) -> IpmResult:
     """The iterate's multipliers in the problem's order and conventions."""
-    n = st.Q.shape[0]
-    pairs = np.empty((n - 1, 3, 2))  # (rows 2 (3k + i) and 2 (3k + i) + 1: s, sd)
-    pairs[:, :, 0] = y[:, :3]
-    pairs[:, :, 1] = y[:, 3:]
+    n, ns = st.Q.shape[0], st.sliders
+    nx, nw = 2 * ns, 3 * ns
+    pairs = np.empty((n - 1, ns, 2))  # (rows 2 (ns k + i) and 2 (ns k + i) + 1: s, sd)
+    pairs[:, :, 0] = y[:, :ns]
+    pairs[:, :, 1] = y[:, ns:]
     yd = pairs.ravel()
     z_box = ze_up - ze_lo
     z_ineq = None if problem.h is None else np.asarray(ze_g, float).copy()
     # the fixed variables' rows (the first row's state; with rest, the last row): their
     # multipliers close the stationarity there
-    zs = z[: 9 * n].reshape(n, 9)
+    zs = z[: nw * n].reshape(n, nw)
     alpha, beta = _coefficients(st.dt)
 
     def grad_row(k: int) -> np.ndarray:
-        out = st.Q[k] @ zs[k] + st.q[k] + z_box[9 * k : 9 * k + 9]
+        out = st.Q[k] @ zs[k] + st.q[k] + z_box[nw * k : nw * k + nw]
         on = st.g_row == k
         if np.any(on):
             out = out + ze_g[on] @ st.g[on]
         if k < n - 1:  # - F' y_k
             for a in range(3):
-                out[3 * a : 3 * a + 3] -= alpha[a] * y[k, :3] + beta[a] * y[k, 3:]
+                out[ns * a : ns * a + ns] -= alpha[a] * y[k, :ns] + beta[a] * y[k, ns:]
         if k > 0:  # + y_{k-1} on x_k
-            out[:6] += y[k - 1]
+            out[:nx] += y[k - 1]
         return out
 
-    y_fixed = [-grad_row(0)[:6]]
+    y_fixed = [-grad_row(0)[:nx]]
     if st.rest:
         y_fixed.append(-grad_row(n - 1))
     return IpmResult(z, np.concatenate([yd, *y_fixed]), z_ineq, z_box, converged, iterations)

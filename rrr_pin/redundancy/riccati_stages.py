@@ -24,16 +24,19 @@ __all__ = ["StageProblem", "dynamics_matrix", "stage_problem"]
 class StageProblem(NamedTuple):
     """A subproblem in stage form (:func:`stage_problem`).
 
+    The rows have 3 ns variables (s, sd, u) for ns sliders (:attr:`sliders`, read from
+    the blocks' size).
+
     Attributes:
-        Q: (n, 9, 9) objective blocks of the rows (``1/2 z_k' Q_k z_k``).
-        q: (n, 9) linear terms.
-        lb, ub: (n, 9) bounds (may be infinite).
+        Q: (n, 3 ns, 3 ns) objective blocks of the rows (``1/2 z_k' Q_k z_k``).
+        q: (n, 3 ns) linear terms.
+        lb, ub: (n, 3 ns) bounds (may be infinite).
         dt: Time step [s].
         rest: Whether the last row's variables are fixed at 0.
         peak: Whether there is the scalar ``t``.
         q_t: Linear cost of t.
         lb_t, ub_t: Bounds of t.
-        g: (m, 9) coefficients of the rows ``g_r . z_k(r) + c_r t <= h_r``.
+        g: (m, 3 ns) coefficients of the rows ``g_r . z_k(r) + c_r t <= h_r``.
         g_row: (m,) their row k(r).
         c: (m,) their coefficient of t.
         h: (m,) their right-hand sides.
@@ -54,11 +57,18 @@ class StageProblem(NamedTuple):
     c: np.ndarray
     h: np.ndarray
 
+    @property
+    def sliders(self) -> int:
+        """The number of sliders ns (each row's variables are (s, sd, u), 3 ns)."""
+        return int(self.Q.shape[1]) // 3
 
-def dynamics_matrix(dt: float) -> np.ndarray:
-    """(6, 9) map ``F`` of a row's (s, sd, u) to the next row's (s, sd) [-, s, s^2]."""
-    eye = np.eye(3)
-    return np.block([[eye, dt * eye, 0.5 * dt * dt * eye], [np.zeros((3, 3)), eye, dt * eye]])
+
+def dynamics_matrix(dt: float, sliders: int = 3) -> np.ndarray:
+    """(2 ns, 3 ns) map ``F`` of a row's (s, sd, u) to the next row's (s, sd) [-, s, s^2]
+    for ns = ``sliders``."""
+    eye = np.eye(sliders)
+    zero = np.zeros((sliders, sliders))
+    return np.block([[eye, dt * eye, 0.5 * dt * dt * eye], [zero, eye, dt * eye]])
 
 
 def _coefficients(dt: float) -> Tuple[np.ndarray, np.ndarray]:
@@ -67,35 +77,38 @@ def _coefficients(dt: float) -> Tuple[np.ndarray, np.ndarray]:
     return np.array([1.0, dt, 0.5 * dt * dt]), np.array([0.0, 1.0, dt])
 
 
-def _expected_equalities(n: int, dt: float, rest: bool) -> sp.csr_matrix:
+def _expected_equalities(n: int, dt: float, rest: bool, sliders: int = 3) -> sp.csr_matrix:
     """The equalities of :class:`rrr_pin.redundancy.scp_problem._Layout`: for every step k and
-    slider i the rows 2 (3k + i) (s) and 2 (3k + i) + 1 (sd) of ``x_{k+1} - F z_k = 0``,
-    then s_0, sd_0 = 0 and (rest) the last row's 9 variables = 0. (Built per call: only a
-    problem without its stage form, never one of the SCP's, is read this way.)"""
-    F = dynamics_matrix(dt)
+    slider i (of ns = ``sliders``) the rows 2 (ns k + i) (s) and 2 (ns k + i) + 1 (sd) of
+    ``x_{k+1} - F z_k = 0``, then s_0, sd_0 = 0 and (rest) the last row's 3 ns variables
+    = 0. (Built per call: only a problem without its stage form, never one of the SCP's,
+    is read this way.)"""
+    ns = sliders
+    nx, nw = 2 * ns, 3 * ns
+    F = dynamics_matrix(dt, ns)
     rows, cols, vals = [], [], []
     for k in range(n - 1):
-        for i in range(3):
-            for j, r in ((i, 2 * (3 * k + i)), (3 + i, 2 * (3 * k + i) + 1)):
+        for i in range(ns):
+            for j, r in ((i, 2 * (ns * k + i)), (ns + i, 2 * (ns * k + i) + 1)):
                 rows.append(r)
-                cols.append(9 * (k + 1) + j)
+                cols.append(nw * (k + 1) + j)
                 vals.append(1.0)
-                for c in range(9):
+                for c in range(nw):
                     if F[j, c] != 0.0:
                         rows.append(r)
-                        cols.append(9 * k + c)
+                        cols.append(nw * k + c)
                         vals.append(-F[j, c])
-    r = 6 * (n - 1)
-    fixed = list(range(6)) + ([9 * (n - 1) + j for j in range(9)] if rest else [])
+    r = nx * (n - 1)
+    fixed = list(range(nx)) + ([nw * (n - 1) + j for j in range(nw)] if rest else [])
     for f in fixed:
         rows.append(r)
         cols.append(f)
         vals.append(1.0)
         r += 1
-    return sp.csr_matrix((vals, (rows, cols)), shape=(r, 9 * n))
+    return sp.csr_matrix((vals, (rows, cols)), shape=(r, nw * n))
 
 
-def stage_problem(problem: qpsolvers.Problem) -> StageProblem:
+def stage_problem(problem: qpsolvers.Problem, sliders: int = 3) -> StageProblem:
     """The stage form of a subproblem of the SCP (module docstring).
 
     The grid's size, time step and end condition are read from the problem (its variable
@@ -106,6 +119,7 @@ def stage_problem(problem: qpsolvers.Problem) -> StageProblem:
     Args:
         problem: The subproblem: variables ``[z_0, ..., z_{n-1}]`` (+ ``t``), equalities as
             :class:`rrr_pin.redundancy.scp_problem._Layout` writes them.
+        sliders: The number of sliders ns (3 ns variables per row).
 
     Raises:
         SolverError: The problem does not have this structure.
@@ -119,25 +133,27 @@ def stage_problem(problem: qpsolvers.Problem) -> StageProblem:
             solver="riccati",
         )
 
-    n = q.shape[0] // 9
-    nz = 9 * n
+    ns = int(sliders)
+    nx, nw = 2 * ns, 3 * ns
+    n = q.shape[0] // nw
+    nz = nw * n
     peak = q.shape[0] == nz + 1
-    if n < 2 or lb is None or ub is None or A is None or b is None:
+    if ns < 1 or n < 2 or lb is None or ub is None or A is None or b is None:
         raise fail("shape")
     A_csr = sp.csr_matrix(A)
-    rest = A_csr.shape[0] == 6 * (n - 1) + 15
-    dt = -float(A_csr[0, 3])
-    if not (dt > 0.0) or A_csr.shape[0] not in (6 * (n - 1) + 6, 6 * (n - 1) + 15):
+    rest = A_csr.shape[0] == nx * (n - 1) + nx + nw
+    dt = -float(A_csr[0, ns])
+    if not (dt > 0.0) or A_csr.shape[0] not in (nx * n, nx * n + nw):
         raise fail("equalities")
 
     Pc = sp.coo_matrix(P)
     pr, pc, pv = Pc.row, Pc.col, Pc.data
-    if np.any(pr // 9 != pc // 9) or np.any((pr >= nz) & (pv != 0.0)):
+    if np.any(pr // nw != pc // nw) or np.any((pr >= nz) & (pv != 0.0)):
         raise fail("objective")
     inside = pr < nz
-    Q = np.zeros((n, 9, 9))
-    Q[pr[inside] // 9, pr[inside] % 9, pc[inside] % 9] = pv[inside]
-    E = _expected_equalities(n, dt, rest)
+    Q = np.zeros((n, nw, nw))
+    Q[pr[inside] // nw, pr[inside] % nw, pc[inside] % nw] = pv[inside]
+    E = _expected_equalities(n, dt, rest, ns)
     if (
         np.any(np.asarray(b) != 0.0)
         or (A_csr[:, :nz] - E).count_nonzero()
@@ -145,7 +161,7 @@ def stage_problem(problem: qpsolvers.Problem) -> StageProblem:
     ):
         raise fail("equalities")
     m = 0 if G is None else G.shape[0]
-    g = np.zeros((m, 9))
+    g = np.zeros((m, nw))
     g_row = np.zeros(m, dtype=np.int64)
     c = np.zeros(m)
     hh = np.zeros(m) if h is None else np.asarray(h, float)
@@ -157,16 +173,16 @@ def stage_problem(problem: qpsolvers.Problem) -> StageProblem:
         on_t = gc == nz
         c[gr[on_t]] = gv[on_t]
         zr, zc, zv = gr[~on_t], gc[~on_t], gv[~on_t]
-        g_row[zr] = zc // 9
+        g_row[zr] = zc // nw
         # (a row with entries on two stages keeps the last one's: caught here)
-        if np.any(g_row[zr] != zc // 9):
+        if np.any(g_row[zr] != zc // nw):
             raise fail("inequalities")
-        g[zr, zc % 9] = zv
+        g[zr, zc % nw] = zv
     return StageProblem(
         Q,
-        np.asarray(q[:nz], float).reshape(n, 9),
-        np.asarray(lb[:nz], float).reshape(n, 9),
-        np.asarray(ub[:nz], float).reshape(n, 9),
+        np.asarray(q[:nz], float).reshape(n, nw),
+        np.asarray(lb[:nz], float).reshape(n, nw),
+        np.asarray(ub[:nz], float).reshape(n, nw),
         dt,
         rest,
         peak,

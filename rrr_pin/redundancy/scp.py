@@ -5,7 +5,8 @@ chooses all of them at once (``method = "global"``), so the masses can anticipat
 corner and no return-to-home rule is needed.
 
 Decision variables: per row k = 0..n-1 of the time grid the slider state
-``x_k = (s_k, sd_k, u_k)`` (9 numbers; u = sddot, constant over the step). The rows are
+``x_k = (s_k, sd_k, u_k)`` (3 ns numbers for ns sliders, 9 on the 3-RRR; u = sddot,
+constant over the step; the sizes are read from the effort polynomials). The rows are
 tied by the exact integration of constant accelerations,
 
     s_{k+1} = s_k + dt sd_k + dt^2 / 2 u_k,    sd_{k+1} = sd_k + dt u_k,
@@ -451,8 +452,10 @@ def optimise(
     """Sequential convex programming over the whole grid (module docstring).
 
     Args:
-        dynamics: :class:`~rrr_pin.dynamics.RRRDynamics` of the robot.
-        motion: The platform motion on the grid and its baseline torques.
+        dynamics: The robot, for the effort polynomials where ``poly`` is None
+            (:func:`~.scp_model.path_polynomials`: a mechanism that gives them, or the
+            3-RRR's :class:`~rrr_pin.dynamics.RRRDynamics`); unused with ``poly``.
+        motion: The task motion on the grid and its baseline torques.
         settings: Objective, limits, solver and stopping rule.
         progress: Optional wrapper ``progress(iterable, total)`` over the iterations.
         initial: Starting plan: its accelerations, re-integrated from rest, must keep every
@@ -470,13 +473,13 @@ def optimise(
         InfeasibleLimitsError: ``initial`` breaks a limit or the end condition.
     """
     check_solver(settings.solver)
-    n = motion.pose.shape[0]
+    n, ns = motion.taubar.shape
     # what this plan computes once and reuses (its index structure, the last iterate's
     # samples, the solver's cache): the plan's own, dropped with it
     layout = _layout(settings, motion, n)
     workspace = ScpWorkspace()
     if initial is None:
-        plan = integrate_plan(np.zeros((n, 3)), settings.dt)
+        plan = integrate_plan(np.zeros((n, ns)), settings.dt)
     else:
         plan = integrate_plan(np.asarray(initial.u, float), settings.dt)
         viol = violations(plan, settings)
@@ -617,7 +620,7 @@ def optimise(
                 plan, lin, J = trial, lin_trial, J_trial
                 if settings.objective == "peak" and sol.z_ineq is not None:
                     zi = np.asarray(sol.z_ineq, float)  # rows scaled as the objective
-                    mult = (zi[0::2] - zi[1::2]).reshape(-1, 3)  # (2n - 1, 3) samples
+                    mult = (zi[0::2] - zi[1::2]).reshape(-1, ns)  # (samples, ns)
                 if ratio >= GOOD_RATIO and dist >= 0.9 * radius:
                     radius = min(2.0 * radius, 2.0 * settings.l2)
             if ratio < 0.25:

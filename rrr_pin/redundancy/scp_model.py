@@ -25,16 +25,17 @@ from ..robots.three_rrr.batch import EffortPolynomials, effort_polynomials, plat
 
 
 class PathPolynomials(EffortPolynomials):
-    """Per-row coefficients of the efforts (module docstring); N rows.
+    """Per-row coefficients of the efforts (module docstring); N rows, ns sliders (one
+    per effort).
 
     Attributes:
-        tau0: (N, 3) torques with the masses at rest at s = 0 [N m].
-        Ts, Tsd, Tss, Tssd: (N, 3, 3) ``[k, j]``: coefficient of s_j, sd_j, s_j^2,
+        tau0: (N, ns) torques with the masses at rest at s = 0 [N m].
+        Ts, Tsd, Tss, Tssd: (N, ns, ns) ``[k, j]``: coefficient of s_j, sd_j, s_j^2,
             s_j sd_j in tau_k [N m/m, N m/(m/s), N m/m^2, N m/(m m/s)].
-        b: (N, 3) d tau_k / d sdd_k [N m/(m/s^2)] (d tau / d sdd is diagonal).
-        f0: (N, 3) slider forces at rest at s = 0 [N].
-        fs: (N, 3) d f_j / d s_j [N/m].
-        fsdd: (N, 3) d f_j / d sdd_j [N/(m/s^2)].
+        b: (N, ns) d tau_k / d sdd_k [N m/(m/s^2)] (d tau / d sdd is diagonal).
+        f0: (N, ns) slider forces at rest at s = 0 [N].
+        fs: (N, ns) d f_j / d s_j [N/m].
+        fsdd: (N, ns) d f_j / d sdd_j [N/(m/s^2)].
     """
 
     __slots__ = ()
@@ -44,16 +45,21 @@ class PathPolynomials(EffortPolynomials):
         """Number of rows."""
         return self.tau0.shape[0]
 
+    @property
+    def sliders(self) -> int:
+        """Number of sliders ns (= of efforts)."""
+        return int(self.tau0.shape[1])
+
     def jacobians(self, s: np.ndarray, sd: np.ndarray) -> Tuple[np.ndarray, np.ndarray]:
-        """d tau / d(s, sd, sdd) and d f / d(s, sd, sdd), each (N, 3, 9), at (s, sd)."""
-        n = self.n
-        dtau = np.zeros((n, 3, 9))
-        dtau[:, :, 0:3], dtau[:, :, 3:6] = self.derivatives(s, sd)
-        i = np.arange(3)
-        dtau[:, i, 6 + i] = self.b
-        df = np.zeros((n, 3, 9))
+        """d tau / d(s, sd, sdd) and d f / d(s, sd, sdd), each (N, ns, 3 ns), at (s, sd)."""
+        n, ns = self.n, self.sliders
+        dtau = np.zeros((n, ns, 3 * ns))
+        dtau[:, :, 0:ns], dtau[:, :, ns : 2 * ns] = self.derivatives(s, sd)
+        i = np.arange(ns)
+        dtau[:, i, 2 * ns + i] = self.b
+        df = np.zeros((n, ns, 3 * ns))
         df[:, i, i] = self.fs
-        df[:, i, 6 + i] = self.fsdd
+        df[:, i, 2 * ns + i] = self.fsdd
         return dtau, df
 
     def curvature(self, weights: np.ndarray) -> np.ndarray:
@@ -64,10 +70,10 @@ class PathPolynomials(EffortPolynomials):
         block per row and slider.
 
         Args:
-            weights: (N, 3) weight of each torque.
+            weights: (N, ns) weight of each torque.
 
         Returns:
-            (N, 3, 2, 2) blocks in (s_j, sd_j).
+            (N, ns, 2, 2) blocks in (s_j, sd_j).
         """
         w = np.asarray(weights, float)
         hss = 2.0 * np.einsum("ka,kaj->kj", w, self.Tss)
@@ -101,8 +107,8 @@ def positive_part(blocks: np.ndarray) -> np.ndarray:
 
 
 def quadratic_form(blocks: np.ndarray, *steps: np.ndarray) -> float:
-    """``sum d^T H d`` over rows and sliders for blocks ``H`` (N, 3, k, k) and the k steps
-    ``d = steps`` (each (N, 3): e.g. ds, dsd, dsdd). 3x3 blocks go to a compiled kernel
+    """``sum d^T H d`` over rows and sliders for blocks ``H`` (N, ns, k, k) and the k steps
+    ``d = steps`` (each (N, ns): e.g. ds, dsd, dsdd). 3x3 blocks go to a compiled kernel
     (0.03 against 0.3 ms for the einsum on the paper run), other sizes to ``einsum``."""
     blocks = np.asarray(blocks, float)
     if blocks.shape[-2:] == (3, 3) and len(steps) == 3 and blocks.ndim == 4:
@@ -116,21 +122,31 @@ def quadratic_form(blocks: np.ndarray, *steps: np.ndarray) -> float:
                     *(np.ascontiguousarray(d, dtype=float) for d in steps),
                 )
             )
-    d = np.stack(steps, axis=-1)  # (N, 3, k)
+    d = np.stack(steps, axis=-1)  # (N, ns, k)
     return float(np.einsum("nji,njil,njl->", d, blocks, d))
 
 
 def path_polynomials(
     dynamics, pose: np.ndarray, twist: np.ndarray, acc: np.ndarray, kin: Optional[Sequence] = None
 ) -> PathPolynomials:
-    """The effort coefficients of a platform path (:func:`rrr_pin.batch.effort_polynomials`).
+    """The effort coefficients of a task path.
 
     Args:
-        dynamics: :class:`~rrr_pin.dynamics.RRRDynamics` of the robot.
-        pose, twist, acc: (N, 3) platform motion.
+        dynamics: The robot: a :class:`~rrr_pin.mechanism.Mechanism` that gives its
+            polynomials (:meth:`~rrr_pin.mechanism.Mechanism.task_polynomials`), or the
+            3-RRR's :class:`~rrr_pin.dynamics.RRRDynamics`
+            (:func:`rrr_pin.batch.effort_polynomials`).
+        pose, twist, acc: (N, task) task motion.
         kin: Unused (kept for the callers' signature; the rows' kinematics are
             recomputed vectorised).
+
+    Raises:
+        MechanismError: A mechanism that gives no polynomials.
     """
+    from ..mechanism import Mechanism
+
+    if isinstance(dynamics, Mechanism):
+        return PathPolynomials(*dynamics.task_polynomials(pose, twist, acc))
     # the caller has checked the path's kinematics row by row (with times in the errors)
     rows = platform_rows(
         dynamics.robot,

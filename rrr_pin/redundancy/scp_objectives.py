@@ -49,7 +49,7 @@ def _sample_objective(
     weight: np.ndarray,
     n: int,
 ) -> float:
-    """The objective of effort samples (M, 3) with weights (M,) in the sums (every sample
+    """The objective of effort samples (M, ns) with weights (M,) in the sums (every sample
     counts in the peak); ``n`` rows."""
     w = weight[:, None]
     if settings.objective == "peak":
@@ -69,11 +69,11 @@ def objective_value(
     tau_before: Optional[np.ndarray] = None,
     f_before: Optional[np.ndarray] = None,
 ) -> float:
-    """The configured objective of efforts ``tau``, ``f`` (n, 3) (without regularisation).
+    """The configured objective of efforts ``tau``, ``f`` (n, ns) (without regularisation).
 
     The accelerations are piecewise constant, so the efforts jump at the rows where the
     acceleration does; the objective counts both one-sided values of every row: the
-    row's own and the one just before it (``tau_before``, ``f_before``: (n - 1, 3), for
+    row's own and the one just before it (``tau_before``, ``f_before``: (n - 1, ns), for
     rows 1..n-1; None: equal to the rows', a plan without jumps). ``tracking`` and
     ``effort`` sum the squares of both, half each (:func:`sample_weights`; (N m)^2);
     ``peak`` is the largest |tau| of either side (N m) plus its small effort term
@@ -121,7 +121,7 @@ def _weights(settings: GlobalSettings, n: int) -> Tuple[float, float]:
 
 
 class Curvature(NamedTuple):
-    """Second-order term of the SQP model (:func:`curvature`): (n, 3, 3, 3) blocks in
+    """Second-order term of the SQP model (:func:`curvature`): (n, ns, 3, 3) blocks in
     (s_j, sd_j, sdd_j) of row k per row and slider, the exact ones and their positive
     parts."""
 
@@ -155,7 +155,7 @@ def curvature(
         poly: Effort polynomials of the path's rows.
         lin: Efforts at the iterate.
         plan: The iterate.
-        multipliers: (M, 3) multipliers of the ``peak`` constraints ``|tau_j| <= t`` (in
+        multipliers: (M, ns) multipliers of the ``peak`` constraints ``|tau_j| <= t`` (in
             the order of the samples: rows, before-rows, extra) in the objective's units
             (None: first iteration, none known yet).
         stacked: :func:`sample_polynomials` of ``poly`` and ``motion``, if computed
@@ -178,7 +178,7 @@ def curvature(
     # against 0.9 ms in NumPy on the paper run)
     from ._compiled import sample_curvature_rows
 
-    exact = np.zeros((n, 3, 3, 3))
+    exact = np.zeros((n, lin.tau.shape[1], 3, 3))  # (per row and slider)
     with interrupts_deferred():
         sample_curvature_rows(
             np.ascontiguousarray(weights, dtype=float),
@@ -232,7 +232,7 @@ def model_error(
     lin_trial: PathLinearisation,
     workspace: Optional[ScpWorkspace] = None,
 ) -> np.ndarray:
-    """(M, 3) the torque samples at ``trial`` minus their linear model around ``plan``
+    """(M, ns) the torque samples at ``trial`` minus their linear model around ``plan``
     (:class:`_Samples`: the same samples, the same order) [N m]. The efforts are
     quadratic in the sliders' state, so this is the model's whole second-order term
     at the trial step. ``workspace``: the plan's
@@ -252,7 +252,7 @@ def held_objective(
 ) -> float:
     """The objective with the masses held at s = 0 (always feasible). ``workspace``: the
     plan's (:class:`~rrr_pin.redundancy.scp_workspace.ScpWorkspace`), if any."""
-    z = np.zeros((poly.n, 3))
+    z = np.zeros(poly.tau0.shape)
     held = SliderPlan(z, z, z)
     return plan_objective(settings, motion, held, linearise_poly(poly, held), workspace)
 

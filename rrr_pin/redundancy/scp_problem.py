@@ -60,8 +60,9 @@ class _Layout:
     iteration on the paper run: measured 13 vs 2 ms.)
 
     Every effort sample depends on the state of one row (:class:`_Samples`: the value
-    just before row k+1 through row k's law), so P is block diagonal (one 9x9 block per
-    row, the sum of its samples' terms) and each peak row has 10 entries.
+    just before row k+1 through row k's law), so P is block diagonal (one (3 ns)x(3 ns)
+    block per row for ns sliders, the sum of its samples' terms) and each peak row has
+    3 ns + 1 entries.
 
     The sparse matrices' structures (:attr:`A`, :attr:`P_pattern`, :attr:`G_pattern`)
     are built on first use and kept by the layout: the structured solver reads the stage
@@ -69,38 +70,48 @@ class _Layout:
     paper run's 679 rows, ~60 ms on the 8,696-row path's ``peak``).
     """
 
-    def __init__(self, n: int, dt: float, terminal: str, peak: bool, steps: np.ndarray):
+    def __init__(
+        self,
+        n: int,
+        dt: float,
+        terminal: str,
+        peak: bool,
+        steps: np.ndarray,
+        sliders: int = 3,
+    ):
         self.n, self.peak = n, peak
         self.dt, self.rest = dt, terminal == "rest"
         self.steps = steps
-        w = 9
+        self.sliders = ns = sliders
+        w = 3 * ns
         self.nz = w * n + (1 if peak else 0)
-        self.x_index = w * np.arange(n)[:, None] + np.arange(9)[None, :]  # (n, 9)
+        self.x_index = w * np.arange(n)[:, None] + np.arange(w)[None, :]  # (n, 3 ns)
         # the equalities: integration between rows (2 per slider and step), start, end
-        self.b = np.zeros(6 * (n - 1) + 6 + (9 if self.rest else 0))
+        self.b = np.zeros(2 * ns * (n - 1) + 2 * ns + (w if self.rest else 0))
         if peak:
             self.t_index = w * n
 
     @functools.cached_property
     def A(self) -> sp.csc_matrix:
         """Equalities A z = 0: integration between rows, start, end."""
-        n, dt, w = self.n, self.dt, 9
+        n, dt, ns = self.n, self.dt, self.sliders
+        w = 3 * ns
         k = np.arange(n - 1)
         a, b = (w * k)[:, None], (w * (k + 1))[:, None]
-        i = np.arange(3)[None, :]
-        me = 3 * (n - 1)
-        r_s = (2 * (3 * k[:, None] + i)).ravel()  # s_{k+1} - s_k - dt sd_k - dt^2/2 u_k
+        i = np.arange(ns)[None, :]
+        me = ns * (n - 1)
+        r_s = (2 * (ns * k[:, None] + i)).ravel()  # s_{k+1} - s_k - dt sd_k - dt^2/2 u_k
         r_v = r_s + 1  # sd_{k+1} - sd_k - dt u_k
         rows = [np.repeat(r_s, 4), np.repeat(r_v, 3)]
         cols = [
-            np.stack([b + i, a + i, a + 3 + i, a + 6 + i], axis=-1).ravel(),
-            np.stack([b + 3 + i, a + 3 + i, a + 6 + i], axis=-1).ravel(),
+            np.stack([b + i, a + i, a + ns + i, a + 2 * ns + i], axis=-1).ravel(),
+            np.stack([b + ns + i, a + ns + i, a + 2 * ns + i], axis=-1).ravel(),
         ]
         vals = [np.tile([1.0, -1.0, -dt, -0.5 * dt * dt], me), np.tile([1.0, -1.0, -dt], me)]
         r = 2 * me
-        fixed = list(range(6))  # s_0, sd_0
+        fixed = list(range(2 * ns))  # s_0, sd_0
         if self.rest:
-            fixed += [w * (n - 1) + j for j in range(9)]
+            fixed += [w * (n - 1) + j for j in range(w)]
         rows.append(r + np.arange(len(fixed)))
         cols.append(np.array(fixed))
         vals.append(np.ones(len(fixed)))
@@ -111,32 +122,33 @@ class _Layout:
 
     @functools.cached_property
     def P_pattern(self) -> _CscPattern:
-        """Block-diagonal 9x9 pattern of P (row-major within each block)."""
-        n, w = self.n, 9
+        """Block-diagonal (3 ns)x(3 ns) pattern of P (row-major within each block)."""
+        n, w = self.n, 3 * self.sliders
         kk = np.arange(n)[:, None, None]
-        ii = np.arange(9)[None, :, None]
-        jj = np.arange(9)[None, None, :]
-        P_rows = np.broadcast_to(w * kk + ii, (n, 9, 9)).ravel()
-        P_cols = np.broadcast_to(w * kk + jj, (n, 9, 9)).ravel()
+        ii = np.arange(w)[None, :, None]
+        jj = np.arange(w)[None, None, :]
+        P_rows = np.broadcast_to(w * kk + ii, (n, w, w)).ravel()
+        P_cols = np.broadcast_to(w * kk + jj, (n, w, w)).ravel()
         return _CscPattern(P_rows, P_cols, (self.nz, self.nz))
 
     @functools.cached_property
     def G_pattern(self) -> _CscPattern:
-        """Pattern of the epigraph rows (``peak`` only): rows 2 (3j + i) and
-        2 (3j + i) + 1 are +-(dtau_ji . x_step_j) - t <= -+c_ji."""
-        m = self.steps.shape[0]
-        base = np.repeat(self.x_index[self.steps], 3, axis=0)  # (3m, 9)
-        tcol = np.full(3 * m, self.t_index)
+        """Pattern of the epigraph rows (``peak`` only): rows 2 (ns j + i) and
+        2 (ns j + i) + 1 are +-(dtau_ji . x_step_j) - t <= -+c_ji."""
+        m, ns = self.steps.shape[0], self.sliders
+        w = 3 * ns
+        base = np.repeat(self.x_index[self.steps], ns, axis=0)  # (ns m, 3 ns)
+        tcol = np.full(ns * m, self.t_index)
         G_rows = np.concatenate(
             [
-                np.repeat(2 * np.arange(3 * m), 9),
-                np.repeat(2 * np.arange(3 * m) + 1, 9),
-                2 * np.arange(3 * m),
-                2 * np.arange(3 * m) + 1,
+                np.repeat(2 * np.arange(ns * m), w),
+                np.repeat(2 * np.arange(ns * m) + 1, w),
+                2 * np.arange(ns * m),
+                2 * np.arange(ns * m) + 1,
             ]
         )
         G_cols = np.concatenate([base.ravel(), base.ravel(), tcol, tcol])
-        return _CscPattern(G_rows, G_cols, (6 * m, self.nz))
+        return _CscPattern(G_rows, G_cols, (2 * ns * m, self.nz))
 
 
 def _layout(settings: GlobalSettings, motion: PlatformMotion, n: int) -> _Layout:
@@ -148,7 +160,14 @@ def _layout(settings: GlobalSettings, motion: PlatformMotion, n: int) -> _Layout
     if motion.extra is not None:
         parts.append(np.asarray(motion.extra.step, dtype=np.int64))
     steps = np.concatenate(parts)
-    return _Layout(n, settings.dt, settings.terminal, settings.objective == "peak", steps)
+    return _Layout(
+        n,
+        settings.dt,
+        settings.terminal,
+        settings.objective == "peak",
+        steps,
+        int(motion.taubar.shape[1]),
+    )
 
 
 class _CscPattern:
@@ -197,7 +216,7 @@ def build_problem(
             for the first-order model.
         objective: :func:`plan_objective` at ``plan``, if the caller has it (it sets
             the scale; computed if omitted).
-        tau_shift: ``peak`` only: (M, 3) added to the torque samples' linear models
+        tau_shift: ``peak`` only: (M, ns) added to the torque samples' linear models
             in the epigraph rows (a second-order correction, :func:`_corrected_trial`)
             [N m].
         workspace: The plan's :class:`~rrr_pin.redundancy.scp_workspace.ScpWorkspace`,
@@ -226,11 +245,13 @@ def build_problem(
     wl, steps = smp.weight[live], np.ascontiguousarray(smp.step[live])
     # d tau / d sdd is diagonal (b): eps relative to its scale makes the u-block definite
     # even where a b_k vanishes, without moving the optimum (module docstring)
-    j3 = np.arange(3)
-    bscale = float(np.max(np.abs(lin.dtau[:, j3, 6 + j3]))) ** 2
+    ns = lin.tau.shape[1]
+    nw = 3 * ns
+    j3 = np.arange(ns)
+    bscale = float(np.max(np.abs(lin.dtau[:, j3, 2 * ns + j3]))) ** 2
     reg = REGULARISATION_REL * w_tau * max(bscale, 1e-300)
-    Hc = np.zeros((0, 3, 3, 3)) if curv is None else np.ascontiguousarray(curv.convex)
-    H, g = np.zeros((n, 9, 9)), np.zeros((n, 9))
+    Hc = np.zeros((0, ns, 3, 3)) if curv is None else np.ascontiguousarray(curv.convex)
+    H, g = np.zeros((n, nw, nw)), np.zeros((n, nw))
     # (compiled: 0.2 against 1.4 ms in NumPy for the paper run's 1,357 samples)
     with interrupts_deferred():
         weighted_normal_rows(
@@ -270,8 +291,8 @@ def build_problem(
     l2, v, a_ = settings.l2, settings.sdot_max, settings.sddot_max
     from ._compiled import stage_bounds
 
-    lb = np.empty((n, 9))
-    ub = np.empty((n, 9))
+    lb = np.empty((n, nw))
+    ub = np.empty((n, nw))
     l2m, vm = l2 * (1.0 - LIMIT_MARGIN), v * (1.0 - LIMIT_MARGIN)
     # (the current iterate stays inside its box even if it sits in the margin band)
     with interrupts_deferred():
@@ -297,7 +318,8 @@ def build_problem(
         from ._compiled import epigraph_rows
 
         m = J.shape[0]
-        g_st, g_row, h = np.empty((6 * m, 9)), np.empty(6 * m, np.int64), np.empty(6 * m)
+        mr = 2 * ns * m  # (two rows per sample and torque)
+        g_st, g_row, h = np.empty((mr, nw)), np.empty(mr, np.int64), np.empty(mr)
         with interrupts_deferred():
             epigraph_rows(
                 np.ascontiguousarray(J, dtype=float),
@@ -312,14 +334,15 @@ def build_problem(
             )
 
         def G_ineq() -> sp.csc_matrix:  # (built on demand: StagedProblem)
-            ones = -np.ones(3 * m)
+            ones = -np.ones(ns * m)
             return lay.G_pattern.fill(
                 np.concatenate([g_st[0::2].ravel(), g_st[1::2].ravel(), ones, ones])
             )
 
-        c_st, h_st = -np.ones(6 * m), h
+        c_st, h_st = -np.ones(mr), h
     else:
-        g_st, g_row, c_st, h_st = np.zeros((0, 9)), np.zeros(0, np.int64), np.zeros(0), np.zeros(0)
+        g_st, g_row = np.zeros((0, nw)), np.zeros(0, np.int64)
+        c_st, h_st = np.zeros(0), np.zeros(0)
     # the same problem in stage form for the structured solver (it reads these arrays
     # instead of taking the sparse matrices apart)
     from .riccati import StageProblem
@@ -420,7 +443,8 @@ def _plan_from_solution(z: np.ndarray, n: int, settings: GlobalSettings) -> Slid
     """The clean-up of the module docstring: clip, correct the end state, re-integrate."""
     from ._compiled import clean_up
 
-    s, sd, u = np.empty((n, 3)), np.empty((n, 3)), np.empty((n, 3))
+    ns = z.shape[0] // (3 * n)  # (3 ns n variables, and peak's t)
+    s, sd, u = np.empty((n, ns)), np.empty((n, ns)), np.empty((n, ns))
     # (compiled: 0.83 -> 0.02 ms per call on the paper run; the minimum-norm correction
     # on the rows not at a bound solves its 2x2 normal equations)
     with interrupts_deferred():

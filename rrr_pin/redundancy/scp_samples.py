@@ -35,14 +35,17 @@ __all__ = [
 
 
 class PlatformMotion(NamedTuple):
-    """The platform motion on the time grid, with what the optimisation needs of it.
+    """The task motion on the time grid, with what the optimisation needs of it (the
+    3-RRR's platform, or any mechanism's task; ns sliders, one per effort).
 
     Attributes:
-        pose: (n, 3) poses [m, m, rad].
-        twist: (n, 3) velocities.
-        acc: (n, 3) accelerations.
-        kin: Inverse kinematics per row.
-        taubar: (n, 3) baseline torques [N m].
+        pose: (n, task) poses [m, rad].
+        twist: (n, task) velocities.
+        acc: (n, task) accelerations.
+        kin: Inverse kinematics per row (the 3-RRR's, for :func:`linearise_path`; empty
+            where unused).
+        taubar: (n, ns) baseline torques [N m].
+        extra: The samples inside the steps that ``peak`` also bounds (None: none).
     """
 
     pose: np.ndarray
@@ -73,7 +76,7 @@ class StepSamples(NamedTuple):
 
 
 class SliderPlan(NamedTuple):
-    """Slider motion on the grid: (n, 3) arrays of s [m], sd [m/s], u = sdd [m/s^2]."""
+    """Slider motion on the grid: (n, ns) arrays of s [m], sd [m/s], u = sdd [m/s^2]."""
 
     s: np.ndarray
     sd: np.ndarray
@@ -84,13 +87,13 @@ class PathLinearisation(NamedTuple):
     """Efforts along the grid and their derivatives in each row's (s, sd, u).
 
     Attributes:
-        tau: (n, 3) base torques [N m].
-        f: (n, 3) slider forces [N].
-        dtau: (n, 3, 9) d tau_k / d(s_k, sd_k, u_k).
-        df: (n, 3, 9) d f_k / d(s_k, sd_k, u_k).
-        tau_before: (n - 1, 3) torques just before rows 1..n-1 [N m] (row k's state with
+        tau: (n, ns) base torques [N m].
+        f: (n, ns) slider forces [N].
+        dtau: (n, ns, 3 ns) d tau_k / d(s_k, sd_k, u_k).
+        df: (n, ns, 3 ns) d f_k / d(s_k, sd_k, u_k).
+        tau_before: (n - 1, ns) torques just before rows 1..n-1 [N m] (row k's state with
             row k-1's acceleration, :func:`efforts_before_rows`; None: not computed).
-        f_before: (n - 1, 3) slider forces just before rows 1..n-1 [N].
+        f_before: (n - 1, ns) slider forces just before rows 1..n-1 [N].
     """
 
     tau: np.ndarray
@@ -102,7 +105,7 @@ class PathLinearisation(NamedTuple):
 
 
 def integrate_plan(u: np.ndarray, dt: float) -> SliderPlan:
-    """Exact rows (s, sd) of piecewise-constant accelerations ``u`` (n, 3) from rest at 0
+    """Exact rows (s, sd) of piecewise-constant accelerations ``u`` (n, ns) from rest at 0
     (compiled: :func:`rrr_pin.redundancy._compiled.integrate_rows`, which the clean-up of
     a solution uses too)."""
     from ._compiled import integrate_rows
@@ -164,18 +167,19 @@ def efforts_before_rows(
     ``tau(t_k^-) = tau_k + (d tau_k / d u_k) (u_{k-1} - u_k)`` exactly (likewise f).
 
     Args:
-        tau, f: (n, 3) efforts at the rows [N m], [N].
-        dtau, df: (n, 3, 9) their derivatives in (s_k, sd_k, u_k).
-        u: (n, 3) accelerations [m/s^2].
+        tau, f: (n, ns) efforts at the rows [N m], [N].
+        dtau, df: (n, ns, 3 ns) their derivatives in (s_k, sd_k, u_k).
+        u: (n, ns) accelerations [m/s^2].
 
     Returns:
-        ``(tau_before, f_before)``, each (n - 1, 3).
+        ``(tau_before, f_before)``, each (n - 1, ns).
     """
-    i = np.arange(3)
+    ns = u.shape[1]
+    i = np.arange(ns)
     du = u[:-1] - u[1:]
     return (
-        tau[1:] + dtau[1:, i, 6 + i] * du,
-        f[1:] + df[1:, i, 6 + i] * du,
+        tau[1:] + dtau[1:, i, 2 * ns + i] * du,
+        f[1:] + df[1:, i, 2 * ns + i] * du,
     )
 
 
@@ -185,10 +189,10 @@ def linearise_poly(poly: PathPolynomials, plan: SliderPlan) -> PathLinearisation
     :func:`linearise_path`)."""
     from ._compiled import linearise_rows
 
-    n = plan.s.shape[0]
-    tau, f = np.empty((n, 3)), np.empty((n, 3))
-    dtau, df = np.empty((n, 3, 9)), np.empty((n, 3, 9))
-    tau_before, f_before = np.empty((max(n - 1, 0), 3)), np.empty((max(n - 1, 0), 3))
+    n, ns = plan.s.shape
+    tau, f = np.empty((n, ns)), np.empty((n, ns))
+    dtau, df = np.empty((n, ns, 3 * ns)), np.empty((n, ns, 3 * ns))
+    tau_before, f_before = np.empty((max(n - 1, 0), ns)), np.empty((max(n - 1, 0), ns))
     # (compiled: one pass instead of NumPy's ~30 temporaries, 1.0 -> 0.05 ms per call on
     # the paper run; the same numbers as poly.efforts, poly.jacobians and
     # efforts_before_rows to round-off, tested)
@@ -211,12 +215,12 @@ def linearise_poly(poly: PathPolynomials, plan: SliderPlan) -> PathLinearisation
 def step_sample_states(
     samples: StepSamples, plan: SliderPlan
 ) -> Tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """The sliders' (s, sd, sdd), each (m, 3), at :class:`StepSamples`, on their step's
+    """The sliders' (s, sd, sdd), each (m, ns), at :class:`StepSamples`, on their step's
     law: s = s_k + o sd_k + o^2/2 u_k, sd = sd_k + o u_k, sdd = u_k."""
     from ._compiled import step_states
 
-    m = samples.step.shape[0]
-    s_, sd_, u_ = np.empty((m, 3)), np.empty((m, 3)), np.empty((m, 3))
+    m, ns = samples.step.shape[0], plan.s.shape[1]
+    s_, sd_, u_ = np.empty((m, ns)), np.empty((m, ns)), np.empty((m, ns))
     with interrupts_deferred():
         step_states(
             np.ascontiguousarray(samples.step, dtype=np.int64),
@@ -230,7 +234,7 @@ def step_sample_states(
 
 
 def step_sample_efforts(samples: StepSamples, plan: SliderPlan) -> Tuple[np.ndarray, np.ndarray]:
-    """The efforts (tau, f), each (m, 3), at :class:`StepSamples` with the sliders on
+    """The efforts (tau, f), each (m, ns), at :class:`StepSamples` with the sliders on
     their step's law (:func:`step_sample_states`)."""
     return samples.poly.efforts(*step_sample_states(samples, plan))
 
@@ -246,8 +250,11 @@ def breakpoint_samples(
     there is none.
 
     Args:
-        dynamics: The robot's dynamics.
-        trajectory: The platform trajectory (``breakpoints``, ``sample_many``).
+        dynamics: The robot: a :class:`~rrr_pin.mechanism.Mechanism` that gives effort
+            polynomials, or the 3-RRR's :class:`~rrr_pin.dynamics.RRRDynamics`
+            (:func:`~rrr_pin.redundancy.scp_model.path_polynomials`).
+        trajectory: The task trajectory (``breakpoints``, ``sample_many``; its poses
+            have the mechanism's task coordinates).
         t: (n,) row times [s] (uniform step).
         nudge: Distance of the one-sided evaluations from the breakpoint [s].
     """
@@ -300,12 +307,14 @@ def _stack_samples(rows: np.ndarray, before: Optional[np.ndarray]) -> np.ndarray
 
 
 def _chain(d: np.ndarray, offset: np.ndarray) -> np.ndarray:
-    """Derivatives (m, 3, 9) in the sliders' state (s, sd, sdd) at ``offset`` [s] into a
-    step as derivatives in the state of the step's row (s_k, sd_k, u_k)."""
+    """Derivatives (m, ns, 3 ns) in the sliders' state (s, sd, sdd) at ``offset`` [s] into
+    a step as derivatives in the state of the step's row (s_k, sd_k, u_k)."""
+    ns = d.shape[1]
     tau = offset[:, None, None]
     out = d.copy()
-    out[:, :, 3:6] += tau * d[:, :, 0:3]
-    out[:, :, 6:9] += 0.5 * tau * tau * d[:, :, 0:3] + tau * d[:, :, 3:6]
+    ds, dsd = d[:, :, 0:ns], d[:, :, ns : 2 * ns]
+    out[:, :, ns : 2 * ns] += tau * ds
+    out[:, :, 2 * ns : 3 * ns] += 0.5 * tau * tau * ds + tau * dsd
     return out
 
 
@@ -318,9 +327,9 @@ class _Samples(NamedTuple):
         step: (M,) row whose state the sample depends on.
         offset: (M,) time after that row [s].
         weight: (M,) weight in the sums (0 for the extra samples).
-        tau, f: (M, 3) efforts at the plan.
-        J_tau, J_f: (M, 3, 9) their derivatives in (s_step, sd_step, u_step).
-        c_tau, c_f: (M, 3) constants of the linear model. (``J_f`` and ``c_f`` are
+        tau, f: (M, ns) efforts at the plan.
+        J_tau, J_f: (M, ns, 3 ns) their derivatives in (s_step, sd_step, u_step).
+        c_tau, c_f: (M, ns) constants of the linear model. (``J_f`` and ``c_f`` are
             read-only zeros where the objective does not count the forces,
             ``force_weight = 0``.)
     """
@@ -343,7 +352,7 @@ def _compute_samples(
     :class:`~rrr_pin.redundancy.scp_workspace.ScpWorkspace` keeps the last iterate's)."""
     from ._compiled import row_samples
 
-    n = plan.s.shape[0]
+    n, ns = plan.s.shape
     dt = settings.dt
     if lin.tau_before is None or lin.f_before is None:
         tb, fb = efforts_before_rows(lin.tau, lin.f, lin.dtau, lin.df, plan.u)
@@ -362,10 +371,10 @@ def _compute_samples(
     offset[n:nr] = dt
     weight = np.zeros(M)
     weight[:nr] = sample_weights(n)
-    tau, f = np.empty((M, 3)), np.empty((M, 3))
+    tau, f = np.empty((M, ns)), np.empty((M, ns))
     tau[:n], tau[n:nr] = lin.tau, tb
     f[:n], f[n:nr] = lin.f, fb
-    J_tau, c_tau = np.empty((M, 3, 9)), np.empty((M, 3))
+    J_tau, c_tau = np.empty((M, ns, 3 * ns)), np.empty((M, ns))
     # the rows' samples compiled (their derivatives carried through the step and the
     # models' constants in one pass: 1.4 -> 0.1 ms per iterate on the paper run)
     with interrupts_deferred():
@@ -405,7 +414,7 @@ def _compute_samples(
             J_fs.append(_chain(lin_ex.df, offset[nr:]))
     if forces:
         J_f = np.concatenate(J_fs)
-        x = np.concatenate([plan.s, plan.sd, plan.u], axis=1)  # (n, 9)
+        x = np.concatenate([plan.s, plan.sd, plan.u], axis=1)  # (n, 3 ns)
         c_f = f - _sample_products(J_f, x, step)
     else:  # (read-only zeros: nothing uses them)
         J_f = np.broadcast_to(0.0, J_tau.shape)
@@ -416,7 +425,7 @@ def _compute_samples(
 def _compute_targets(
     settings: GlobalSettings, motion: PlatformMotion, shape: Tuple[int, ...]
 ) -> np.ndarray:
-    """Target torque of every sample (``shape``: the samples' (M, 3)): ``lambda taubar``
+    """Target torque of every sample (``shape``: the samples' (M, ns)): ``lambda taubar``
     for ``tracking`` (a row's, and the next row's for the value just before it: the
     platform's state is continuous there), else 0; 0 for the extra samples (no weight in
     the sums). Read-only: the same for every iterate of a run (a plan's
@@ -430,7 +439,8 @@ def _compute_targets(
 
 
 def _sample_products(J: np.ndarray, x: np.ndarray, step: np.ndarray) -> np.ndarray:
-    """(M, 3): ``J[m] @ x[step[m]]`` for derivatives J (M, 3, 9) and rows' states x (n, 9)
+    """(M, ns): ``J[m] @ x[step[m]]`` for derivatives J (M, ns, 3 ns) and rows' states x
+    (n, 3 ns)
     (compiled: :func:`rrr_pin.redundancy._compiled.sample_products`)."""
     from ._compiled import sample_products
 

@@ -164,14 +164,14 @@ def _hessian_product(problem: qpsolvers.Problem) -> Callable[[np.ndarray], np.nd
     if st is None:
         return lambda x: problem.P @ x
     Q = np.ascontiguousarray(st.Q)
-    n = Q.shape[0]
+    n, nw = Q.shape[0], Q.shape[1]
 
     def product(x: np.ndarray) -> np.ndarray:
         from ._compiled import block_matvec
 
         out = np.zeros_like(x)  # (t, if any, has no quadratic term)
         with interrupts_deferred():
-            block_matvec(Q, _rows_view(x, n), out[: 9 * n].reshape(n, 9))
+            block_matvec(Q, _rows_view(x, n, nw), out[: nw * n].reshape(n, nw))
         return out
 
     return product
@@ -192,8 +192,8 @@ def _row_products(
     from ._compiled import row_products, row_transpose
     from .riccati import _paired
 
-    n = st.Q.shape[0]
-    nz = 9 * n
+    n, nw = st.Q.shape[0], st.Q.shape[1]
+    nz = nw * n
     # (compiled, each pair of rows g, -g formed once: G x in 0.13 against 0.71 ms by
     # NumPy's einsum, G' v in 0.18 ms, on the paper run's peak subproblem, 8,250 rows)
     paired = _paired(st, cache)
@@ -202,14 +202,19 @@ def _row_products(
         out = np.empty(st.h.shape[0])
         t = float(x[nz]) if st.peak else 0.0
         with interrupts_deferred():
-            row_products(st.g, st.g_row, st.c, _rows_view(x, n), t, paired, out)
+            row_products(st.g, st.g_row, st.c, _rows_view(x, n, nw), t, paired, out)
         return out
 
     def transpose(v: np.ndarray) -> np.ndarray:
         out = np.zeros(nz + (1 if st.peak else 0))
         with interrupts_deferred():
             vt = row_transpose(
-                st.g, st.g_row, st.c, np.ascontiguousarray(v, float), paired, out[:nz].reshape(n, 9)
+                st.g,
+                st.g_row,
+                st.c,
+                np.ascontiguousarray(v, float),
+                paired,
+                out[:nz].reshape(n, nw),
             )
         if st.peak:
             out[nz] = vt
@@ -218,16 +223,17 @@ def _row_products(
     return rows, transpose
 
 
-def _rows_view(x: np.ndarray, n: int) -> np.ndarray:
-    """The rows' variables of z as a contiguous (n, 9) array (a view where possible)."""
-    return np.ascontiguousarray(x[: 9 * n], dtype=float).reshape(n, 9)
+def _rows_view(x: np.ndarray, n: int, width: int = 9) -> np.ndarray:
+    """The rows' variables of z as a contiguous (n, width) array (a view where possible;
+    ``width`` = 3 ns for ns sliders)."""
+    return np.ascontiguousarray(x[: width * n], dtype=float).reshape(n, width)
 
 
 def _equality_products(
     problem: qpsolvers.Problem,
 ) -> Tuple[Callable[[np.ndarray], np.ndarray], Callable[[np.ndarray], np.ndarray]]:
     """(x -> A x, v -> A' v): by the stage form's dynamics where the problem carries one
-    (the same numbers as A, :class:`_Layout`: rows 2 (3k + i) and 2 (3k + i) + 1 are the
+    (the same numbers as A, :class:`_Layout`: rows 2 (ns k + i) and 2 (ns k + i) + 1 are the
     integration of slider i's s and sd from row k to k + 1, then the first row's state and,
     at rest, the last row fixed), else by the matrix."""
     st = getattr(problem, "stages", None)
@@ -235,21 +241,23 @@ def _equality_products(
         A: Any = problem.A
         return (lambda x: A @ x), (lambda v: A.T @ v)
     n, dt, rest = st.Q.shape[0], float(st.dt), bool(st.rest)
-    nz, me = 9 * n, 3 * (n - 1)
+    nw = st.Q.shape[1]
+    ns = nw // 3
+    nz, me = nw * n, ns * (n - 1)
     from ._compiled import dynamics_rows, dynamics_transpose
 
     # (compiled: one pass each instead of NumPy's ~12 temporaries)
     def rows(x: np.ndarray) -> np.ndarray:
-        out = np.empty(2 * me + 6 + (9 if rest else 0))
+        out = np.empty(2 * me + 2 * ns + (nw if rest else 0))
         with interrupts_deferred():
-            dynamics_rows(_rows_view(x, n), dt, rest, out)
+            dynamics_rows(_rows_view(x, n, nw), dt, rest, out)
         return out
 
     def transpose(v: np.ndarray) -> np.ndarray:
         out = np.zeros(problem.q.shape[0])
         with interrupts_deferred():
             dynamics_transpose(
-                np.ascontiguousarray(v, dtype=float), dt, rest, out[:nz].reshape(n, 9)
+                np.ascontiguousarray(v, dtype=float), dt, rest, out[:nz].reshape(n, nw)
             )
         return out
 

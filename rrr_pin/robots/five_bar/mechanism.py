@@ -17,6 +17,7 @@ import numpy as np
 
 from ...errors import MechanismError
 from ...mechanism import AffineRows, Mechanism, MechanismRows, Sizes
+from ..polynomials import EffortPolynomials
 from .params import FiveBarParams
 from .rows import FiveBarRowAffine, FiveBarRows, five_bar_rows
 
@@ -93,6 +94,18 @@ class FiveBar(Mechanism):
         self, rows: MechanismRows, s: np.ndarray, sd: np.ndarray, sdd: np.ndarray
     ) -> Tuple[np.ndarray, np.ndarray]:
         return _rows(rows).poly.efforts(s, sd, sdd)
+
+    def effort_polynomials(self, rows: MechanismRows) -> EffortPolynomials:
+        return _rows(rows).poly
+
+    def task_polynomials(
+        self, pose: np.ndarray, twist: np.ndarray, acc: np.ndarray
+    ) -> EffortPolynomials:
+        from .efforts import effort_polynomials
+        from .kinematics import inverse_kinematics
+
+        kin = inverse_kinematics(self._params, pose, twist, acc, check_crossing=False)
+        return effort_polynomials(self._params, kin)
 
     def joint_column_names(self) -> Tuple[str, ...]:
         return _JOINT_COLUMNS

@@ -15,6 +15,7 @@ import numpy as np
 
 from ...mechanism import AffineRows, Mechanism, MechanismRows, Sizes
 from ...params import RobotParams
+from ..polynomials import EffortPolynomials
 from .rows import GridRows, RowAffine, platform_rows
 
 __all__ = ["SIZES", "ThreeRRR"]
@@ -86,6 +87,23 @@ class ThreeRRR(Mechanism):
         self, rows: MechanismRows, s: np.ndarray, sd: np.ndarray, sdd: np.ndarray
     ) -> Tuple[np.ndarray, np.ndarray]:
         return _grid(rows).poly.efforts(s, sd, sdd)
+
+    def effort_polynomials(self, rows: MechanismRows) -> EffortPolynomials:
+        return _grid(rows).poly
+
+    def task_polynomials(
+        self, pose: np.ndarray, twist: np.ndarray, acc: np.ndarray
+    ) -> EffortPolynomials:
+        from . import batch
+
+        kin = batch.platform_rows(
+            self._params,
+            np.asarray(pose, float),
+            np.asarray(twist, float),
+            np.asarray(acc, float),
+            check_crossing=False,
+        )
+        return batch.effort_polynomials(self._params, kin)
 
     def joint_column_names(self) -> Tuple[str, ...]:
         return _JOINT_COLUMNS
