@@ -213,14 +213,21 @@ def test_closed_form_and_other_methods_refuse_coupled_sliders():
         plan_task(robot, motion, Config())  # the default solver is the closed form
     assert e.value.key == "redundancy.solver"
     assert "mechanism 'toy_arms' couples them" in str(e.value)
-    for method in ("slsqp", "global"):
-        with pytest.raises(ConfigError) as e:
-            plan_task(robot, motion, Config(redundancy=RedundancyParams(method=method)))
-        assert e.value.key == "redundancy.method"
-        assert str(e.value).endswith(
-            f"method '{method}' plans only the 3-RRR so far; mechanism 'toy_arms' plans "
-            "with method 'qp'"
-        )
+    with pytest.raises(ConfigError) as e:
+        plan_task(robot, motion, Config(redundancy=RedundancyParams(method="slsqp")))
+    assert e.value.key == "redundancy.method"
+    assert str(e.value).endswith(
+        "method 'slsqp' plans only the 3-RRR so far; mechanism 'toy_arms' plans with method 'qp'"
+    )
+    # the global method plans the mechanisms that give effort polynomials (not this one)
+    with pytest.raises(ConfigError) as e:
+        plan_task(robot, motion, Config(redundancy=RedundancyParams(method="global")))
+    assert e.value.key == "redundancy.method"
+    assert str(e.value).endswith(
+        "method 'global' plans the mechanisms that give their efforts as polynomials: "
+        "mechanism 'toy_arms' gives no effort polynomials; mechanism 'toy_arms' plans with "
+        "method 'qp'"
+    )
 
 
 @pytest.mark.parametrize(

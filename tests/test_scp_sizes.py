@@ -167,7 +167,6 @@ def _objective(objective, lam, tau, tb, taubar):
     return float(np.sum(w[:, None] * (tau - target) ** 2) + 0.5 * np.sum((tb - target[1:]) ** 2))
 
 
-@pytest.mark.slow
 @pytest.mark.parametrize("objective", ["tracking", "peak"])
 def test_five_bar_global_plans_of_the_square(objective):
     """plan_task plans the five-bar's square with method "global": every limit within
