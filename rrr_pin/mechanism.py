@@ -35,6 +35,7 @@ from typing import (
     List,
     Mapping,
     NamedTuple,
+    Optional,
     Protocol,
     Sequence,
     Tuple,
@@ -42,9 +43,17 @@ from typing import (
 
 import numpy as np
 
-from .errors import MechanismError, format_value
+from .errors import ConfigError, MechanismError, format_value
 
-__all__ = ["Affine", "AffineRows", "Mechanism", "MechanismRows", "Sizes"]
+__all__ = [
+    "Affine",
+    "AffineRows",
+    "Mechanism",
+    "MechanismRows",
+    "Sizes",
+    "TRAJECTORY_COORDINATES",
+    "task_motion",
+]
 
 
 class Sizes(NamedTuple):
@@ -212,6 +221,37 @@ class Mechanism(abc.ABC):
         efforts' jumps. By default from :meth:`efforts` on rows 1 .. N-1."""
         return self.efforts(rows.take(slice(1, None)), s[1:], sd[1:], sdd[:-1])
 
+    def effort_polynomials(self, rows: MechanismRows) -> Any:
+        """The efforts of the rows as exact polynomials in each row's slider state, for
+        a mechanism whose slider i acts on effort i alone (``actuated == internal``,
+        B and C diagonal): a :class:`rrr_pin.robots.polynomials.EffortPolynomials` of
+        the N rows. The global planner (``redundancy.method = "global"``) plans
+        the mechanisms that give them.
+
+        Args:
+            rows: The rows (:meth:`rows`).
+
+        Raises:
+            MechanismError: The mechanism gives none (the default).
+        """
+        raise MechanismError(f"mechanism {format_value(self.kind)} gives no effort polynomials")
+
+    def task_polynomials(self, pose: np.ndarray, twist: np.ndarray, acc: np.ndarray) -> Any:
+        """:meth:`effort_polynomials` at N task states that need not be rows of a
+        motion (the global planner's samples inside a step, where the task's
+        acceleration jumps): no check between consecutive states.
+
+        Args:
+            pose: (N, task) task coordinates [m, rad].
+            twist: (N, task) their time derivatives [m/s, rad/s].
+            acc: (N, task) their second derivatives [m/s^2, rad/s^2].
+
+        Raises:
+            KinematicsError: A state out of reach or singular.
+            MechanismError: The mechanism gives none (the default).
+        """
+        raise MechanismError(f"mechanism {format_value(self.kind)} gives no effort polynomials")
+
     def joint_columns(self, rows: MechanismRows) -> Dict[str, np.ndarray]:
         """The mechanism's own columns of a result table (e.g. its joint angles [rad]),
         by name, one value per row; none by default."""
@@ -332,3 +372,55 @@ def _no_scene(mechanism: Mechanism, what: str) -> MechanismError:
     return MechanismError(
         f"mechanism {format_value(mechanism.kind)} has no {what} (no meshcat scene for rrr-pin viz)"
     )
+
+
+#: The coordinates a trajectory gives, in its pose columns: the platform's or end
+#: effector's position and orientation (a robot's task is some of them).
+TRAJECTORY_COORDINATES = ("x", "y", "phi")
+
+
+def task_motion(
+    robot: Mechanism, samples: Any, rows: Optional[slice] = None
+) -> Tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """(pose, twist, acc) of a trajectory's samples in the robot's task coordinates.
+
+    A trajectory samples (x, y, phi); a robot whose task is (x, y) takes those two, and
+    the motion must then keep phi at 0 (a robot without an orientation cannot follow one).
+
+    Args:
+        robot: The mechanism (its ``task_names``, a subset of
+            :data:`TRAJECTORY_COORDINATES`).
+        samples: The trajectory's samples (``pose``, ``twist``, ``acc``, (N, 3)).
+        rows: The rows to take (all when None).
+
+    Raises:
+        ConfigError: The motion turns phi for a robot without it (key
+            ``trajectory.phi``, with the first such time when the samples have times).
+    """
+    sl = slice(None) if rows is None else rows
+    pose, twist, acc = samples.pose[sl], samples.twist[sl], samples.acc[sl]
+    task = robot.task_names
+    if task == TRAJECTORY_COORDINATES:
+        return pose, twist, acc
+    try:
+        cols = [TRAJECTORY_COORDINATES.index(c) for c in task]
+    except ValueError:
+        raise ConfigError(
+            f"mechanism {format_value(robot.kind)}'s task {list(task)} is not made of the "
+            f"trajectory's coordinates {list(TRAJECTORY_COORDINATES)}",
+            key="robot.kind",
+        ) from None
+    rest = [j for j in range(len(TRAJECTORY_COORDINATES)) if j not in cols]
+    moved = np.any(pose[:, rest] != 0.0, axis=1) | np.any(twist[:, rest] != 0.0, axis=1)
+    moved |= np.any(acc[:, rest] != 0.0, axis=1)
+    if np.any(moved):
+        k = int(np.argmax(moved))
+        t = getattr(samples, "t", None)
+        when = f" at t = {format_value(float(t[sl][k]))} s" if t is not None else ""
+        names = ", ".join(TRAJECTORY_COORDINATES[j] for j in rest)
+        raise ConfigError(
+            f"mechanism {format_value(robot.kind)} has no {names}: the motion gives "
+            f"{names} = {format_value(float(pose[k, rest[0]]))}{when}; keep it 0",
+            key="trajectory.phi",
+        )
+    return pose[:, cols], twist[:, cols], acc[:, cols]

@@ -165,12 +165,33 @@ def test_viz_draws_the_five_bar(five_bar_run):
     assert sorted(p.name for p in (folder / "run").iterdir()) == before
 
 
-@pytest.mark.parametrize("method", ["slsqp", "global"])
-def test_methods_that_plan_only_the_3rrr_refuse_it(method):
-    cfg = config_from_dict({"robot": {"kind": "five_bar"}, "redundancy": {"method": method}})
+def test_slsqp_plans_only_the_3rrr():
+    cfg = config_from_dict({"robot": {"kind": "five_bar"}, "redundancy": {"method": "slsqp"}})
     with pytest.raises(ConfigError) as e:
         run(cfg)
     assert e.value.key == "redundancy.method"
+
+
+@pytest.mark.slow
+def test_global_peak_from_the_configuration():
+    """The global peak plan of the default five-bar through run(): every limit on every
+    row, at rest at the end, and its peak (rows, just before them and at the path's
+    breakpoints, as the objective counts them) no worse than the masses held at s = 0,
+    a feasible plan (the SCP's stopping tolerance, 1e-5 relative, as the margin)."""
+    cfg = config_from_dict(
+        {"robot": {"kind": "five_bar"}, "redundancy": {"method": "global", "objective": "peak"}}
+    )
+    result = run(cfg)
+    cols, summary = result.columns, result.summary
+    assert summary["converged"] is True
+    red = cfg.redundancy
+    for p, limit in (("s", cfg.stroke), ("sd", red.sdot_max), ("sdd", red.sddot_max)):
+        values = np.column_stack([cols[f"{p}1"], cols[f"{p}2"]])
+        assert np.abs(values).max() <= limit * (1 + 1e-9)
+    held = config_from_dict({"robot": {"kind": "five_bar"}, "redundancy": {"baseline": "locked"}})
+    held_peak = max(run(held).summary["peak_taubar"])
+    assert summary["objective"] <= held_peak * (1 + 1e-5)
+    assert max(summary["peak_tau"]) <= summary["objective"] * (1 + 1e-9)
 
 
 def test_a_sweep_of_the_five_bar_is_refused_up_front(tmp_path):

@@ -30,7 +30,7 @@ from typing import Any, Callable, ClassVar, Iterable, List, NamedTuple, Optional
 import numpy as np
 
 from ..errors import ConfigError, format_value
-from ..mechanism import Mechanism
+from ..mechanism import TRAJECTORY_COORDINATES, Mechanism, task_motion
 from ..params import Config
 from ..robots.three_rrr.dynamics import RRRDynamics
 from ..robots.three_rrr.rows import GridRows, RowAffine, concat_rows, platform_rows
@@ -162,58 +162,6 @@ def rest_rows(ctx: PlanContext, first: int, count: int) -> Any:
         return one.take(np.zeros(count, dtype=int))
     smp = ctx.traj.sample_many(times)
     return robot.rows(times, *task_motion(robot, smp), baseline)
-
-
-#: The coordinates a trajectory gives, in its pose columns: the platform's or end
-#: effector's position and orientation (a robot's task is some of them).
-TRAJECTORY_COORDINATES = ("x", "y", "phi")
-
-
-def task_motion(
-    robot: Mechanism, samples: Any, rows: Optional[slice] = None
-) -> Tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """(pose, twist, acc) of a trajectory's samples in the robot's task coordinates.
-
-    A trajectory samples (x, y, phi); a robot whose task is (x, y) takes those two, and
-    the motion must then keep phi at 0 (a robot without an orientation cannot follow one).
-
-    Args:
-        robot: The mechanism (its ``task_names``, a subset of
-            :data:`TRAJECTORY_COORDINATES`).
-        samples: The trajectory's samples (``pose``, ``twist``, ``acc``, (N, 3)).
-        rows: The rows to take (all when None).
-
-    Raises:
-        ConfigError: The motion turns phi for a robot without it (key
-            ``trajectory.phi``, with the first such time when the samples have times).
-    """
-    sl = slice(None) if rows is None else rows
-    pose, twist, acc = samples.pose[sl], samples.twist[sl], samples.acc[sl]
-    task = robot.task_names
-    if task == TRAJECTORY_COORDINATES:
-        return pose, twist, acc
-    try:
-        cols = [TRAJECTORY_COORDINATES.index(c) for c in task]
-    except ValueError:
-        raise ConfigError(
-            f"mechanism {format_value(robot.kind)}'s task {list(task)} is not made of the "
-            f"trajectory's coordinates {list(TRAJECTORY_COORDINATES)}",
-            key="robot.kind",
-        ) from None
-    rest = [j for j in range(len(TRAJECTORY_COORDINATES)) if j not in cols]
-    moved = np.any(pose[:, rest] != 0.0, axis=1) | np.any(twist[:, rest] != 0.0, axis=1)
-    moved |= np.any(acc[:, rest] != 0.0, axis=1)
-    if np.any(moved):
-        k = int(np.argmax(moved))
-        t = getattr(samples, "t", None)
-        when = f" at t = {format_value(float(t[sl][k]))} s" if t is not None else ""
-        names = ", ".join(TRAJECTORY_COORDINATES[j] for j in rest)
-        raise ConfigError(
-            f"mechanism {format_value(robot.kind)} has no {names}: the motion gives "
-            f"{names} = {format_value(float(pose[k, rest[0]]))}{when}; keep it 0",
-            key="trajectory.phi",
-        )
-    return pose[:, cols], twist[:, cols], acc[:, cols]
 
 
 def gaps(optimised: np.ndarray) -> Tuple[List[Optional[int]], int]:
