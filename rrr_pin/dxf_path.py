@@ -58,6 +58,7 @@ from .params import BOUNDS, MAX_ROWS, RobotParams, TrajectoryParams
 from .paths import JOIN_TOL
 from .trajectory import (
     Arc,
+    MotionRobot,
     Path,
     Piece,
     Segment,
@@ -65,6 +66,7 @@ from .trajectory import (
     Trajectory,
     check_path_reachable,
     register_motion_kind,
+    three_rrr_params,
 )
 
 __all__ = [
@@ -739,11 +741,9 @@ def dxf_trajectory(params: TrajectoryParams, robot: Optional[RobotParams] = None
     return traj
 
 
-def _build(
-    params: TrajectoryParams, robot: Optional[RobotParams] = None, check: bool = False
-) -> Trajectory:
+def _build(params: TrajectoryParams, robot: MotionRobot = None, check: bool = False) -> Trajectory:
     """The DXF path for :func:`rrr_pin.trajectory.from_params` (checked only when asked)."""
-    return dxf_trajectory(params, robot=robot if check else None)
+    return dxf_trajectory(params, robot=three_rrr_params(robot) if check else None)
 
 
 register_motion_kind("dxf", _build)

@@ -169,6 +169,46 @@ class Mechanism(abc.ABC):
             KinematicsError: A pose unreachable or singular (with its time).
         """
 
+    def state_rows(
+        self,
+        times: np.ndarray,
+        pose: np.ndarray,
+        twist: np.ndarray,
+        acc: np.ndarray,
+        baseline: str = "none",
+    ) -> MechanismRows:
+        """The rows of N independent states, as :meth:`rows` computes them, each checked
+        on its own and none against the next: the states need not follow each other along
+        a motion (``rrr-pin torques``' rows), so what :meth:`rows` checks between two
+        rows (a parallel singularity crossed) is not checked.
+
+        By default :meth:`rows` of each state alone, concatenated; a mechanism whose
+        :meth:`rows` can skip its checks between rows does that on all of them at once.
+
+        Args:
+            times: (N,) times of the states [s] (named in errors).
+            pose: (N, task) task coordinates [m, rad].
+            twist: (N, task) their time derivatives [m/s, rad/s].
+            acc: (N, task) their second derivatives [m/s^2, rad/s^2].
+            baseline: ``"none"`` or ``"locked"``, as for :meth:`rows`.
+
+        Raises:
+            KinematicsError: The first state unreachable or singular (with its time).
+        """
+        n = int(np.shape(pose)[0])
+        if n == 0:
+            return self.rows(times, pose, twist, acc, baseline)
+        parts = [
+            self.rows(times[k : k + 1], pose[k : k + 1], twist[k : k + 1], acc[k : k + 1], baseline)
+            for k in range(n)
+        ]
+        while len(parts) > 1:  # pairwise: each row is copied log2(N) times, not N
+            parts = [
+                parts[i].concat(parts[i + 1]) if i + 1 < len(parts) else parts[i]
+                for i in range(0, len(parts), 2)
+            ]
+        return parts[0]
+
     @abc.abstractmethod
     def row_affine(self, rows: MechanismRows, optimised: np.ndarray) -> AffineRows:
         """The affine form of the given rows, as a function of (row, slider state).

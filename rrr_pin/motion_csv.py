@@ -11,16 +11,17 @@ from __future__ import annotations
 
 import hashlib
 from pathlib import Path
-from typing import Dict, List, NamedTuple, Optional, Tuple, Union
+from typing import Dict, List, NamedTuple, Optional, Sequence, Tuple, Union
 
 import numpy as np
 from numpy.typing import NDArray
 
 from .bounds import MAX_ROWS
 from .csv_table import numeric_cells, read_csv_table
-from .errors import InputFileError, format_value
+from .errors import ConfigError, InputFileError, format_value
 
 __all__ = [
+    "COORDINATES",
     "DERIVATIVE_COLUMNS",
     "DERIVATIVE_FLOOR",
     "DERIVATIVE_TOL",
@@ -31,6 +32,8 @@ __all__ = [
     "SPLINE_METHOD",
     "UNIFORM_TOL",
     "check_derivatives",
+    "check_zero_columns",
+    "coordinate_columns",
     "read_platform_motion",
     "time_step",
     "uniform_step",
@@ -38,7 +41,11 @@ __all__ = [
 
 FloatArray = NDArray[np.float64]
 
-#: Required columns.
+#: The coordinates a motion file may give, in file order: the platform's pose (x, y, phi).
+#: A robot whose task is a part of them (the five-bar's x, y) reads those; the others
+#: may be absent or all 0 (:func:`coordinate_columns`).
+COORDINATES = ("x", "y", "phi")
+#: Required columns of the 3-RRR's (whose task is every coordinate): t and its pose.
 POSE_COLUMNS = ("t", "x", "y", "phi")
 #: Optional derivative columns, velocity then acceleration of x, y, phi.
 DERIVATIVE_COLUMNS = ("xd", "yd", "phid", "xdd", "ydd", "phidd")
@@ -73,12 +80,14 @@ class PlatformMotion(NamedTuple):
     Attributes:
         path: The file (absolute).
         t: Row times (N,) [s], t[0] = 0, increasing.
-        pose: (N, 3) x, y, phi [m, m, rad].
+        pose: (N, 3) x, y, phi [m, m, rad] (phi 0 for a robot without it).
         twist: (N, 3) xd, yd, phid [m/s, m/s, rad/s] (given or computed).
         acc: (N, 3) xdd, ydd, phidd [m/s^2, m/s^2, rad/s^2] (given or computed).
         given: Derivative columns read from the file.
         phase: The file's phase labels (N,), or None without a ``phase`` column.
         sha256: SHA-256 of the file's bytes.
+        task: The coordinates read (the robot's task); the others are 0 in ``pose``,
+            ``twist`` and ``acc``.
     """
 
     path: str
@@ -89,28 +98,101 @@ class PlatformMotion(NamedTuple):
     given: Tuple[str, ...]
     phase: Optional[NDArray[np.str_]]
     sha256: str
+    task: Tuple[str, ...] = COORDINATES
 
 
-def _read(path: Union[str, Path]) -> Tuple[Dict[str, FloatArray], Optional[List[str]], bytes]:
-    """The numeric columns (t, x, y, phi and the derivatives present), the phase labels
-    and the file's bytes; every cell checked."""
+def coordinate_columns(task: Sequence[str]) -> Tuple[Tuple[str, ...], Tuple[str, ...]]:
+    """The columns a motion file of a robot with this task reads, and those it must keep 0.
+
+    Args:
+        task: The robot's task coordinates, some of :data:`COORDINATES` in their order
+            (the 3-RRR's x, y, phi; the five-bar's x, y).
+
+    Returns:
+        ``(derivatives, zero)``: the task's derivative columns, velocities then
+        accelerations (``xd, yd, phid, xdd, ydd, phidd`` for the 3-RRR); the columns of
+        the other coordinates, each with its derivatives (``phi, phid, phidd`` for the
+        five-bar), which a file may hold only as 0 on every row.
+
+    Raises:
+        ConfigError: A task coordinate that is not one of :data:`COORDINATES` (key
+            ``robot.kind``: a motion file gives only those).
+    """
+    bad = [c for c in task if c not in COORDINATES]
+    if bad or list(task) != [c for c in COORDINATES if c in task]:
+        raise ConfigError(
+            f"the robot's task {list(task)} is not made of a motion file's coordinates "
+            f"{list(COORDINATES)} (in that order)",
+            key="robot.kind",
+        )
+    derivatives = tuple(c + "d" for c in task) + tuple(c + "dd" for c in task)
+    zero = tuple(c + suffix for c in COORDINATES if c not in task for suffix in ("", "d", "dd"))
+    return derivatives, zero
+
+
+def check_zero_columns(
+    values: FloatArray, names: Sequence[str], task: Sequence[str], path: str
+) -> None:
+    """Refuse a column of a coordinate outside the robot's task that is not 0.
+
+    A robot without an orientation (the five-bar) reads a file that has a ``phi`` column
+    (a 3-RRR's motion at phi = 0) as its own motion only when the platform does not turn:
+    a ``phi``, ``phid`` or ``phidd`` that is not 0 is a motion this robot cannot follow.
+
+    Args:
+        values: (N, len(names)) the columns' cells.
+        names: Their column names (of :func:`coordinate_columns`' ``zero``).
+        task: The robot's task coordinates, for the message.
+        path: The file, for the message.
+
+    Raises:
+        InputFileError: Naming the file, the first row that is not 0 and its column.
+    """
+    nonzero = values != 0.0
+    if not np.any(nonzero):
+        return
+    rows_, cols_ = np.nonzero(nonzero)  # row-major: the first is the first in file order
+    r, j = int(rows_[0]), int(cols_[0])
+    coordinate = next(c for c in COORDINATES if names[j] in (c, c + "d", c + "dd"))
+    raise InputFileError(
+        f"{names[j]} = {format_value(float(values[r, j]))}: the robot's task is "
+        f"{', '.join(task)}, without {coordinate}: this column must be 0 on every row "
+        f"(or left out)",
+        path=path,
+        row=r + 1,
+        column=names[j],
+    )
+
+
+def _read(
+    path: Union[str, Path], task: Sequence[str] = COORDINATES
+) -> Tuple[Dict[str, FloatArray], Optional[List[str]], bytes]:
+    """The numeric columns (t, the task's coordinates and the derivatives present), the
+    phase labels and the file's bytes; every cell checked, the columns of a coordinate
+    outside the task checked to be 0."""
     p = Path(path)
+    derivatives, zero = coordinate_columns(task)
+    required = ("t",) + tuple(task)
     header, table = read_csv_table(p, "motion", max_rows=MAX_ROWS)
     dup = sorted({c for c in header if header.count(c) > 1})
     if dup:
         raise InputFileError(f"duplicate column(s) {', '.join(dup)}", path=str(p))
-    missing = [c for c in POSE_COLUMNS if c not in header]
+    missing = [c for c in required if c not in header]
     if missing:
         raise InputFileError(
-            f"missing column(s) {', '.join(missing)} (a motion file needs "
-            f"{', '.join(POSE_COLUMNS)})",
+            f"missing column(s) {', '.join(missing)} (a motion file needs {', '.join(required)})",
             path=str(p),
         )
     rows = table[1:]
     if len(rows) < 2:
         raise InputFileError(f"a motion needs at least 2 rows, got {len(rows)}", path=str(p))
-    names = list(POSE_COLUMNS) + [c for c in DERIVATIVE_COLUMNS if c in header]
+    names = list(required) + [c for c in derivatives if c in header]
+    kept = len(names)
+    names += [c for c in zero if c in header]
     values = numeric_cells(rows, header, names, p)
+    check_zero_columns(values[:, kept:], names[kept:], task, str(p))
+    values = values[:, :kept]
+    names = names[:kept]
     phase: Optional[List[str]] = [] if "phase" in header else None
     for r, row in enumerate(rows, start=1):
         if phase is not None:
@@ -161,13 +243,18 @@ def uniform_step(t: FloatArray, path: str) -> float:
     )
 
 
-def time_step(path: Union[str, Path]) -> float:
+def time_step(path: Union[str, Path], task: Sequence[str] = COORDINATES) -> float:
     """The time step of a uniform motion file [s] (the run's dt when none is given).
+
+    Args:
+        path: The file.
+        task: The robot's task coordinates (:func:`coordinate_columns`): the columns the
+            file must have (default the 3-RRR's x, y, phi).
 
     Raises:
         InputFileError: Unreadable or malformed file, or non-uniform t (naming the row).
     """
-    cols, _, _ = _read(path)
+    cols, _, _ = _read(path, task)
     return uniform_step(cols["t"], str(path))
 
 
@@ -185,21 +272,33 @@ def _clamped_spline_derivatives(t: FloatArray, y: FloatArray) -> Tuple[FloatArra
     return d1, d2
 
 
-def read_platform_motion(path: Union[str, Path]) -> PlatformMotion:
+def read_platform_motion(
+    path: Union[str, Path], task: Sequence[str] = COORDINATES
+) -> PlatformMotion:
     """Read a platform motion file and complete its derivatives (module docstring).
+
+    Args:
+        path: The file.
+        task: The robot's task coordinates (default the 3-RRR's x, y, phi): the file
+            must have ``t`` and these; a coordinate outside them is 0, and the file's
+            columns of it, if any, must be 0 (:func:`coordinate_columns`).
 
     Raises:
         InputFileError: Missing or malformed file (a cell that is not a finite plain
             number, more than :data:`~rrr_pin.params.MAX_ROWS` data rows), non-increasing
             t, a motion that does not end at rest, a derivative column that contradicts
-            the positions (:func:`check_derivatives`; naming row and column).
+            the positions (:func:`check_derivatives`), a column of a coordinate outside
+            the task that is not 0 (naming row and column).
     """
     p = Path(path)
-    cols, phase, raw = _read(p)
+    cols, phase, raw = _read(p, task)
     t = cols["t"]
-    pose = np.column_stack([cols[c] for c in ("x", "y", "phi")])
-    deriv = np.empty((t.shape[0], 6))
-    for j, c in enumerate(("x", "y", "phi")):
+    zeros = np.zeros(t.shape[0])
+    pose = np.column_stack([cols.get(c, zeros) for c in COORDINATES])
+    deriv = np.zeros((t.shape[0], 6))
+    for j, c in enumerate(COORDINATES):
+        if c not in task:
+            continue  # 0, its derivatives too
         vel, acc = DERIVATIVE_COLUMNS[j], DERIVATIVE_COLUMNS[j + 3]
         if vel not in cols or acc not in cols:
             d1, d2 = _clamped_spline_derivatives(t, cols[c])
@@ -225,6 +324,7 @@ def read_platform_motion(path: Union[str, Path]) -> PlatformMotion:
         given,
         None if phase is None else np.array(phase, dtype=str),
         hashlib.sha256(raw).hexdigest(),
+        tuple(task),
     )
 
 

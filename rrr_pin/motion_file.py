@@ -7,6 +7,12 @@ valid motion file). ``t`` starts at 0 and increases strictly. A cell is a plain 
 number (:func:`rrr_pin.csv_table.parse_cell`: not ``1_000``, not ``nan``); a file has
 at most :data:`~rrr_pin.params.MAX_ROWS` data rows, counted before it is parsed.
 
+A robot whose task has no orientation (the five-bar, task x, y) reads ``t, x, y`` and
+optionally ``xd, yd, xdd, ydd`` and ``phase``; its platform phi is 0, and a ``phi``,
+``phid`` or ``phidd`` column, if the file has one (a 3-RRR's motion), must be 0 on every
+row (else refused naming the row and column: :func:`check_zero_columns`). Its rows and
+the motion between them are checked with its own rows (:func:`check_reachable`).
+
 Derivatives
     A missing derivative column is computed, at the rows, from a quintic interpolating
     spline of that pose coordinate over t (:data:`SPLINE_METHOD`: scipy's
@@ -51,7 +57,8 @@ Optimised rows (phases)
 
 Errors: a malformed file (missing column, cell not a finite plain number, too many rows,
 non-increasing or non-uniform t, a motion that does not end at rest, a derivative column
-that contradicts the positions) raises :class:`~rrr_pin.errors.InputFileError` naming
+that contradicts the positions, a phi column that is not 0 for a robot without phi)
+raises :class:`~rrr_pin.errors.InputFileError` naming
 the file, row and column (exit status 6); a dt coarser than the file's rows raises
 :class:`~rrr_pin.errors.ConfigError` naming ``trajectory.dt`` (exit status 2); a row, or
 a stretch between rows, out of reach or singular raises the
@@ -63,7 +70,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field
-from typing import Any, Dict, Mapping, Optional, Tuple
+from typing import Any, Dict, Mapping, Optional, Tuple, Union
 
 import numpy as np
 from numpy.typing import NDArray
@@ -75,9 +82,11 @@ from .errors import (
     ParallelSingularityError,
     format_value,
 )
+from .mechanism import Mechanism
 
 # the file's reading is below the configuration (which takes dt from it); re-exported here
 from .motion_csv import (
+    COORDINATES,
     DERIVATIVE_COLUMNS,
     DERIVATIVE_FLOOR,
     DERIVATIVE_TOL,
@@ -88,15 +97,24 @@ from .motion_csv import (
     UNIFORM_TOL,
     PlatformMotion,
     check_derivatives,
+    check_zero_columns,
+    coordinate_columns,
     read_platform_motion,
     time_step,
     uniform_step,
 )
 from .params import RobotParams, TrajectoryParams
-from .trajectory import TrajectoryPoint, TrajectorySamples, grid_steps, register_motion_kind
+from .trajectory import (
+    TrajectoryPoint,
+    TrajectorySamples,
+    grid_steps,
+    register_motion_kind,
+    three_rrr_params,
+)
 
 __all__ = [
     "CHECK_SAMPLES",
+    "COORDINATES",
     "DERIVATIVE_COLUMNS",
     "DERIVATIVE_FLOOR",
     "DERIVATIVE_TOL",
@@ -111,6 +129,8 @@ __all__ = [
     "UNIFORM_TOL",
     "check_derivatives",
     "check_reachable",
+    "check_zero_columns",
+    "coordinate_columns",
     "motion_trajectory",
     "read_platform_motion",
     "time_step",
@@ -339,9 +359,93 @@ def _checked_rows(
         ) from e
 
 
-def check_reachable(motion: PlatformMotion, robot: RobotParams) -> None:
+def _where(rows: NDArray[np.int_], k: int, stretch: bool) -> str:
+    """Where sample k lies in the file: ``rows[k]`` is its row, or -1 - j for a sample
+    inside interval j; ``stretch``: the fault is in the stretch from sample k - 1 to k."""
+    r = int(rows[k])
+    if r >= 0 and not stretch:
+        return f"row {r + 1}"
+    j = r - 1 if r >= 0 else -1 - r  # the interval: the one before row r, or its own
+    return f"between rows {j + 1} and {j + 2}"
+
+
+def _mechanism_rows(
+    robot: Mechanism,
+    motion: PlatformMotion,
+    pose: FloatArray,
+    twist: FloatArray,
+    acc: FloatArray,
+    times: FloatArray,
+    rows: NDArray[np.int_],
+) -> None:
+    """The mechanism's own checks of the samples (its :meth:`~Mechanism.rows`: each
+    sample, and what it checks from one sample to the next), an error re-raised naming
+    the file and where (``rows`` as in :func:`_where`): a fault of one sample names it,
+    a fault between two (one that each passes alone, e.g. a parallel singularity
+    crossed) names the stretch."""
+    cols = [COORDINATES.index(c) for c in robot.task_names]
+    try:
+        robot.rows(times, pose[:, cols], twist[:, cols], acc[:, cols])
+    except KinematicsError as e:
+        bad = np.flatnonzero(times == e.time) if e.time is not None else np.zeros(0, int)
+        k = int(bad[0]) if bad.size else 0
+        alone = slice(k, k + 1)
+        try:
+            robot.rows(
+                times[alone], pose[alone][:, cols], twist[alone][:, cols], acc[alone][:, cols]
+            )
+            stretch = k > 0  # the sample passes alone: the fault is on the way to it
+        except KinematicsError:
+            stretch = False
+        raise type(e)(
+            f"motion file {motion.path}, {_where(rows, k, stretch)}: {e._message}",
+            leg=e.leg,
+            pose=e.pose,
+            time=e.time,
+        ) from e
+
+
+def _check_mechanism(motion: PlatformMotion, robot: Mechanism) -> None:
+    """:func:`check_reachable` for a mechanism other than the 3-RRR, by its own rows."""
+    m = motion
+    n = m.t.shape[0]
+    # chunks overlap by one row (one sample below), so a check from one row to the next
+    # also runs across the chunks' seams
+    for i0 in range(0, n - 1, _CHECK_CHUNK):
+        k = np.arange(i0, min(i0 + _CHECK_CHUNK + 1, n))
+        _mechanism_rows(robot, m, m.pose[k], m.twist[k], m.acc[k], m.t[k], k)
+    coeffs = _coefficients(m)
+    parts = CHECK_SAMPLES
+    per = max(1, _CHECK_CHUNK // parts)
+    for j0 in range(0, n - 1, per):
+        j = np.arange(j0, min(j0 + per, n - 1))
+        # per interval its first row and parts - 1 cuts, then the row that ends the chunk
+        cut = np.append(np.tile(np.arange(parts), j.shape[0]), parts)
+        jj = np.append(np.repeat(j, parts), j[-1])
+        s = cut / parts * (m.t[jj + 1] - m.t[jj])
+        pose, twist, acc = _hermite(m, coeffs, jj, s)
+        row = np.where(cut == parts, jj + 1, jj)
+        at_row = (cut == 0) | (cut == parts)
+        pose[at_row], twist[at_row], acc[at_row] = (
+            m.pose[row[at_row]],
+            m.twist[row[at_row]],
+            m.acc[row[at_row]],
+        )
+        times = np.where(at_row, m.t[row], m.t[jj] + s)
+        _mechanism_rows(robot, m, pose, twist, acc, times, np.where(at_row, row, -1 - jj))
+
+
+def check_reachable(motion: PlatformMotion, robot: Union[RobotParams, Mechanism]) -> None:
     """The kinematics of every row and between rows: no pose out of reach or singular,
     no parallel singularity crossed.
+
+    For a mechanism other than the 3-RRR (``robot`` a :class:`~rrr_pin.mechanism.Mechanism`
+    whose parameters are not :class:`~rrr_pin.params.RobotParams`, e.g. the five-bar),
+    the same rows and cuts pass its own :meth:`~rrr_pin.mechanism.Mechanism.rows`, which
+    checks each (the five-bar: reach, serial and parallel singularity) and the step from
+    each to the next (the five-bar: det A changing sign, a parallel singularity crossed);
+    a fault of one row or cut names it, a fault from one to the next names the stretch
+    between the rows.
 
     The rows first, then every interval cut into :data:`CHECK_SAMPLES` equal parts: at
     each cut the Hermite motion (:data:`INTERPOLATION`) must pass the checks of
@@ -358,6 +462,12 @@ def check_reachable(motion: PlatformMotion, robot: RobotParams) -> None:
     """
     from .robots.three_rrr.kinematics import inverse_kinematics, platform_jacobians, singular_leg
 
+    params = three_rrr_params(robot)
+    if params is None:
+        assert isinstance(robot, Mechanism)  # (RobotParams are the 3-RRR's)
+        _check_mechanism(motion, robot)
+        return
+    robot = params
     m = motion
     n = m.t.shape[0]
     for i0 in range(0, n, _CHECK_CHUNK):
@@ -406,29 +516,38 @@ def check_reachable(motion: PlatformMotion, robot: RobotParams) -> None:
 
 
 def motion_trajectory(
-    params: TrajectoryParams, robot: Optional[RobotParams] = None, check: bool = False
+    params: TrajectoryParams,
+    robot: Optional[Union[RobotParams, Mechanism]] = None,
+    check: bool = False,
 ) -> MotionTrajectory:
     """The trajectory of ``params.motion`` (module docstring).
 
     Args:
         params: Trajectory parameters (``motion``, ``dt``, ``accel_threshold``).
-        robot: Robot parameters (platform radius; the paper's robot if omitted).
-        check: Check every row's kinematics with ``robot``.
+        robot: The 3-RRR's parameters (platform radius; the paper's robot if omitted), or
+            a mechanism: the file gives its task's coordinates (the five-bar's x, y; a
+            ``phi`` column, if any, all 0: :func:`read_platform_motion`).
+        check: Check every row's kinematics with ``robot`` (:func:`check_reachable`).
 
     Raises:
         InputFileError: Malformed file.
         KinematicsError: ``check`` and a row is unreachable or singular.
     """
-    robot = robot if robot is not None else RobotParams()
-    motion = read_platform_motion(params.motion)
+    three_rrr = three_rrr_params(robot)
+    task = robot.task_names if isinstance(robot, Mechanism) else COORDINATES
+    # a robot without phi reads phi = 0: the radius that weighs phidd in the phases then
+    # weighs 0
+    radius = (three_rrr if three_rrr is not None else RobotParams()).platform_radius
+    motion = read_platform_motion(params.motion, task)
     try:
         file_dt: Optional[float] = uniform_step(motion.t, motion.path)
     except InputFileError:
         file_dt = None
     resampled = file_dt is None or abs(file_dt - params.dt) > 1e-15 * file_dt
     if check:
-        check_reachable(motion, robot)
-    computed = [c for c in DERIVATIVE_COLUMNS if c not in motion.given]
+        check_reachable(motion, robot if robot is not None else RobotParams())
+    derivatives, _ = coordinate_columns(task)
+    computed = [c for c in derivatives if c not in motion.given]
     info: Dict[str, Any] = {
         "kind": "file",
         "file": motion.path,
@@ -446,15 +565,16 @@ def motion_trajectory(
             else f"accelerating rows (accel_threshold = {params.accel_threshold:g} m/s^2)"
         ),
     }
-    return MotionTrajectory(
-        motion, params.dt, params.accel_threshold, robot.platform_radius, resampled, info
-    )
+    return MotionTrajectory(motion, params.dt, params.accel_threshold, radius, resampled, info)
 
 
 def _build(
-    params: TrajectoryParams, robot: Optional[RobotParams] = None, check: bool = False
+    params: TrajectoryParams,
+    robot: Optional[Union[RobotParams, Mechanism]] = None,
+    check: bool = False,
 ) -> MotionTrajectory:
-    """The motion file for :func:`rrr_pin.trajectory.from_params` (``robot`` weighs phases)."""
+    """The motion file for :func:`rrr_pin.trajectory.from_params` (``robot`` weighs phases,
+    a mechanism's task names the file's coordinates)."""
     return motion_trajectory(params, robot=robot, check=check)
 
 

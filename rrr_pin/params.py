@@ -31,7 +31,7 @@ from .bounds import (
 )
 from .errors import ConfigError, format_value
 from .mechanism import Mechanism
-from .motion_csv import time_step
+from .motion_csv import COORDINATES, time_step
 from .robots.five_bar.params import FiveBarParams
 from .trajectory_params import FILE_KEYS, PATHS, TrajectoryParams, check_fields
 
@@ -322,6 +322,31 @@ class Config:
                 f"{_fmt(red.sdot_max)} m/s; at most {MAX_ROWS:,}",
                 key="redundancy.sddot_max",
             )
+        if self.trajectory.path == "waypoints":
+            self._check_points()
+
+    def _check_points(self) -> None:
+        """The waypoints against the robot's task: a robot with an orientation (the
+        3-RRR) needs each point's phi, one without (the five-bar) takes [x, y] or phi 0
+        (a path that turns phi otherwise is refused at run time, naming
+        ``trajectory.phi``: this names the point)."""
+        task = self.mechanism.task_names
+        for i, p in enumerate(self.trajectory.points):
+            shown = "[" + ", ".join(_fmt(v) for v in p) + "]"
+            if "phi" in task and len(p) < 3:
+                raise ConfigError(
+                    f"point {i} {shown} has no phi: the task of robot "
+                    f"{format_value(self.kind)} is {', '.join(task)}: give each point as "
+                    "[x, y, phi]",
+                    key="trajectory.points",
+                )
+            if "phi" not in task and len(p) > 2 and p[2] != 0.0:
+                raise ConfigError(
+                    f"point {i} {shown} turns phi to {_fmt(p[2])} rad: robot "
+                    f"{format_value(self.kind)} has no orientation (its task is "
+                    f"{', '.join(task)}): give the point as [x, y] or with phi = 0",
+                    key="trajectory.points",
+                )
 
     @property
     def kind(self) -> str:
@@ -527,7 +552,7 @@ def config_from_dict(
                 v = tuple(v)
             kwargs[name] = v
         if table == "trajectory":
-            _resolve_files(kwargs, base_dir)
+            _resolve_files(kwargs, base_dir, _kind_of(data))
             for key, default in ROBOT_TRAJECTORY_DEFAULTS.get(_kind_of(data), {}).items():
                 kwargs.setdefault(key, default)
         try:
@@ -563,8 +588,19 @@ def resolve_file_keys(data: Mapping[str, Any], base_dir: Union[str, Path]) -> Di
     return out
 
 
-def _resolve_files(kwargs: Dict[str, Any], base_dir: Optional[Union[str, Path]]) -> None:
-    """Make the ``[trajectory]`` file names absolute and take dt from a motion file."""
+def _task_of(kind: str) -> Tuple[str, ...]:
+    """The task coordinates of a built-in robot's kind (the 3-RRR's for any other: its
+    ``[robot]`` table refuses that kind)."""
+    from .robots import mechanism  # (the registry: below the configuration)
+
+    return mechanism(kind).task_names if kind in ROBOT_TABLES else COORDINATES
+
+
+def _resolve_files(
+    kwargs: Dict[str, Any], base_dir: Optional[Union[str, Path]], kind: str = ROBOT_KIND
+) -> None:
+    """Make the ``[trajectory]`` file names absolute and take dt from a motion file (of
+    the robot ``kind``: the columns its task has)."""
     for key in FILE_KEYS:
         v = kwargs.get(key)
         if isinstance(v, str) and v:
@@ -573,7 +609,7 @@ def _resolve_files(kwargs: Dict[str, Any], base_dir: Optional[Union[str, Path]])
                 p = Path(base_dir) / p
             kwargs[key] = str(p.resolve())
     if isinstance(kwargs.get("motion"), str) and kwargs["motion"] and "dt" not in kwargs:
-        kwargs["dt"] = time_step(kwargs["motion"])
+        kwargs["dt"] = time_step(kwargs["motion"], _task_of(kind))
 
 
 def load_config(

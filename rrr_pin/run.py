@@ -235,23 +235,23 @@ def run(
     robot = config.mechanism
     three_rrr = isinstance(robot, ThreeRRR)
     planner = get_planner(red.method)
-    # a motion file's rows are checked between rows too (motion_file.check_reachable):
-    # after the bound on the run's rows below, which is cheaper; another robot's rows
-    # are checked by its own rows() (at the rows, and its singularity between them)
+    # a motion file's rows are checked between rows too (motion_file.check_reachable,
+    # another robot's by its own rows()): after the bound on the run's rows below, which
+    # is cheaper; another robot's path is checked by its own rows() (at the rows, and its
+    # singularity between them)
     motion = bool(config.trajectory.motion)
-    traj = from_params(
-        config.trajectory,
-        robot=config.robot if isinstance(config.robot, RobotParams) else None,
-        check=three_rrr and not motion,
-    )
+    # the 3-RRR's parameters (its path checks, its platform radius), else the mechanism
+    # (a motion file gives its task's coordinates)
+    traj_robot = config.robot if isinstance(config.robot, RobotParams) else robot
+    traj = from_params(config.trajectory, robot=traj_robot, check=three_rrr and not motion)
     planner.check(config)
     samples = traj.sample_grid()
     # the rows after the grid are the planner's: bounded before any of them is computed
     _check_rows(config, traj, np.asarray(samples.phase))
-    if motion and isinstance(config.robot, RobotParams):
+    if motion:
         from .motion_file import check_reachable
 
-        check_reachable(traj.motion, config.robot)
+        check_reachable(traj.motion, traj_robot)
     # the per-call dynamics (Pinocchio) only for the planners that evaluate it per call,
     # which plan only the 3-RRR (they refuse another robot when they plan)
     dyn = None

@@ -2,7 +2,8 @@
 
 A run folder holds ``trajectory.csv`` (one row per time step, the columns of
 :data:`CSV_COLUMNS`) and ``summary.json`` (the run's parameters and figures of merit);
-``rrr-pin torques`` reads a motion CSV (:data:`MOTION_COLUMNS`). This module holds
+``rrr-pin torques`` reads a motion CSV (:data:`MOTION_COLUMNS`, another robot's
+:func:`motion_columns`). This module holds
 
 * the column lists of docs/results.md (:data:`CSV_COLUMNS`, :data:`MOTION_COLUMNS`,
   ...), the phase names, and the text formats, floats in round-trip form
@@ -44,6 +45,8 @@ import numpy as np
 
 from .csv_table import numeric_cells, parse_cell, read_csv_table
 from .errors import InputFileError, format_value
+from .mechanism import Mechanism
+from .motion_csv import COORDINATES, check_zero_columns, coordinate_columns
 from .params import MAX_ROWS, Config, config_from_dict, load_config
 
 __all__ = [
@@ -61,6 +64,7 @@ __all__ = [
     "csv_text",
     "format_float",
     "load_run",
+    "motion_columns",
     "numeric_cells",
     "parse_cell",
     "read_csv_table",
@@ -103,8 +107,28 @@ CSV_COLUMNS: List[str] = list(RESULT_COLUMNS)
 PLATFORM_COLUMNS = ("x", "y", "phi", "xd", "yd", "phid", "xdd", "ydd", "phidd")
 #: Slider motion columns of a motion CSV.
 SLIDER_COLUMNS = tuple(f"{p}{i}" for p in ("s", "sd", "sdd") for i in (1, 2, 3))
-#: Columns a motion CSV must have (``t`` is optional).
+#: Columns a motion CSV must have (``t`` is optional): the 3-RRR's
+#: (:func:`motion_columns` of another robot).
 MOTION_COLUMNS = PLATFORM_COLUMNS + SLIDER_COLUMNS
+
+
+def motion_columns(robot: Optional[Mechanism] = None) -> Tuple[str, ...]:
+    """The columns a motion CSV of ``robot`` must have (``t`` is optional): its task
+    coordinates, their rates and accelerations, then ``s``, ``sd``, ``sdd`` per slider.
+
+    Args:
+        robot: The mechanism (None: the 3-RRR's, :data:`MOTION_COLUMNS`). The five-bar's:
+            ``x, y, xd, yd, xdd, ydd, s1, s2, sd1, sd2, sdd1, sdd2``.
+    """
+    if robot is None:
+        return MOTION_COLUMNS
+    task = robot.task_names
+    sliders = range(1, robot.sizes.internal + 1)
+    return (
+        tuple(task)
+        + coordinate_columns(task)[0]
+        + tuple(f"{p}{i}" for p in ("s", "sd", "sdd") for i in sliders)
+    )
 
 
 class Motion(NamedTuple):
@@ -114,12 +138,14 @@ class Motion(NamedTuple):
         header: The file's column names, in order.
         rows: The file's cells as text, one list per data row.
         t: Times [s] (N,), or None when the file has no ``t`` column.
-        pose: (N, 3) x, y, phi [m, m, rad].
-        twist: (N, 3) [m/s, m/s, rad/s].
-        acc: (N, 3) [m/s^2, m/s^2, rad/s^2].
-        s: (N, 3) slider positions [m].
-        sd: (N, 3) slider velocities [m/s].
-        sdd: (N, 3) slider accelerations [m/s^2].
+        pose: (N, task) task coordinates (x, y, phi for the 3-RRR) [m, m, rad].
+        twist: (N, task) [m/s, m/s, rad/s].
+        acc: (N, task) [m/s^2, m/s^2, rad/s^2].
+        s: (N, internal) slider positions [m].
+        sd: (N, internal) slider velocities [m/s].
+        sdd: (N, internal) slider accelerations [m/s^2].
+        columns: The columns read, in the order of the arrays above
+            (:func:`motion_columns`).
     """
 
     header: List[str]
@@ -131,25 +157,35 @@ class Motion(NamedTuple):
     s: np.ndarray
     sd: np.ndarray
     sdd: np.ndarray
+    columns: Tuple[str, ...] = MOTION_COLUMNS
 
 
-def read_motion_csv(path: Union[str, Path], track: Optional[float] = None) -> Motion:
-    """Read and validate a motion CSV (columns ``x..phidd``, ``s1..sdd3``, optional ``t``).
+def read_motion_csv(
+    path: Union[str, Path], track: Optional[float] = None, robot: Optional[Mechanism] = None
+) -> Motion:
+    """Read and validate a motion CSV (the columns of :func:`motion_columns`: for the
+    3-RRR ``x..phidd``, ``s1..sdd3``; optional ``t``).
 
     Args:
         path: The file.
         track: Half-length l2 of the sliders' track [m]: a slider position with
             ``|s_i| > l2`` is refused. None skips that check.
+        robot: The mechanism whose columns the file has (None: the 3-RRR's). A
+            coordinate outside its task (the five-bar's phi) may be in the file only as
+            0 (:func:`~rrr_pin.motion_csv.check_zero_columns`).
 
     Raises:
         InputFileError: Missing file, empty file, more than
             :data:`~rrr_pin.params.MAX_ROWS` data rows, missing or duplicate columns, a
             cell that is not a finite plain number (:func:`parse_cell`), a slider off its
-            track (naming row and column), or non-increasing ``t``.
+            track, a column of a coordinate outside the task that is not 0 (naming row
+            and column), or non-increasing ``t``.
     """
     p = Path(path)
+    columns = motion_columns(robot)
+    task = COORDINATES if robot is None else robot.task_names
     header, table = read_csv_table(p, "motion", max_rows=MAX_ROWS)
-    missing = [c for c in MOTION_COLUMNS if c not in header]
+    missing = [c for c in columns if c not in header]
     if missing:
         raise InputFileError(f"missing column(s) {', '.join(missing)}", path=str(p))
     dup = sorted({c for c in header if header.count(c) > 1})
@@ -158,11 +194,13 @@ def read_motion_csv(path: Union[str, Path], track: Optional[float] = None) -> Mo
     rows = table[1:]
     if not rows:
         raise InputFileError("no data rows", path=str(p))
-    cols = MOTION_COLUMNS + (("t",) if "t" in header else ())
+    zero = tuple(c for c in coordinate_columns(task)[1] if c in header)
+    cols = columns + (("t",) if "t" in header else ()) + zero
     values = numeric_cells(rows, header, cols, p)
+    check_zero_columns(values[:, len(cols) - len(zero) :], zero, task, str(p))
     t = None
     if "t" in header:
-        t = values[:, -1]
+        t = values[:, len(columns)]
         bad = np.nonzero(np.diff(t) <= 0)[0]
         if bad.size:
             r = int(bad[0]) + 2
@@ -173,22 +211,26 @@ def read_motion_csv(path: Union[str, Path], track: Optional[float] = None) -> Mo
                 row=r,
                 column="t",
             )
-    v = values
+    nt = len(task)
+    ni = (len(columns) - 3 * nt) // 3  # sliders
+    # the blocks of the columns: pose, twist, acc (nt each), s, sd, sdd (ni each)
+    edges = np.cumsum([0] + [nt] * 3 + [ni] * 3)
+    pose, twist, acc, s, sd, sdd = (
+        values[:, a:b] for a, b in zip(edges[:-1], edges[1:], strict=True)
+    )
     if track is not None:
         # the track's ends are reachable exactly; 1e-9 relative absorbs a written round-off
-        off = np.abs(v[:, 9:12]) > track * (1.0 + 1e-9)
+        off = np.abs(s) > track * (1.0 + 1e-9)
         if np.any(off):
             r, i = (int(a) for a in np.argwhere(off)[0])
             raise InputFileError(
-                f"s{i + 1} = {format_value(float(v[r, 9 + i]))} m is off the slider "
+                f"s{i + 1} = {format_value(float(s[r, i]))} m is off the slider "
                 f"track |s| <= l2 = {format_value(track)} m",
                 path=str(p),
                 row=r + 1,
                 column=f"s{i + 1}",
             )
-    return Motion(
-        header, rows, t, v[:, 0:3], v[:, 3:6], v[:, 6:9], v[:, 9:12], v[:, 12:15], v[:, 15:18]
-    )
+    return Motion(header, rows, t, pose, twist, acc, s, sd, sdd, columns)
 
 
 def check_motion_result(
@@ -212,7 +254,7 @@ def check_motion_result(
     cells = {
         c: float(x)
         for c, x in zip(
-            MOTION_COLUMNS,
+            motion.columns,
             np.concatenate(
                 [
                     motion.pose[k],
@@ -251,9 +293,22 @@ def csv_text(header: Sequence[str], rows: Iterable[Sequence[object]]) -> str:
     return buf.getvalue()
 
 
-def torque_columns() -> List[str]:
-    """Columns that ``rrr-pin torques`` adds to a motion file."""
-    return [f"{p}{i}" for p in ("theta", "beta", "tau", "f") for i in (1, 2, 3)]
+def torque_columns(robot: Optional[Mechanism] = None) -> List[str]:
+    """Columns that ``rrr-pin torques`` adds to a motion file: the robot's joint columns
+    (:meth:`~rrr_pin.mechanism.Mechanism.joint_column_names`), ``tau`` per actuator, ``f``
+    per slider.
+
+    Args:
+        robot: The mechanism (None: the 3-RRR's, ``theta1..3, beta1..3, tau1..3,
+            f1..3``; the five-bar's ``theta1, theta2, beta1, beta2, tau1, tau2, f1, f2``).
+    """
+    if robot is None:
+        return [f"{p}{i}" for p in ("theta", "beta", "tau", "f") for i in (1, 2, 3)]
+    return (
+        list(robot.joint_column_names())
+        + [f"tau{i}" for i in range(1, robot.sizes.actuated + 1)]
+        + [f"f{i}" for i in range(1, robot.sizes.internal + 1)]
+    )
 
 
 def trajectory_csv_text(columns: Mapping[str, np.ndarray], order: Sequence[str]) -> str:

@@ -51,13 +51,14 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field
-from typing import Any, Callable, Dict, Mapping, NamedTuple, Optional, Tuple
+from typing import Any, Callable, Dict, Mapping, NamedTuple, Optional, Tuple, Union
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from .errors import ConfigError, KinematicsError, ParallelSingularityError
 from .errors import format_value as _fv
+from .mechanism import Mechanism
 from .params import MAX_ROWS, RobotParams, TrajectoryParams
 from .paths import (
     Arc,
@@ -84,6 +85,7 @@ __all__ = [
     "Arc",
     "MOTION_KINDS",
     "MotionBuilder",
+    "MotionRobot",
     "OrientationProfile",
     "PHASES",
     "Path",
@@ -104,6 +106,7 @@ __all__ = [
     "polygon",
     "register_motion_kind",
     "rounded_square",
+    "three_rrr_params",
 ]
 
 #: Phase labels of :meth:`Trajectory.phase`: ``"ramp"`` while the speed ramps up or down,
@@ -419,9 +422,28 @@ def path_from_params(params: TrajectoryParams) -> Path:
     return circle((x + r, y), r, math.pi, "cw")
 
 
+#: The robot :func:`from_params` builds a motion for: the 3-RRR's parameters, or a
+#: mechanism (whose task says which coordinates a motion file gives).
+MotionRobot = Optional[Union[RobotParams, Mechanism]]
+
 #: Builds the motion of one kind: ``build(params, robot, check)`` with the arguments of
 #: :func:`from_params`.
-MotionBuilder = Callable[[TrajectoryParams, Optional[RobotParams], bool], Any]
+MotionBuilder = Callable[[TrajectoryParams, MotionRobot, bool], Any]
+
+
+def three_rrr_params(robot: MotionRobot) -> Optional[RobotParams]:
+    """The 3-RRR's parameters of ``robot`` (its :class:`RobotParams`, or a mechanism whose
+    parameters they are), else None.
+
+    The paths' reach checks (:func:`check_path_reachable`) and a motion file's platform
+    radius are the 3-RRR's; another robot's path is checked at its rows, by its own
+    :meth:`~rrr_pin.mechanism.Mechanism.rows`, when a run computes them.
+    """
+    if isinstance(robot, RobotParams):
+        return robot
+    params = getattr(robot, "params", None)
+    return params if isinstance(params, RobotParams) else None
+
 
 #: The motion kinds :func:`from_params` builds: a ``[trajectory] path`` value
 #: (:data:`rrr_pin.params.PATHS`), or ``"motion"`` for a motion file, -> its builder. The
@@ -457,7 +479,7 @@ def register_motion_kind(kind: str, build: MotionBuilder) -> None:
 
 
 def _built_in(
-    params: TrajectoryParams, robot: Optional[RobotParams] = None, check: bool = False
+    params: TrajectoryParams, robot: MotionRobot = None, check: bool = False
 ) -> Trajectory:
     """A built-in path (square, polygon, circle); the run checks its reach itself."""
     return Trajectory.from_params(params)
@@ -467,7 +489,7 @@ for _kind in ("square", "polygon", "circle"):
     register_motion_kind(_kind, _built_in)
 
 
-def from_params(params: TrajectoryParams, robot: Optional[RobotParams] = None, check: bool = False):
+def from_params(params: TrajectoryParams, robot: MotionRobot = None, check: bool = False):
     """The configured platform motion, whatever its kind.
 
     ``params.motion`` set: :class:`rrr_pin.motion_file.MotionTrajectory`; else
@@ -480,10 +502,14 @@ def from_params(params: TrajectoryParams, robot: Optional[RobotParams] = None, c
 
     Args:
         params: Trajectory parameters.
-        robot: Robot parameters (the platform radius weighs angular accelerations in a
-            motion file's phases; default the paper's robot).
+        robot: The 3-RRR's parameters (the platform radius weighs angular accelerations
+            in a motion file's phases; default the paper's robot), or a mechanism: a
+            motion file then gives its task's coordinates
+            (:func:`rrr_pin.motion_file.motion_trajectory`).
         check: Check that the motion is reachable by ``robot`` before anything runs,
-            naming the motion file's row or the path's point (and drawing entity).
+            naming the motion file's row or the path's point (and drawing entity). A
+            path is checked for the 3-RRR only (:func:`three_rrr_params`); a motion
+            file for any mechanism.
 
     Returns:
         The motion.

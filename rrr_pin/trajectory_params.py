@@ -79,7 +79,10 @@ class TrajectoryParams:
         points: Waypoints [[x, y, phi], ...] [m, m, rad] (``path = "waypoints"``):
             straight segments between the points, corners rounded with
             ``corner_radius``, phi following a C2 profile along each straight part from
-            its start point's phi to its end point's (constant on the arcs).
+            its start point's phi to its end point's (constant on the arcs). A point
+            may be [x, y] (phi 0): a robot without an orientation (the five-bar) takes
+            its points so, or with phi = 0; the 3-RRR needs every phi
+            (:class:`~rrr_pin.params.Config` checks the points against the robot).
         closed: ``path = "waypoints"``: the path returns to the first point.
         file: ``path = "dxf"``: the drawing (an absolute path once loaded; in a
             configuration file relative to that file).
@@ -90,8 +93,10 @@ class TrajectoryParams:
             ($INSUNITS = 0) only; None otherwise [m].
         join_tolerance: ``path = "dxf"``: largest gap between chained entities [m].
         motion: A platform motion CSV (columns ``t, x, y, phi`` and optionally
-            ``xd..phidd``, ``phase``; an absolute path once loaded, in a configuration
-            file relative to that file); it replaces the path. Empty: no motion file.
+            ``xd..phidd``, ``phase``; for a robot without an orientation, the five-bar,
+            ``t, x, y``, optionally ``xd, yd, xdd, ydd``, a phi only as 0; an absolute
+            path once loaded, in a configuration file relative to that file); it
+            replaces the path. Empty: no motion file.
             :func:`config_from_dict` (and so every configuration file) sets ``dt`` to the
             file's step when it is not given; constructed directly, the motion is
             resampled on ``dt``.
@@ -112,7 +117,7 @@ class TrajectoryParams:
     corners: Tuple[Tuple[float, float], ...] = ()
     radius: float = 0.1
     phi: float = 0.0
-    points: Tuple[Tuple[float, float, float], ...] = ()
+    points: Tuple[Tuple[float, ...], ...] = ()
     closed: bool = False
     file: str = ""
     placement: Tuple[float, float] = (0.0, 0.0)
@@ -183,11 +188,13 @@ class TrajectoryParams:
             object.__setattr__(self, key, float(getattr(self, key)))
         pts = self.points
         ok = isinstance(pts, (tuple, list)) and all(
-            isinstance(p, (tuple, list)) and len(p) == 3 and all(map(_number_ok, p)) for p in pts
+            isinstance(p, (tuple, list)) and len(p) in (2, 3) and all(map(_number_ok, p))
+            for p in pts
         )
         if not ok:
             raise ConfigError(
-                f"must be a list of [x, y, phi] triples of finite numbers, got {_fmt(pts)}",
+                f"must be a list of [x, y, phi] (or [x, y]) points of finite numbers, got "
+                f"{_fmt(pts)}",
                 key="trajectory.points",
             )
         if len(pts) > MAX_CORNERS:
@@ -195,9 +202,8 @@ class TrajectoryParams:
                 f"at most {MAX_CORNERS} points, got {len(pts)}", key="trajectory.points"
             )
         for i, p in enumerate(pts):
-            for name, v, b in zip(
-                ("x", "y", "phi"), p, (_POSITION, _POSITION, _ANGLE), strict=True
-            ):
+            names, bounds = ("x", "y", "phi")[: len(p)], (_POSITION, _POSITION, _ANGLE)[: len(p)]
+            for name, v, b in zip(names, p, bounds, strict=True):
                 check_number("trajectory.points", v, bound=b, what=f"point {i} {name}")
         object.__setattr__(self, "points", tuple(tuple(float(v) for v in p) for p in pts))
         if self.path == "waypoints" and len(self.points) < 2:

@@ -1,6 +1,7 @@
 """Waypoint paths with orientation: ``[trajectory] path = "waypoints"``.
 
-``points = [[x, y, phi], ...]`` [m, m, rad]: straight segments from each point to the next
+``points = [[x, y, phi], ...]`` [m, m, rad] (a point [x, y] has phi 0: the five-bar's,
+whose task has no orientation): straight segments from each point to the next
 (and back to the first with ``closed = true``), every interior corner rounded with
 ``corner_radius`` (:func:`rrr_pin.fillets.round_corners`), travelled with the usual speed
 profile (``speed``, ``ramp_time``, ``ramp``) from rest at the first point to rest at the
@@ -25,6 +26,7 @@ from .errors import ConfigError
 from .fillets import Rounded, round_corners
 from .params import RobotParams, TrajectoryParams
 from .trajectory import (
+    MotionRobot,
     OrientationProfile,
     Path,
     Segment,
@@ -32,6 +34,7 @@ from .trajectory import (
     Trajectory,
     check_path_reachable,
     register_motion_kind,
+    three_rrr_params,
 )
 
 __all__ = ["waypoint_path", "waypoint_trajectory"]
@@ -43,7 +46,7 @@ def waypoint_path(
     """The rounded path through the waypoints and its orientation profile.
 
     Args:
-        points: Waypoints (x, y, phi) [m, m, rad], at least 2.
+        points: Waypoints (x, y, phi) [m, m, rad], at least 2; a point (x, y) has phi 0.
         corner_radius: Radius of the corner arcs [m].
         closed: Return to the first point.
 
@@ -58,7 +61,7 @@ def waypoint_path(
             must change along it (naming ``trajectory.points`` or
             ``trajectory.corner_radius``).
     """
-    pts = np.asarray(points, dtype=float)
+    pts = np.asarray([tuple(p) + (0.0,) * (3 - len(p)) for p in points], dtype=float)
     if pts.ndim != 2 or pts.shape[1] != 3 or pts.shape[0] < 2:
         raise ConfigError(
             f"needs at least 2 points [x, y, phi], got shape {pts.shape}", key="trajectory.points"
@@ -144,11 +147,9 @@ def waypoint_trajectory(
     return traj
 
 
-def _build(
-    params: TrajectoryParams, robot: Optional[RobotParams] = None, check: bool = False
-) -> Trajectory:
+def _build(params: TrajectoryParams, robot: MotionRobot = None, check: bool = False) -> Trajectory:
     """The waypoint path for :func:`rrr_pin.trajectory.from_params` (checked only when asked)."""
-    return waypoint_trajectory(params, robot=robot if check else None)
+    return waypoint_trajectory(params, robot=three_rrr_params(robot) if check else None)
 
 
 register_motion_kind("waypoints", _build)

@@ -1,6 +1,7 @@
 """The five-bar through the configuration and the command line (``[robot] kind =
 "five_bar"``): its run, its result table and summary, and the commands that refuse it
-(naming ``robot.kind``) until they support it."""
+(naming ``robot.kind``) until they support it (its motion files, waypoints and torques:
+tests/test_five_bar_motion.py)."""
 
 from __future__ import annotations
 
@@ -135,12 +136,11 @@ def test_a_path_that_turns_phi_is_refused():
         (["validate", "run"], "rrr-pin validate"),
         (["track", "run", "--tau-max", "20"], "rrr-pin track"),
         (["viz", "run", "--html", "view.html"], "rrr-pin viz"),
-        (["torques", "motion.csv", "--config", "five_bar.toml", "-o", "t.csv"], "rrr-pin torques"),
     ],
 )
 def test_commands_that_refuse_the_five_bar_say_so(five_bar_run, args, what):
+    # (torques supports it: tests/test_five_bar_motion.py)
     folder, _ = five_bar_run
-    (folder / "motion.csv").write_text("x,y,phi\n0.3,1.3,0\n")
     before = sorted(p.name for p in (folder / "run").iterdir())
     proc = _cli(*args, cwd=folder)
     assert proc.returncode == 2, proc.stderr
@@ -148,7 +148,7 @@ def test_commands_that_refuse_the_five_bar_say_so(five_bar_run, args, what):
         f"error: robot.kind: {what} supports only the 3-RRR so far, not 'five_bar'"
     )
     assert sorted(p.name for p in (folder / "run").iterdir()) == before
-    assert not (folder / "view.html").exists() and not (folder / "t.csv").exists()
+    assert not (folder / "view.html").exists()
 
 
 @pytest.mark.parametrize("method", ["slsqp", "global"])

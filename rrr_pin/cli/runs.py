@@ -13,24 +13,36 @@ from .progress import progress_bar
 __all__ = ["cmd_run", "cmd_torques"]
 
 
-def _first_bad_row(robot, motion, path) -> InputFileError:
-    """The input-file error naming the first row whose pose is unreachable or singular."""
-    from ..robots.three_rrr.kinematics import inverse_kinematics
+def _state_rows(robot, motion, path):
+    """The mechanism's rows of the motion's states (each alone: torques' rows need not
+    follow each other), an unreachable or singular row refused naming it."""
+    import numpy as np
 
-    for k in range(len(motion.rows)):
-        try:
-            inverse_kinematics(robot, motion.pose[k], motion.twist[k], motion.acc[k])
-        except KinematicsError as e:
-            return InputFileError(str(e), path=str(path), row=k + 1)
-    return InputFileError("the motion is unreachable or singular", path=str(path))
+    # the row indices stand for the times, so the error's time names its row
+    index = np.arange(len(motion.rows), dtype=float)
+    try:
+        return robot.state_rows(index, motion.pose, motion.twist, motion.acc)
+    except KinematicsError as e:
+        if e.time is None:
+            raise InputFileError("the motion is unreachable or singular", path=str(path)) from e
+        # the message of the state alone (leg, pose), as the scalar inverse kinematics has it
+        alone = type(e)(e._message, leg=e.leg, pose=e.pose)
+        raise InputFileError(str(alone), path=str(path), row=int(e.time) + 1) from e
 
 
 def cmd_torques(args: argparse.Namespace) -> int:
     """Inverse dynamics of a user-given motion CSV: OUT.csv and its record
-    OUT.csv.inputs.json, written as one locked set (:func:`rrr_pin.results.write_file_set`)."""
+    OUT.csv.inputs.json, written as one locked set (:func:`rrr_pin.results.write_file_set`).
+
+    The configuration's robot says which columns the file has
+    (:func:`rrr_pin.run_folder.motion_columns`) and which it gets
+    (:func:`rrr_pin.run_folder.torque_columns`); the rows are computed with the
+    mechanism's own arithmetic, the run's (:meth:`~rrr_pin.mechanism.Mechanism.state_rows`
+    and :meth:`~rrr_pin.mechanism.Mechanism.efforts`), so a run's trajectory.csv comes
+    back to the last bit."""
     import numpy as np
 
-    from ..params import load_config, three_rrr_robot
+    from ..params import load_config
     from ..provenance import (
         check_read_unchanged,
         file_sha256,
@@ -38,7 +50,6 @@ def cmd_torques(args: argparse.Namespace) -> int:
         torques_record_path,
     )
     from ..results import output_target, write_file_set
-    from ..robots.three_rrr.batch import effort_polynomials, platform_rows
     from ..run_folder import (
         check_motion_result,
         csv_text,
@@ -55,27 +66,26 @@ def cmd_torques(args: argparse.Namespace) -> int:
     # the bytes the rows were computed from
     digests = {str(p): file_sha256(p) for p in inputs}
     cfg = load_config(args.config)
-    robot = three_rrr_robot(cfg, "rrr-pin torques")
-    motion = read_motion_csv(args.motion, track=robot.l2)
+    robot = cfg.mechanism
+    motion = read_motion_csv(args.motion, track=robot.stroke, robot=robot)
     check_read_unchanged(digests)
-    computed = torque_columns()
+    computed = torque_columns(robot)
     # Columns the command computes replace input columns of the same name (a run's own
     # trajectory.csv has them), so the output never repeats a name and reads back as input.
     header = list(motion.header) + [c for c in computed if c not in motion.header]
     at = [header.index(c) for c in computed]
-    # All rows at once, with the run's own arithmetic (rrr_pin.batch), so a run's
-    # trajectory.csv comes back to the last bit.
+    joint_names = robot.joint_column_names()
+    # All rows at once, with the run's own arithmetic (the mechanism's rows and efforts),
+    # so a run's trajectory.csv comes back to the last bit.
     # Overflowing rows give inf or NaN, refused below naming the cell.
     with np.errstate(over="ignore", invalid="ignore"):
-        try:
-            kin = platform_rows(robot, motion.pose, motion.twist, motion.acc, check_crossing=False)
-        except KinematicsError as e:
-            raise _first_bad_row(robot, motion, args.motion) from e
-        tau, f = effort_polynomials(robot, kin).efforts(motion.s, motion.sd, motion.sdd)
+        rows = _state_rows(robot, motion, args.motion)
+        tau, f = robot.efforts(rows, motion.s, motion.sd, motion.sdd)
+    joints = robot.joint_columns(rows)
     out_rows = []
     n = len(motion.rows)
     for k in range(n):
-        values = [float(v) for v in (*kin.theta[k], *kin.beta[k], *tau[k], *f[k])]
+        values = [float(joints[c][k]) for c in joint_names] + [float(v) for v in (*tau[k], *f[k])]
         check_motion_result(motion, k, dict(zip(computed, values, strict=True)), path=args.motion)
         row: List[Union[str, float]] = [*motion.rows[k], *[""] * (len(header) - len(motion.header))]
         for j, v in zip(at, values, strict=True):

@@ -86,6 +86,16 @@ class FiveBar(Mechanism):
     ) -> FiveBarRows:
         return five_bar_rows(self._params, times, pose, twist, acc, baseline)
 
+    def state_rows(
+        self,
+        times: np.ndarray,
+        pose: np.ndarray,
+        twist: np.ndarray,
+        acc: np.ndarray,
+        baseline: str = "none",
+    ) -> FiveBarRows:
+        return five_bar_rows(self._params, times, pose, twist, acc, baseline, check_crossing=False)
+
     def row_affine(self, rows: MechanismRows, optimised: np.ndarray) -> AffineRows:
         return FiveBarRowAffine(_rows(rows).poly, np.asarray(optimised))
 

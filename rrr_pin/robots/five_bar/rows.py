@@ -72,7 +72,13 @@ class FiveBarRows(NamedTuple):
 
 
 def five_bar_rows(
-    params: FiveBarParams, times, pose, twist, acc, baseline: str = "none"
+    params: FiveBarParams,
+    times,
+    pose,
+    twist,
+    acc,
+    baseline: str = "none",
+    check_crossing: bool = True,
 ) -> FiveBarRows:
     """Inverse kinematics (with every check, and the crossing of a parallel singularity
     between rows), baseline torques and effort coefficients of every row.
@@ -84,11 +90,20 @@ def five_bar_rows(
         twist: (N, 2) their velocities [m/s].
         acc: (N, 2) their accelerations [m/s^2].
         baseline: ``"none"`` (masses removed) or ``"locked"`` (held at s = 0).
+        check_crossing: Refuse a parallel singularity crossed between two rows (False:
+            the rows are independent states).
 
     Raises:
         KinematicsError: The first row unreachable or singular, with its time.
     """
-    kin = inverse_kinematics(params, pose, twist, acc, times=np.asarray(times, dtype=float))
+    kin = inverse_kinematics(
+        params,
+        pose,
+        twist,
+        acc,
+        times=np.asarray(times, dtype=float),
+        check_crossing=check_crossing,
+    )
     return FiveBarRows(
         kin, baseline_efforts(params, kin, baseline), effort_polynomials(params, kin)
     )

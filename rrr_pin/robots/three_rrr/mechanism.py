@@ -79,6 +79,16 @@ class ThreeRRR(Mechanism):
     ) -> GridRows:
         return platform_rows(self._params, baseline, times, pose, twist, acc)
 
+    def state_rows(
+        self,
+        times: np.ndarray,
+        pose: np.ndarray,
+        twist: np.ndarray,
+        acc: np.ndarray,
+        baseline: str = "none",
+    ) -> GridRows:
+        return platform_rows(self._params, baseline, times, pose, twist, acc, check_crossing=False)
+
     def row_affine(self, rows: MechanismRows, optimised: np.ndarray) -> AffineRows:
         return RowAffine(_grid(rows).poly, np.asarray(optimised))
 

@@ -73,11 +73,14 @@ class GridRows(NamedTuple):
         )
 
 
-def platform_rows(robot, baseline: str, times, pose, twist, acc) -> GridRows:
+def platform_rows(
+    robot, baseline: str, times, pose, twist, acc, check_crossing: bool = True
+) -> GridRows:
     """Inverse kinematics, baseline torques and effort coefficients of every row, with the
     singularity checks (a pose that is unreachable or singular, a parallel singularity
-    crossed between two rows): raises the :class:`KinematicsError` with its time."""
-    kin = batch.platform_rows(robot, pose, twist, acc, times=times)
+    crossed between two rows unless not ``check_crossing``: independent states): raises
+    the :class:`KinematicsError` with its time."""
+    kin = batch.platform_rows(robot, pose, twist, acc, times=times, check_crossing=check_crossing)
     return GridRows(
         kin, batch.baseline_torques(robot, kin, baseline), batch.effort_polynomials(robot, kin)
     )
