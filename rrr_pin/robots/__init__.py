@@ -2,7 +2,8 @@
 
 The package's own robots are listed here by the module that holds them (imported only
 when asked for: the 3-RRR is ``"3rrr"``, :mod:`rrr_pin.robots.three_rrr`; the five-bar
-``"five_bar"``, :mod:`rrr_pin.robots.five_bar`). Other
+``"five_bar"``, :mod:`rrr_pin.robots.five_bar`; any planar mechanism of the user's own
+URDF ``"urdf"``, :mod:`rrr_pin.robots.urdf`). Other
 packages add theirs through the entry-point group ``rrr_pin.robots``, one entry per
 kind, whose object is a factory called with the mechanism's parameters (or with none, for
 its defaults)::
@@ -45,6 +46,7 @@ DEFAULT_KIND = "3rrr"
 BUILTIN: Dict[str, str] = {
     "3rrr": "rrr_pin.robots.three_rrr:ThreeRRR",
     "five_bar": "rrr_pin.robots.five_bar:FiveBar",
+    "urdf": "rrr_pin.robots.urdf:UrdfMechanism",
 }
 
 #: ``factory(params=None) -> Mechanism``: builds a mechanism (its defaults when None).

@@ -1,0 +1,240 @@
+"""Any planar mechanism with internal redundancy, from the user's own URDF, as a
+:class:`~rrr_pin.mechanism.Mechanism` (``kind = "urdf"``).
+
+The file's tree and ``<loop_closure>`` elements give the mechanism
+(:mod:`~rrr_pin.robots.urdf.model`, with every check); :class:`UrdfParams` says which
+joints are the motors (tau1..N), which prismatic joints move the sliding masses (s1..M),
+which frame follows the task and a guess of one assembly. Along a task motion the tree's
+inverse kinematics (:mod:`~rrr_pin.robots.urdf.kinematics`) and Pinocchio's closed-loop
+inverse dynamics, identified per row as exact polynomials in the sliders' state
+(:mod:`~rrr_pin.robots.urdf.efforts`), give the rows every planner uses.
+
+Whether B = d tau / d sdd and C = d f / d sdd are diagonal is a property of the
+mechanism, decided per instance: at construction, on the assembled home and a few
+assemblies near it, at random slider positions (one motor per slider, each slider's
+column of B and C nonzero only in its own effort, and independent of s). A mechanism
+found diagonal then checks every row it computes and refuses a row where it is not
+(``MechanismError`` naming the row), so the closed-form per-step QP is never handed a
+coupled row.
+"""
+
+from __future__ import annotations
+
+from typing import Any, Dict, Optional, Tuple
+
+import numpy as np
+
+from ...errors import ConfigError, MechanismError, format_value
+from ...mechanism import AffineRows, Mechanism, MechanismRows, Sizes
+from ..polynomials import EffortPolynomials
+from .efforts import STRUCTURE_RTOL, _inputs, identify
+from .kinematics import inverse_kinematics
+from .model import UrdfModel
+from .params import UrdfParams
+from .rows import UrdfRowAffine, UrdfRows
+
+__all__ = ["DIAGONAL_RTOL", "UrdfMechanism"]
+
+#: An entry of B or C counts as zero (or s-independent) when below this fraction of the
+#: largest entry (round-off sits ~1e-16 of it).
+DIAGONAL_RTOL = 1e-10
+
+
+class UrdfMechanism(Mechanism):
+    """A planar mechanism with internal redundancy read from a URDF (``kind = "urdf"``).
+
+    Args:
+        params: The file and the roles of its joints (:class:`UrdfParams`).
+
+    Raises:
+        ConfigError: No parameters, or a key that does not fit the file (``robot.<key>``).
+        ModelError: The file is not a model Pinocchio builds.
+        MechanismError: ``params`` is not a :class:`UrdfParams`, or the file and the
+            keys do not make a well-posed planar mechanism.
+    """
+
+    kind = "urdf"
+
+    def __init__(self, params: Optional[UrdfParams] = None):
+        if params is None:
+            raise ConfigError(
+                "a URDF mechanism has no defaults: give the file and its joints' roles "
+                "(rrr_pin.robots.urdf.UrdfParams)",
+                key="robot.urdf",
+            )
+        if not isinstance(params, UrdfParams):
+            raise MechanismError(
+                "the URDF mechanism takes rrr_pin.robots.urdf.UrdfParams, "
+                f"got {type(params).__name__}"
+            )
+        self._params = params
+        self._model = UrdfModel(params)
+        # a per-instance claim (the class attribute is the interface's default False)
+        setattr(self, "diagonal_inputs", self._inputs_diagonal())  # noqa: B010
+
+    def _inputs_diagonal(self) -> bool:
+        """Whether B and C are diagonal and s-independent at the sample assemblies."""
+        um = self._model
+        if um.n_act != um.n_int:
+            return False
+        rng = np.random.default_rng(7)
+        mask = np.concatenate([np.eye(um.n_int, dtype=bool)] * 2)
+        for q in um.sample_configurations():
+            P = um.dynamics.effort_map(q)
+            ref = _inputs(um, P, q)
+            scale = float(np.max(np.abs(ref)))
+            tol = DIAGONAL_RTOL * (scale if scale > 0.0 else 1.0)
+            for _ in range(3):
+                qs = q.copy()
+                qs[um.internal_q] = rng.uniform(-um.stroke, um.stroke, um.n_int)
+                B = _inputs(um, P, qs)
+                if np.max(np.abs(np.where(mask, 0.0, B))) > tol or np.max(np.abs(B - ref)) > tol:
+                    return False
+        return True
+
+    def __repr__(self) -> str:
+        return "UrdfMechanism(" + repr(self._params) + ")"
+
+    def __eq__(self, other: object) -> bool:
+        return (
+            isinstance(other, UrdfMechanism)
+            and other._params == self._params
+            and other._model.sha256 == self._model.sha256
+        )
+
+    def __hash__(self) -> int:
+        return hash((self.kind, self._params, self._model.sha256))
+
+    @property
+    def params(self) -> UrdfParams:
+        return self._params
+
+    @property
+    def model(self) -> UrdfModel:
+        """The loaded and checked URDF (Pinocchio model, dynamics, assembled home)."""
+        return self._model
+
+    @property
+    def sizes(self) -> Sizes:
+        um = self._model
+        return Sizes(actuated=um.n_act, internal=um.n_int, task=um.n_task)
+
+    @property
+    def stroke(self) -> float:
+        """The smallest half-range of the internal joints' URDF limits, min over them of
+        min(upper, -lower) [m] (every slider plans in [-stroke, stroke])."""
+        return self._model.stroke
+
+    @property
+    def task_names(self) -> Tuple[str, ...]:
+        return tuple(self._params.task)
+
+    def rows(
+        self,
+        times: np.ndarray,
+        pose: np.ndarray,
+        twist: np.ndarray,
+        acc: np.ndarray,
+        baseline: str = "none",
+    ) -> UrdfRows:
+        times = np.atleast_1d(np.asarray(times, dtype=float))
+        kin = inverse_kinematics(self._model, times, pose, twist, acc)
+        poly, taubar = identify(self._model, kin, times, baseline)
+        if self.diagonal_inputs:
+            self._check_rows_diagonal(poly, times)
+        return UrdfRows(kin, taubar, poly)
+
+    def _check_rows_diagonal(self, poly, times: np.ndarray) -> None:
+        m = poly.n_int
+        mask = np.concatenate([np.eye(m, dtype=bool)] * 2)[None]
+        scale = np.max(np.abs(poly.B0), axis=(1, 2))
+        tol = DIAGONAL_RTOL * np.where(scale > 0.0, scale, 1.0)
+        off = np.max(np.abs(np.where(mask, 0.0, poly.B0)), axis=(1, 2))
+        dep = np.max(np.abs(poly.B1), axis=(1, 2, 3)) * self.stroke
+        bad = np.flatnonzero((off > tol) | (dep > tol))
+        if bad.size:
+            k = int(bad[0])
+            raise MechanismError(
+                f"t = {float(times[k]):.6g} s: the sliders' inputs B, C are not diagonal on "
+                f"this row (off-diagonal {format_value(float(off[k]))}, change with s "
+                f"{format_value(float(dep[k]))}, of largest {format_value(float(scale[k]))}), "
+                "though they were at the assemblies checked at construction; the closed form "
+                "cannot plan it"
+            )
+
+    def row_affine(self, rows: MechanismRows, optimised: np.ndarray) -> AffineRows:
+        return UrdfRowAffine(_rows(rows).poly, np.asarray(optimised), self.diagonal_inputs)
+
+    def efforts(
+        self, rows: MechanismRows, s: np.ndarray, sd: np.ndarray, sdd: np.ndarray
+    ) -> Tuple[np.ndarray, np.ndarray]:
+        return _rows(rows).poly.efforts(s, sd, sdd)
+
+    def effort_polynomials(
+        self, rows: MechanismRows, rtol: float = STRUCTURE_RTOL
+    ) -> Optional[EffortPolynomials]:
+        """The rows' efforts as :class:`~rrr_pin.robots.polynomials.EffortPolynomials`
+        (the 3-RRR's form, which the global planner's arithmetic is written on) when
+        they have its structure, else None (see
+        :meth:`~rrr_pin.robots.urdf.efforts.UrdfPolynomials.effort_polynomials`)."""
+        return _rows(rows).poly.effort_polynomials(rtol)
+
+    def joint_column_names(self) -> Tuple[str, ...]:
+        return tuple(name for name, _, _ in self._joint_coordinates())
+
+    def _joint_coordinates(self):
+        """``(column, q index, planar part)`` of every non-internal joint, in Pinocchio's
+        order: ``q_<joint>``, and ``q_<joint>_x|y|phi`` for a planar joint."""
+        um = self._model
+        model = um.model
+        out = []
+        internal = set(self._params.internal)
+        for j in range(1, model.njoints):
+            name = model.names[j]
+            if name in internal:
+                continue  # its position is the plan's s column
+            iq, nq = int(model.idx_qs[j]), model.joints[j].nq
+            if nq == 1:
+                out.append((f"q_{name}", iq, ""))
+            elif nq == 4 and model.joints[j].nv == 3:  # planar: x, y, cos, sin
+                out += [(f"q_{name}_{c}", iq, c) for c in ("x", "y", "phi")]
+            else:  # pragma: no cover - the plane check admits no other joint
+                raise MechanismError(f"joint {format_value(name)}: no column for its kind")
+        return out
+
+    def joint_columns(self, rows: MechanismRows) -> Dict[str, np.ndarray]:
+        q = _rows(rows).kin.q
+        out: Dict[str, np.ndarray] = {}
+        for column, iq, part in self._joint_coordinates():
+            if part == "x":
+                out[column] = q[:, iq].copy()
+            elif part == "y":
+                out[column] = q[:, iq + 1].copy()
+            elif part == "phi":
+                out[column] = np.arctan2(q[:, iq + 3], q[:, iq + 2])
+            else:
+                out[column] = q[:, iq].copy()
+        return out
+
+    def summary_parameters(self) -> Dict[str, Any]:
+        p = self._params
+        home: Dict[str, Any] = {k: list(v) if isinstance(v, tuple) else v for k, v in p.home_pairs}
+        return {
+            "kind": self.kind,
+            "urdf": str(p.urdf),
+            "urdf_sha256": self._model.sha256,
+            "actuated": list(p.actuated),
+            "internal": list(p.internal),
+            "task_frame": p.task_frame,
+            "task": list(p.task),
+            "home": home,
+        }
+
+    def urdf(self) -> str:
+        return self._model.text
+
+
+def _rows(rows: MechanismRows) -> UrdfRows:
+    if not isinstance(rows, UrdfRows):
+        raise MechanismError(f"a URDF mechanism's rows are UrdfRows, got {type(rows).__name__}")
+    return rows
