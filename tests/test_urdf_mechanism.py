@@ -20,7 +20,7 @@ from rrr_pin.errors import (
     SerialSingularityError,
     UnreachablePoseError,
 )
-from rrr_pin.params import Config, RobotParams, TrajectoryParams
+from rrr_pin.params import Config, RedundancyParams, RobotParams, TrajectoryParams
 from rrr_pin.redundancy.task_plan import TaskMotion, plan_task
 from rrr_pin.robots.five_bar import FiveBar, FiveBarParams
 from rrr_pin.robots.five_bar import kinematics as five_bar_kinematics
@@ -523,15 +523,23 @@ def test_refuses_rows_out_of_reach_and_singular(tmp_path):
     ):
         d = np.array([np.cos(0.9), np.sin(0.9)])
         robot.rows(np.array([0.25]), (base + (reach - 1e-9) * d)[None], zero, zero)
-    # the same point with the elbow bent the other way, next to the first one: the
-    # Newton solve from row 0 stays on its branch, so it is the arm's mirror point
-    p0 = base + 0.8 * np.array([np.cos(0.3), np.sin(0.3)])
-    times = np.array([0.0, 0.01])
-    # a jump across the line through the base, which mirrors the elbow
+    # a grid too coarse for the motion: row 0 near the stretched arm moving outwards at
+    # 20 m/s; its prediction for row 1 (the same point) overshoots to the other elbow
+    # branch, where Newton converges: the working mode would change
+    d = np.array([np.cos(0.3), np.sin(0.3)])
+    p0 = base + 1.2 * d
+    twist = np.stack([20.0 * d, np.zeros(2)])
+    with pytest.raises(
+        SerialSingularityError,
+        match=r"^t = 0\.01 s, .*: the path crosses a serial singularity between t = 0 s and "
+        r"t = 0\.01 s \(det of the map from the actuated rates to the task's changes sign",
+    ):
+        robot.rows(np.array([0.0, 0.01]), np.stack([p0, p0]), twist, np.zeros((2, 2)))
+    # a jump to the point mirrored through the base, which Newton cannot follow
     p1 = base + 0.8 * np.array([np.cos(0.3 + np.pi), np.sin(0.3 + np.pi)])
-    with pytest.raises((SerialSingularityError, UnreachablePoseError)) as e:
-        robot.rows(times, np.stack([p0, p1]), np.zeros((2, 2)), np.zeros((2, 2)))
-    assert str(e.value).startswith("t = 0.01 s, ")
+    p0 = base + 0.8 * np.array([np.cos(0.3), np.sin(0.3)])
+    with pytest.raises(UnreachablePoseError, match=r"^t = 0\.01 s, .*from the previous row"):
+        robot.rows(np.array([0.0, 0.01]), np.stack([p0, p1]), np.zeros((2, 2)), np.zeros((2, 2)))
 
 
 def test_refuses_a_parallel_singularity_stepped_over(tmp_path):
@@ -554,3 +562,147 @@ def test_rows_of_another_mechanism_are_refused(generic_rrr):
     zeros = np.zeros((2, 3))
     with pytest.raises(MechanismError, match=r"a URDF mechanism's rows are UrdfRows, got GridRows"):
         robot.efforts(other, zeros, zeros, zeros)
+
+
+# ---------------------------------------------------------------------------------------
+# A serial arm with a slider on its second link, against Newton-Euler by hand
+
+
+def _u(a):
+    return np.stack([np.cos(a), np.sin(a)], axis=-1)
+
+
+def _cross(p, q):
+    return p[..., 0] * q[..., 1] - p[..., 1] * q[..., 0]
+
+
+def arm_by_hand(th, thd, thdd, s, sd, sdd, p=ARM):
+    """Tip position, velocity, acceleration and the efforts (tau1, tau2, f) of the arm,
+    written from the bodies' point accelerations (Newton-Euler in the plane), each row
+    an (N,) array, for the arm's parameters ``p``. Angles absolute: phi1 = theta1,
+    phi2 = theta1 + theta2."""
+    b = np.array([p["bx"], p["by"]])
+    p1, p2 = th[:, 0], th[:, 0] + th[:, 1]
+    w1, w2 = thd[:, 0], thd[:, 0] + thd[:, 1]
+    al1, al2 = thdd[:, 0], thdd[:, 0] + thdd[:, 1]
+    u1, u2 = _u(p1), _u(p2)
+    n1, n2 = _u(p1 + np.pi / 2), _u(p2 + np.pi / 2)
+    col = lambda x: x[:, None]  # noqa: E731
+    J2 = b + p["l1"] * u1
+    J2d = p["l1"] * col(w1) * n1
+    J2dd = p["l1"] * (col(al1) * n1 - col(w1**2) * u1)
+
+    def on_link2(rho, rhod, rhodd):
+        pos = J2 + col(rho) * u2
+        vel = J2d + col(rhod) * u2 + col(rho * w2) * n2
+        acc = J2dd + col(rhodd) * u2 + 2 * col(rhod * w2) * n2
+        acc = acc + col(rho) * (col(al2) * n2 - col(w2**2) * u2)
+        return pos, vel, acc
+
+    zero = np.zeros_like(s)
+    tip, tipd, tipdd = on_link2(p["l2"] + zero, zero, zero)
+    P1 = b + p["c1"] * u1
+    P1dd = p["c1"] * (col(al1) * n1 - col(w1**2) * u1)
+    P2, _, P2dd = on_link2(p["c2"] + zero, zero, zero)
+    Pm, _, Pmdd = on_link2(p["a"] + s, sd, sdd)
+    m1, m2, ms = p["m1"], p["m2"], p["ms"]
+    spin2 = (p["I2"] + p["Is"]) * al2
+    tau2 = spin2 + m2 * _cross(P2 - J2, P2dd) + ms * _cross(Pm - J2, Pmdd)
+    tau1 = p["I1"] * al1 + m1 * _cross(P1 - b, P1dd) + spin2
+    tau1 = tau1 + m2 * _cross(P2 - b, P2dd) + ms * _cross(Pm - b, Pmdd)
+    f = ms * np.sum(Pmdd * u2, axis=1)
+    return (tip, tipd, tipdd), np.stack([tau1, tau2], axis=1), f[:, None]
+
+
+def arc_motion(n: int = 301, T: float = 1.5) -> TaskMotion:
+    """The tip along an arc of radius 0.15 m, a quintic in time from rest to rest."""
+    t = np.linspace(0.0, T, n)
+    tau = t / T
+    g = 10 * tau**3 - 15 * tau**4 + 6 * tau**5
+    gd = (30 * tau**2 - 60 * tau**3 + 30 * tau**4) / T
+    gdd = (60 * tau - 180 * tau**2 + 120 * tau**3) / T**2
+    centre, r, a0, da = np.array([0.55, 0.45]), 0.15, -0.5, 2.0
+    al, ald, aldd = a0 + da * g, da * gd, da * gdd
+    pose = centre + r * _u(al)
+    twist = r * ald[:, None] * _u(al + np.pi / 2)
+    acc = r * (aldd[:, None] * _u(al + np.pi / 2) - (ald**2)[:, None] * _u(al))
+    twist[-1] = acc[-1] = 0.0
+    phase = np.array(["corner"] * (n - 1) + ["rest"])
+    return TaskMotion(t, pose, twist, acc, phase)
+
+
+def test_serial_arm_against_newton_euler_by_hand(tmp_path):
+    """The arm's inverse kinematics (tip position, velocity, acceleration recomputed by
+    hand from the joint motion) and efforts at random slider states against the hand
+    formulas; B is 2 x 1, so the mechanism is not diagonal."""
+    robot = UrdfMechanism(arm_params(arm_file(tmp_path)))
+    assert robot.sizes == (2, 1, 2) and robot.stroke == 0.2 and robot.diagonal_inputs is False
+    motion = arc_motion()
+    rows = robot.rows(motion.t, motion.pose, motion.twist, motion.acc)
+    model = robot.model.model
+    iv = [int(model.idx_vs[model.getJointId(n)]) for n in ("shoulder", "elbow")]
+    th, thd, thdd = rows.kin.q[:, iv], rows.kin.v[:, iv], rows.kin.a[:, iv]
+    s, sd, sdd = _slider_states(len(motion.t), 1, 3, robot.stroke)
+    (tip, tipd, tipdd), tau_h, f_h = arm_by_hand(th, thd, thdd, s[:, 0], sd[:, 0], sdd[:, 0])
+    # the kinematics: exact solutions to Newton's tolerance (1e-12 of the length scale)
+    assert np.max(np.abs(tip - motion.pose)) < 1e-11
+    assert _rel(tipd, motion.twist) < 1e-10 and _rel(tipdd, motion.acc) < 1e-10
+    tau, f = robot.efforts(rows, s, sd, sdd)
+    err = max(_rel(tau, tau_h), _rel(f, f_h))
+    print(
+        f"serial arm vs Newton-Euler by hand: {err:.2e} (relative); "
+        f"residual {rows.poly.residual.max():.2e}"
+    )
+    assert err < RTOL
+    # the baselines: none = the mass removed (ms = 0), locked = the mass held at s = 0
+    zero = np.zeros_like(s[:, 0])
+    _, tau_locked, _ = arm_by_hand(th, thd, thdd, zero, zero, zero)
+    locked = robot.rows(motion.t, motion.pose, motion.twist, motion.acc, "locked")
+    assert _rel(locked.taubar, tau_locked) < RTOL
+    bare = {**ARM, "ms": 0.0, "Is": 0.0}  # the slider's body removed, its spin too
+    _, tau_bare, _ = arm_by_hand(th, thd, thdd, zero, zero, zero, bare)
+    assert _rel(rows.taubar, tau_bare) < RTOL
+    # the affine form hands out full B (2 x 1) and C (1 x 1)
+    affine = robot.row_affine(rows, np.array([10, 200]))
+    form = affine(200, [s[200, 0]], [sd[200, 0]])
+    assert np.shape(form.B) == (2, 1) and np.shape(form.C) == (1, 1)
+    u = np.asarray(form.tau_c) + np.asarray(form.B)[:, 0] * sdd[200, 0]
+    assert np.allclose(u, tau[200], rtol=1e-12, atol=1e-12)
+    assert robot.effort_polynomials(rows) is None  # two motors, one slider
+
+
+def test_serial_arm_planned_by_the_qp(tmp_path):
+    """The closed form is refused (the slider drives both motors' torques); daqp plans
+    it within the limits, and the plan's efforts are the hand formulas'."""
+    robot = UrdfMechanism(arm_params(arm_file(tmp_path)))
+    motion = arc_motion()
+    with pytest.raises(ConfigError, match=r"^redundancy\.solver: 'closed-form' solves only"):
+        plan_task(robot, motion, Config())
+    config = Config(redundancy=RedundancyParams(solver="daqp", sdot_max=0.5, sddot_max=10.0))
+    result = plan_task(robot, motion, config)
+    plan = result.plan
+    assert np.abs(plan.s).max() <= robot.stroke * (1 + 1e-9)
+    assert np.abs(plan.sd).max() <= 0.5 * (1 + 1e-9) and np.abs(plan.sdd).max() <= 10.0 * (1 + 1e-9)
+    assert np.abs(plan.s).max() > 0.01  # the mass moves
+    rows = result.rows
+    model = robot.model.model
+    iv = [int(model.idx_vs[model.getJointId(n)]) for n in ("shoulder", "elbow")]
+    th, thd, thdd = rows.kin.q[:, iv], rows.kin.v[:, iv], rows.kin.a[:, iv]
+    _, tau_h, f_h = arm_by_hand(th, thd, thdd, plan.s[:, 0], plan.sd[:, 0], plan.sdd[:, 0])
+    assert _rel(result.tau, tau_h) < RTOL and _rel(result.f, f_h) < RTOL
+
+
+def test_a_mechanism_that_breaks_the_assumption_is_refused(tmp_path, monkeypatch):
+    """The identification's check, made strict enough that round-off fails it: the
+    refusal names the first row's time and the miss."""
+    from rrr_pin.robots.urdf import efforts
+
+    robot = UrdfMechanism(arm_params(arm_file(tmp_path)))
+    motion = arc_motion(11)
+    monkeypatch.setattr(efforts, "VERIFY_RTOL", 1e-300)
+    with pytest.raises(MechanismError) as e:
+        robot.rows(motion.t, motion.pose, motion.twist, motion.acc)
+    assert re.match(
+        r"^t = 0 s: the efforts are not of the form c\(s, sd\) \+ B\(s\) sdd", str(e.value)
+    )
+    assert e.value.exit_code == 8
