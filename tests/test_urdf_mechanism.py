@@ -475,7 +475,7 @@ def test_refuses_a_home_from_which_the_loops_cannot_be_closed(tmp_path):
         ConfigError,
         rrr_params(path, paper_grid().pose[0]),
         r"^robot\.home: the loops cannot be closed from this home: closure residual "
-        r"[0-9.e-]+ m left \(length scale [0-9.]+ m\)",
+        r"7\.38 m left \(length scale 10 m\)",
     )
     assert err.exit_code == 2
 

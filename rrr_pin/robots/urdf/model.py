@@ -549,8 +549,8 @@ class UrdfModel:
         if conf.residual > ASSEMBLY_TOL:
             raise ConfigError(
                 f"the loops cannot be closed from this home: closure residual "
-                f"{format_value(float(conf.residual * self.length))} m left (length scale "
-                f"{format_value(self.length)} m); give a home nearer an assembly",
+                f"{conf.residual * self.length:.3g} m left (length scale {self.length:.3g} "
+                "m); give a home nearer an assembly",
                 key="robot.home",
             )
         _, J = self.residual_jacobian(conf.q, None, full=True)
