@@ -40,7 +40,7 @@ import numpy as np
 import pinocchio as pin
 from numpy.typing import ArrayLike
 
-from ...errors import MechanismError
+from ...errors import MechanismError, format_value
 from ..polynomials import EffortPolynomials
 from .kinematics import UrdfKinematics
 from .model import UrdfModel
@@ -247,7 +247,7 @@ def identify(
         ValueError: An unknown baseline.
     """
     if baseline not in ("none", "locked"):
-        raise ValueError(f"baseline must be 'none' or 'locked', got {baseline!r}")
+        raise ValueError(f"baseline must be 'none' or 'locked', got {format_value(baseline)}")
     model, dyn = um.model, um.dynamics
     data = dyn.data
     n_rows = kin.q.shape[0]
