@@ -1,4 +1,5 @@
-"""Constrained forward dynamics of the 3-RRR closed-loop tree, and its RK4 step.
+"""Constrained forward dynamics of a closed-loop tree (the 3-RRR's, or a mechanism's
+:class:`~rrr_pin.mechanism.ReplayTree`), and its RK4 step.
 
 Dynamics (:class:`ForwardDynamics`)
     The tree equations ``M a + h = S^T u + J^T lam`` with the closures' acceleration
@@ -6,12 +7,12 @@ Dynamics (:class:`ForwardDynamics`)
     [S^T u - h; -gamma]``: ``M`` from ``pin.crba`` (upper triangle, symmetrised), ``h``
     from ``pin.nonLinearEffects``, ``J`` the kept x, y rows of the three point
     closures, ``gamma`` their acceleration error at zero joint acceleration (the
-    ``Jdot v`` drift term). Actuated: ``leg{i}_theta`` (``tau_i``) and ``leg{i}_slider``
-    (``f_i``); everything else is passive.
+    ``Jdot v`` drift term). Actuated: the replay tree's ``actuated`` (the base joints,
+    ``tau_i``, and the sliders, ``f_i``); everything else is passive.
 
 Integration (:func:`rk4_step`)
-    Fixed-step classical RK4 in *minimal* coordinates: the nine revolute/prismatic joint
-    coordinates and the platform's ``(x, y, phi)`` with their time derivatives
+    Fixed-step classical RK4 in *minimal* coordinates: the revolute/prismatic joint
+    coordinates and a planar joint's ``(x, y, phi)`` with their time derivatives
     (Pinocchio's planar joint stores ``cos, sin`` and a body-frame velocity; mapping to
     ``(x, y, phi)`` makes the state a plain vector, so RK4 keeps its fourth order). The
     work of the inputs is integrated with the state by the same RK4.
@@ -30,14 +31,15 @@ is :mod:`rrr_pin.simulation`, which re-exports :class:`ForwardDynamics`.
 from __future__ import annotations
 
 import math
-from typing import Callable, Optional, Tuple
+from typing import Callable, List, Optional, Tuple, Union
 
 import numpy as np
 import pinocchio as pin
 from scipy.linalg.lapack import dgesv
 
-from .errors import ValidationError
-from .robots.three_rrr.dynamics import PLANAR_ROWS, RRRDynamics
+from .errors import ModelError, ValidationError, format_value
+from .mechanism import ReplayTree
+from .robots.three_rrr.dynamics import RRRDynamics
 
 __all__ = [
     "BAUMGARTE_GAINS",
@@ -62,56 +64,88 @@ PROJECTION_TARGET = 1e-14
 
 
 class ForwardDynamics:
-    """Constrained forward dynamics of the 3-RRR closed-loop tree (KKT), in minimal
-    coordinates.
+    """Constrained forward dynamics of a closed-loop tree (KKT), in minimal coordinates:
+    the 3-RRR's, or any mechanism's :class:`~rrr_pin.mechanism.ReplayTree`.
 
     Minimal coordinates ``x`` (nv,) follow Pinocchio's velocity ordering: the joint
-    coordinate of each revolute / prismatic joint, and ``(x, y, phi)`` of the platform in
-    place of the planar joint's ``(x, y, cos phi, sin phi)``; ``xd`` are their time
-    derivatives (world-frame platform velocity, where Pinocchio's is body-frame).
+    coordinate of each revolute / prismatic joint, and ``(x, y, phi)`` of a planar joint
+    (the 3-RRR's platform) in place of its ``(x, y, cos phi, sin phi)``; ``xd`` are their
+    time derivatives (world-frame planar velocity, where Pinocchio's is body-frame).
 
     Args:
-        dynamics: The closed-loop model (its Pinocchio model and closures are used; the
-            state of its own ``data`` is not touched).
+        dynamics: The 3-RRR's closed-loop model (its Pinocchio model and closures are
+            used; the state of its own ``data`` is not touched), or a mechanism's replay
+            tree (:meth:`Mechanism.replay_tree <rrr_pin.mechanism.Mechanism.replay_tree>`).
         baumgarte: Gains (alpha, beta) [1/s] added to the acceleration condition, or None.
-        massless_sliders: Accept ``ms = 0``: for a caller that locks the slider
+        massless_sliders: Accept ``ms = 0`` (3-RRR): for a caller that locks the slider
             coordinates itself (:mod:`rrr_pin.tracking`'s baseline); the methods here
             that invert the whole mass matrix are then singular.
 
     Raises:
         ValidationError: ``ms = 0`` without ``massless_sliders`` (the slider coordinates
             have no inertia, so the forward dynamics is singular).
+        ModelError: The tree has a joint other than revolute, prismatic or one planar
+            joint.
     """
 
     def __init__(
         self,
-        dynamics: RRRDynamics,
+        dynamics: Union[RRRDynamics, ReplayTree],
         baumgarte: Optional[Tuple[float, float]] = None,
         massless_sliders: bool = False,
     ):
-        self.dyn = dynamics
-        model = dynamics.model
-        if not (dynamics.robot.ms > 0.0 or massless_sliders):
-            raise ValidationError(
-                "forward simulation needs a sliding mass ms > 0 (with "
-                "ms = 0 the slider coordinates carry no inertia)"
-            )
+        if isinstance(dynamics, RRRDynamics):
+            if not (dynamics.robot.ms > 0.0 or massless_sliders):
+                raise ValidationError(
+                    "forward simulation needs a sliding mass ms > 0 (with "
+                    "ms = 0 the slider coordinates carry no inertia)"
+                )
+            self.dyn: Optional[RRRDynamics] = dynamics
+            tree = dynamics.replay_tree()
+        else:
+            self.dyn, tree = None, dynamics
+        self.tree = tree
+        self.cid = tree.dynamics
+        model = self.cid.model
         self.model = model
         self.data_kin = model.createData()
         self.data_dyn = model.createData()
-        self.cmodels = list(dynamics.cid.constraint_models)
+        self.cmodels = list(self.cid.constraint_models)
         self.cdatas = [cm.createData() for cm in self.cmodels]
-        self.rows = list(PLANAR_ROWS)
+        self.rows = list(self.cid.rows)
         # a slice when the kept rows are contiguous (cheaper than fancy indexing)
         contiguous = self.rows == list(range(self.rows[0], self.rows[-1] + 1))
         self._rows = slice(self.rows[0], self.rows[-1] + 1) if contiguous else self.rows
         self.nq, self.nv = model.nq, model.nv
         self.m = len(self.rows) * len(self.cmodels)
-        self.actuated = np.concatenate([dynamics.v_theta, dynamics.v_slider]).astype(int)
-        self.qp, self.vp = int(dynamics.q_platform), int(dynamics.v_platform)
-        one_q = np.concatenate([dynamics.q_theta, dynamics.q_elbow, dynamics.q_slider])
-        one_v = np.concatenate([dynamics.v_theta, dynamics.v_elbow, dynamics.v_slider])
-        self.one_q, self.one_v = one_q.astype(int), one_v.astype(int)
+        self.actuated = np.asarray(tree.actuated, int)
+        self.sliders = np.asarray(tree.sliders, int)
+        # one coordinate per joint, and at most one planar joint (its q index, v index)
+        one_q: List[int] = []
+        one_v: List[int] = []
+        planar: List[Tuple[int, int]] = []
+        for k in range(1, model.njoints):
+            jq, jv = model.joints[k].nq, model.joints[k].nv
+            iq, iv = int(model.idx_qs[k]), int(model.idx_vs[k])
+            if jq == jv == 1:
+                one_q.append(iq)
+                one_v.append(iv)
+            elif (
+                (jq, jv) == (4, 3)
+                and not planar
+                and model.joints[k].shortname() == "JointModelPlanar"
+            ):
+                planar.append((iq, iv))
+            else:
+                raise ModelError(
+                    f"the forward-dynamics replay integrates revolute, prismatic and one "
+                    f"planar joint; joint {format_value(model.names[k])} is "
+                    f"{model.joints[k].shortname()}"
+                )
+        self.one_q, self.one_v = np.array(one_q, int), np.array(one_v, int)
+        # the planar joint's indices (the 3-RRR's platform), None for a tree without one
+        self.qp: Optional[int] = planar[0][0] if planar else None
+        self.vp: Optional[int] = planar[0][1] if planar else None
         self.baumgarte = baumgarte
         self._zero = np.zeros(self.nv)
         self._lower = np.tril_indices(self.nv, -1)
@@ -123,6 +157,8 @@ class ForwardDynamics:
         q = np.empty(self.nq)
         q[self.one_q] = x[self.one_v]
         vp, qp = self.vp, self.qp
+        if vp is None or qp is None:
+            return q, np.array(xd, float)
         c, s = math.cos(x[vp + 2]), math.sin(x[vp + 2])
         q[qp : qp + 4] = (x[vp], x[vp + 1], c, s)
         v = np.array(xd, float)
@@ -134,6 +170,8 @@ class ForwardDynamics:
         x = np.empty(self.nv)
         x[self.one_v] = q[self.one_q]
         vp, qp = self.vp, self.qp
+        if vp is None or qp is None:
+            return x, np.array(v, float)
         c, s = q[qp + 2], q[qp + 3]
         x[vp : vp + 3] = (q[qp], q[qp + 1], math.atan2(s, c))
         xd = np.array(v, float)
@@ -143,6 +181,8 @@ class ForwardDynamics:
     def rates_acceleration(self, x: np.ndarray, v: np.ndarray, a: np.ndarray) -> np.ndarray:
         """Second derivative of the minimal coordinates from the tree acceleration a."""
         vp = self.vp
+        if vp is None:
+            return np.array(a, float)
         phi, phid = x[vp + 2], v[vp + 2]
         c, s = math.cos(phi), math.sin(phi)
         # planar joint: body-frame a_b = R^T pdd - phid E v_b  ->  pdd = R (a_b + phid E v_b)
@@ -156,6 +196,8 @@ class ForwardDynamics:
         """T (nv, nv) with v = T xd."""
         T = np.eye(self.nv)
         vp = self.vp
+        if vp is None:
+            return T
         c, s = math.cos(x[vp + 2]), math.sin(x[vp + 2])
         T[vp : vp + 2, vp : vp + 2] = [[c, s], [-s, c]]
         return T
@@ -197,7 +239,8 @@ class ForwardDynamics:
 
         Args:
             q, v: Tree configuration and velocity.
-            u: Efforts (6,): tau1..3 [N m], f1..3 [N].
+            u: Efforts (actuated + internal,): tau [N m], then f [N] (the 3-RRR's
+                tau1..3, f1..3).
         """
         nv, m = self.nv, self.m
         phi, J, vel, gam = self.closure(q, v)
@@ -223,7 +266,7 @@ class ForwardDynamics:
         return sol[:nv], -sol[nv:]
 
     def rhs(self, x: np.ndarray, xd: np.ndarray, u: np.ndarray) -> np.ndarray:
-        """Second derivative of the minimal coordinates under efforts u (6,)."""
+        """Second derivative of the minimal coordinates under efforts u (tau, then f)."""
         q, v = self.to_tree(x, xd)
         a, _ = self.tree_acceleration(q, v, u)
         return self.rates_acceleration(x, v, a)
@@ -273,7 +316,12 @@ class ForwardDynamics:
         """Largest |position error| of the kept closure rows [m] at x (the closures' own
         residual, :meth:`ConstrainedInverseDynamics.residuals`)."""
         q, _ = self.to_tree(x, self._zero)
-        return self.dyn.cid.residuals(q, self._zero, self._zero).position
+        return self.cid.residuals(q, self._zero, self._zero).position
+
+    def task(self, x: np.ndarray) -> np.ndarray:
+        """The task coordinates [m, rad] of the tree at minimal coordinates x (the
+        replay tree's ``task``)."""
+        return np.asarray(self.tree.task(x), float)
 
 
 # ---------------------------------------------------------------------------------------

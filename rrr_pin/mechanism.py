@@ -50,6 +50,7 @@ __all__ = [
     "AffineRows",
     "Mechanism",
     "MechanismRows",
+    "ReplayTree",
     "Sizes",
     "TRAJECTORY_COORDINATES",
     "task_motion",
@@ -94,6 +95,41 @@ class Affine(NamedTuple):
 #: ``affine(k, s, sd)``: row k's :class:`Affine` form at slider state (s, sd), in plain
 #: float lists (the per-step hot loop calls it once per optimised row).
 AffineRows = Callable[[int, Sequence[float], Sequence[float]], Affine]
+
+
+class ReplayTree(NamedTuple):
+    """The closed-loop Pinocchio tree that ``rrr-pin validate`` drives through forward
+    dynamics (:class:`rrr_pin.forward_dynamics.ForwardDynamics`), and the maps between a
+    result table's state and the tree's (:meth:`Mechanism.replay_tree`).
+
+    The tree's joints are revolute or prismatic (one coordinate each) and at most one
+    planar joint (``x, y, cos phi, sin phi``; the 3-RRR's platform); the replay integrates
+    it in minimal coordinates ``x`` (nv,), Pinocchio's velocity order with ``(x, y,
+    phi)`` in place of a planar joint's four numbers.
+
+    Attributes:
+        dynamics: The tree's closed-loop inverse dynamics
+            (:class:`~rrr_pin.closed_loop.ConstrainedInverseDynamics`: its ``model``,
+            ``constraint_models``, kept ``rows`` and ``residuals``).
+        actuated: Velocity index of each effort, (actuated + internal,) ints: the base
+            actuators in ``tau`` order, then the sliders in ``f`` order.
+        sliders: Velocity index of each slider's coordinate s_i, (internal,) ints.
+        state: ``state(pose, twist, acc, s, sd, sdd) -> (q, v, a)``: the tree's state of
+            one task state ((task,) each [m, rad; /s; /s^2]) and slider state ((internal,)
+            each [m, m/s, m/s^2]); a ``KinematicsError`` for a pose out of reach.
+        efforts: ``efforts(pose, twist, acc, s, sd, sdd) -> u``: the efforts of N such
+            states ((N, task) and (N, internal) arrays), (N, actuated + internal):
+            ``tau`` [N m] then ``f`` [N], by the model the plan was made with.
+        task: ``task(x) -> pose``: the task coordinates (task,) [m, rad] of the tree at
+            minimal coordinates x (nv,): where the replay's task point is.
+    """
+
+    dynamics: Any
+    actuated: np.ndarray
+    sliders: np.ndarray
+    state: Callable[..., Tuple[np.ndarray, np.ndarray, np.ndarray]]
+    efforts: Callable[..., np.ndarray]
+    task: Callable[[np.ndarray], np.ndarray]
 
 
 class MechanismRows(Protocol):
@@ -349,6 +385,19 @@ class Mechanism(abc.ABC):
             MechanismError: The mechanism has none.
         """
         raise MechanismError(f"mechanism {format_value(self.kind)} has no MJCF (no MuJoCo replay)")
+
+    def replay_tree(self) -> ReplayTree:
+        """The closed-loop tree of :meth:`urdf` that ``rrr-pin validate`` replays a run on
+        (forward dynamics driven by the planned efforts), with the maps between a result
+        table's state and the tree's (:class:`ReplayTree`).
+
+        Raises:
+            MechanismError: The mechanism has none.
+        """
+        raise MechanismError(
+            f"mechanism {format_value(self.kind)} has no replay tree (no forward-dynamics "
+            "replay for rrr-pin validate)"
+        )
 
     # -- the meshcat viewer's scene (rrr-pin viz); a mechanism without one lacks them ----
 

@@ -80,12 +80,12 @@ from __future__ import annotations
 
 import math
 import time
-from typing import Any, Dict, List, Mapping, NamedTuple, Optional, Tuple
+from typing import Any, Dict, List, Mapping, NamedTuple, Optional, Sequence, Tuple
 
 import numpy as np
 from numpy.typing import ArrayLike
 
-from .errors import ValidationError, format_value
+from .errors import MechanismError, ValidationError, format_value
 
 # re-exported: the forward dynamics lived here before rrr_pin.forward_dynamics
 from .forward_dynamics import (
@@ -96,7 +96,8 @@ from .forward_dynamics import (
     ForwardDynamics,
     rk4_step,
 )
-from .params import Config, three_rrr_robot
+from .mechanism import Mechanism, ReplayTree, task_motion
+from .params import Config, RobotParams
 from .robots.three_rrr.dynamics import RRRDynamics
 from .trajectory import Trajectory, TrajectorySamples, from_params
 
@@ -114,6 +115,7 @@ __all__ = [
     "SimulationResult",
     "SliderLaw",
     "Tolerances",
+    "TreeState",
     "ValidationError",
     "build_schedule",
     "compare",
@@ -166,7 +168,8 @@ class SliderLaw(NamedTuple):
     Attributes:
         kind: ``"constant-acceleration"`` (the one law of every row).
         t0: Origin of tau [s].
-        coeffs: (3, 6) coefficients per slider, lowest order first [m, m/s, m/s^2, ...].
+        coeffs: (internal, 6) coefficients per slider, lowest order first [m, m/s,
+            m/s^2, ...].
     """
 
     kind: str
@@ -174,7 +177,7 @@ class SliderLaw(NamedTuple):
     coeffs: np.ndarray
 
     def evaluate(self, t: float) -> Tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """(s, sd, sdd) of the three sliders at time t [s] ([m], [m/s], [m/s^2])."""
+        """(s, sd, sdd) of the sliders at time t [s] ([m], [m/s], [m/s^2])."""
         x = float(t) - self.t0
         c = self.coeffs
         p = np.array([1.0, x, x * x, x**3, x**4, x**5])
@@ -183,22 +186,47 @@ class SliderLaw(NamedTuple):
         return c @ p, c @ dp, c @ ddp
 
 
-def _column3(columns: Mapping[str, np.ndarray], prefix: str) -> np.ndarray:
-    return np.column_stack([np.asarray(columns[f"{prefix}{i}"], float) for i in (1, 2, 3)])
+def _columns(columns: Mapping[str, np.ndarray], names: Sequence[str]) -> np.ndarray:
+    return np.column_stack([np.asarray(columns[c], float) for c in names])
+
+
+def _numbered(prefix: str, n: int) -> List[str]:
+    return [f"{prefix}{i}" for i in range(1, n + 1)]
+
+
+class TreeState(NamedTuple):
+    """A state of a replay tree (:meth:`PlannedMotion.state` of a mechanism other than the
+    3-RRR, whose is :class:`~rrr_pin.robots.three_rrr.dynamics.RRRState`).
+
+    Attributes:
+        q: Configuration (nq,) [rad, m].
+        v: Velocity (nv,) [rad/s, m/s].
+        a: Acceleration (nv,) [rad/s^2, m/s^2].
+    """
+
+    q: np.ndarray
+    v: np.ndarray
+    a: np.ndarray
 
 
 class PlannedMotion:
     """The planned motion of a run at any time, rebuilt from its columns and configuration.
 
+    Any mechanism with a replay tree (:meth:`~rrr_pin.mechanism.Mechanism.replay_tree`):
+    its task coordinates (``task_names``, the "platform" here) and ``internal`` sliders
+    are read from the columns of its result table.
+
     Args:
         config: The configuration the run was made with.
         columns: The run's columns (``RunResult.columns`` or
             :func:`rrr_pin.figures.read_trajectory_csv`), the result contract of docs/results.md.
-        dynamics: Inverse dynamics of ``config.robot`` (built if omitted).
+        dynamics: Inverse dynamics of ``config.robot`` for the 3-RRR (built if omitted;
+            another robot's is its replay tree).
 
     Raises:
         ValidationError: The columns are not the plan of this configuration (other row
-            times, platform motion or slider motion), naming the row.
+            times, task motion or slider motion), naming the row.
+        MechanismError: The robot has no replay tree.
     """
 
     def __init__(
@@ -208,21 +236,51 @@ class PlannedMotion:
         dynamics: Optional[RRRDynamics] = None,
     ):
         self.config = config
-        robot = three_rrr_robot(config, "a replay")
+        self.robot: Mechanism = config.mechanism
         self.dt = float(config.trajectory.dt)
-        self.trajectory: Trajectory = from_params(config.trajectory, robot=robot)
-        self.dyn = dynamics if dynamics is not None else RRRDynamics(robot)
+        # the 3-RRR's parameters (the platform radius of a motion file's phases), else the
+        # mechanism (a motion file gives its task's coordinates), as rrr_pin.run reads it
+        traj_robot = config.robot if isinstance(config.robot, RobotParams) else self.robot
+        self.trajectory: Trajectory = from_params(config.trajectory, robot=traj_robot)
+        #: The 3-RRR's per-call model (None for another robot: see :attr:`dyn`).
+        self.rrr_dynamics: Optional[RRRDynamics] = None
+        if isinstance(config.robot, RobotParams):
+            self.rrr_dynamics = dynamics if dynamics is not None else RRRDynamics(config.robot)
+            self.replay: ReplayTree = self.rrr_dynamics.replay_tree()
+        else:
+            self.replay = self.robot.replay_tree()
+        task = tuple(self.robot.task_names)
+        n_act, n_int = self.robot.sizes.actuated, self.robot.sizes.internal
         self.t = np.asarray(columns["t"], float)
         self.phase = np.asarray(columns["phase"]).astype(str)
-        self.pose = np.column_stack([np.asarray(columns[c], float) for c in ("x", "y", "phi")])
-        self.twist = np.column_stack([np.asarray(columns[c], float) for c in ("xd", "yd", "phid")])
-        self.acc = np.column_stack([np.asarray(columns[c], float) for c in ("xdd", "ydd", "phidd")])
-        self.s, self.sd, self.sdd = (_column3(columns, p) for p in ("s", "sd", "sdd"))
-        self.tau, self.f = _column3(columns, "tau"), _column3(columns, "f")
+        self.pose = _columns(columns, task)
+        self.twist = _columns(columns, [c + "d" for c in task])
+        self.acc = _columns(columns, [c + "dd" for c in task])
+        self.s, self.sd, self.sdd = (
+            _columns(columns, _numbered(p, n_int)) for p in ("s", "sd", "sdd")
+        )
+        self.tau = _columns(columns, _numbered("tau", n_act))
+        self.f = _columns(columns, _numbered("f", n_int))
         self._breaks = np.asarray(self.trajectory.breakpoints, float)
         self._check_platform()
         self.laws: List[SliderLaw] = self._slider_laws()
         self._check_sliders()
+
+    @property
+    def dyn(self) -> RRRDynamics:
+        """The 3-RRR's per-call closed-loop model (what ``track`` and MuJoCo's 3-RRR
+        replay use).
+
+        Raises:
+            MechanismError: The run's robot is not the 3-RRR (its replay is
+                :attr:`replay`).
+        """
+        if self.rrr_dynamics is None:
+            raise MechanismError(
+                f"mechanism {format_value(self.robot.kind)} has no 3-RRR per-call model "
+                "(its replay tree is PlannedMotion.replay)"
+            )
+        return self.rrr_dynamics
 
     # -- construction and checks ---------------------------------------------------------
     @property
@@ -245,11 +303,11 @@ class PlannedMotion:
                 f"(dt = {self.dt:g} s) to at least t = {grid[-1]:.6g} s: wrong "
                 f"configuration?"
             )
-        ref = self.trajectory.sample_many(self.t)
+        ref = self.task_samples(self.t)
         for name, mine, theirs in (
-            ("pose", self.pose, ref.pose),
-            ("twist", self.twist, ref.twist),
-            ("acceleration", self.acc, ref.acc),
+            ("pose", self.pose, ref[0]),
+            ("twist", self.twist, ref[1]),
+            ("acceleration", self.acc, ref[2]),
         ):
             err = np.max(np.abs(mine - theirs), axis=1)
             k = int(np.argmax(err))
@@ -263,7 +321,7 @@ class PlannedMotion:
         # One law on every row of every method: the row's acceleration held over the step.
         laws: List[SliderLaw] = []
         for k in range(self.n_rows):
-            c = np.zeros((3, 6))
+            c = np.zeros((self.s.shape[1], 6))
             c[:, 0], c[:, 1], c[:, 2] = self.s[k], self.sd[k], 0.5 * self.sdd[k]
             laws.append(SliderLaw("constant-acceleration", float(self.t[k]), c))
         return laws
@@ -306,12 +364,20 @@ class PlannedMotion:
         """Exact platform states at the times t [s] (see :meth:`Trajectory.sample_many`)."""
         return self.trajectory.sample_many(np.asarray(t, float))
 
+    def task_samples(self, t: ArrayLike) -> Tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """(pose, twist, acc) of the task at the times t [s], each (n, task) [m, rad;
+        /s; /s^2]: :meth:`platform` in the robot's task coordinates
+        (:func:`~rrr_pin.mechanism.task_motion`; the 3-RRR's are all three)."""
+        return task_motion(self.robot, self.platform(t))
+
     def sliders(self, k: int, t: float) -> Tuple[np.ndarray, np.ndarray, np.ndarray]:
         """(s, sd, sdd) [m, m/s, m/s^2] at time t [s] by the law of step k."""
         return self.laws[k].evaluate(t)
 
     def efforts(self, rows: ArrayLike, t: ArrayLike) -> np.ndarray:
-        """Inverse-dynamics efforts of the planned motion, (n, 6): tau1..3 [N m], f1..3 [N].
+        """Inverse-dynamics efforts of the planned motion, (n, actuated + internal): tau
+        [N m], then f [N] (the replay tree's ``efforts``; the 3-RRR's per state on
+        Pinocchio).
 
         Args:
             rows: Step index k of each time (its slider law).
@@ -319,23 +385,30 @@ class PlannedMotion:
                 there, so a time at a platform discontinuity takes the later piece.
         """
         t_arr = np.asarray(t, float)
-        plat = self.platform(t_arr)
-        out = np.empty((t_arr.shape[0], 6))
-        dyn = self.dyn
+        pose, twist, acc = self.task_samples(t_arr)
+        n_int = self.s.shape[1]
+        S, SD, SDD = (np.empty((t_arr.shape[0], n_int)) for _ in range(3))
         for j, (k, tj) in enumerate(zip(np.asarray(rows), t_arr, strict=True)):
-            s, sd, sdd = self.laws[int(k)].evaluate(tj)
-            r = dyn.inverse_dynamics(plat.pose[j], plat.twist[j], plat.acc[j], s, sd, sdd)
-            out[j, :3], out[j, 3:] = r.tau, r.f
-        return out
+            S[j], SD[j], SDD[j] = self.laws[int(k)].evaluate(tj)
+        return np.asarray(self.replay.efforts(pose, twist, acc, S, SD, SDD), float)
 
     def state(self, k: int, t: float):
-        """Planned tree state (q, v, a, kin) at time t [s] of step k (see RRRDynamics.state)."""
-        p = self.platform([t])
+        """Planned tree state at time t [s] of step k: the 3-RRR's (q, v, a, kin) (see
+        RRRDynamics.state), another robot's :class:`TreeState`."""
+        pose, twist, acc = self.task_samples([t])
         s, sd, sdd = self.laws[k].evaluate(t)
-        return self.dyn.state(p.pose[0], p.twist[0], p.acc[0], s, sd, sdd)
+        if self.rrr_dynamics is not None:
+            return self.rrr_dynamics.state(pose[0], twist[0], acc[0], s, sd, sdd)
+        return TreeState(*self.replay.state(pose[0], twist[0], acc[0], s, sd, sdd))
+
+    def row_state(self, k: int) -> Tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """The tree's (q, v, a) of row k of the CSV (its own task and slider columns)."""
+        return self.replay.state(
+            self.pose[k], self.twist[k], self.acc[k], self.s[k], self.sd[k], self.sdd[k]
+        )
 
     def row_efforts(self) -> np.ndarray:
-        """The CSV's efforts per row, (N, 6): tau1..3 [N m], f1..3 [N]."""
+        """The CSV's efforts per row, (N, actuated + internal): tau [N m], then f [N]."""
         return np.column_stack([self.tau, self.f])
 
 
@@ -350,10 +423,11 @@ class Schedule(NamedTuple):
         t: Substep boundaries (M + 1,) [s], from the first row time to the last.
         row: Step (row index k) of each substep (M,).
         row_end: Whether each substep ends at a row time (M,) (bool).
-        u_start, u_mid, u_end: Efforts (M, 6) (tau1..3 [N m], f1..3 [N]) at each
-            substep's start (right limit), midpoint and end (left limit).
-        pose: Planned platform pose (M + 1, 3) at the boundaries [m, m, rad].
-        s: Planned slider positions (M + 1, 3) at the boundaries [m].
+        u_start, u_mid, u_end: Efforts (M, actuated + internal) (tau [N m], then f [N])
+            at each substep's start (right limit), midpoint and end (left limit).
+        pose: Planned task pose (M + 1, task) at the boundaries [m, rad] (the 3-RRR's
+            platform (x, y, phi), the five-bar's end point (x, y)).
+        s: Planned slider positions (M + 1, internal) at the boundaries [m].
         inputs: The input mode (:data:`INPUT_MODES`).
         substeps: Substeps per dt asked for.
         build_time_s: Wall time spent building it (mostly the inverse dynamics) [s].
@@ -372,7 +446,8 @@ class Schedule(NamedTuple):
     build_time_s: float
 
     def u_average(self) -> np.ndarray:
-        """Simpson average of the efforts over each substep (M, 6) (zero-order-hold input)."""
+        """Simpson average of the efforts over each substep (M, actuated + internal)
+        (zero-order-hold input)."""
         return (self.u_start + 4.0 * self.u_mid + self.u_end) / 6.0
 
 
@@ -433,22 +508,25 @@ def build_schedule(
         same = np.zeros(3 * m, bool)
         same[3::3] = np.abs(ev_arr[1:, 0] - ev_arr[:-1, 2]) == 0.0
         need = ~same
-        u = np.empty((3 * m, 6))
+        n_u = plan.tau.shape[1] + plan.f.shape[1]
+        u = np.empty((3 * m, n_u))
         u[need] = plan.efforts(flat_rows[need], flat_t[need])
         for i in np.nonzero(same)[0]:
             u[i] = u[i - 1]
-        u = u.reshape(m, 3, 6)
+        u = u.reshape(m, 3, n_u)
     else:
         ue = plan.row_efforts()
         u = np.stack(
             [
-                np.column_stack([np.interp(ev_arr[:, c], plan.t, ue[:, j]) for j in range(6)])
+                np.column_stack(
+                    [np.interp(ev_arr[:, c], plan.t, ue[:, j]) for j in range(ue.shape[1])]
+                )
                 for c in range(3)
             ],
             axis=1,
         )
     tb = np.asarray(bounds)
-    pose = plan.platform(tb).pose
+    pose = plan.task_samples(tb)[0]
     srow = np.concatenate([rows_arr, [plan.n_rows - 2]])
     s = np.array([plan.sliders(int(k), float(tj))[0] for k, tj in zip(srow, tb, strict=True)])
     return Schedule(
@@ -476,12 +554,14 @@ class SimulationResult(NamedTuple):
     Attributes:
         engine: ``"pinocchio"`` or ``"mujoco"``.
         t: Times (M + 1,) [s].
-        pose: Simulated platform pose (M + 1, 3) [m, m, rad].
-        pose_planned: Planned platform pose (M + 1, 3) [m, m, rad].
-        s: Simulated slider positions (M + 1, 3) [m].
-        s_planned: Planned slider positions (M + 1, 3) [m].
-        position_error: |p - p_planned| (M + 1,) [m].
-        orientation_error: |phi - phi_planned| (M + 1,) [rad].
+        pose: Simulated task pose (M + 1, task) [m, rad] (the 3-RRR's platform
+            (x, y, phi), the five-bar's end point (x, y)).
+        pose_planned: Planned task pose (M + 1, task) [m, rad].
+        s: Simulated slider positions (M + 1, internal) [m].
+        s_planned: Planned slider positions (M + 1, internal) [m].
+        position_error: |p - p_planned| of the task point (M + 1,) [m].
+        orientation_error: |phi - phi_planned| (M + 1,) [rad], or None for a task
+            without an orientation (its metric is then null).
         constraint_violation: Largest loop-closure gap (M + 1,) [m] (Pinocchio: before
             the projection).
         work: Work done by the inputs since t[0] (M + 1,) [J], or None.
@@ -499,18 +579,20 @@ class SimulationResult(NamedTuple):
     s: np.ndarray
     s_planned: np.ndarray
     position_error: np.ndarray
-    orientation_error: np.ndarray
+    orientation_error: Optional[np.ndarray]
     constraint_violation: np.ndarray
     work: Optional[np.ndarray]
     kinetic_energy: Optional[np.ndarray]
     wall_time_s: float
     settings: Dict[str, Any]
 
-    def metrics(self) -> Dict[str, float]:
-        """The maxima over the simulation (JSON-serialisable floats)."""
-        out = {
+    def metrics(self) -> Dict[str, Optional[float]]:
+        """The maxima over the simulation (JSON-serialisable floats; the orientation's is
+        None for a task without one)."""
+        oe = self.orientation_error
+        out: Dict[str, Optional[float]] = {
             "max_position_error_m": float(np.max(self.position_error)),
-            "max_orientation_error_rad": float(np.max(self.orientation_error)),
+            "max_orientation_error_rad": None if oe is None else float(np.max(oe)),
             "max_constraint_violation_m": float(np.max(self.constraint_violation)),
             "max_slider_error_m": float(np.max(np.abs(self.s - self.s_planned))),
             "final_position_error_m": float(self.position_error[-1]),
@@ -532,9 +614,12 @@ def compare(
     wall: float,
     settings: Dict[str, Any],
 ) -> SimulationResult:
-    """Build a :class:`SimulationResult` from simulated trajectories on ``sched.t``."""
+    """Build a :class:`SimulationResult` from simulated trajectories on ``sched.t``
+    (``pose``'s columns: x, y, and phi when the task has it)."""
     dp = pose[:, :2] - sched.pose[:, :2]
-    dphi = np.abs(np.angle(np.exp(1j * (pose[:, 2] - sched.pose[:, 2]))))
+    dphi = None
+    if pose.shape[1] > 2:
+        dphi = np.abs(np.angle(np.exp(1j * (pose[:, 2] - sched.pose[:, 2]))))
     return SimulationResult(
         engine,
         sched.t,
@@ -579,7 +664,10 @@ def simulate_pinocchio(
         raise ValueError(
             f"stabilisation must be one of {STABILISATIONS}, got {format_value(stabilisation)}"
         )
-    fd = ForwardDynamics(plan.dyn, BAUMGARTE_GAINS if stabilisation == "baumgarte" else None)
+    fd = ForwardDynamics(
+        plan.rrr_dynamics if plan.rrr_dynamics is not None else plan.replay,
+        BAUMGARTE_GAINS if stabilisation == "baumgarte" else None,
+    )
     sched = schedule if schedule is not None else build_schedule(plan, substeps, inputs)
     t_start = time.perf_counter()
     st = plan.state(0, float(sched.t[0]))
@@ -608,7 +696,6 @@ def simulate_pinocchio(
         X[j + 1], XD[j + 1], work[j + 1] = x, xd, W
         ke[j + 1] = fd.kinetic_energy(x, xd)
     t_run = time.perf_counter() - t_start
-    vp = fd.vp
     settings = {
         "integrator": "RK4 (classical, fixed step) in minimal coordinates",
         "substeps_per_dt": sched.substeps,
@@ -624,8 +711,8 @@ def simulate_pinocchio(
     return compare(
         "pinocchio",
         sched,
-        X[:, vp : vp + 3],
-        X[:, fd.dyn.v_slider],
+        np.array([fd.task(x_) for x_ in X]),
+        X[:, fd.sliders],
         viol,
         work,
         ke,
@@ -663,16 +750,14 @@ def pointwise_check(plan: PlannedMotion) -> PointwiseCheck:
         Per-row errors; they are round-off (the KKT system's condition number, about
         1e3-1e4, times the accelerations' size times machine epsilon).
     """
-    fd = ForwardDynamics(plan.dyn)
+    fd = ForwardDynamics(plan.rrr_dynamics if plan.rrr_dynamics is not None else plan.replay)
     n = plan.n_rows
     err, scale, clo = np.empty(n), np.empty(n), np.empty(n)
     u = plan.row_efforts()
     for k in range(n):
-        st = plan.dyn.state(
-            plan.pose[k], plan.twist[k], plan.acc[k], plan.s[k], plan.sd[k], plan.sdd[k]
-        )
-        a, _ = fd.tree_acceleration(st.q, st.v, u[k])
-        err[k] = float(np.max(np.abs(a - st.a)))
-        scale[k] = float(np.max(np.abs(st.a)))
-        clo[k] = plan.dyn.cid.residuals(st.q, st.v, st.a).position
+        q, v, acc = plan.row_state(k)
+        a, _ = fd.tree_acceleration(q, v, u[k])
+        err[k] = float(np.max(np.abs(a - acc)))
+        scale[k] = float(np.max(np.abs(acc)))
+        clo[k] = fd.cid.residuals(q, v, acc).position
     return PointwiseCheck(err, scale, float(np.max(err)), clo)

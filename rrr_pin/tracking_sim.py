@@ -263,6 +263,7 @@ def simulate_tracking(
     row_cmd.append(c_end)
     row_u.append(u_end)
     vp = fd.vp
+    assert vp is not None  # the 3-RRR's platform joint (track plans only the 3-RRR)
     return TrackingResult(
         robot,
         sched.t,

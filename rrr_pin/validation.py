@@ -28,7 +28,7 @@ from pathlib import Path
 from typing import Any, Dict, List, NamedTuple, Optional, Sequence, Tuple, Union
 
 from .errors import ConfigError, format_value
-from .params import Config, three_rrr_robot
+from .params import Config, RobotParams
 from .provenance import RunInputs, check_sources, run_inputs
 from .run_folder import load_run
 from .simulation import (
@@ -55,6 +55,7 @@ __all__ = [
     "check_columns",
     "format_table",
     "load_run",
+    "recomputed_columns",
     "raise_if_failed",
     "report_dict",
     "validate_run",
@@ -133,13 +134,28 @@ ANGLE_TOLERANCE = 1e-9
 EFFORT_RTOL = 1e-9
 
 
+def recomputed_columns(robot: Any) -> Tuple[str, ...]:
+    """The columns :func:`check_columns` recomputes for a mechanism, in check order: its
+    joint columns (:meth:`~rrr_pin.mechanism.Mechanism.joint_column_names`), then
+    ``taubar``, ``tau`` per actuator and ``f`` per slider (the 3-RRR's:
+    :data:`RECOMPUTED_COLUMNS`)."""
+    n_act, n_int = robot.sizes.actuated, robot.sizes.internal
+    return (
+        *robot.joint_column_names(),
+        *(f"{p}{i}" for p in ("taubar", "tau") for i in range(1, n_act + 1)),
+        *(f"f{i}" for i in range(1, n_int + 1)),
+    )
+
+
 class ColumnCheck(NamedTuple):
     """The columns a run derives from its state, recomputed row by row.
 
-    theta, beta from the inverse kinematics of the row's platform pose; taubar from the
-    run's baseline (``redundancy.baseline``) at the row's platform motion; tau and f from
-    the closed-loop inverse dynamics of the row's platform motion and slider state
-    (s, sd, sdd of the CSV).
+    The joint columns (theta, beta) from the inverse kinematics of the row's task pose;
+    taubar from the run's baseline (``redundancy.baseline``) at the row's task motion;
+    tau and f from the inverse dynamics of the row's task motion and slider state (s,
+    sd, sdd of the CSV). The 3-RRR's are computed row by row on its per-call Pinocchio
+    model (another route than the run's polynomials); another mechanism's by its own
+    ``state_rows`` and ``efforts`` (the run's model, at each row alone).
 
     Attributes:
         max_error: Column -> largest |CSV - recomputed| [rad, N m or N].
@@ -147,12 +163,17 @@ class ColumnCheck(NamedTuple):
         tolerance: Column -> its tolerance.
         failures: One message per column past its tolerance (or a row that cannot be
             recomputed), naming the column, the row and its time.
+        checked: The columns recomputed, in order (:func:`recomputed_columns`).
+        joints: Those of them that are joint columns (judged by
+            :data:`ANGLE_TOLERANCE`).
     """
 
     max_error: Dict[str, float]
     worst_row: Dict[str, int]
     tolerance: Dict[str, float]
     failures: List[str]
+    checked: Tuple[str, ...] = RECOMPUTED_COLUMNS
+    joints: Tuple[str, ...] = RECOMPUTED_COLUMNS[:6]
 
     @property
     def passed(self) -> bool:
@@ -175,40 +196,58 @@ def check_columns(config: Config, columns: Dict[str, Any]) -> ColumnCheck:
     import numpy as np
 
     from .errors import KinematicsError
-    from .robots.three_rrr.dynamics import Baseline, RRRDynamics
-    from .robots.three_rrr.kinematics import inverse_kinematics
 
-    robot = three_rrr_robot(config, "rrr-pin validate")
-    dyn = RRRDynamics(robot)
-    base = Baseline(robot, config.redundancy.baseline)
+    mech = config.mechanism
+    checked = recomputed_columns(mech)
+    joints = tuple(mech.joint_column_names())
+    task = tuple(mech.task_names)
+    n_int = mech.sizes.internal
 
     def cols(*names: str) -> np.ndarray:
         return np.column_stack([np.asarray(columns[c], float) for c in names])
 
     t = np.asarray(columns["t"], float)
-    pose, twist, acc = cols("x", "y", "phi"), cols("xd", "yd", "phid"), cols("xdd", "ydd", "phidd")
-    s, sd, sdd = (cols(f"{p}1", f"{p}2", f"{p}3") for p in ("s", "sd", "sdd"))
+    pose, twist, acc = cols(*task), cols(*(c + "d" for c in task)), cols(*(c + "dd" for c in task))
+    s, sd, sdd = (cols(*(f"{p}{i}" for i in range(1, n_int + 1))) for p in ("s", "sd", "sdd"))
     n = t.shape[0]
-    got = np.full((n, len(RECOMPUTED_COLUMNS)), np.nan)
+    got = np.full((n, len(checked)), np.nan)
     failures: List[str] = []
-    for k in range(n):
+    if isinstance(config.robot, RobotParams):
+        from .robots.three_rrr.dynamics import Baseline, RRRDynamics
+        from .robots.three_rrr.kinematics import inverse_kinematics
+
+        robot = config.robot
+        dyn = RRRDynamics(robot)
+        base = Baseline(robot, config.redundancy.baseline)
+        for k in range(n):
+            try:
+                kin = inverse_kinematics(robot, pose[k], twist[k], acc[k])
+                res = dyn.inverse_dynamics(pose[k], twist[k], acc[k], s[k], sd[k], sdd[k], kin=kin)
+                bar = base.torques(pose[k], twist[k], acc[k], kin=kin)
+            except KinematicsError as e:
+                failures.append(
+                    f"columns: row {k + 1} (t = {t[k]:.6g} s): its state cannot be recomputed: {e}"
+                )
+                break
+            got[k] = np.concatenate([kin.theta, kin.beta, bar, res.tau, res.f])
+    else:
+        # each row alone (state_rows checks no row against the next: that is the run's
+        # business, and a table's rows are judged one by one)
         try:
-            kin = inverse_kinematics(robot, pose[k], twist[k], acc[k])
-            res = dyn.inverse_dynamics(pose[k], twist[k], acc[k], s[k], sd[k], sdd[k], kin=kin)
-            bar = base.torques(pose[k], twist[k], acc[k], kin=kin)
+            rows = mech.state_rows(t, pose, twist, acc, config.redundancy.baseline)
         except KinematicsError as e:
-            failures.append(
-                f"columns: row {k + 1} (t = {t[k]:.6g} s): its state cannot be recomputed: {e}"
-            )
-            break
-        got[k] = np.concatenate([kin.theta, kin.beta, bar, res.tau, res.f])
+            failures.append(f"columns: a row's state cannot be recomputed: {e}")
+        else:
+            tau, f = mech.efforts(rows, s, sd, sdd)
+            jc = mech.joint_columns(rows)
+            got = np.column_stack([*(jc[c] for c in joints), rows.taubar, tau, f])
     max_error: Dict[str, float] = {}
     worst_row: Dict[str, int] = {}
     tolerance: Dict[str, float] = {}
     if not failures:
-        for j, c in enumerate(RECOMPUTED_COLUMNS):
+        for j, c in enumerate(checked):
             mine = np.asarray(columns[c], float)
-            if c.startswith(("theta", "beta")):
+            if c in joints:
                 tol, unit = ANGLE_TOLERANCE, "rad"
                 err = np.abs(mine - got[:, j])
             else:
@@ -219,20 +258,22 @@ def check_columns(config: Config, columns: Dict[str, Any]) -> ColumnCheck:
             k = int(np.argmax(err))
             max_error[c], worst_row[c], tolerance[c] = float(err[k]), k + 1, tol
             if not err[k] <= tol:
-                what = {
-                    "theta": "inverse kinematics",
-                    "beta": "inverse kinematics",
-                    "taubar": f"baseline ({config.redundancy.baseline})",
-                    "tau": "inverse dynamics",
-                    "f": "inverse dynamics",
-                }[c.rstrip("123")]
+                what = (
+                    "inverse kinematics"
+                    if c in joints
+                    else {
+                        "taubar": f"baseline ({config.redundancy.baseline})",
+                        "tau": "inverse dynamics",
+                        "f": "inverse dynamics",
+                    }[c.rstrip("0123456789")]
+                )
                 failures.append(
                     f"columns: {c} row {k + 1} (t = {t[k]:.6g} s) is "
                     f"{format_value(float(mine[k]))} {unit}, the {what} of the row's state "
                     f"gives {format_value(float(got[k, j]))} {unit} (error "
                     f"{float(err[k]):.3g} > tolerance {tol:.3g} {unit})"
                 )
-    return ColumnCheck(max_error, worst_row, tolerance, failures)
+    return ColumnCheck(max_error, worst_row, tolerance, failures, checked, joints)
 
 
 def _judge(res: SimulationResult, tol: Tolerances) -> List[str]:
@@ -243,8 +284,11 @@ def _judge(res: SimulationResult, tol: Tolerances) -> List[str]:
         ("max_orientation_error_rad", tol.orientation_rad, "rad"),
         ("max_constraint_violation_m", tol.constraint_m, "m"),
     ):
-        if not m[key] <= limit:  # NaN fails too
-            out.append(f"{res.engine}: {key} = {m[key]:.3g} {unit} > tolerance {limit:.3g} {unit}")
+        value = m[key]
+        if value is None and key == "max_orientation_error_rad":
+            continue  # a task without an orientation (null in validation.json)
+        if not (value is not None and value <= limit):  # NaN fails too
+            out.append(f"{res.engine}: {key} = {value:.3g} {unit} > tolerance {limit:.3g} {unit}")
     return out
 
 
@@ -295,10 +339,11 @@ def validate_run(
         cfg, cols = load_run(run_dir)
         config = cfg if config is None else config
         columns = cols if columns is None else columns
-    if not config.robot.ms > 0.0:
+    ms = getattr(config.robot, "ms", None)
+    if ms is not None and not ms > 0.0:
         raise ConfigError(
             f"validate replays the sliders' motion through forward dynamics and needs "
-            f"sliding masses, got ms = {format_value(config.robot.ms)} kg (a run with "
+            f"sliding masses, got ms = {format_value(ms)} kg (a run with "
             "ms = 0 is the bare manipulator: its tau equals taubar)",
             key="robot.ms",
         )
@@ -355,7 +400,7 @@ def report_dict(report: ValidationReport) -> Dict[str, Any]:
     if cc is not None:
         out["columns"] = {
             "passed": cc.passed,
-            "checked": list(RECOMPUTED_COLUMNS),
+            "checked": list(cc.checked),
             "max_error": cc.max_error,
             "worst_row": cc.worst_row,
             "tolerance": cc.tolerance,
@@ -384,9 +429,11 @@ def format_table(report: ValidationReport) -> str:
     ]
     for name, er in report.engines.items():
         m = er.result.metrics()
+        orient = m["max_orientation_error_rad"]
+        orient_text = f"{orient:21.3e}" if orient is not None else f"{'n/a':>21}"
         lines.append(
             f"{name:<10} {m['max_position_error_m']:16.3e} "
-            f"{m['max_orientation_error_rad']:21.3e} "
+            f"{orient_text} "
             f"{m['max_constraint_violation_m']:18.3e} {er.result.wall_time_s:9.3f}  "
             f"{'ok' if er.passed else 'FAIL'}"
         )
@@ -396,11 +443,9 @@ def format_table(report: ValidationReport) -> str:
         )
     cc = report.columns
     if cc is not None and cc.max_error:
-        ang = max(v for c, v in cc.max_error.items() if c.startswith(("theta", "beta")))
+        ang = max(v for c, v in cc.max_error.items() if c in cc.joints)
         eff = max(
-            v / cc.tolerance[c] * EFFORT_RTOL
-            for c, v in cc.max_error.items()
-            if not c.startswith(("theta", "beta"))
+            v / cc.tolerance[c] * EFFORT_RTOL for c, v in cc.max_error.items() if c not in cc.joints
         )
         lines.append(
             f"recomputed columns (theta, beta, taubar, tau, f): max angle error "

@@ -1,7 +1,8 @@
 """The five-bar through the configuration and the command line (``[robot] kind =
-"five_bar"``): its run, its result table and summary, ``viz``'s page, and the commands
-that refuse it (naming ``robot.kind``) until they support it (its motion files, waypoints
-and torques: tests/test_five_bar_motion.py)."""
+"five_bar"``): its run, its result table and summary, ``viz``'s page, ``validate``, and
+the commands that refuse it (naming ``robot.kind``) until they support it (its motion
+files, waypoints and torques: tests/test_five_bar_motion.py; validate's report:
+tests/test_five_bar_validate.py)."""
 
 from __future__ import annotations
 
@@ -130,24 +131,29 @@ def test_a_path_that_turns_phi_is_refused():
 
 
 @pytest.mark.slow
-@pytest.mark.parametrize(
-    "args, what",
-    [
-        (["validate", "run"], "rrr-pin validate"),
-        (["track", "run", "--tau-max", "20"], "rrr-pin track"),
-    ],
-)
-def test_commands_that_refuse_the_five_bar_say_so(five_bar_run, args, what):
-    # (torques supports it: tests/test_five_bar_motion.py)
+def test_track_refuses_the_five_bar_and_says_so(five_bar_run):
+    # (torques and validate support it: tests/test_five_bar_motion.py,
+    # tests/test_five_bar_validate.py)
     folder, _ = five_bar_run
     before = sorted(p.name for p in (folder / "run").iterdir())
-    proc = _cli(*args, cwd=folder)
+    proc = _cli("track", "run", "--tau-max", "20", cwd=folder)
     assert proc.returncode == 2, proc.stderr
     assert proc.stderr.strip().endswith(
-        f"error: robot.kind: {what} supports only the 3-RRR so far, not 'five_bar'"
+        "error: robot.kind: rrr-pin track supports only the 3-RRR so far, not 'five_bar'"
     )
     assert sorted(p.name for p in (folder / "run").iterdir()) == before
-    assert not (folder / "view.html").exists()
+
+
+@pytest.mark.slow
+def test_validate_judges_the_five_bar(five_bar_run):
+    """``rrr-pin validate RUN`` no longer refuses the five-bar: it writes validation.json
+    beside the run and passes (tests/test_five_bar_validate.py checks what it holds)."""
+    folder, _ = five_bar_run
+    proc = _cli("validate", "run", "--engine", "pinocchio", cwd=folder)
+    assert proc.returncode == 0, proc.stderr
+    report = json.loads((folder / "run" / "validation.json").read_text())
+    assert report["passed"] is True and report["failures"] == []
+    (folder / "run" / "validation.json").unlink()  # the folder as the other tests expect
 
 
 @pytest.mark.slow

@@ -16,7 +16,7 @@ from typing import Any, Dict, Mapping, Optional, Sequence, Tuple
 import numpy as np
 
 from ...errors import MechanismError
-from ...mechanism import AffineRows, Mechanism, MechanismRows, Sizes
+from ...mechanism import AffineRows, Mechanism, MechanismRows, ReplayTree, Sizes
 from ..polynomials import EffortPolynomials
 from .params import FiveBarParams
 from .rows import FiveBarRowAffine, FiveBarRows, five_bar_rows
@@ -142,6 +142,13 @@ class FiveBar(Mechanism):
         from .model import urdf_string
 
         return urdf_string(self._params)
+
+    def replay_tree(self) -> ReplayTree:
+        """The URDF's tree, all joints of one coordinate
+        (:func:`~rrr_pin.robots.five_bar.model.replay_tree`)."""
+        from .model import replay_tree
+
+        return replay_tree(self._params)
 
     def tree_configurations(self, columns: Mapping[str, np.ndarray]) -> np.ndarray:
         """The tree's q per row, from the table's leg angles ``theta``, ``beta`` and

@@ -25,6 +25,8 @@ from typing import NamedTuple, Optional, Sequence, Tuple
 import numpy as np
 
 from ...closed_loop import PLANAR_ROWS, ConstrainedInverseDynamics
+from ...errors import ModelError
+from ...mechanism import ReplayTree
 from ..three_rrr.model import ROD_AXIAL_INERTIA, LoadedModel, load_urdf_text
 from .params import FiveBarParams
 
@@ -33,6 +35,7 @@ __all__ = [
     "FiveBarTree",
     "closed_loop_dynamics",
     "load",
+    "replay_tree",
     "tree_configurations",
     "tree_motion",
     "urdf_string",
@@ -258,3 +261,68 @@ def tree_configurations(
             for th, be, sl in zip(theta, beta, s, strict=True)
         ]
     ).reshape(len(theta), tree.dynamics.model.nq)
+
+
+#: The frame whose origin is the end point C (the task point of the replay).
+TASK_FRAME = "end_effector"
+
+
+def replay_tree(params: Optional[FiveBarParams] = None) -> ReplayTree:
+    """The tree of :func:`closed_loop_dynamics` for the forward-dynamics replay
+    (:class:`~rrr_pin.mechanism.ReplayTree`).
+
+    Every joint has one coordinate, so the minimal coordinates are q itself. A state's
+    tree motion comes from the closed-form inverse kinematics (:func:`tree_motion`), the
+    efforts from the effort polynomials the planner used
+    (:mod:`~rrr_pin.robots.five_bar.efforts`), and the task point from Pinocchio's
+    forward kinematics of the frame :data:`TASK_FRAME` on the tree (leg 1's chain): the
+    replay's position error is read off the URDF, not off the planner's kinematics.
+
+    Raises:
+        ModelError: The tree has a joint of more than one coordinate (a bug of the
+            generator).
+    """
+    import pinocchio as pin
+
+    from .efforts import effort_polynomials
+    from .kinematics import inverse_kinematics
+
+    p = FiveBarParams() if params is None else params
+    tree = closed_loop_dynamics(p)
+    model = tree.dynamics.model
+    if model.nq != model.nv:
+        raise ModelError(
+            f"the five-bar's tree has nq = {model.nq} != nv = {model.nv}: a joint of "
+            "more than one coordinate"
+        )
+    data = model.createData()
+    frame = model.getFrameId(TASK_FRAME)
+
+    def state(pose, twist, acc, s, sd, sdd):
+        kin = inverse_kinematics(
+            p, np.reshape(pose, (1, 2)), np.reshape(twist, (1, 2)), np.reshape(acc, (1, 2))
+        )
+        return tree_motion(
+            tree,
+            kin.theta[0],
+            kin.beta[0],
+            (kin.thetad[0], kin.betad[0]),
+            (kin.thetadd[0], kin.betadd[0]),
+            s,
+            sd,
+            sdd,
+        )
+
+    def efforts(pose, twist, acc, s, sd, sdd) -> np.ndarray:
+        # states at the RK4 stage times, not a motion's rows: no check between them
+        kin = inverse_kinematics(p, pose, twist, acc, check_crossing=False)
+        tau, f = effort_polynomials(p, kin).efforts(s, sd, sdd)
+        return np.column_stack([tau, f])
+
+    def task(x: np.ndarray) -> np.ndarray:
+        pin.framesForwardKinematics(model, data, x)
+        return np.array(data.oMf[frame].translation[:2])
+
+    actuated = np.array([tree.idx_v[nm] for nm in ACTUATED_JOINTS], dtype=int)
+    sliders = np.array([tree.idx_v[f"leg{i}_slider"] for i in (1, 2)], dtype=int)
+    return ReplayTree(tree.dynamics, actuated, sliders, state, efforts, task)

@@ -25,7 +25,7 @@ from __future__ import annotations
 
 import math
 from operator import itemgetter
-from typing import NamedTuple, Optional, Tuple
+from typing import TYPE_CHECKING, NamedTuple, Optional, Tuple
 
 import numpy as np
 import pinocchio as pin
@@ -46,6 +46,9 @@ from .batch import EffortPolynomials, effort_polynomials, platform_rows
 from .batch import efforts as batch_efforts
 from .kinematics import LegKinematics, inverse_kinematics
 from .model import LoadedModel, load
+
+if TYPE_CHECKING:
+    from ...mechanism import ReplayTree
 
 __all__ = [
     "AffineForm",
@@ -251,6 +254,31 @@ class RRRDynamics:
         )
         self.data = self.cid.data
         self._setup_fast_path()
+
+    def replay_tree(self) -> ReplayTree:
+        """This tree as :class:`~rrr_pin.mechanism.ReplayTree` for the forward-dynamics
+        replay: the efforts by :meth:`inverse_dynamics` per state, the task the planar
+        platform joint's minimal coordinates (x, y, phi)."""
+        from ...mechanism import ReplayTree
+
+        vp = int(self.v_platform)
+
+        def state(pose, twist, acc, s, sd, sdd):
+            st = self.state(pose, twist, acc, s, sd, sdd)
+            return st.q, st.v, st.a
+
+        def efforts(pose, twist, acc, s, sd, sdd) -> np.ndarray:
+            out = np.empty((len(pose), 6))
+            for j in range(len(pose)):
+                r = self.inverse_dynamics(pose[j], twist[j], acc[j], s[j], sd[j], sdd[j])
+                out[j, :3], out[j, 3:] = r.tau, r.f
+            return out
+
+        def task(x: np.ndarray) -> np.ndarray:
+            return x[vp : vp + 3]
+
+        actuated = np.concatenate([self.v_theta, self.v_slider]).astype(int)
+        return ReplayTree(self.cid, actuated, self.v_slider.astype(int), state, efforts, task)
 
     # -- hot path: precomputed layout ------------------------------------------------------
     # The state is gathered as a flat list of Python floats in a fixed "canonical" order

@@ -13,7 +13,7 @@ from typing import Any, Dict, Mapping, Optional, Sequence, Tuple
 
 import numpy as np
 
-from ...mechanism import AffineRows, Mechanism, MechanismRows, Sizes
+from ...mechanism import AffineRows, Mechanism, MechanismRows, ReplayTree, Sizes
 from ...params import RobotParams
 from ..polynomials import EffortPolynomials
 from .rows import GridRows, RowAffine, platform_rows
@@ -145,6 +145,13 @@ class ThreeRRR(Mechanism):
         from .mjcf import mjcf_text
 
         return mjcf_text(self._params, timestep)
+
+    def replay_tree(self) -> ReplayTree:
+        """The URDF's tree with the platform's planar joint (:meth:`RRRDynamics.replay_tree
+        <rrr_pin.robots.three_rrr.dynamics.RRRDynamics.replay_tree>`)."""
+        from .dynamics import RRRDynamics
+
+        return RRRDynamics(self._params).replay_tree()
 
     def tree_configurations(self, columns: Mapping[str, np.ndarray]) -> np.ndarray:
         """The tree's q per row, from the platform pose and the sliders (the inverse
