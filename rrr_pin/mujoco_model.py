@@ -44,6 +44,13 @@ Constraint softness
     not the softness, limits it. MuJoCo's default softness (solref 0.02 1, solimp 0.9
     0.95) gives 1.6e-4 m of closure gap and platform error instead.
 
+Another robot (``[robot] kind`` other than the 3-RRR)
+    runs from its own MJCF (:meth:`Mechanism.mjcf <rrr_pin.mechanism.Mechanism.mjcf>`,
+    the five-bar's :mod:`rrr_pin.robots.five_bar.mjcf`), read by name
+    (:func:`_simulate_mechanism`: the URDF's joints, motors ``tau1``.., ``f1``.., a site
+    ``task`` and per loop k the sites ``loop{k}_a``, ``loop{k}_b``), stepped the same
+    way. Five-bar, default square: end point error 1.0e-7 m, closure gap 1.5e-10 m.
+
 ``mujoco`` is imported only inside functions; without it they raise
 :class:`MissingExtraError` (``pip install rrr-pin[validate]``).
 """
@@ -55,8 +62,8 @@ from typing import Any, Dict, NamedTuple, Optional, Sequence, Tuple
 
 import numpy as np
 
-from .errors import MissingExtraError, RRRError
-from .params import RobotParams, three_rrr_robot
+from .errors import MechanismError, MissingExtraError, RRRError, format_value
+from .params import RobotParams
 from .robots.three_rrr.mjcf import DEFAULT_SOLIMP, POINT_INERTIA, SOLVER_TOLERANCE, mjcf_text
 from .simulation import (
     DEFAULT_SUBSTEPS,
@@ -204,11 +211,18 @@ def simulate_mujoco(
 
     Raises:
         MissingExtraError: mujoco is not installed.
+        MechanismError: Another robot than the 3-RRR without an MJCF, or whose MJCF
+            lacks a name the replay reads (:func:`_simulate_mechanism`).
+        ValueError: ``solref`` or ``solimp`` given for another robot than the 3-RRR
+            (its MJCF sets its own).
     """
     mujoco = import_mujoco()
-    robot = three_rrr_robot(plan.config, "the MuJoCo replay")
     sched = schedule if schedule is not None else build_schedule(plan, substeps, inputs)
     h_nom = plan.dt / sched.substeps
+    if plan.rrr_dynamics is None:
+        return _simulate_mechanism(mujoco, plan, sched, h_nom, solref, solimp)
+    robot = plan.config.robot
+    assert isinstance(robot, RobotParams)  # rrr_dynamics is set for the 3-RRR only
     if solref is None:
         solref = (2.0 * h_nom, 1.0)
     build0 = time.perf_counter()
@@ -278,6 +292,120 @@ def simulate_mujoco(
         "solimp": [float(x) for x in solimp],
         "solver": "Newton",
         "solver_tolerance": SOLVER_TOLERANCE,
+        "input_time_s": sched.build_time_s,
+        "integration_time_s": t_run,
+        "model_build_time_s": t_build,
+    }
+    return compare(
+        "mujoco", sched, pose, sl, viol, None, None, sched.build_time_s + t_run, settings
+    )
+
+
+def _simulate_mechanism(
+    mujoco: Any,
+    plan: PlannedMotion,
+    sched: Schedule,
+    h_nom: float,
+    solref: Optional[Tuple[float, float]],
+    solimp: Sequence[float],
+) -> SimulationResult:
+    """MuJoCo's replay of a robot other than the 3-RRR, from its own MJCF
+    (:meth:`Mechanism.mjcf <rrr_pin.mechanism.Mechanism.mjcf>` at the step h_nom [s]).
+
+    What it reads of the MJCF, by name: a joint for each joint of the replay tree's URDF
+    (all of one coordinate; the initial state is copied joint by joint), a motor per
+    effort (``tau1``.., then ``f1``..), a site ``task`` at the task point (its x, y are
+    compared with the plan) and, per loop closure k of the URDF, the sites ``loop{k}_a``
+    and ``loop{k}_b`` its ``<connect>`` joins (their gap is the closure violation). The
+    stepping is the 3-RRR's (Simpson average of the planned efforts held over each step);
+    the closure's solref and solimp are the MJCF's own, reported from the compiled model.
+    """
+    robot = plan.robot
+    if solref is not None or tuple(solimp) != tuple(DEFAULT_SOLIMP):
+        raise ValueError(
+            f"solref and solimp are the MJCF's own for mechanism {format_value(robot.kind)}"
+        )
+    xml = robot.mjcf(h_nom)
+    build0 = time.perf_counter()
+    try:
+        m = mujoco.MjModel.from_xml_string(xml)
+    except ValueError as e:
+        raise RRRError(f"MuJoCo cannot compile the MJCF of {format_value(robot.kind)}: {e}") from e
+    d = mujoco.MjData(m)
+    t_build = time.perf_counter() - build0
+
+    def find(kind: Any, name: str, what: str) -> int:
+        i = int(mujoco.mj_name2id(m, kind, name))
+        if i < 0:
+            raise MechanismError(
+                f"the MJCF of mechanism {format_value(robot.kind)} has no {what} "
+                f"{format_value(name)} (MuJoCo's replay reads it)"
+            )
+        return i
+
+    J = mujoco.mjtObj.mjOBJ_JOINT
+    pm = plan.replay.dynamics.model
+    st = plan.state(0, float(sched.t[0]))
+    v_name = {}
+    for k in range(1, pm.njoints):
+        name = str(pm.names[k])
+        if pm.joints[k].nq != 1 or pm.joints[k].nv != 1:
+            raise MechanismError(
+                f"MuJoCo's replay of mechanism {format_value(robot.kind)} copies joints of "
+                f"one coordinate; {format_value(name)} has {pm.joints[k].nq}"
+            )
+        j = find(J, name, "joint")
+        d.qpos[m.jnt_qposadr[j]] = st.q[int(pm.idx_qs[k])]
+        d.qvel[m.jnt_dofadr[j]] = st.v[int(pm.idx_vs[k])]
+        v_name[int(pm.idx_vs[k])] = name
+    mujoco.mj_forward(m, d)
+    isl = [int(m.jnt_qposadr[find(J, v_name[int(i)], "joint")]) for i in plan.replay.sliders]
+    sizes = robot.sizes
+    motors = [f"tau{i}" for i in range(1, sizes.actuated + 1)]
+    motors += [f"f{i}" for i in range(1, sizes.internal + 1)]
+    act_ids = [find(mujoco.mjtObj.mjOBJ_ACTUATOR, nm, "motor") for nm in motors]
+    S = mujoco.mjtObj.mjOBJ_SITE
+    task_site = find(S, "task", "site")
+    n_loops = len(plan.replay.dynamics.constraint_models)
+    side_a = [find(S, f"loop{k}_a", "site") for k in range(1, n_loops + 1)]
+    side_b = [find(S, f"loop{k}_b", "site") for k in range(1, n_loops + 1)]
+    eqs = [
+        find(mujoco.mjtObj.mjOBJ_EQUALITY, f"loop{k}", "equality") for k in range(1, n_loops + 1)
+    ]
+    n = sched.t.shape[0]
+    pose = np.empty((n, 2))
+    sl = np.empty((n, len(isl)))
+    viol = np.empty(n)
+
+    def record(j: int) -> None:
+        pose[j] = d.site_xpos[task_site, :2]
+        sl[j] = d.qpos[isl]
+        gap = d.site_xpos[side_a, :2] - d.site_xpos[side_b, :2]
+        viol[j] = float(np.max(np.abs(gap))) if n_loops else 0.0
+
+    record(0)
+    u = sched.u_average()
+    dts = np.diff(sched.t)
+    run0 = time.perf_counter()
+    for j in range(n - 1):
+        m.opt.timestep = float(dts[j])
+        d.ctrl[act_ids] = u[j]
+        mujoco.mj_step(m, d)
+        mujoco.mj_kinematics(m, d)
+        record(j + 1)
+    t_run = time.perf_counter() - run0
+    settings = {
+        "integrator": "MuJoCo RK4",
+        "mujoco_version": str(mujoco.__version__),
+        "substeps_per_dt": sched.substeps,
+        "steps": int(n - 1),
+        "timestep_s": h_nom,
+        "inputs": sched.inputs + " (Simpson average over each step, held)",
+        "mjcf": f"mechanism {robot.kind!r}'s own (Mechanism.mjcf)",
+        "solref": [float(x) for x in m.eq_solref[eqs[0]]] if eqs else None,
+        "solimp": [float(x) for x in m.eq_solimp[eqs[0]]] if eqs else None,
+        "solver": "Newton",
+        "solver_tolerance": float(m.opt.tolerance),
         "input_time_s": sched.build_time_s,
         "integration_time_s": t_run,
         "model_build_time_s": t_build,

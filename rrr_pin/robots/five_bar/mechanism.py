@@ -143,6 +143,12 @@ class FiveBar(Mechanism):
 
         return urdf_string(self._params)
 
+    def mjcf(self, timestep: float) -> str:
+        """The MJCF of MuJoCo's replay (:func:`~rrr_pin.robots.five_bar.mjcf.mjcf_text`)."""
+        from .mjcf import mjcf_text
+
+        return mjcf_text(self._params, timestep)
+
     def replay_tree(self) -> ReplayTree:
         """The URDF's tree, all joints of one coordinate
         (:func:`~rrr_pin.robots.five_bar.model.replay_tree`)."""
