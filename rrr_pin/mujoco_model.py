@@ -401,7 +401,7 @@ def _simulate_mechanism(
         "steps": int(n - 1),
         "timestep_s": h_nom,
         "inputs": sched.inputs + " (Simpson average over each step, held)",
-        "mjcf": f"mechanism {robot.kind!r}'s own (Mechanism.mjcf)",
+        "mjcf": f"mechanism {format_value(robot.kind)}'s own (Mechanism.mjcf)",
         "solref": [float(x) for x in m.eq_solref[eqs[0]]] if eqs else None,
         "solimp": [float(x) for x in m.eq_solimp[eqs[0]]] if eqs else None,
         "solver": "Newton",
