@@ -13,6 +13,7 @@ from __future__ import annotations
 
 import dataclasses
 import functools
+import hashlib
 import math
 import sys
 from dataclasses import dataclass, field, fields
@@ -30,10 +31,11 @@ from .bounds import (
     _fmt,
     check_number,
 )
-from .errors import ConfigError, format_value
+from .errors import ConfigError, InputFileError, format_value
 from .mechanism import Mechanism
 from .motion_csv import COORDINATES, time_step
 from .robots.five_bar.params import FiveBarParams
+from .robots.urdf.params import UrdfParams
 from .trajectory_params import FILE_KEYS, PATHS, TrajectoryParams, check_fields
 
 _check_fields = check_fields  # (its name here before it moved below)
@@ -62,6 +64,7 @@ __all__ = [
     "RobotTable",
     "TERMINALS",
     "TrajectoryParams",
+    "URDF_KEYS",
     "VERTEX_ANGLES_DEG",
     "check_number",
     "check_robot_kind",
@@ -296,14 +299,33 @@ class RedundancyParams:
 
 #: ``[robot] kind`` of the 3-RRR, the default (a configuration may omit it).
 ROBOT_KIND = "3rrr"
-#: The ``[robot]`` table of each built-in robot, by kind.
-ROBOT_TABLES: Dict[str, Type[Any]] = {ROBOT_KIND: RobotParams, "five_bar": FiveBarParams}
+#: The ``[robot]`` table of each built-in robot, by kind (``"urdf"``: a mechanism of the
+#: user's own URDF, its keys :data:`URDF_KEYS`).
+ROBOT_TABLES: Dict[str, Type[Any]] = {
+    ROBOT_KIND: RobotParams,
+    "five_bar": FiveBarParams,
+    "urdf": UrdfParams,
+}
 #: ``[trajectory]`` defaults that depend on the robot, by kind: where its default path
 #: starts (the five-bar's workspace is elsewhere than the 3-RRR's; the square of side
-#: 0.17 m then spans x 0.165..0.335 m, y 1.30..1.47 m).
+#: 0.17 m then spans x 0.165..0.335 m, y 1.30..1.47 m). A ``urdf`` robot's start is
+#: computed when the configuration is read: the task frame's position at the assembled
+#: home (:func:`config_from_dict`).
 ROBOT_TRAJECTORY_DEFAULTS: Dict[str, Dict[str, Any]] = {"five_bar": {"start": (0.335, 1.345)}}
+#: The keys of ``[robot]`` for ``kind = "urdf"`` (:class:`~rrr_pin.robots.urdf.UrdfParams`'
+#: fields, then ``urdf_sha256``: a summary's record of the file's bytes, accepted on read
+#: and checked against the file), and whether each must be given.
+URDF_KEYS: Dict[str, bool] = {
+    "urdf": True,
+    "actuated": True,
+    "internal": True,
+    "task_frame": True,
+    "task": False,
+    "home": False,
+    "urdf_sha256": False,
+}
 #: The parameters a configuration's ``[robot]`` holds (:data:`ROBOT_TABLES`).
-RobotTable = Union[RobotParams, FiveBarParams]
+RobotTable = Union[RobotParams, FiveBarParams, UrdfParams]
 
 
 @dataclass(frozen=True)
@@ -322,9 +344,14 @@ class Config:
                 key="robot",
             )
         red, dt = self.redundancy, self.trajectory.dt
-        if red.stroke is not None and red.stroke > self.robot.l2:
+        if red.stroke is not None and red.stroke > self._track:
+            track = (
+                "the internal joints' limits allow"
+                if isinstance(self.robot, UrdfParams)
+                else "robot.l2 ="
+            )
             raise ConfigError(
-                f"must be at most the track's half-length robot.l2 = {_fmt(self.robot.l2)} m, "
+                f"must be at most the track's half-length {track} {_fmt(self._track)} m, "
                 f"got {_fmt(red.stroke)}",
                 key="redundancy.stroke",
             )
@@ -346,7 +373,7 @@ class Config:
         3-RRR) needs each point's phi, one without (the five-bar) takes [x, y] or phi 0
         (a path that turns phi otherwise is refused at run time, naming
         ``trajectory.phi``: this names the point)."""
-        task = self.mechanism.task_names
+        task = self.task_names
         for i, p in enumerate(self.trajectory.points):
             shown = "[" + ", ".join(_fmt(v) for v in p) + "]"
             if "phi" in task and len(p) < 3:
@@ -377,16 +404,36 @@ class Config:
         return mechanism(self.kind, self.robot)
 
     @property
+    def task_names(self) -> Tuple[str, ...]:
+        """The robot's task coordinates (a ``urdf`` robot's ``task``, without building
+        it)."""
+        if isinstance(self.robot, UrdfParams):
+            return tuple(self.robot.task)
+        return self.mechanism.task_names
+
+    @property
+    def _track(self) -> float:
+        """The whole track's half-length [m]: ``robot.l2``, or a ``urdf`` robot's
+        :attr:`~rrr_pin.mechanism.Mechanism.stroke` (its internal joints' limits)."""
+        if isinstance(self.robot, UrdfParams):
+            return self.mechanism.stroke
+        return self.robot.l2
+
+    @property
     def stroke(self) -> float:
         """The sliders' travel [m]: ``|s_i| <= stroke`` (``redundancy.stroke``, else the
-        whole track ``robot.l2``)."""
+        whole track: ``robot.l2``, or a ``urdf`` robot's internal joints' limits)."""
         red = self.redundancy.stroke
-        return self.robot.l2 if red is None else red
+        return self._track if red is None else red
 
     def to_dict(self) -> Dict[str, Dict[str, Any]]:
         """Plain dictionary with the TOML key names (``lambda``, not ``lambda_``)."""
         out: Dict[str, Dict[str, Any]] = {}
         for name in ("robot", "trajectory", "redundancy"):
+            if name == "robot" and isinstance(self.robot, UrdfParams):
+                # kind, urdf (absolute), urdf_sha256 (of the bytes read), actuated, ...
+                out[name] = self.mechanism.summary_parameters()
+                continue
             table = dataclasses.asdict(getattr(self, name))
             if name == "redundancy":
                 table["lambda"] = table.pop("lambda_")
@@ -510,7 +557,14 @@ def config_from_dict(
     if not isinstance(data, Mapping):
         raise ConfigError("configuration must be a table", source=source)
     parts: Dict[str, Any] = {}
-    for table, value in data.items():
+    kind = _kind_of(data)
+    # a urdf robot is read first: its task and assembled home give the trajectory's
+    # defaults (the other robots' tables are read in the file's order, as always)
+    items = list(data.items())
+    if kind == "urdf":
+        items.sort(key=lambda kv: kv[0] != "robot")
+    home_start: Optional[Tuple[float, float]] = None
+    for table, value in items:
         if table not in _TABLES:
             raise ConfigError(
                 f"unknown table (expected one of {sorted(_TABLES)})", key=str(table), source=source
@@ -523,6 +577,9 @@ def config_from_dict(
         if table == "robot" and "kind" in value:
             entries = {k: v for k, v in value.items() if k != "kind"}
             check_robot_kind(value["kind"], source)
+            if value["kind"] == "urdf":
+                parts[table], home_start = _urdf_table(entries, source, base_dir)
+                continue
             cls = ROBOT_TABLES[value["kind"]]
         for key, v in entries.items():
             name = _RENAMES.get((table, key), key)
@@ -568,8 +625,8 @@ def config_from_dict(
                 v = tuple(v)
             kwargs[name] = v
         if table == "trajectory":
-            _resolve_files(kwargs, base_dir, _kind_of(data))
-            for key, default in ROBOT_TRAJECTORY_DEFAULTS.get(_kind_of(data), {}).items():
+            _resolve_files(kwargs, base_dir, _task_of(kind, parts.get("robot")))
+            for key, default in _trajectory_defaults(kind, home_start).items():
                 kwargs.setdefault(key, default)
         try:
             parts[table] = cls(**kwargs)
@@ -577,9 +634,14 @@ def config_from_dict(
             raise ConfigError(
                 str(e).split(": ", 1)[-1] if e.key else str(e), key=e.key, source=source
             ) from None
-    defaults = ROBOT_TRAJECTORY_DEFAULTS.get(_kind_of(data))
+    defaults = _trajectory_defaults(kind, home_start)
     if defaults and "trajectory" not in parts:
-        parts["trajectory"] = TrajectoryParams(**defaults)
+        try:
+            parts["trajectory"] = TrajectoryParams(**defaults)
+        except ConfigError as e:  # a urdf robot's home outside the bounds of a start
+            raise ConfigError(
+                str(e).split(": ", 1)[-1] if e.key else str(e), key=e.key, source=source
+            ) from None
     try:
         return Config(**parts)
     except ConfigError as e:  # a rule across tables
@@ -604,19 +666,115 @@ def resolve_file_keys(data: Mapping[str, Any], base_dir: Union[str, Path]) -> Di
     return out
 
 
-def _task_of(kind: str) -> Tuple[str, ...]:
-    """The task coordinates of a built-in robot's kind (the 3-RRR's for any other: its
-    ``[robot]`` table refuses that kind)."""
+def _task_of(kind: str, robot: Any = None) -> Tuple[str, ...]:
+    """The task coordinates of a built-in robot's kind (a ``urdf`` robot's from its table
+    ``robot``, read first; the 3-RRR's for any other kind: its ``[robot]`` table refuses
+    that kind)."""
     from .robots import mechanism  # (the registry: below the configuration)
 
-    return mechanism(kind).task_names if kind in ROBOT_TABLES else COORDINATES
+    if isinstance(robot, UrdfParams):
+        return tuple(robot.task)
+    return mechanism(kind).task_names if kind in ROBOT_TABLES and kind != "urdf" else COORDINATES
+
+
+def _trajectory_defaults(kind: str, home_start: Optional[Tuple[float, float]]) -> Dict[str, Any]:
+    """The ``[trajectory]`` defaults of the robot ``kind``: :data:`ROBOT_TRAJECTORY_DEFAULTS`,
+    or for a ``urdf`` robot its path's start at the task frame's position at the
+    assembled home (``home_start``, computed when its table was read)."""
+    if kind == "urdf" and home_start is not None:
+        return {"start": home_start}
+    return dict(ROBOT_TRAJECTORY_DEFAULTS.get(kind, {}))
+
+
+def _urdf_table(
+    entries: Mapping[str, Any], source: Optional[str], base_dir: Optional[Union[str, Path]]
+) -> Tuple[UrdfParams, Tuple[float, float]]:
+    """The ``[robot]`` table of ``kind = "urdf"`` (:data:`URDF_KEYS`), checked and built.
+
+    The file name is taken from ``base_dir`` when relative (made absolute, so a summary
+    names it wherever it is read from); the mechanism is built, so that a key that does
+    not fit the file is refused when the configuration is read. A ``urdf_sha256`` (a
+    summary's record) must be the file's SHA-256.
+
+    Returns:
+        The parameters, and the task frame's position (x, y) at the assembled home [m]
+        (the default ``trajectory.start``).
+
+    Raises:
+        ConfigError: A missing, unknown or mistyped key, or one that does not fit the
+            file (naming ``robot.<key>``).
+        InputFileError: ``urdf_sha256`` is not the file's: it changed since the run.
+        ModelError, MechanismError: The file is not a planar mechanism Pinocchio builds.
+    """
+
+    def fail(message: str, key: str) -> ConfigError:
+        return ConfigError(message, key=f"robot.{key}", source=source)
+
+    def shown(v: Any) -> str:
+        return f"{type(v).__name__} {format_value(v)}"
+
+    for key in entries:
+        if key not in URDF_KEYS:
+            known = ", ".join(sorted([*URDF_KEYS, "kind"]))
+            raise fail(f"unknown key (known for kind 'urdf': {known})", str(key))
+    missing = [k for k, required in URDF_KEYS.items() if required and k not in entries]
+    if missing:
+        needed = [k for k, required in URDF_KEYS.items() if required]
+        raise fail(
+            f"missing: kind 'urdf' needs {', '.join(needed[:-1])} and {needed[-1]}", missing[0]
+        )
+    for key in ("urdf", "task_frame", "urdf_sha256"):
+        if key in entries and not isinstance(entries[key], str):
+            raise fail(f"must be a string, got {shown(entries[key])}", key)
+    for key in ("actuated", "internal", "task"):
+        v = entries.get(key, [])
+        if not isinstance(v, (list, tuple)) or not all(isinstance(x, str) for x in v):
+            raise fail(f"must be an array of strings, got {shown(v)}", key)
+    home = entries.get("home", {})
+    if not isinstance(home, Mapping):
+        raise fail(
+            f"must be a table of joint = value (e.g. {{ j1 = 0.5 }}), got {shown(home)}", "home"
+        )
+    path = Path(entries["urdf"]).expanduser()
+    if entries["urdf"] and not path.is_absolute() and base_dir is not None:
+        path = Path(base_dir) / path
+    kwargs = {k: v for k, v in entries.items() if k != "urdf_sha256"}
+    if entries["urdf"]:
+        kwargs["urdf"] = str(path.resolve())
+    for key in ("actuated", "internal", "task"):
+        if key in kwargs:
+            kwargs[key] = tuple(kwargs[key])
+    from .robots import mechanism  # (the registry: below the configuration)
+
+    try:
+        params = UrdfParams(**kwargs)
+        recorded = entries.get("urdf_sha256")
+        if recorded is not None:
+            try:
+                now = hashlib.sha256(Path(params.urdf).read_bytes()).hexdigest()
+            except OSError:
+                now = None  # the mechanism names the file it cannot read
+            if now is not None and now != recorded:
+                raise InputFileError(
+                    f"the URDF changed since the run (SHA-256 {now[:12]}..., robot.urdf_sha256 "
+                    f"records {recorded[:12]}...): rerun rrr-pin run on it, or restore the file",
+                    path=str(params.urdf),
+                )
+        robot = mechanism("urdf", params)
+    except ConfigError as e:
+        raise ConfigError(
+            str(e).split(": ", 1)[-1] if e.key else str(e), key=e.key, source=source
+        ) from None
+    model = getattr(robot, "model")  # noqa: B009 - a UrdfMechanism's (the registry's Mechanism)
+    x, y = (float(v) for v in model.task_pose(model.home.q)[:2])
+    return params, (x, y)
 
 
 def _resolve_files(
-    kwargs: Dict[str, Any], base_dir: Optional[Union[str, Path]], kind: str = ROBOT_KIND
+    kwargs: Dict[str, Any], base_dir: Optional[Union[str, Path]], task: Tuple[str, ...]
 ) -> None:
     """Make the ``[trajectory]`` file names absolute and take dt from a motion file (of
-    the robot ``kind``: the columns its task has)."""
+    a robot whose task is ``task``: the columns the file has)."""
     for key in FILE_KEYS:
         v = kwargs.get(key)
         if isinstance(v, str) and v:
@@ -625,7 +783,7 @@ def _resolve_files(
                 p = Path(base_dir) / p
             kwargs[key] = str(p.resolve())
     if isinstance(kwargs.get("motion"), str) and kwargs["motion"] and "dt" not in kwargs:
-        kwargs["dt"] = time_step(kwargs["motion"], _task_of(kind))
+        kwargs["dt"] = time_step(kwargs["motion"], task)
 
 
 def load_config(

@@ -5,11 +5,38 @@ The mechanism (:class:`UrdfMechanism`), its parameters (:class:`UrdfParams`), it
 (:class:`UrdfRows`, :class:`UrdfRowAffine`); the file's checks and kinematic quantities,
 the tree's inverse kinematics and the efforts' identification are :mod:`.model`,
 :mod:`.kinematics` and :mod:`.efforts` (docs/urdf.md, "Your own mechanism from a URDF").
+
+The parameters are imported with the package (a configuration's ``[robot]`` table holds
+them: :mod:`rrr_pin.params` imports them); the rest when first asked for, since the
+mechanism's modules import the configuration themselves.
 """
 
-from .efforts import UrdfPolynomials
-from .mechanism import UrdfMechanism
+from __future__ import annotations
+
+import importlib
+from typing import TYPE_CHECKING, Any
+
 from .params import UrdfParams
-from .rows import UrdfRowAffine, UrdfRows
+
+if TYPE_CHECKING:
+    from .efforts import UrdfPolynomials
+    from .mechanism import UrdfMechanism
+    from .rows import UrdfRowAffine, UrdfRows
 
 __all__ = ["UrdfMechanism", "UrdfParams", "UrdfPolynomials", "UrdfRowAffine", "UrdfRows"]
+
+#: The names imported on first use, and their modules.
+_LAZY = {
+    "UrdfMechanism": ".mechanism",
+    "UrdfPolynomials": ".efforts",
+    "UrdfRowAffine": ".rows",
+    "UrdfRows": ".rows",
+}
+
+
+def __getattr__(name: str) -> Any:
+    if name in _LAZY:
+        value = getattr(importlib.import_module(_LAZY[name], __name__), name)
+        globals()[name] = value
+        return value
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")

@@ -191,6 +191,40 @@ class UrdfMechanism(Mechanism):
             )
         return poly
 
+    def task_polynomials(
+        self, pose: np.ndarray, twist: np.ndarray, acc: np.ndarray
+    ) -> EffortPolynomials:
+        """:meth:`effort_polynomials` at N task states that need not be rows of a motion
+        (the global planner's samples just inside a step where the task's acceleration
+        jumps): each state's rows computed alone (:meth:`state_rows`: reached from the
+        assembled home, nothing checked from one state to the next).
+
+        Raises:
+            KinematicsError: A state out of reach or singular.
+            MechanismError: The efforts are not of the global method's form.
+        """
+        pose = np.atleast_2d(np.asarray(pose, dtype=float))
+        times = np.zeros(pose.shape[0])  # (no time: the states need not follow each other)
+        return self.effort_polynomials(self.state_rows(times, pose, twist, acc))
+
+    def result_columns(self) -> Tuple[str, ...]:
+        """The run's result table, in file order: ``t``; the task coordinates, their rates
+        (``d``) and accelerations (``dd``); ``tau1..N``, ``taubar1..N`` (actuated
+        order); ``s``, ``sd``, ``sdd`` and ``f`` per slider (internal order, each
+        group whole); the tree's joints (:meth:`joint_column_names`); ``phase``."""
+        task = self.task_names
+        act, internal = range(1, self.sizes.actuated + 1), range(1, self.sizes.internal + 1)
+        return (
+            ("t",)
+            + task
+            + tuple(c + "d" for c in task)
+            + tuple(c + "dd" for c in task)
+            + tuple(f"{p}{i}" for p in ("tau", "taubar") for i in act)
+            + tuple(f"{p}{i}" for p in ("s", "sd", "sdd", "f") for i in internal)
+            + self.joint_column_names()
+            + ("phase",)
+        )
+
     def joint_column_names(self) -> Tuple[str, ...]:
         return tuple(name for name, _, _ in self._joint_coordinates())
 
