@@ -652,9 +652,15 @@ def config_from_dict(
 
 def resolve_file_keys(data: Mapping[str, Any], base_dir: Union[str, Path]) -> Dict[str, Any]:
     """A copy of a TOML-shaped configuration with its relative ``[trajectory]`` file names
-    (:data:`FILE_KEYS`) taken from ``base_dir`` (made absolute), for callers that merge
-    raw tables from several files before :func:`config_from_dict` (e.g. sweeps)."""
+    (:data:`FILE_KEYS`), and a ``urdf`` robot's ``[robot] urdf``, taken from ``base_dir``
+    (made absolute), for callers that merge raw tables from several files before
+    :func:`config_from_dict` (e.g. sweeps)."""
     out = dict(data)
+    robot = out.get("robot")
+    if isinstance(robot, Mapping) and robot.get("kind") == "urdf":
+        v = robot.get("urdf")
+        if isinstance(v, str) and v and not Path(v).expanduser().is_absolute():
+            out["robot"] = {**robot, "urdf": str((Path(base_dir) / Path(v).expanduser()).resolve())}
     table = out.get("trajectory")
     if isinstance(table, Mapping):
         table = dict(table)

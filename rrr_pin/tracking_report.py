@@ -151,7 +151,7 @@ def prepare_tracking(
     if not robot.ms > 0.0:
         raise ConfigError(
             "tracking needs the run's robot to carry sliding masses, got ms = "
-            f"{format_value(config.robot.ms)} kg",
+            f"{format_value(robot.ms)} kg",
             key="robot.ms",
         )
     try:
