@@ -111,3 +111,25 @@ def test_every_configuration_key_is_documented_with_its_default(cls, table):
         if isinstance(default, tuple):
             documented = tuple(tuple(v) if isinstance(v, list) else v for v in documented)
         assert documented == default, f"[{table}] {key}: documented {cell}, code {default!r}"
+
+
+def test_every_urdf_robot_key_is_documented_with_its_default():
+    """``[robot]`` of ``kind = "urdf"``: each key (:data:`rrr_pin.params.URDF_KEYS`) has
+    its row in docs/configuration.md; a required one shows no default, an optional one
+    :class:`~rrr_pin.robots.urdf.UrdfParams`' default."""
+    from rrr_pin.params import URDF_KEYS
+    from rrr_pin.robots.urdf import UrdfParams
+
+    rows = _table_rows(page("configuration"))
+    defaults = {f.name: f.default for f in dataclasses.fields(UrdfParams)}
+    for key, required in URDF_KEYS.items():
+        assert key in rows, f"[robot] {key} (kind 'urdf') is not in docs/configuration.md"
+        cell = rows[key].replace("`", "")
+        if required or key not in defaults:
+            assert cell == "(none)", f"[robot] {key}: documented default {cell!r}"
+            continue
+        documented = tomllib.loads(f"v = {cell}")["v"]
+        expected = defaults[key]
+        assert (tuple(documented) if isinstance(documented, list) else documented) == (
+            expected if expected != () else {}
+        ), f"[robot] {key}: documented {cell}, code {expected!r}"

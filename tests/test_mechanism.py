@@ -371,7 +371,7 @@ def test_robot_kind_3rrr_is_the_default_and_changes_nothing(tmp_path):
         (
             "toy_arms_kind_test",
             "robot.kind: mechanism 'toy_arms_kind_test' is registered, but a configuration "
-            "runs only the built-in robots (3rrr, five_bar) so far: plan it with "
+            "runs only the built-in robots (3rrr, five_bar, urdf) so far: plan it with "
             "rrr_pin.redundancy.task_plan.plan_task",
         ),
     ],

@@ -411,3 +411,21 @@ def test_torques_of_a_urdf_robot_give_back_the_run(cli_run):
         a = [float(r[c]) for r in got]
         b = [float(r[c]) for r in ran]
         assert _rel(a, b) <= RTOL, c
+
+
+def test_the_example_home_is_the_3rrr_at_the_path_start():
+    """examples/generic_3rrr.toml's home is the default 3-RRR's inverse kinematics at the
+    default path's start (each elbow beta_i - theta_i), printed to the last bit, and its
+    file the package's own URDF."""
+    from rrr_pin.params import RobotParams, TrajectoryParams
+    from rrr_pin.robots.three_rrr.kinematics import inverse_kinematics
+
+    cfg = load_config(EXAMPLE)
+    assert Path(cfg.robot.urdf).read_text(encoding="utf-8") == urdf_string()
+    pose0 = (*TrajectoryParams().start, 0.0)
+    kin = inverse_kinematics(RobotParams(), np.array(pose0))
+    home = cfg.robot.home_values
+    for i in range(3):
+        assert home[f"leg{i + 1}_theta"] == float(kin.theta[i])
+        assert home[f"leg{i + 1}_elbow"] == float(kin.beta[i] - kin.theta[i])
+    assert home["platform_joint"] == pose0

@@ -1,9 +1,9 @@
 """The parameters of a mechanism read from the user's own URDF (``kind = "urdf"``).
 
-The keys are the (future) ``[robot]`` keys of ``kind = "urdf"``: the file, which of its
-joints drive the mechanism (``actuated``, tau1..N) and which move the sliding masses
-(``internal``, s1..M), the frame whose pose is the task, the task coordinates and a
-guess of one assembly (``home``). Each is checked for its type here, a bad one a
+The keys are the ``[robot]`` keys of ``kind = "urdf"`` (read by :mod:`rrr_pin.params`):
+the file, which of its joints drive the mechanism (``actuated``, tau1..N) and which move
+the sliding masses (``internal``, s1..M), the frame whose pose is the task, the task
+coordinates and a guess of one assembly (``home``). Each is checked for its type here, a bad one a
 :class:`~rrr_pin.errors.ConfigError` naming ``robot.<key>``; whether the names exist in
 the file and make a well-posed mechanism is checked when the mechanism is built
 (:class:`~rrr_pin.robots.urdf.UrdfMechanism`).
