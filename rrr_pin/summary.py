@@ -99,6 +99,13 @@ class PhaseStats:
         )
 
 
+def _sensitivity_dict(s: Optional[Mapping[str, Any]]) -> Optional[Dict[str, Any]]:
+    """A copy of ``global.sensitivity`` (its ``units`` copied too), or None."""
+    if s is None:
+        return None
+    return {k: dict(v) if isinstance(v, Mapping) else v for k, v in s.items()}
+
+
 @dataclasses.dataclass(frozen=True)
 class GlobalReport:
     """The global method's block (``global``).
@@ -120,6 +127,10 @@ class GlobalReport:
         peak_tau_breakpoints: Largest |tau| per actuator at the trajectory's breakpoints
             inside the steps (both sides), where the platform's acceleration jumps [N m]
             (None: the path has none).
+        sensitivity: d objective / d limit of the optimum for ``sdot_max``,
+            ``sddot_max``, ``stroke`` and d objective / d ``ms``, with their ``units``
+            (:mod:`rrr_pin.redundancy.scp_sensitivity`); None when the plan did not
+            converge (or for summaries written before it existed).
     """
 
     objective: str
@@ -136,6 +147,7 @@ class GlobalReport:
     qp_time_s: float
     history: Tuple[Dict[str, Any], ...]
     peak_tau_breakpoints: Optional[Tuple[float, ...]] = None
+    sensitivity: Optional[Dict[str, Any]] = None
 
     def to_dict(self) -> Dict[str, Any]:
         return {
@@ -154,6 +166,7 @@ class GlobalReport:
             "peak_tau_breakpoints": (
                 None if self.peak_tau_breakpoints is None else list(self.peak_tau_breakpoints)
             ),
+            "sensitivity": _sensitivity_dict(self.sensitivity),
             "history": [dict(h) for h in self.history],
         }
 
@@ -174,6 +187,7 @@ class GlobalReport:
             d["qp_time_s"],
             tuple(dict(h) for h in d["history"]),
             None if d.get("peak_tau_breakpoints") is None else _tuple(d["peak_tau_breakpoints"]),
+            _sensitivity_dict(d.get("sensitivity")),
         )
 
 

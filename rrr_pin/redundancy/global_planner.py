@@ -10,8 +10,9 @@ iterate).
 
 from __future__ import annotations
 
+import dataclasses
 import time
-from typing import Any, Optional, Tuple
+from typing import Any, Dict, Optional, Tuple
 
 import numpy as np
 
@@ -19,7 +20,7 @@ from ..errors import ConfigError, MechanismError, format_value
 from ..mechanism import Mechanism
 from ..params import Config, three_rrr_robot
 from ..summary import GlobalReport, PlannerReport, Summary
-from . import scp, scp_model, scp_settings
+from . import scp, scp_model, scp_sensitivity, scp_settings
 from .planner import (
     CONSTANT_ACCELERATION,
     OPTIMISED_PHASES,
@@ -113,6 +114,69 @@ def _polynomials(robot: Mechanism, rows: Any, method: str) -> scp_model.PathPoly
             key="redundancy.method",
         )
     return poly
+
+
+#: The sliding-mass step of ``global.sensitivity``'s d J / d ms, relative to ms (0.01 kg
+#: for a massless slider): the efforts are affine in ms, so the difference quotient over
+#: it is exact (:func:`~rrr_pin.redundancy.scp_sensitivity.ms_derivative`) and the step
+#: sets only the round-off, ~1e-16 |tau| / (0.01 ms d tau / d ms).
+MS_STEP_REL = 1e-2
+
+
+def _ms_sensitivity(
+    ctx: PlanContext,
+    settings: scp.GlobalSettings,
+    motion: scp.PlatformMotion,
+    res: scp.GlobalResult,
+    epigraph: Optional[np.ndarray],
+) -> Optional[float]:
+    """d J* / d ms by the envelope theorem (:mod:`~rrr_pin.redundancy.scp_sensitivity`):
+    the plan and its multipliers fixed, the rows' efforts (and the ``locked`` baseline)
+    computed once more with the mass at ms + h [objective / kg]. None for a mechanism
+    whose parameters have no sliding mass ``ms``."""
+    from ..robots import mechanism
+
+    robot, rows = ctx.robot, ctx.rows
+    params = robot.params
+    if (
+        not dataclasses.is_dataclass(params)
+        or isinstance(params, type)
+        or not hasattr(params, "ms")
+    ):
+        return None
+    ms = float(params.ms)
+    h = MS_STEP_REL * ms if ms > 0 else MS_STEP_REL
+    t = np.asarray(ctx.samples.t, float)
+    other = mechanism(robot.kind, dataclasses.replace(params, ms=ms + h))
+    r = other.rows(t, rows.pose, rows.twist, rows.acc, ctx.config.redundancy.baseline)
+    extra = (
+        scp.breakpoint_samples(other, ctx.traj, t)
+        if motion.extra is not None and ctx.traj is not None
+        else None
+    )
+    moved = scp.PlatformMotion(r.pose, r.twist, r.acc, (), r.taubar, extra)
+    lin = scp.linearise_poly(_polynomials(other, r, GlobalPlanner.name), res.plan)
+    return scp_sensitivity.ms_derivative(
+        settings, res.plan, (motion, res.lin), (moved, lin), h, epigraph
+    )
+
+
+def _sensitivity(
+    ctx: PlanContext,
+    settings: scp.GlobalSettings,
+    motion: scp.PlatformMotion,
+    res: scp.GlobalResult,
+) -> Optional[Dict[str, Any]]:
+    """``global.sensitivity``: d J* / d limit for ``sdot_max``, ``sddot_max``,
+    ``stroke`` and d J* / d ms, with their units; None when the plan did not converge
+    (its multipliers are then no optimum's)."""
+    m = res.multipliers
+    if m is None:
+        return None
+    out: Dict[str, Any] = dict(scp_sensitivity.limit_sensitivities(m))
+    out["ms"] = _ms_sensitivity(ctx, settings, motion, res, m.epigraph)
+    out["units"] = scp_sensitivity.units(settings.objective)
+    return out
 
 
 class GlobalPlanner(Planner):
@@ -227,6 +291,7 @@ class GlobalPlanner(Planner):
                 worse_than_held_mass=res.worse_than_held,
                 qp_time_s=float(sum(it.qp_time_s for it in res.iterations)),
                 peak_tau_breakpoints=peak_bp,
+                sensitivity=_sensitivity(ctx, settings, motion, res),
                 history=tuple(it._asdict() for it in res.iterations),
             ),
         )

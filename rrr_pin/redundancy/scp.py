@@ -89,6 +89,11 @@ clipped into ``[-sddot_max, sddot_max]``, a minimum-norm correction of the accel
 (per slider, 2 equations) puts the end state exactly at rest (``terminal = "rest"``), and
 s, sd are re-integrated exactly from the accelerations; :func:`violations` measures what
 is left (measured ~1e-15 with PIQP and Clarabel).
+
+A converged plan keeps the multipliers of its last subproblem, built around it (solved
+once more where the loop stopped on the dual bound, which solves none):
+:attr:`GlobalResult.multipliers`, the sensitivities of the optimum
+(:mod:`rrr_pin.redundancy.scp_sensitivity`).
 """
 
 from __future__ import annotations
@@ -169,6 +174,7 @@ from .scp_samples import (  # noqa: F401
     step_sample_efforts,
     step_sample_states,
 )
+from .scp_sensitivity import OptimumMultipliers, optimum_multipliers
 from .scp_settings import (  # noqa: F401
     ACTIVE_TOL,
     EARLY_OPTIONS,
@@ -343,6 +349,10 @@ class GlobalResult(NamedTuple):
         worse_than_held: Whether the plan's objective is above ``held_objective``
             (relative margin :data:`HELD_TOL`); then ``converged`` is False.
         retries: Extra subproblem solves over all iterations.
+        multipliers: The limits' (and ``peak``'s epigraph rows') multipliers of the last
+            subproblem around a converged plan, in the objective's units
+            (:func:`~rrr_pin.redundancy.scp_sensitivity.optimum_multipliers`); None when
+            the loop did not converge or the solver gave no multipliers.
     """
 
     plan: SliderPlan
@@ -357,6 +367,7 @@ class GlobalResult(NamedTuple):
     held_objective: float = float("nan")
     worse_than_held: bool = False
     retries: int = 0
+    multipliers: Optional[OptimumMultipliers] = None
 
     @property
     def max_violation(self) -> float:
@@ -504,6 +515,11 @@ def optimise(
     J_sol = J  # the objective at the plan last_sol's subproblem was built around
     solver = settings.solver
     converged, reason = False, f"iteration cap ({settings.max_iterations}) reached"
+    # the converged plan's last subproblem (around it), for the multipliers
+    final: Optional[_Step] = None
+    final_at: Optional[_Iterate] = None
+    final_warm: Optional[WarmStart] = None
+    final_working: Optional[np.ndarray] = None
     its: Iterable[int] = range(settings.max_iterations)
     if progress is not None:
         its = progress(its, settings.max_iterations)
@@ -577,6 +593,7 @@ def optimise(
                         step.bound,
                     )
                 )
+                final, final_at, final_warm, final_working = step, at, warm, working
                 rel = predicted / max(abs(J), 1e-300)
                 tol = f"tolerance {settings.tolerance:g}"
                 converged, reason = (
@@ -643,6 +660,22 @@ def optimise(
                 break
 
     worse = J > J_held * (1.0 + HELD_TOL)
+    multipliers = None
+    if converged and not worse and final is not None and final_at is not None:
+        if final.sol is None:
+            # stopped on the dual bound: no subproblem was solved around the plan, so
+            # solve it once (from the bound's multipliers) for its multipliers
+            final = _verified_step(
+                final_at,
+                final.radius,
+                len(history) + 1,
+                session,
+                solver,
+                final_working,
+                final_warm,
+            )
+        if final.ok and final.sol is not None:
+            multipliers = optimum_multipliers(settings, plan, J, final.sol, final.radius)
     if worse:
         converged = False
         reason = (
@@ -662,6 +695,7 @@ def optimise(
         J_held,
         worse,
         retries,
+        multipliers,
     )
 
 
