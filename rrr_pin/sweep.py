@@ -19,7 +19,8 @@ The cases are the Cartesian product of the grid, in a deterministic order (the g
 keys in file order, the last key varying fastest). Every case is validated with
 :func:`~rrr_pin.params.config_from_dict` before anything runs. Each case is a pure
 function :func:`run_case` from a configuration dictionary to a result row; the rows go
-to ``DIR/sweep.csv`` (see :data:`METRIC_COLUMNS`), which is rewritten atomically as
+to ``DIR/sweep.csv`` (see :func:`metric_columns`: the columns per actuator follow the
+robot's actuator count, :data:`METRIC_COLUMNS` for the 3-RRR), which is rewritten atomically as
 cases finish so that a killed sweep resumes where it stopped: a case whose row in an
 existing ``sweep.csv`` has status ``ok`` and the case's ``inputs_sha256`` (the SHA-256 of
 its configuration and of the bytes of every file it names, :func:`inputs_key`) is not run
@@ -95,6 +96,7 @@ from .sweep_table import (
     _write_csv,
     case_row,
     header,
+    metric_columns,
     read_sweep_csv,
 )
 
@@ -130,6 +132,7 @@ __all__ = [
     "heatmap_table",
     "inputs_key",
     "load_spec",
+    "metric_columns",
     "read_sweep_csv",
     "run_case",
     "run_cases",
@@ -154,7 +157,8 @@ class CaseResult(NamedTuple):
     """What :func:`run_case` returns.
 
     Attributes:
-        row: ``status`` and the :data:`METRIC_COLUMNS` (floats; None when the case failed).
+        row: ``status`` and the metric columns of the case's robot (:func:`metric_columns`;
+            floats; absent or None when the case failed).
         run: The full :class:`~rrr_pin.run.RunResult` when asked for and the case ran, else None.
     """
 
@@ -244,19 +248,29 @@ def run_case(
             (:func:`cached_dynamics`) instead of building it for this case.
 
     Returns:
-        The row (``status``, ``peak_tau1..3`` [N m], ``rms_tau1..3`` [N m],
-        ``peak_taubar1..3`` [N m], ``limit_active_fraction`` [-], ``wall_time_s`` [s],
+        The row (``status``, ``peak_tau1..N`` [N m], ``rms_tau1..N`` [N m],
+        ``peak_taubar1..N`` [N m] for the robot's N actuators (3 for the 3-RRR),
+        ``limit_active_fraction`` [-], ``wall_time_s`` [s],
         ``inputs_sha256``: :func:`inputs_key` of the configuration and of the files as
         the run read them) and, if asked for, the run.
     """
-    from .params import config_from_dict
+    from .params import RobotParams, config_from_dict
     from .redundancy.planners import get_planner
     from .run import run
 
     row: Dict[str, Any] = {"status": STATUS_OK, **{c: None for c in METRIC_COLUMNS}}
     try:
         cfg = config_from_dict(config)
-        if reuse_models and get_planner(cfg.redundancy.method).needs_dynamics:
+        row = {
+            "status": STATUS_OK,
+            **{c: None for c in metric_columns(cfg.mechanism.sizes.actuated)},
+        }
+        # the cached model is the 3-RRR's; another robot's run builds (or refuses) its own
+        if (
+            reuse_models
+            and isinstance(cfg.robot, RobotParams)
+            and get_planner(cfg.redundancy.method).needs_dynamics
+        ):
             result = run(cfg, dynamics=cached_dynamics(cfg.robot))
         else:
             result = run(cfg)
@@ -266,7 +280,7 @@ def run_case(
         return CaseResult(row, None)
     sm = result.report
     row[INPUTS_COLUMN] = inputs_key(config, _digests(config, sm.motion))
-    for i in range(3):
+    for i in range(len(sm.peak_tau)):
         row[f"peak_tau{i + 1}"] = float(sm.peak_tau[i])
         row[f"rms_tau{i + 1}"] = float(sm.rms_tau[i])
         row[f"peak_taubar{i + 1}"] = float(sm.peak_taubar[i])
@@ -572,19 +586,19 @@ def _run_sweep_locked(
     """:func:`run_sweep` with the folder's lock held."""
     as_completed = _require_distributed().as_completed
 
+    from .params import config_from_dict
     from .results import write_run
-    from .run_folder import CSV_COLUMNS
 
     all_cases = list(spec.cases() if cases is None else cases)
     csv_path = out / CSV_NAME
     head = header(spec)
-    earlier = read_sweep_csv(csv_path)
+    earlier = read_sweep_csv(csv_path, spec.actuated)
 
     candidates = [
         c
         for c in all_cases
         if c.case_id in earlier
-        and _finished(earlier[c.case_id])
+        and _finished(earlier[c.case_id], spec.actuated)
         and (not save_runs or (out / RUNS_DIR / c.case_id / "summary.json").exists())
     ]
     expected = _expected_keys(candidates)
@@ -649,8 +663,10 @@ def _run_sweep_locked(
                 if res.row["status"] != STATUS_OK:
                     failed += 1
                 elif save_runs and res.run is not None:
+                    # the case's robot's own table, as rrr-pin run writes it
+                    order = config_from_dict(case.config).mechanism.result_columns()
                     write_run(
-                        out / RUNS_DIR / case.case_id, res.run.columns, res.run.summary, CSV_COLUMNS
+                        out / RUNS_DIR / case.case_id, res.run.columns, res.run.summary, order
                     )
                 done[case.case_id] = case_row(spec, case, res.row)
             now = time.perf_counter()
@@ -739,7 +755,7 @@ def sweep(
     # folder's lock, held from reading the earlier table to the heat map, serialises the
     # sweep with every other locked writer of DIR (each case's run folder is a write_run)
     with folder_lock(out, str(out_dir), timeout, create=True):
-        read_sweep_csv(out / CSV_NAME)  # fail on a bad earlier file before starting
+        read_sweep_csv(out / CSV_NAME, spec.actuated)  # fail on a bad earlier file first
         # the earlier heat map goes before the table's first checkpoint: it describes the
         # earlier table, and no reader may see it beside this sweep's rows; this sweep's
         # own (if its grid has one) follows the finished table

@@ -61,9 +61,15 @@ def heatmap_keys(
     return keys[0], keys[1]
 
 
-def torque_ratio(row: Mapping[str, Any]) -> float:
-    """Peak-torque ratio max_i peak|tau_i| / max_i peak|taubar_i| [-] of a row (NaN if
-    failed, or if a cell is not a number by :func:`~rrr_pin.run_folder.parse_cell`)."""
+def torque_ratio(row: Mapping[str, Any], actuated: int = 3) -> float:
+    """Peak-torque ratio max_i peak|tau_i| / max_i peak|taubar_i| [-] of a row, over the
+    robot's actuators (NaN if failed, or if a cell is missing or not a number by
+    :func:`~rrr_pin.run_folder.parse_cell`).
+
+    Args:
+        row: A sweep.csv row (text cells) or a case's result row (floats).
+        actuated: The robot's actuator count (``peak_tau1..N``); 3 for the 3-RRR.
+    """
     if row.get("status") != STATUS_OK:
         return math.nan
 
@@ -71,8 +77,8 @@ def torque_ratio(row: Mapping[str, Any]) -> float:
         return parse_cell(str(row[column]), path=CSV_NAME, row=1, column=column, finite=False)
 
     try:
-        num = max(cell(f"peak_tau{i}") for i in (1, 2, 3))
-        den = max(cell(f"peak_taubar{i}") for i in (1, 2, 3))
+        num = max(cell(f"peak_tau{i}") for i in range(1, actuated + 1))
+        den = max(cell(f"peak_taubar{i}") for i in range(1, actuated + 1))
     except (KeyError, InputFileError):
         return math.nan
     return num / den if den > 0 else math.nan
@@ -81,7 +87,8 @@ def torque_ratio(row: Mapping[str, Any]) -> float:
 def heatmap_table(
     spec: SweepSpec, cases: Sequence[Case], rows: Sequence[Mapping[str, Any]], keys: Tuple[str, str]
 ) -> np.ndarray:
-    """Mean peak-torque ratio per cell of two grid axes.
+    """Mean peak-torque ratio (:func:`torque_ratio`, over the spec's robot's actuators)
+    per cell of two grid axes.
 
     Every other grid axis is averaged out: a cell is the mean of the ratio over the
     cases with status ok at that pair of values (NaN when none is ok).
@@ -100,7 +107,7 @@ def heatmap_table(
     total = np.zeros((n1, n2))
     count = np.zeros((n1, n2))
     for case, row in zip(cases, rows, strict=True):
-        r = torque_ratio(row)
+        r = torque_ratio(row, spec.actuated)
         if math.isfinite(r):
             total[case.indices[j1], case.indices[j2]] += r
             count[case.indices[j1], case.indices[j2]] += 1

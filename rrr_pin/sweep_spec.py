@@ -25,6 +25,12 @@ with the SHA-256 of every such file's bytes; a resumed row is kept only when it 
 
 A grid has at most :data:`MAX_CASES` cases, counted before any is built.
 
+Any robot kind sweeps (the 3-RRR, the five-bar, a ``urdf`` robot): sweep.csv's
+per-actuator columns are those of the base robot's actuator count
+(``Mechanism.sizes.actuated``), so every case has the base's kind and actuator count; a
+grid over ``robot.kind``, or one whose values change the count (a ``urdf`` robot's
+``actuated``), is a specification error.
+
 The engine that runs the cases is :mod:`rrr_pin.sweep`.
 """
 
@@ -76,11 +82,16 @@ class SweepSpec:
         base: Base configuration as a TOML-shaped dictionary (file and inline tables merged).
         grid: ``(dotted key, values)`` pairs in file order; each values tuple is non-empty.
         source: The specification file, for messages.
+        kind: The base robot's ``[robot] kind``; every case has it.
+        actuated: The base robot's actuator count (sweep.csv's ``peak_tau1..N`` ...);
+            every case has it.
     """
 
     base: Mapping[str, Any]
     grid: Tuple[Tuple[str, Tuple[Any, ...]], ...]
     source: Optional[str] = None
+    kind: str = "3rrr"
+    actuated: int = 3
 
     @property
     def keys(self) -> Tuple[str, ...]:
@@ -247,13 +258,14 @@ def spec_from_dict(
 
         base_in = resolve_file_keys(base_in, base_dir)
     base = _merge(base, base_in)
-    from .params import config_from_dict, three_rrr_robot
+    from .params import config_from_dict
 
     try:
-        # sweep.csv has the 3-RRR's columns (three actuators) so far
-        three_rrr_robot(config_from_dict(base), "rrr-pin sweep")
+        base_cfg = config_from_dict(base)
     except ConfigError as e:
         raise ConfigError(str(e), key="base", source=source) from None
+    # sweep.csv's per-actuator columns are the base robot's
+    kind, actuated = base_cfg.kind, base_cfg.mechanism.sizes.actuated
 
     grid_in = data.get("grid", {})
     if not isinstance(grid_in, Mapping):
@@ -273,6 +285,14 @@ def spec_from_dict(
                 key=f"grid.{key}",
                 source=source,
             )
+        if parts == ["robot", "kind"]:
+            raise ConfigError(
+                "a sweep's cases share one robot kind (sweep.csv has its actuators' "
+                f"columns): set [base.robot] kind = {format_value(kind)} and sweep its "
+                "other keys, one sweep per kind",
+                key=f"grid.{key}",
+                source=source,
+            )
         if not isinstance(values, list) or not values:
             raise ConfigError(
                 f"must be a non-empty list of values, got {format_value(values)}",
@@ -280,7 +300,7 @@ def spec_from_dict(
                 source=source,
             )
         grid.append((str(key), tuple(values)))
-    return SweepSpec(base=base, grid=tuple(grid), source=source)
+    return SweepSpec(base=base, grid=tuple(grid), source=source, kind=kind, actuated=actuated)
 
 
 def load_spec(path: Union[str, Path]) -> SweepSpec:
@@ -307,10 +327,11 @@ def expand_cases(spec: SweepSpec) -> List[Case]:
     Raises:
         ConfigError: More than :data:`MAX_CASES` cases (counted first); a case's
             configuration is invalid (the message names the case number, its grid values
-            and the key; ``key`` is the offending dotted key); or two cases are the same
-            configuration.
+            and the key; ``key`` is the offending dotted key); two cases are the same
+            configuration; or a case's robot is of another kind or actuator count than
+            the base's (key ``grid``).
     """
-    from .params import config_from_dict, three_rrr_robot
+    from .params import config_from_dict
 
     keys = spec.keys
     ranges = [range(len(v)) for _, v in spec.grid]
@@ -334,10 +355,18 @@ def expand_cases(spec: SweepSpec) -> List[Case]:
             data[table] = {**data[table], name: copy.deepcopy(value)}
         try:
             cfg = config_from_dict(data)
-            three_rrr_robot(cfg, "rrr-pin sweep")
         except ConfigError as e:
             bad.append((n, e, values))
             continue
+        actuated = cfg.mechanism.sizes.actuated
+        if cfg.kind != spec.kind or actuated != spec.actuated:
+            raise ConfigError(
+                f"case {n} ({_describe(keys, values)}) is a {format_value(cfg.kind)} robot "
+                f"with {actuated} actuators, the base a {format_value(spec.kind)} with "
+                f"{spec.actuated}: a sweep's cases share its robot's sweep.csv columns",
+                key="grid",
+                source=spec.source,
+            )
         cdict = cfg.to_dict()
         cid = case_hash(cdict)
         if cid in seen:

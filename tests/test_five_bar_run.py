@@ -200,18 +200,6 @@ def test_global_peak_from_the_configuration():
     assert max(summary["peak_tau"]) <= summary["objective"] * (1 + 1e-9)
 
 
-def test_a_sweep_of_the_five_bar_is_refused_up_front(tmp_path):
-    from rrr_pin.sweep_spec import load_spec
-
-    spec = tmp_path / "sweep.toml"
-    spec.write_text('[base.robot]\nkind = "five_bar"\n[grid]\n"redundancy.lambda" = [0.0, 0.5]\n')
-    with pytest.raises(ConfigError) as e:
-        load_spec(spec)
-    assert str(e.value) == (
-        f"{spec}: base: robot.kind: rrr-pin sweep supports only the 3-RRR so far, not 'five_bar'"
-    )
-
-
 def test_the_example_configuration_is_the_default_five_bar():
     """examples/five_bar.toml spells out the defaults: the same configuration as the
     kind alone."""

@@ -379,20 +379,6 @@ def test_commands_that_refuse_a_urdf_robot(cli_run, args, message):
 
 
 @pytest.mark.slow
-def test_a_sweep_of_a_urdf_robot_is_refused(tmp_path):
-    (tmp_path / "rrr_paper.urdf").write_text(urdf_string(), encoding="utf-8")
-    table = _example_table().replace("[robot]", "[base.robot]").replace("../", "")
-    spec = tmp_path / "sweep.toml"
-    spec.write_text(table + '[grid]\n"redundancy.lambda" = [0.0, 0.5]\n', encoding="utf-8")
-    proc = _cli("sweep", "sweep.toml", "--out", "sw", cwd=tmp_path)
-    assert proc.returncode == 2, proc.stderr
-    assert proc.stderr.strip().endswith(
-        "sweep.toml: base: robot.kind: rrr-pin sweep supports only the 3-RRR so far, not 'urdf'"
-    )
-    assert not (tmp_path / "sw").exists()
-
-
-@pytest.mark.slow
 def test_torques_of_a_urdf_robot_give_back_the_run(cli_run):
     """rrr-pin torques on the run's own table: each row's state alone (reached from the
     assembled home, not from the previous row), so the efforts agree to the inverse
