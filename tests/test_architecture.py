@@ -43,6 +43,7 @@ TIERS: list[tuple[str, list[str]]] = [
         "configuration and file formats",
         [
             "rrr_pin.trajectory_params",
+            "rrr_pin.redundancy_params",
             "rrr_pin.params",
             "rrr_pin.run_folder",
             # each robot's parameters: a configuration's [robot] table holds them

@@ -36,7 +36,8 @@ def test_methods_are_the_registry():
 def test_params_does_not_import_the_planners():
     code = (
         "import sys, rrr_pin.params; "
-        "print(any(m.startswith('rrr_pin.redundancy') for m in sys.modules))"
+        "print(any(m == 'rrr_pin.redundancy' or m.startswith('rrr_pin.redundancy.') "
+        "for m in sys.modules))"
     )
     out = subprocess.run(
         [sys.executable, "-c", code], capture_output=True, text=True, check=True, timeout=120
