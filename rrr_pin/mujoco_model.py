@@ -186,6 +186,35 @@ def load_mujoco(
     return MujocoModel(model, data, qpos, qvel, tips, vertices, xml)
 
 
+def _step_through(mujoco: Any, m: Any, d: Any, sched: Schedule, act_ids, record) -> float:
+    """Step the model over the schedule's steps, each with its held (Simpson-averaged)
+    input on the motors ``act_ids``, calling ``record(j)`` at every step boundary
+    (``record(0)`` first); returns the integration's wall time [s]."""
+    record(0)
+    u = sched.u_average()
+    dts = np.diff(sched.t)
+    run0 = time.perf_counter()
+    for j in range(dts.shape[0]):
+        m.opt.timestep = float(dts[j])
+        d.ctrl[act_ids] = u[j]
+        mujoco.mj_step(m, d)
+        mujoco.mj_kinematics(m, d)
+        record(j + 1)
+    return time.perf_counter() - run0
+
+
+def _common_settings(mujoco: Any, sched: Schedule, h_nom: float) -> Dict[str, Any]:
+    """The replay settings every robot's MuJoCo run reports."""
+    return {
+        "integrator": "MuJoCo RK4",
+        "mujoco_version": str(mujoco.__version__),
+        "substeps_per_dt": sched.substeps,
+        "steps": int(sched.t.shape[0] - 1),
+        "timestep_s": h_nom,
+        "inputs": sched.inputs + " (Simpson average over each step, held)",
+    }
+
+
 def simulate_mujoco(
     plan: PlannedMotion,
     substeps: int = DEFAULT_SUBSTEPS,
@@ -270,24 +299,9 @@ def simulate_mujoco(
         gap = d.site_xpos[tips, :2] - d.site_xpos[verts, :2]
         viol[j] = float(np.max(np.abs(gap)))
 
-    record(0)
-    u = sched.u_average()
-    dts = np.diff(sched.t)
-    run0 = time.perf_counter()
-    for j in range(n - 1):
-        m.opt.timestep = float(dts[j])
-        d.ctrl[act_ids] = u[j]
-        mujoco.mj_step(m, d)
-        mujoco.mj_kinematics(m, d)
-        record(j + 1)
-    t_run = time.perf_counter() - run0
+    t_run = _step_through(mujoco, m, d, sched, act_ids, record)
     settings = {
-        "integrator": "MuJoCo RK4",
-        "mujoco_version": str(mujoco.__version__),
-        "substeps_per_dt": sched.substeps,
-        "steps": int(n - 1),
-        "timestep_s": h_nom,
-        "inputs": sched.inputs + " (Simpson average over each step, held)",
+        **_common_settings(mujoco, sched, h_nom),
         "solref": [float(x) for x in solref],
         "solimp": [float(x) for x in solimp],
         "solver": "Newton",
@@ -383,24 +397,9 @@ def _simulate_mechanism(
         gap = d.site_xpos[side_a, :2] - d.site_xpos[side_b, :2]
         viol[j] = float(np.max(np.abs(gap))) if n_loops else 0.0
 
-    record(0)
-    u = sched.u_average()
-    dts = np.diff(sched.t)
-    run0 = time.perf_counter()
-    for j in range(n - 1):
-        m.opt.timestep = float(dts[j])
-        d.ctrl[act_ids] = u[j]
-        mujoco.mj_step(m, d)
-        mujoco.mj_kinematics(m, d)
-        record(j + 1)
-    t_run = time.perf_counter() - run0
+    t_run = _step_through(mujoco, m, d, sched, act_ids, record)
     settings = {
-        "integrator": "MuJoCo RK4",
-        "mujoco_version": str(mujoco.__version__),
-        "substeps_per_dt": sched.substeps,
-        "steps": int(n - 1),
-        "timestep_s": h_nom,
-        "inputs": sched.inputs + " (Simpson average over each step, held)",
+        **_common_settings(mujoco, sched, h_nom),
         "mjcf": f"mechanism {format_value(robot.kind)}'s own (Mechanism.mjcf)",
         "solref": [float(x) for x in m.eq_solref[eqs[0]]] if eqs else None,
         "solimp": [float(x) for x in m.eq_solimp[eqs[0]]] if eqs else None,
