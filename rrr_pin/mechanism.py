@@ -399,6 +399,29 @@ class Mechanism(abc.ABC):
             "replay for rrr-pin validate)"
         )
 
+    def baseline_replay_tree(self, kind: str) -> ReplayTree:
+        """The replay tree of the run's *baseline* robot (``rrr-pin track`` drives it
+        with its sliders locked at s = 0): for ``"locked"`` the mechanism's own
+        :meth:`replay_tree` (the masses present, held), for ``"none"`` the tree of the
+        mechanism without its sliding masses. Its ``efforts`` at s = sd = sdd = 0 must be
+        the rows' ``taubar``.
+
+        By default :meth:`replay_tree` for ``"locked"``; a mechanism that can remove its
+        masses gives ``"none"``.
+
+        Args:
+            kind: ``"none"`` or ``"locked"`` (``redundancy.baseline``).
+
+        Raises:
+            MechanismError: The mechanism has no such tree (the default for ``"none"``).
+        """
+        if kind == "locked":
+            return self.replay_tree()
+        raise MechanismError(
+            f"mechanism {format_value(self.kind)} has no replay tree of baseline "
+            f"{format_value(kind)} (no torque-limited tracking for rrr-pin track)"
+        )
+
     # -- the meshcat viewer's scene (rrr-pin viz); a mechanism without one lacks them ----
 
     def tree_configurations(self, columns: Mapping[str, np.ndarray]) -> np.ndarray:

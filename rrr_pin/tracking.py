@@ -9,6 +9,14 @@ its planned path. The same controller and limit drive the run's *baseline* manip
 (no sliding mass for baseline ``none``, masses locked at s = 0 for ``locked``) along the
 same platform path, so the two can be compared.
 
+Any mechanism with a replay tree (:meth:`~rrr_pin.mechanism.Mechanism.replay_tree`, the
+tree ``validate`` replays) is tracked so: the 3-RRR below, the five-bar with its two
+motors and two sliders (its baseline from
+:meth:`~rrr_pin.mechanism.Mechanism.baseline_replay_tree`; its task x, y has no
+orientation, so its orientation error is None and tracking.json's is null). The counts
+(base actuators, sliders, task coordinates) are the robot's; the numbers below are the
+paper's 3-RRR.
+
 Controller (the same law for both robots)
     The actuated joints are the base angles theta_i and, on the redundant robot, the
     slider coordinates s_i (6 joints: together they fix the whole closed-loop
@@ -76,7 +84,7 @@ set swapped in with the run folder under ``rrr-pin run``'s lock.
 
 Modules (each name below stays importable from here, re-exported)
     :mod:`~rrr_pin.tracking_params` (:class:`TrackingParams`, the default gains, the RK4
-    stability check), :mod:`~rrr_pin.tracking_plant` (:class:`Plant`),
+    stability check), :mod:`~rrr_pin.tracking_plant` (:class:`Plant`, :class:`BaselineRobot`),
     :mod:`~rrr_pin.tracking_sim` (:class:`Reference`, :func:`simulate_tracking`),
     :mod:`~rrr_pin.tracking_metrics` (path distances, :class:`TrackingMetrics`),
     :mod:`~rrr_pin.tracking_report` (:func:`prepare_tracking`, :func:`track`,
@@ -122,7 +130,7 @@ from .tracking_params import (  # noqa: F401
     gains_stable,
     stable_kp_range,
 )
-from .tracking_plant import Plant
+from .tracking_plant import BaselineRobot, Plant
 from .tracking_report import (  # noqa: F401
     TAUBAR_TOL,
     TrackingReport,
@@ -142,6 +150,7 @@ from .tracking_sim import (  # noqa: F401
 )
 
 __all__ = [
+    "BaselineRobot",
     "DEFAULT_BANDWIDTH_HZ",
     "DEFAULT_DAMPING",
     "DEFAULT_KD",

@@ -175,17 +175,19 @@ class TrackingMetrics(NamedTuple):
     Attributes:
         path_error: Distance to the planned path at every substep boundary (M + 1,) [m].
         time_error: Distance to the planned point at the same time (M + 1,) [m].
-        orientation_error: |phi - phi_planned| wrapped to [0, pi] (M + 1,) [rad].
+        orientation_error: |phi - phi_planned| wrapped to [0, pi] (M + 1,) [rad], or
+            None for a task without an orientation (the five-bar's end point).
         row_saturated: Some |tau_cmd_i| >= tau_max at the row (N,).
     """
 
     path_error: np.ndarray
     time_error: np.ndarray
-    orientation_error: np.ndarray
+    orientation_error: Optional[np.ndarray]
     row_saturated: np.ndarray
 
-    def summary(self, t: np.ndarray) -> Dict[str, float]:
-        """The scalar metrics (tracking.json's block keys) on the times t [s]."""
+    def summary(self, t: np.ndarray) -> Dict[str, Optional[float]]:
+        """The scalar metrics (tracking.json's block keys) on the times t [s]
+        (``max_orientation_error_rad`` None for a task without an orientation)."""
         pe = self.path_error
         dur = float(t[-1] - t[0])
         ms = (
@@ -193,11 +195,12 @@ class TrackingMetrics(NamedTuple):
             if dur > 0
             else float(pe[0] ** 2)
         )
+        oe = self.orientation_error
         return {
             "max_path_error_m": float(np.max(pe)),
             "rms_path_error_m": math.sqrt(ms),
             "max_time_error_m": float(np.max(self.time_error)),
-            "max_orientation_error_rad": float(np.max(self.orientation_error)),
+            "max_orientation_error_rad": None if oe is None else float(np.max(oe)),
             "saturated_fraction": float(np.mean(self.row_saturated)),
         }
 
@@ -205,8 +208,11 @@ class TrackingMetrics(NamedTuple):
 def metrics(
     res: TrackingResult, sched: Schedule, path: PlannedPath, tau_max: float
 ) -> TrackingMetrics:
-    """Errors of a simulation against the planned motion on ``sched``."""
+    """Errors of a simulation against the planned motion on ``sched`` (the task's x, y;
+    its phi when it has one)."""
     dp = res.pose[:, :2] - sched.pose[:, :2]
-    dphi = np.abs(np.angle(np.exp(1j * (res.pose[:, 2] - sched.pose[:, 2]))))
-    sat = np.max(np.abs(res.u_cmd[:, :3]), axis=1) >= tau_max * (1.0 - SAT_TOL)
+    dphi = None
+    if res.pose.shape[1] > 2:
+        dphi = np.abs(np.angle(np.exp(1j * (res.pose[:, 2] - sched.pose[:, 2]))))
+    sat = np.max(np.abs(res.u_cmd[:, : res.n_base]), axis=1) >= tau_max * (1.0 - SAT_TOL)
     return TrackingMetrics(path.distance(res.pose[:, :2]), np.hypot(dp[:, 0], dp[:, 1]), dphi, sat)

@@ -9,7 +9,7 @@ import json
 import math
 import os
 from pathlib import Path
-from typing import Any, Dict, List, Union
+from typing import Any, Dict, List, Sequence, Union
 
 import numpy as np
 
@@ -87,12 +87,22 @@ def tracking_dict(rep: TrackingReport) -> Dict[str, Any]:
     }
 
 
-def csv_columns() -> List[str]:
-    """Columns of tracking.csv."""
-    cols = ["t", "x_plan", "y_plan", "phi_plan", "x", "y", "phi", "xbar", "ybar", "phibar"]
-    cols += [f"s{i}" for i in (1, 2, 3)]
+def csv_columns(
+    task: Sequence[str] = ("x", "y", "phi"), actuated: int = 3, internal: int = 3
+) -> List[str]:
+    """Columns of tracking.csv (the 3-RRR's by default).
+
+    Args:
+        task: The robot's task coordinates (planned ``<c>_plan``, simulated ``<c>`` with
+            the masses and ``<c>bar`` on the baseline).
+        actuated: Base actuators (``tau_cmd``, ``tau``, ``taubar_cmd``, ``taubar``).
+        internal: Sliders (``s``, ``f_cmd``, ``f``).
+    """
+    cols = ["t", *(f"{c}_plan" for c in task), *task, *(f"{c}bar" for c in task)]
+    cols += [f"s{i}" for i in range(1, internal + 1)]
     for p in ("tau_cmd", "tau", "f_cmd", "f", "taubar_cmd", "taubar"):
-        cols += [f"{p}{i}" for i in (1, 2, 3)]
+        n = internal if p in ("f_cmd", "f") else actuated
+        cols += [f"{p}{i}" for i in range(1, n + 1)]
     cols += [
         "path_error",
         "path_error_bar",
@@ -108,6 +118,7 @@ def csv_rows(rep: TrackingReport) -> List[List[object]]:
     """tracking.csv rows, one per run row."""
     m, b = rep.with_masses, rep.baseline_result
     mm, bm = rep.with_masses_metrics, rep.baseline_metrics
+    nb = m.n_base
     out = []
     for k, j in enumerate(m.row_index):
         jb = int(b.row_index[k])
@@ -117,10 +128,10 @@ def csv_rows(rep: TrackingReport) -> List[List[object]]:
             *map(float, m.pose[j]),
             *map(float, b.pose[jb]),
             *map(float, m.s[j]),
-            *map(float, m.u_cmd[k, :3]),
-            *map(float, m.u[k, :3]),
-            *map(float, m.u_cmd[k, 3:]),
-            *map(float, m.u[k, 3:]),
+            *map(float, m.u_cmd[k, :nb]),
+            *map(float, m.u[k, :nb]),
+            *map(float, m.u_cmd[k, nb:]),
+            *map(float, m.u[k, nb:]),
             *map(float, b.u_cmd[k]),
             *map(float, b.u[k]),
             float(mm.path_error[j]),
@@ -186,19 +197,25 @@ def draw_figure(rep: TrackingReport):
     ax_all.legend(fontsize=8)
     t = rep.run_t
     T = rep.params.tau_max
-    colours = ("tab:blue", "tab:orange", "tab:green")
-    for i in range(3):
+    colours = ("tab:blue", "tab:orange", "tab:green", "tab:purple", "tab:brown", "tab:pink")
+    nb = m.n_base
+    for i in range(nb):
         ax_tau.plot(
             t,
             b.u[:, i],
             "-",
-            color=colours[i],
+            color=colours[i % len(colours)],
             lw=1.0,
             alpha=0.5,
             label=f"taubar{i + 1} applied ({lab_b})",
         )
         ax_tau.plot(
-            t, m.u[:, i], "-", color=colours[i], lw=1.8, label=f"tau{i + 1} applied (with masses)"
+            t,
+            m.u[:, i],
+            "-",
+            color=colours[i % len(colours)],
+            lw=1.8,
+            label=f"tau{i + 1} applied (with masses)",
         )
     for mask, y, c, lab in (
         (bm.row_saturated, -1.08 * T, "tab:red", f"{lab_b} saturated"),
@@ -208,7 +225,7 @@ def draw_figure(rep: TrackingReport):
             ax_tau.plot(t[mask], np.full(int(mask.sum()), y), "|", color=c, ms=8, label=lab)
     ax_tau.axhline(T, color="k", lw=0.8, ls=":")
     ax_tau.axhline(-T, color="k", lw=0.8, ls=":", label="±tau_max")
-    peak = max(float(np.max(np.abs(b.u_cmd[:, :3]))), float(np.max(np.abs(m.u_cmd[:, :3]))))
+    peak = max(float(np.max(np.abs(b.u_cmd[:, :nb]))), float(np.max(np.abs(m.u_cmd[:, :nb]))))
     lim = min(peak, 1.25 * T) if math.isfinite(T) else peak
     ax_tau.set_ylim(-1.2 * max(lim, 1e-9), 1.2 * max(lim, 1e-9))
     ax_tau.set_xlabel("t [s]")
@@ -274,7 +291,14 @@ def write_tracking(
     out = tracking_target(run_dir)
     texts = {
         "tracking.json": json.dumps(tracking_dict(rep), indent=2) + "\n",
-        "tracking.csv": csv_text(csv_columns(), csv_rows(rep)),
+        "tracking.csv": csv_text(
+            csv_columns(
+                rep.task_names,
+                rep.with_masses.n_base,
+                rep.with_masses.u_cmd.shape[1] - rep.with_masses.n_base,
+            ),
+            csv_rows(rep),
+        ),
     }
     fig = draw_figure(rep) if figure else None
     inputs = rep.inputs

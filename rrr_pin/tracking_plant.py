@@ -1,9 +1,13 @@
-"""The plant of ``rrr-pin track``: the 3-RRR's closed-loop forward dynamics with efforts on
-the actuated joints (the controller law of :mod:`rrr_pin.tracking` evaluated at a state,
-its commands clipped at the actuators' limits), optionally with the sliders locked.
+"""The plant of ``rrr-pin track``: a mechanism's closed-loop forward dynamics (the 3-RRR's,
+or any :class:`~rrr_pin.mechanism.ReplayTree`) with efforts on the actuated joints (the
+controller law of :mod:`rrr_pin.tracking` evaluated at a state, its commands clipped at the
+actuators' limits), optionally with the sliders locked; and the baseline robot it is
+compared with (:class:`BaselineRobot`).
 """
 
 from __future__ import annotations
+
+from typing import Union
 
 import numpy as np
 import pinocchio as pin
@@ -11,34 +15,84 @@ from scipy.linalg.lapack import dgesv
 
 from .errors import ValidationError
 from .forward_dynamics import ForwardDynamics
+from .mechanism import ReplayTree
 from .robots.three_rrr.dynamics import RRRDynamics
 
 __all__ = [
+    "BaselineRobot",
     "Plant",
 ]
 
 
+class BaselineRobot:
+    """The run's baseline robot (its sliders locked at s = 0, or removed) as ``track``
+    drives it: its tree and its inverse dynamics at s = sd = sdd = 0.
+
+    Args:
+        kind: ``"none"`` or ``"locked"`` (``redundancy.baseline``).
+        source: The 3-RRR's closed-loop model of the baseline (``ms = 0`` for
+            ``"none"``), or a mechanism's baseline replay tree
+            (:meth:`Mechanism.baseline_replay_tree
+            <rrr_pin.mechanism.Mechanism.baseline_replay_tree>`).
+
+    Attributes:
+        tree: The replay tree (its ``state``, ``efforts``).
+        n_base: Base actuators.
+    """
+
+    def __init__(self, kind: str, source: Union[RRRDynamics, ReplayTree]):
+        self.kind = kind
+        self.source = source
+        self.tree: ReplayTree = source.replay_tree() if isinstance(source, RRRDynamics) else source
+        self.n_int = int(len(self.tree.sliders))
+        self.n_base = int(len(self.tree.actuated)) - self.n_int
+
+    def torques_many(self, pose: np.ndarray, twist: np.ndarray, acc: np.ndarray) -> np.ndarray:
+        """Baseline base torques [N m] of N task states ((N, task) each), (N, n_base)."""
+        z = np.zeros((np.shape(pose)[0], self.n_int))
+        return np.asarray(self.tree.efforts(pose, twist, acc, z, z, z), float)[:, : self.n_base]
+
+    def torques(self, pose: np.ndarray, twist: np.ndarray, acc: np.ndarray) -> np.ndarray:
+        """Baseline base torques taubar [N m] at one task state, (n_base,)."""
+        return self.torques_many(
+            np.asarray(pose, float)[None],
+            np.asarray(twist, float)[None],
+            np.asarray(acc, float)[None],
+        )[0]
+
+
 class Plant:
-    """Closed-loop forward dynamics of the 3-RRR with actuated-space feedback, optionally
-    with the sliders locked at s = 0.
+    """Closed-loop forward dynamics of a mechanism with actuated-space feedback,
+    optionally with the sliders locked at s = 0.
 
     The minimal coordinates are :class:`~rrr_pin.simulation.ForwardDynamics`'s; locked
     coordinates stay at zero (their rows and columns are dropped from the KKT system, so
     a massless slider is no singularity).
 
+    The actuated joints are the tree's (:attr:`ReplayTree.actuated
+    <rrr_pin.mechanism.ReplayTree.actuated>`): the ``n_base`` base actuators, then the
+    sliders unless locked.
+
     Args:
-        dynamics: The robot's closed-loop model.
+        dynamics: The 3-RRR's closed-loop model, or a mechanism's replay tree.
         lock_sliders: Lock the slider coordinates (baselines); else they are actuated.
     """
 
-    def __init__(self, dynamics: RRRDynamics, lock_sliders: bool):
-        self.fd = fd = ForwardDynamics(dynamics, massless_sliders=lock_sliders)
+    def __init__(self, dynamics: Union[RRRDynamics, ReplayTree], lock_sliders: bool):
+        if isinstance(dynamics, RRRDynamics):
+            fd = ForwardDynamics(dynamics, massless_sliders=lock_sliders)
+        else:
+            fd = ForwardDynamics(dynamics)
+        self.fd = fd
         self.dyn = dynamics
         nv = fd.nv
-        locked = set(int(i) for i in dynamics.v_slider) if lock_sliders else set()
+        sliders = [int(i) for i in fd.sliders]
+        #: Base actuators (the efforts ``tau``; the sliders' ``f`` follow).
+        self.n_base = int(fd.actuated.shape[0]) - len(sliders)
+        locked = set(sliders) if lock_sliders else set()
         self.lock_sliders = lock_sliders
         self.free = np.array([i for i in range(nv) if i not in locked], dtype=int)
-        act = list(dynamics.v_theta) + ([] if lock_sliders else list(dynamics.v_slider))
+        act = [int(i) for i in fd.actuated[: self.n_base]] + ([] if lock_sliders else sliders)
         self.act = np.asarray(act, dtype=int)
         pos = {int(c): k for k, c in enumerate(self.free)}
         self.act_free = np.array([pos[int(c)] for c in self.act], dtype=int)
@@ -111,14 +165,15 @@ class Plant:
         A = G[self.act_free]
         u_cmd = u_ff + np.linalg.solve(A, kp * e + kd * ed)
         u = np.clip(u_cmd, -limit, limit)
-        if self.n_act > 3:
-            dtau = u_cmd[:3] - u[:3]
+        nb = self.n_base
+        if self.n_act > nb:
+            dtau = u_cmd[:nb] - u[:nb]
             if np.any(dtau != 0.0):
                 # Clipped base torques: re-solve the slider forces so that the sliders
                 # still get the accelerations of the unclipped command (they keep
                 # following their plan); the clip acts on the platform alone.
-                u_cmd[3:] += np.linalg.solve(A[3:, 3:], A[3:, :3] @ dtau)
-                u[3:] = np.clip(u_cmd[3:], -limit[3:], limit[3:])
+                u_cmd[nb:] += np.linalg.solve(A[nb:, nb:], A[nb:, :nb] @ dtau)
+                u[nb:] = np.clip(u_cmd[nb:], -limit[nb:], limit[nb:])
         a = np.zeros(self.fd.nv)
         a[self.free] = a0 + G @ u
         return self.fd.rates_acceleration(x, v, a), u_cmd, u

@@ -13,13 +13,14 @@ from typing import Any, Dict, Mapping, NamedTuple, Optional, Tuple, Union
 import numpy as np
 
 from .errors import ConfigError, InputFileError, ValidationError, format_value
-from .params import Config, three_rrr_robot
+from .params import Config, RobotParams
 from .provenance import RunInputs, check_sources, read_run
 from .robots.three_rrr.dynamics import Baseline
+from .robots.urdf.params import UrdfParams
 from .simulation import DEFAULT_SUBSTEPS, PlannedMotion, Schedule, build_schedule
 from .tracking_metrics import PlannedPath, TrackingMetrics, metrics, planned_path
 from .tracking_params import TrackingParams, check_gains
-from .tracking_plant import Plant
+from .tracking_plant import BaselineRobot, Plant
 from .tracking_sim import Reference, TrackingResult, _references, simulate_tracking
 
 __all__ = [
@@ -42,7 +43,7 @@ TAUBAR_TOL = 1e-9
 def check_taubar(
     plan: PlannedMotion,
     columns: Mapping[str, Any],
-    baseline: Baseline,
+    baseline: Union[Baseline, BaselineRobot],
     path: str = "trajectory.csv",
 ) -> float:
     """The run's taubar columns must be the baseline's inverse dynamics at the rows.
@@ -53,7 +54,10 @@ def check_taubar(
     Raises:
         InputFileError: A row differs by more than :data:`TAUBAR_TOL` (naming the row).
     """
-    taubar = np.column_stack([np.asarray(columns[f"taubar{i}"], float) for i in (1, 2, 3)])
+    n_base = plan.tau.shape[1]
+    taubar = np.column_stack(
+        [np.asarray(columns[f"taubar{i}"], float) for i in range(1, n_base + 1)]
+    )
     worst = 0.0
     for k in range(plan.n_rows):
         tb = baseline.torques(plan.pose[k], plan.twist[k], plan.acc[k])
@@ -87,6 +91,7 @@ class TrackingReport(NamedTuple):
         inputs: Digests of the run folder's files tracked (:func:`track_run`), written
             into tracking.json and checked again before the files are swapped in; None
             for columns given directly.
+        task_names: The robot's task coordinates (tracking.csv's pose columns).
     """
 
     params: TrackingParams
@@ -102,6 +107,7 @@ class TrackingReport(NamedTuple):
     wall_time_s: float
     path_method: str = ""
     inputs: Optional[RunInputs] = None
+    task_names: Tuple[str, ...] = ("x", "y", "phi")
 
 
 class TrackingSetup(NamedTuple):
@@ -144,25 +150,39 @@ def prepare_tracking(
 
     Raises:
         InputFileError: The columns are not the plan of the configuration.
-        ConfigError: The run's robot has no sliding mass.
+        ConfigError: The run's robot has no sliding mass, or is a ``urdf`` one (key
+            ``robot.kind``: it has no replay tree yet).
+        MechanismError: The robot has no replay tree (of its baseline).
     """
     t_start = time.perf_counter()
-    robot = three_rrr_robot(config, "rrr-pin track")
-    if not robot.ms > 0.0:
+    if isinstance(config.robot, UrdfParams):  # (no replay tree yet)
+        raise ConfigError(
+            "rrr-pin track supports only the 3-RRR and the five-bar so far, not 'urdf'",
+            key="robot.kind",
+        )
+    ms = getattr(config.robot, "ms", None)
+    if ms is not None and not ms > 0.0:
         raise ConfigError(
             "tracking needs the run's robot to carry sliding masses, got ms = "
-            f"{format_value(robot.ms)} kg",
+            f"{format_value(ms)} kg",
             key="robot.ms",
         )
     try:
         plan = PlannedMotion(config, columns)
     except ValidationError as e:
         raise InputFileError(str(e), path=source) from e
-    baseline = Baseline(robot, config.redundancy.baseline)
+    kind = config.redundancy.baseline
+    baseline: BaselineRobot
+    if isinstance(config.robot, RobotParams):
+        baseline = BaselineRobot(kind, Baseline(config.robot, kind).dynamics)
+        plant_m = Plant(plan.dyn, lock_sliders=False)
+        plant_b = Plant(baseline.source, lock_sliders=True)
+    else:
+        baseline = BaselineRobot(kind, config.mechanism.baseline_replay_tree(kind))
+        plant_m = Plant(plan.replay, lock_sliders=False)
+        plant_b = Plant(baseline.tree, lock_sliders=True)
     taubar_err = check_taubar(plan, columns, baseline, source)
     sched = build_schedule(plan, substeps, "planned")
-    plant_m = Plant(plan.dyn, lock_sliders=False)
-    plant_b = Plant(baseline.dynamics, lock_sliders=True)
     ref_m, ref_b = _references(plan, sched, plant_m, plant_b, baseline)
     return TrackingSetup(
         plan,
@@ -238,6 +258,7 @@ def track(
         setup.taubar_check,
         time.perf_counter() - t_start,
         setup.path.describe(),
+        task_names=tuple(setup.plan.robot.task_names),
     )
 
 

@@ -12,10 +12,9 @@ from typing import List, NamedTuple
 import numpy as np
 
 from .errors import SolverError
-from .robots.three_rrr.dynamics import Baseline
 from .simulation import NUDGE, PlannedMotion, Schedule
 from .tracking_params import SAT_TOL, TrackingParams, check_gains
-from .tracking_plant import Plant
+from .tracking_plant import BaselineRobot, Plant
 
 __all__ = [
     "Reference",
@@ -66,25 +65,26 @@ def _stage_times(plan: PlannedMotion, sched: Schedule):
 
 
 def _references(
-    plan: PlannedMotion, sched: Schedule, plant_m: Plant, plant_b: Plant, baseline: Baseline
+    plan: PlannedMotion, sched: Schedule, plant_m: Plant, plant_b: Plant, baseline: BaselineRobot
 ):
-    """References of the redundant robot and of the baseline on ``sched``."""
+    """References of the redundant robot and of the baseline on ``sched`` (each robot's
+    tree state of the planned task motion: the plan's sliders, the baseline's at 0)."""
     fd_m, fd_b = plant_m.fd, plant_b.fd
     m = sched.row.shape[0]
     srow = np.concatenate([sched.row, [plan.n_rows - 2]])
     mids = 0.5 * (sched.t[:-1] + sched.t[1:])
-    zero = np.zeros(3)
-    bdyn = baseline.dynamics
+    zero = np.zeros(baseline.n_int)
+    tree_m, tree_b = plan.replay, baseline.tree
 
     def planned(k: int, tt: float, pose, twist, acc):
-        st = plan.dyn.state(pose, twist, acc, *plan.sliders(k, tt))
-        x, xd = fd_m.from_tree(st.q, st.v)
-        stb = bdyn.state(pose, twist, acc, zero, zero, zero, st.kin)
-        xb, xdb = fd_b.from_tree(stb.q, stb.v)
+        q, v, _ = tree_m.state(pose, twist, acc, *plan.sliders(k, tt))
+        x, xd = fd_m.from_tree(q, v)
+        qb, vb, _ = tree_b.state(pose, twist, acc, zero, zero, zero)
+        xb, xdb = fd_b.from_tree(qb, vb)
         return x, xd, xb, xdb
 
-    pb = plan.platform(sched.t)
-    pm = plan.platform(mids)
+    pb = plan.task_samples(sched.t)
+    pm = plan.task_samples(mids)
     nm, nb = plant_m.n_act, plant_b.n_act
     qb_m, qdb_m = np.empty((m + 1, nm)), np.empty((m + 1, nm))
     qb_b, qdb_b = np.empty((m + 1, nb)), np.empty((m + 1, nb))
@@ -92,32 +92,18 @@ def _references(
     qm_b, qdm_b = np.empty((m, nb)), np.empty((m, nb))
     x0 = None
     for j in range(m + 1):
-        x, xd, xb, xdb = planned(
-            int(srow[j]), float(sched.t[j]), pb.pose[j], pb.twist[j], pb.acc[j]
-        )
+        x, xd, xb, xdb = planned(int(srow[j]), float(sched.t[j]), pb[0][j], pb[1][j], pb[2][j])
         if j == 0:
             x0 = (x, xd, xb, xdb)
         qb_m[j], qdb_m[j] = x[plant_m.act], xd[plant_m.act]
         qb_b[j], qdb_b[j] = xb[plant_b.act], xdb[plant_b.act]
     for j in range(m):
-        x, xd, xb, xdb = planned(
-            int(sched.row[j]), float(mids[j]), pm.pose[j], pm.twist[j], pm.acc[j]
-        )
+        x, xd, xb, xdb = planned(int(sched.row[j]), float(mids[j]), pm[0][j], pm[1][j], pm[2][j])
         qm_m[j], qdm_m[j] = x[plant_m.act], xd[plant_m.act]
         qm_b[j], qdm_b[j] = xb[plant_b.act], xdb[plant_b.act]
     # baseline feedforward: its own inverse dynamics at the stage times of build_schedule
     ts, tm, te = _stage_times(plan, sched)
-    ub = []
-    for times in (ts, tm, te):
-        p = plan.platform(times)
-        ub.append(
-            np.array(
-                [
-                    bdyn.inverse_dynamics(p.pose[j], p.twist[j], p.acc[j], zero, zero, zero).tau
-                    for j in range(m)
-                ]
-            )
-        )
+    ub = [baseline.torques_many(*plan.task_samples(times)) for times in (ts, tm, te)]
     assert x0 is not None
     k = plan.n_rows - 1
     ref_m = Reference(
@@ -153,8 +139,10 @@ class TrackingResult(NamedTuple):
     Attributes:
         robot: ``"with_masses"`` or ``"baseline"``.
         t: Substep boundaries (M + 1,) [s].
-        pose: Simulated platform pose (M + 1, 3) [m, m, rad].
-        s: Simulated slider positions (M + 1, 3) [m] (zeros for a locked baseline).
+        pose: Simulated task pose (M + 1, task) [m, rad] (the 3-RRR's platform (x, y,
+            phi), the five-bar's end point (x, y)).
+        s: Simulated slider positions (M + 1, internal) [m] (zeros for a locked
+            baseline).
         row_index: Index into ``t`` of every run row (N,).
         u_cmd: Commanded efforts at the rows (N, n_act) [N m, N].
         u: Applied efforts at the rows (N, n_act).
@@ -167,6 +155,8 @@ class TrackingResult(NamedTuple):
             plan's continuous-time peak (it can exceed the row peak where the platform
             acceleration jumps inside a step).
         wall_time_s: Integration wall time [s].
+        n_base: Base actuators: the first ``n_base`` columns of ``u_cmd`` and ``u`` are
+            the base torques, the rest slider forces.
     """
 
     robot: str
@@ -182,6 +172,7 @@ class TrackingResult(NamedTuple):
     constraint_violation: np.ndarray
     peak_feedforward: np.ndarray
     wall_time_s: float
+    n_base: int = 3
 
 
 def simulate_tracking(
@@ -201,10 +192,10 @@ def simulate_tracking(
     t_start = time.perf_counter()
     fd = plant.fd
     act = plant.act
-    n_act = plant.n_act
+    n_act, n_base = plant.n_act, plant.n_base
     limit = np.full(n_act, float(params.tau_max))
-    if n_act > 3:
-        limit[3:] = math.inf if params.f_max is None else float(params.f_max)
+    if n_act > n_base:
+        limit[n_base:] = math.inf if params.f_max is None else float(params.f_max)
     kp, kd = float(params.kp), float(params.kd)
     sat_level = float(params.tau_max) * (1.0 - SAT_TOL)
     n = sched.t.shape[0]
@@ -242,7 +233,7 @@ def simulate_tracking(
         a3, p3, c3, _ = f(x3, v3, ref.u_mid[j], qm, qdm)
         x4, v4 = x + h * v3, xd + h * a3
         a4, p4, c4, _ = f(x4, v4, ref.u_end[j], qb1, qdb1)
-        stage_sat[j] = max(np.max(np.abs(c[:3])) for c in (c1, c2, c3, c4)) >= sat_level
+        stage_sat[j] = max(np.max(np.abs(c[:n_base])) for c in (c1, c2, c3, c4)) >= sat_level
         x = x + h / 6.0 * (xd + 2.0 * v2 + 2.0 * v3 + v4)
         xd = xd + h / 6.0 * (a1 + 2.0 * a2 + 2.0 * a3 + a4)
         W += h / 6.0 * (p1 + 2.0 * p2 + 2.0 * p3 + p4)
@@ -262,13 +253,11 @@ def simulate_tracking(
     _, _, c_end, u_end = f(x, xd, ref.u_last, ref.q_b[-1], ref.qd_b[-1])
     row_cmd.append(c_end)
     row_u.append(u_end)
-    vp = fd.vp
-    assert vp is not None  # the 3-RRR's platform joint (track plans only the 3-RRR)
     return TrackingResult(
         robot,
         sched.t,
-        X[:, vp : vp + 3].copy(),
-        X[:, plant.dyn.v_slider].copy(),
+        np.array([fd.task(x_) for x_ in X]),
+        X[:, fd.sliders].copy(),
         np.asarray(rows, int),
         np.array(row_cmd),
         np.array(row_u),
@@ -280,4 +269,5 @@ def simulate_tracking(
             np.abs(np.concatenate([ref.u_start, ref.u_mid, ref.u_end, ref.u_last[None]])), axis=0
         ),
         time.perf_counter() - t_start,
+        n_base,
     )

@@ -1,8 +1,8 @@
 """The five-bar through the configuration and the command line (``[robot] kind =
-"five_bar"``): its run, its result table and summary, ``viz``'s page, ``validate``, and
-the commands that refuse it (naming ``robot.kind``) until they support it (its motion
-files, waypoints and torques: tests/test_five_bar_motion.py; validate's report:
-tests/test_five_bar_validate.py)."""
+"five_bar"``): its run, its result table and summary, ``viz``'s page, ``validate`` and
+``track`` (its motion files, waypoints and torques: tests/test_five_bar_motion.py;
+validate's report: tests/test_five_bar_validate.py; track's files:
+tests/test_five_bar_track.py)."""
 
 from __future__ import annotations
 
@@ -131,16 +131,18 @@ def test_a_path_that_turns_phi_is_refused():
 
 
 @pytest.mark.slow
-def test_track_refuses_the_five_bar_and_says_so(five_bar_run):
-    # (torques and validate support it: tests/test_five_bar_motion.py,
-    # tests/test_five_bar_validate.py)
+def test_track_follows_the_five_bar(five_bar_run):
+    """``rrr-pin track RUN`` no longer refuses the five-bar: it writes tracking.json (and
+    its csv) beside the run (tests/test_five_bar_track.py checks what they hold)."""
     folder, _ = five_bar_run
     before = sorted(p.name for p in (folder / "run").iterdir())
-    proc = _cli("track", "run", "--tau-max", "20", cwd=folder)
-    assert proc.returncode == 2, proc.stderr
-    assert proc.stderr.strip().endswith(
-        "error: robot.kind: rrr-pin track supports only the 3-RRR so far, not 'five_bar'"
-    )
+    proc = _cli("track", "run", "--tau-max", "20", "--no-figure", cwd=folder)
+    assert proc.returncode == 0, proc.stderr
+    report = json.loads((folder / "run" / "tracking.json").read_text())
+    assert report["with_masses"]["max_orientation_error_rad"] is None
+    assert report["with_masses"]["saturated_fraction"] == 0.0
+    for name in ("tracking.json", "tracking.csv"):  # the folder as the other tests expect
+        (folder / "run" / name).unlink()
     assert sorted(p.name for p in (folder / "run").iterdir()) == before
 
 

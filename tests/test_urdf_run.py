@@ -355,7 +355,7 @@ def test_a_run_folder_whose_urdf_changed(cli_run, tmp_path):
         (["validate", "run"], "rrr-pin validate supports only the 3-RRR so far, not 'urdf'"),
         (
             ["track", "run", "--tau-max", "20"],
-            "rrr-pin track supports only the 3-RRR so far, not 'urdf'",
+            "rrr-pin track supports only the 3-RRR and the five-bar so far, not 'urdf'",
         ),
         (
             ["viz", "run", "--html", "view.html"],

@@ -363,14 +363,15 @@ def speed_task(
                 out[case].append(_failed(_err(e)))
                 continue
             sm = met.summary(sim.t)
+            # (these four are never None: only the orientation's is, for a task without)
             out[case].append(
                 CaseResult(
-                    sm["max_path_error_m"],
-                    sm["rms_path_error_m"],
-                    sm["max_time_error_m"],
-                    sm["saturated_fraction"],
+                    float(sm["max_path_error_m"] or 0.0),
+                    float(sm["rms_path_error_m"] or 0.0),
+                    float(sm["max_time_error_m"] or 0.0),
+                    float(sm["saturated_fraction"] or 0.0),
                     float(peaks[case]),
-                    float(np.max(sim.peak_feedforward[:3])),
+                    float(np.max(sim.peak_feedforward[: sim.n_base])),
                     "",
                 )
             )

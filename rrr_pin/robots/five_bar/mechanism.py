@@ -156,6 +156,17 @@ class FiveBar(Mechanism):
 
         return replay_tree(self._params)
 
+    def baseline_replay_tree(self, kind: str) -> ReplayTree:
+        """``"locked"``: :meth:`replay_tree`; ``"none"``: the tree of the same five-bar
+        with ``ms = 0`` (the bare five-bar: its sliders carry no mass)."""
+        import dataclasses
+
+        from .model import replay_tree
+
+        if kind == "none":
+            return replay_tree(dataclasses.replace(self._params, ms=0.0))
+        return super().baseline_replay_tree(kind)
+
     def tree_configurations(self, columns: Mapping[str, np.ndarray]) -> np.ndarray:
         """The tree's q per row, from the table's leg angles ``theta``, ``beta`` and
         sliders ``s`` (:func:`~rrr_pin.robots.five_bar.model.tree_motion`'s layout)."""
