@@ -422,10 +422,13 @@ def test_random_squares_close_and_never_exceed_cruise_speed(p: TrajectoryParams)
     # shorter than 1e-12 m * max(1, |coordinates|) (<= 3e-12 m here), hence 1e-11 m.
     assert traj.path.length == pytest.approx(L, rel=1e-12, abs=1e-11)
     g = traj.sample_grid()
-    # Start and end at p1 and at rest; the positions are ~1 m, 1e-12 covers round-off.
+    # Start and end at p1 and at rest. The end is reached through every piece of the
+    # path (positions ~1 m, sums of up to 8 lengths and an arc's cos/sin): hypothesis
+    # found an end 1.0000007e-12 m off (~4500 ulps of 1 m), so 1e-11 m; the start is
+    # exact to 1e-12.
     np.testing.assert_allclose(g.pose[0, :2], p.start, atol=1e-12)
-    np.testing.assert_allclose(traj.sample(traj.duration).pose[:2], p.start, atol=1e-12)
-    np.testing.assert_allclose(g.pose[-1, :2], p.start, atol=1e-12)
+    np.testing.assert_allclose(traj.sample(traj.duration).pose[:2], p.start, atol=1e-11)
+    np.testing.assert_allclose(g.pose[-1, :2], p.start, atol=1e-11)
     np.testing.assert_allclose(g.twist[[0, -1]], 0.0, atol=1e-12)
     speed = np.linalg.norm(g.twist[:, :2], axis=1)
     assert np.all(speed <= p.speed * (1 + 1e-12))
