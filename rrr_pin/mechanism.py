@@ -328,9 +328,15 @@ class Mechanism(abc.ABC):
         """
         raise MechanismError(f"mechanism {format_value(self.kind)} gives no effort polynomials")
 
-    def joint_columns(self, rows: MechanismRows) -> Dict[str, np.ndarray]:
+    def joint_columns(self, rows: MechanismRows, s: np.ndarray) -> Dict[str, np.ndarray]:
         """The mechanism's own columns of a result table (e.g. its joint angles [rad]),
-        by name, one value per row; none by default."""
+        by name, one value per row; none by default.
+
+        Args:
+            rows: The rows (:meth:`rows`).
+            s: (N, internal) the sliders' positions on them [m] (for a mechanism whose
+                columns include the slider joints' own coordinates).
+        """
         return {}
 
     def result_columns(self) -> Tuple[str, ...]:

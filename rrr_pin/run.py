@@ -124,7 +124,7 @@ def result_columns(
         out[c] = rows.pose[:, j].copy()
         out[c + "d"] = rows.twist[:, j].copy()
         out[c + "dd"] = rows.acc[:, j].copy()
-    out.update(robot.joint_columns(rows))
+    out.update(robot.joint_columns(rows, plan.s))
     slider = {"s": plan.s, "sd": plan.sd, "sdd": plan.sdd}
     for i in range(robot.sizes.internal):
         for name in ("s", "sd", "sdd"):

@@ -239,7 +239,7 @@ def check_columns(config: Config, columns: Dict[str, Any]) -> ColumnCheck:
             failures.append(f"columns: a row's state cannot be recomputed: {e}")
         else:
             tau, f = mech.efforts(rows, s, sd, sdd)
-            jc = mech.joint_columns(rows)
+            jc = mech.joint_columns(rows, s)
             got = np.column_stack([*(jc[c] for c in joints), rows.taubar, tau, f])
     max_error: Dict[str, float] = {}
     worst_row: Dict[str, int] = {}

@@ -351,7 +351,7 @@ def test_the_3rrr_torques_arithmetic_is_the_batch_one():
     rows = robot.state_rows(np.arange(len(m.rows), dtype=float), m.pose, m.twist, m.acc)
     tau2, f2 = robot.efforts(rows, m.s, m.sd, m.sdd)
     assert np.array_equal(tau, tau2) and np.array_equal(f, f2)
-    joints = robot.joint_columns(rows)
+    joints = robot.joint_columns(rows, m.s)
     assert np.array_equal(joints["theta2"], kin.theta[:, 1])
     assert np.array_equal(joints["beta3"], kin.beta[:, 2])
 

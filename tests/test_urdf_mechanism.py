@@ -115,7 +115,8 @@ def test_generic_rrr_members(generic_rrr, rrr_file):
     names = robot.joint_column_names()
     assert names[:2] == ("q_leg1_theta", "q_leg1_elbow")
     assert names[-3:] == ("q_platform_joint_x", "q_platform_joint_y", "q_platform_joint_phi")
-    assert not any("slider" in n for n in names)  # their positions are the s columns
+    # every joint of the tree, the sliders' too (the result contract: q_<joint> for each)
+    assert [n for n in names if "slider" in n] == [f"q_leg{i}_slider" for i in (1, 2, 3)]
     summary = robot.summary_parameters()
     assert list(summary) == [
         "kind", "urdf", "urdf_sha256", "actuated", "internal", "task_frame", "task", "home",
@@ -146,7 +147,9 @@ def test_generic_rrr_equals_the_fast_path(generic_rrr):
     err_tau, err_f = _rel(tau, tau_ref), _rel(f, f_ref)
     print(f"generic vs fast 3-RRR: tau {err_tau:.2e}, f {err_f:.2e} (relative)")
     assert err_tau < RTOL and err_f < RTOL
-    cols = robot.joint_columns(rows)
+    cols = robot.joint_columns(rows, s)
+    # the slider joints' columns are their planned positions
+    assert all(np.array_equal(cols[f"q_leg{i + 1}_slider"], s[:, i]) for i in range(3))
     for i in range(3):
         theta = cols[f"q_leg{i + 1}_theta"]
         beta = theta + cols[f"q_leg{i + 1}_elbow"]

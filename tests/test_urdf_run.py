@@ -197,7 +197,9 @@ def test_a_missing_urdf_relative_to_the_configuration(tmp_path):
 
 def test_the_result_table_order():
     robot = load_config(EXAMPLE).mechanism
-    q = [f"q_{n}" for i in (1, 2, 3) for n in (f"leg{i}_theta", f"leg{i}_elbow")] + [
+    # every joint of the tree, in Pinocchio's order: each leg's chain, the platform's
+    legs = ("theta", "elbow", "slider")
+    q = [f"q_leg{i}_{n}" for i in (1, 2, 3) for n in legs] + [
         f"q_platform_joint_{c}" for c in ("x", "y", "phi")
     ]
     assert list(robot.result_columns()) == (
@@ -273,7 +275,7 @@ def test_a_coupled_mechanism_needs_a_qp_solver(tmp_path):
     cols = result.columns
     assert list(cols) == [
         "t", "x", "y", "xd", "yd", "xdd", "ydd", "tau1", "tau2", "taubar1", "taubar2",
-        "s1", "sd1", "sdd1", "f1", "q_shoulder", "q_elbow", "phase",
+        "s1", "sd1", "sdd1", "f1", "q_shoulder", "q_elbow", "q_slider", "phase",
     ]  # fmt: skip
     red = cfg.redundancy
     # every limit on every row (the planner's relative round-off, 1e-9 of the limit)

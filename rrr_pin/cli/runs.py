@@ -81,7 +81,7 @@ def cmd_torques(args: argparse.Namespace) -> int:
     with np.errstate(over="ignore", invalid="ignore"):
         rows = _state_rows(robot, motion, args.motion)
         tau, f = robot.efforts(rows, motion.s, motion.sd, motion.sdd)
-    joints = robot.joint_columns(rows)
+    joints = robot.joint_columns(rows, motion.s)
     out_rows = []
     n = len(motion.rows)
     for k in range(n):

@@ -120,7 +120,7 @@ class ThreeRRR(Mechanism):
     def joint_column_names(self) -> Tuple[str, ...]:
         return _JOINT_COLUMNS
 
-    def joint_columns(self, rows: MechanismRows) -> Dict[str, np.ndarray]:
+    def joint_columns(self, rows: MechanismRows, s: np.ndarray) -> Dict[str, np.ndarray]:
         kin = _grid(rows).kin
         out = {}
         for i in range(3):

@@ -20,7 +20,7 @@ coupled row.
 
 from __future__ import annotations
 
-from typing import Any, Dict, Optional, Tuple
+from typing import Any, Dict, List, Optional, Tuple
 
 import numpy as np
 
@@ -229,16 +229,18 @@ class UrdfMechanism(Mechanism):
         return tuple(name for name, _, _ in self._joint_coordinates())
 
     def _joint_coordinates(self):
-        """``(column, q index, planar part)`` of every non-internal joint, in Pinocchio's
-        order: ``q_<joint>``, and ``q_<joint>_x|y|phi`` for a planar joint."""
+        """``(column, q index, part)`` of every joint of the tree, in Pinocchio's order:
+        ``q_<joint>``, and ``q_<joint>_x|y|phi`` for a planar joint; an internal joint's
+        part is its slider's index (its coordinate is the plan's s, not the rows')."""
         um = self._model
         model = um.model
-        out = []
-        internal = set(self._params.internal)
+        out: List[Tuple[str, int, Any]] = []
+        internal = {name: i for i, name in enumerate(self._params.internal)}
         for j in range(1, model.njoints):
             name = model.names[j]
             if name in internal:
-                continue  # its position is the plan's s column
+                out.append((f"q_{name}", -1, internal[name]))
+                continue
             iq, nq = int(model.idx_qs[j]), model.joints[j].nq
             if nq == 1:
                 out.append((f"q_{name}", iq, ""))
@@ -248,11 +250,13 @@ class UrdfMechanism(Mechanism):
                 raise MechanismError(f"joint {format_value(name)}: no column for its kind")
         return out
 
-    def joint_columns(self, rows: MechanismRows) -> Dict[str, np.ndarray]:
+    def joint_columns(self, rows: MechanismRows, s: np.ndarray) -> Dict[str, np.ndarray]:
         q = _rows(rows).kin.q
         out: Dict[str, np.ndarray] = {}
         for column, iq, part in self._joint_coordinates():
-            if part == "x":
+            if isinstance(part, int):  # a slider joint: the plan's position
+                out[column] = np.asarray(s, float)[:, part].copy()
+            elif part == "x":
                 out[column] = q[:, iq].copy()
             elif part == "y":
                 out[column] = q[:, iq + 1].copy()
