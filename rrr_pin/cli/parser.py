@@ -28,6 +28,28 @@ class _Parser(argparse.ArgumentParser):
         self.exit(2, f"{self.prog}: error: {message} (see {self.prog} --help)\n")
 
 
+def _study_options(q: argparse.ArgumentParser, command: str, func) -> None:
+    """The options every study takes: where it runs (``--scheduler``, ``--workers``),
+    what every run starts from (``--config``), ``--no-figure``; and its command."""
+    q.add_argument(
+        "--scheduler", metavar="ADDRESS", help="run on the sweep engine: a running Dask scheduler"
+    )
+    q.add_argument(
+        "--workers",
+        type=bounded(command, "--workers"),
+        help="run on the sweep engine: a local Dask cluster of N processes "
+        "(default: neither, the study runs in this process)",
+    )
+    q.add_argument(
+        "--config",
+        type=path_type,
+        help="TOML configuration: the robot, path and settings every run starts from "
+        "(default: the paper's; the study sets each run's speed and method)",
+    )
+    q.add_argument("--no-figure", action="store_true", help="skip the PNG")
+    q.set_defaults(func=func)
+
+
 def build_parser() -> argparse.ArgumentParser:
     """The ``rrr-pin`` argument parser."""
     parser = _Parser(
@@ -317,23 +339,7 @@ def build_parser() -> argparse.ArgumentParser:
         metavar="DIR",
         help="output directory (default results/torque_limit_study)",
     )
-    q.add_argument(
-        "--scheduler", metavar="ADDRESS", help="run on the sweep engine: a running Dask scheduler"
-    )
-    q.add_argument(
-        "--workers",
-        type=bounded("study torque-limit", "--workers"),
-        help="run on the sweep engine: a local Dask cluster of N processes "
-        "(default: neither, the study runs in this process)",
-    )
-    q.add_argument(
-        "--config",
-        type=path_type,
-        help="TOML configuration: the robot, path and settings every run starts from "
-        "(default: the paper's; the study sets each run's speed and method)",
-    )
-    q.add_argument("--no-figure", action="store_true", help="skip the PNG")
-    q.set_defaults(func=cmd_study_torque_limit)
+    _study_options(q, "study torque-limit", cmd_study_torque_limit)
 
     lo, hi, st = trs.DEFAULT_SPEEDS
     q = studies.add_parser(
@@ -390,21 +396,5 @@ def build_parser() -> argparse.ArgumentParser:
         metavar="M",
         help="path-error threshold of the speed limits [m] (default 1e-3)",
     )
-    q.add_argument(
-        "--scheduler", metavar="ADDRESS", help="run on the sweep engine: a running Dask scheduler"
-    )
-    q.add_argument(
-        "--workers",
-        type=bounded("study tracking", "--workers"),
-        help="run on the sweep engine: a local Dask cluster of N processes "
-        "(default: neither, the study runs in this process)",
-    )
-    q.add_argument(
-        "--config",
-        type=path_type,
-        help="TOML configuration: the robot, path and settings every run starts from "
-        "(default: the paper's; the study sets each run's speed and method)",
-    )
-    q.add_argument("--no-figure", action="store_true", help="skip the PNG")
-    q.set_defaults(func=cmd_study_tracking)
+    _study_options(q, "study tracking", cmd_study_tracking)
     return parser
