@@ -432,9 +432,11 @@ def write_comparison_figure(
 ) -> Path:
     """Overlay of the base torques of several plans of the same trajectory.
 
-    Four panels against t: tau_1, tau_2, tau_3 of every plan with the baseline's taubar
-    (from the first plan; the same in all of them) dashed, and max_i |tau_i| of every
+    One panel per actuator against t (tau_i of every plan with the baseline's taubar_i,
+    from the first plan, the same in all of them, dashed), then max_i |tau_i| of every
     plan with its peak as a horizontal line, the quantity an actuator rating bounds.
+    The actuators are counted from the first plan's ``taubar`` columns (three for the
+    3-RRR, two for the five-bar).
 
     Args:
         runs: Label -> result columns (docs/results.md), same time grid.
@@ -460,11 +462,12 @@ def write_comparison_figure(
                 f"run {format_value(label)} is on another time grid than "
                 f"{format_value(next(iter(cols)))}"
             )
-    fig = _new_figure(9.0, 11.0)
-    axes = fig.subplots(4, 1, sharex=True)
-    bar = np.column_stack([first[f"taubar{i}"] for i in (1, 2, 3)])
+    n_act = _count(first, "taubar")
+    fig = _new_figure(9.0, 2.75 * (n_act + 1))
+    axes = fig.subplots(n_act + 1, 1, sharex=True)
+    bar = np.column_stack([first[f"taubar{i}"] for i in range(1, n_act + 1)])
     base = BASELINE_LABELS.get(baseline, baseline)
-    for i, ax in enumerate(axes[:3], start=1):
+    for i, ax in enumerate(axes[:n_act], start=1):
         ax.plot(t, bar[:, i - 1], color="tab:red", lw=1.1, ls="--", label=f"τ̄, {base}")
         # the repeated styles outnumber the runs: zip stops at the last run
         for (label, c), (colour, ls) in zip(cols.items(), _COMPARE_STYLES * 4, strict=False):
@@ -472,13 +475,13 @@ def write_comparison_figure(
         ax.axhline(0.0, color="0.5", lw=0.6, zorder=1)
         ax.set_ylabel(f"τ{i} [N m]")
         ax.grid(True, alpha=0.3)
-    ax = axes[3]
+    ax = axes[n_act]
     peak_bar = np.max(np.abs(bar), axis=1)
     ax.plot(t, peak_bar, color="tab:red", lw=1.1, ls="--", label=f"τ̄, {base}")
     ax.axhline(float(peak_bar.max()), color="tab:red", lw=0.8, ls=":")
     # the repeated styles outnumber the runs: zip stops at the last run
     for (label, c), (colour, ls) in zip(cols.items(), _COMPARE_STYLES * 4, strict=False):
-        m = np.max(np.abs(np.column_stack([c[f"tau{i}"] for i in (1, 2, 3)])), axis=1)
+        m = np.max(np.abs(np.column_stack([c[f"tau{i}"] for i in range(1, n_act + 1)])), axis=1)
         ax.plot(t, m, color=colour, ls=ls, lw=1.1, label=f"{label} (peak {m.max():.2f})")
         ax.axhline(float(m.max()), color=colour, lw=0.8, ls=":")
     ax.set_ylabel("max_i |τ_i| [N m]")

@@ -358,3 +358,19 @@ def test_comparison_figure(tmp_path):
     with pytest.raises(ValueError, match="no runs"):
         write_comparison_figure({}, tmp_path / "y.png")
     assert not (tmp_path / "x.png").exists() and not (tmp_path / "y.png").exists()
+
+
+def test_comparison_figure_counts_the_actuators(tmp_path):
+    """A two-actuator table (the five-bar's) gets two torque panels and the peak panel:
+    the figure is three panels tall, shorter than the 3-RRR's four, and draws only the
+    columns it has (tau3 absent is not an error)."""
+    from rrr_pin.figures import write_comparison_figure
+
+    three = synthetic_columns()
+    two = {k: v for k, v in three.items() if not k.endswith("3")}
+    halved = {**two, "tau1": 0.5 * two["tau1"], "tau2": 0.5 * two["tau2"]}
+    out3 = write_comparison_figure({"a": three}, tmp_path / "three.png")
+    out2 = write_comparison_figure({"a": two, "b": halved}, tmp_path / "two.png")
+    h3, h2 = mpimg.imread(out3).shape[0], mpimg.imread(out2).shape[0]
+    # heights in proportion to the panels (2.75 in each), to a pixel's rounding
+    assert abs(h2 / h3 - 3 / 4) < 0.01
