@@ -70,6 +70,15 @@ OPTION_BOUNDS: Dict[Tuple[str, str], Bound] = {
     ("study tracking", "--substeps"): _SUBSTEPS,
     ("study tracking", "--threshold"): Bound(1e-12, 1.0, "m"),
     ("study tracking", "--workers"): _WORKERS,
+    ("study design", "--ms"): BOUNDS["robot.ms"],
+    ("study design", "--sdot-max"): BOUNDS["redundancy.sdot_max"],
+    ("study design", "--sddot-max"): BOUNDS["redundancy.sddot_max"],
+    ("study design", "--stroke"): BOUNDS["redundancy.stroke"],
+    ("study design", "--speeds"): BOUNDS["trajectory.speed"],
+    # (= studies.design_grid.MAX_REFINE_DESIGNS; tested equal)
+    ("study design", "--refine"): Bound(0, 1000, "", positive=False, integer=True),
+    ("study design", "--target"): _TAU,
+    ("study design", "--workers"): _WORKERS,
 }
 
 
@@ -82,6 +91,13 @@ _IN_PARSER = {
     ("study torque-limit", "--tau-max"),
     ("study tracking", "--speeds"),
     ("study tracking", "--tau-max"),
+    ("study design", "--ms"),
+    ("study design", "--sdot-max"),
+    ("study design", "--sddot-max"),
+    ("study design", "--stroke"),
+    ("study design", "--speeds"),
+    ("study design", "--refine"),
+    ("study design", "--target"),
 }
 
 

@@ -11,7 +11,7 @@ from ..params import METHODS, OBJECTIVES, RETURN_RULES, TERMINALS
 from .options import MAX_SUBSTEPS, bounded, bounded_list, path_type
 from .replays import cmd_track, cmd_validate, cmd_viz
 from .runs import cmd_run, cmd_torques
-from .studies import cmd_study_torque_limit, cmd_study_tracking, cmd_sweep
+from .studies import cmd_study_design, cmd_study_torque_limit, cmd_study_tracking, cmd_sweep
 
 __all__ = ["build_parser"]
 
@@ -299,8 +299,9 @@ def build_parser() -> argparse.ArgumentParser:
 
     p = sub.add_parser(
         "study",
-        help="studies: torque-limit, tracking",
-        description="Studies over the cruise speed of the paper's square and the actuator rating.",
+        help="studies: torque-limit, tracking, design",
+        description="Studies over the cruise speed of the paper's square, the actuator "
+        "rating and the sliders' design.",
     )
     studies = p.add_subparsers(dest="study", metavar="STUDY")
     studies.required = True
@@ -397,4 +398,49 @@ def build_parser() -> argparse.ArgumentParser:
         help="path-error threshold of the speed limits [m] (default 1e-3)",
     )
     _study_options(q, "study tracking", cmd_study_tracking)
+    _design_parser(studies)
     return parser
+
+
+def _design_parser(studies) -> None:
+    """``rrr-pin study design``'s options."""
+    from ..studies import design as ds
+    from ..studies import design_grid as dg
+
+    q = studies.add_parser(
+        "design",
+        help="peak torque of slider designs over a grid (ms, limits, stroke, speed)",
+        description=ds.__doc__.split("\n\n")[1],
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+    )
+    for axis in dg.AXES:
+        flag = dg.AXIS_FLAGS[axis]
+        q.add_argument(
+            flag,
+            type=bounded_list("study design", flag, dg.value_list, f"{axis} values"),
+            metavar="LIST",
+            help=f"{axis} values [{dg.AXIS_UNITS[axis]}]: A,B,C or MIN:MAX:STEP "
+            f"(default: the configuration's {dg.AXIS_KEYS[axis]})",
+        )
+    q.add_argument(
+        "--refine",
+        type=bounded("study design", "--refine"),
+        default=0,
+        metavar="N",
+        help="designs to add where the cut changes fastest between grid neighbours "
+        f"(default 0, at most {dg.MAX_REFINE_DESIGNS:,})",
+    )
+    q.add_argument(
+        "--target",
+        type=bounded("study design", "--target"),
+        metavar="PEAK",
+        help="find the smallest slider spec whose global peak is <= PEAK [N m]",
+    )
+    q.add_argument(
+        "--out",
+        type=path_type,
+        default=Path("results/design_study"),
+        metavar="DIR",
+        help="output directory (default results/design_study)",
+    )
+    _study_options(q, "study design", cmd_study_design)

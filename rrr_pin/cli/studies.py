@@ -1,5 +1,5 @@
 """The commands over many runs: ``rrr-pin sweep`` (a parameter grid on Dask) and
-``rrr-pin study torque-limit`` / ``study tracking``."""
+``rrr-pin study torque-limit`` / ``study tracking`` / ``study design``."""
 
 from __future__ import annotations
 
@@ -8,7 +8,7 @@ import argparse
 from ..errors import ConfigError
 from .progress import progress_bar
 
-__all__ = ["cmd_study_torque_limit", "cmd_study_tracking", "cmd_sweep"]
+__all__ = ["cmd_study_design", "cmd_study_torque_limit", "cmd_study_tracking", "cmd_sweep"]
 
 
 def cmd_sweep(args: argparse.Namespace) -> int:
@@ -98,6 +98,32 @@ def cmd_study_tracking(args: argparse.Namespace) -> int:
             client=client,
             config_path=args.config,
             progress=lambda it, n, desc: progress_bar(it, n, desc, "speed"),
+        )
+    return 0
+
+
+def cmd_study_design(args: argparse.Namespace) -> int:
+    """Peak torque of slider designs (bare, held, per-step, global peak) over a grid."""
+    from ..params import load_config
+    from ..studies.design import COMMAND, run_command
+    from ..studies.design_grid import AXES, AXIS_FLAGS, check_design_config
+
+    given = {a: getattr(args, AXIS_FLAGS[a].lstrip("-").replace("-", "_")) for a in AXES}
+    _check_out(args.out)
+    base = load_config(args.config)
+    # the design study's own check (any robot with the global method and a mass ms)
+    check_design_config(base, COMMAND)
+    with _study_engine(args) as client:
+        run_command(
+            base,
+            given,
+            args.out,
+            refine=args.refine,
+            target=args.target,
+            figure=not args.no_figure,
+            client=client,
+            progress=lambda it, n, desc: progress_bar(it, n, desc, "design"),
+            config_path=args.config,
         )
     return 0
 
