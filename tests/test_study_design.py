@@ -72,7 +72,8 @@ def test_paper_grid_on_two_workers(tmp_path):
         glob = max(float(x[f"global_peak_tau{i}"]) for i in (1, 2, 3))
         # the cut is computed from the same two numbers: round-off only
         assert abs(float(x["cut_percent"]) - 100 * (1 - glob / bare)) < 1e-9
-        assert x["converged"] == "true" and x["binding"] in ("sdot_max", "sddot_max", "stroke", "none")
+        assert x["converged"] == "true"
+        assert x["binding"] in ("sdot_max", "sddot_max", "stroke", "none")
     _check_held_not_below_global(rows, 3)
     rec = json.loads((out / "study.json").read_text())
     assert rec["study"] == "design" and rec["options"]["ms"] == [1.0, 3.0]
@@ -249,4 +250,3 @@ def test_refine_and_the_option_bound_agree():
     from rrr_pin.studies.design_grid import MAX_REFINE_DESIGNS
 
     assert OPTION_BOUNDS[("study design", "--refine")].hi == MAX_REFINE_DESIGNS
-
