@@ -51,6 +51,7 @@ __all__ = [
     "Mechanism",
     "MechanismRows",
     "ReplayTree",
+    "RowDynamics",
     "Sizes",
     "TRAJECTORY_COORDINATES",
     "task_motion",
@@ -95,6 +96,12 @@ class Affine(NamedTuple):
 #: ``affine(k, s, sd)``: row k's :class:`Affine` form at slider state (s, sd), in plain
 #: float lists (the per-step hot loop calls it once per optimised row).
 AffineRows = Callable[[int, Sequence[float], Sequence[float]], Affine]
+
+
+#: ``dynamics(k, s, sd)``: row k's efforts at slider state (s, sd) as a function of the
+#: slider accelerations, ``efforts(sdd) -> u`` ((actuated + internal,): ``tau`` [N m]
+#: then ``f`` [N]), each call by the mechanism's full model (:meth:`Mechanism.row_dynamics`).
+RowDynamics = Callable[[int, Sequence[float], Sequence[float]], Callable[[np.ndarray], np.ndarray]]
 
 
 class ReplayTree(NamedTuple):
@@ -391,6 +398,48 @@ class Mechanism(abc.ABC):
             MechanismError: The mechanism has none.
         """
         raise MechanismError(f"mechanism {format_value(self.kind)} has no MJCF (no MuJoCo replay)")
+
+    def row_dynamics(self, rows: MechanismRows) -> RowDynamics:
+        """The full inverse dynamics of the rows, one state at a time: what the paper's
+        per-step method (``redundancy.method = "slsqp"``) evaluates at every iterate,
+        instead of the affine form or the polynomials.
+
+        By default on :meth:`replay_tree`: the tree's state of row k at (s, sd) and zero
+        slider accelerations, computed once per (k, s, sd); each call puts ``sdd`` in the
+        sliders' accelerations (the tree's other coordinates follow the task alone: the
+        sliders are internal) and solves the closed-loop inverse dynamics (Pinocchio's
+        ``rnea``, the closures' Jacobian and one solve for their forces).
+
+        Args:
+            rows: The rows (:meth:`rows`).
+
+        Raises:
+            MechanismError: The mechanism has no full model (the default without a
+                replay tree).
+        """
+        try:
+            tree = self.replay_tree()
+        except MechanismError as e:
+            raise MechanismError(
+                f"mechanism {format_value(self.kind)} gives no full inverse dynamics (it has "
+                "no replay tree)"
+            ) from e
+        sliders = tree.sliders
+        solve = tree.dynamics.solve
+        pose, twist, acc = rows.pose, rows.twist, rows.acc
+        zero = np.zeros(len(sliders))
+
+        def at(k: int, s: Sequence[float], sd: Sequence[float]) -> Callable[..., np.ndarray]:
+            q, v, a0 = tree.state(pose[k], twist[k], acc[k], s, sd, zero)
+
+            def efforts(sdd: np.ndarray) -> np.ndarray:
+                a = a0.copy()
+                a[sliders] = sdd
+                return solve(q, v, a).u
+
+            return efforts
+
+        return at
 
     def replay_tree(self) -> ReplayTree:
         """The closed-loop tree of :meth:`urdf` that ``rrr-pin validate`` replays a run on

@@ -173,11 +173,42 @@ def test_viz_draws_the_five_bar(five_bar_run):
     assert sorted(p.name for p in (folder / "run").iterdir()) == before
 
 
-def test_slsqp_plans_only_the_3rrr():
-    cfg = config_from_dict({"robot": {"kind": "five_bar"}, "redundancy": {"method": "slsqp"}})
-    with pytest.raises(ConfigError) as e:
-        run(cfg)
-    assert e.value.key == "redundancy.method"
+@pytest.mark.slow
+@pytest.mark.parametrize(
+    "redundancy",
+    [
+        {},  # the default run: the sliders cancel the torque error, no limit active
+        {"lambda": 0.0, "sddot_max": 1.0},  # the acceleration limit active on most rows
+    ],
+)
+def test_slsqp_agrees_with_the_closed_form(redundancy):
+    """The paper's method on the five-bar: SLSQP on Pinocchio's closed-loop inverse
+    dynamics of the five-bar's tree at every evaluation (finite-difference gradients),
+    and the per-step closed form on the exact affine form, solve the same step problem.
+
+    Tolerance: SLSQP stops at ``SLSQP_FTOL`` = 1e-12 (N m)^2 on the objective, so each
+    step's torques may sit up to sqrt(1e-12) = 1e-6 N m from the exact optimum's, and
+    its accelerations as far as the torques' slope (ms l1 sin(beta - theta) ~ 1 N m per
+    m/s^2) allows: every column to 1e-6 of its largest magnitude (measured: 4e-8 at most,
+    on sdd and tau of the default run), and the objectives to the same, plus
+    SLSQP_FTOL per optimised row (the default's objective is ~1e-16 for the closed form)."""
+    from rrr_pin.redundancy.slsqp import SLSQP_FTOL
+
+    base = {"robot": {"kind": "five_bar"}}
+    qp = run(config_from_dict({**base, "redundancy": redundancy}))
+    sl = run(config_from_dict({**base, "redundancy": {**redundancy, "method": "slsqp"}}))
+    assert sl.summary["solver"] == "scipy-slsqp" and sl.summary["solver_failures"] == 0
+    assert list(sl.columns) == list(qp.columns) == COLUMNS
+    assert list(sl.columns["phase"]) == list(qp.columns["phase"])
+    for name in COLUMNS[1:-1]:
+        a, b = np.asarray(qp.columns[name]), np.asarray(sl.columns[name])
+        assert np.abs(a - b).max() <= 1e-6 * max(np.abs(a).max(), 1.0), name
+    rows = int(np.isin(np.asarray(qp.columns["phase"]), ("ramp", "corner")).sum())
+    j_qp, j_sl = qp.summary["objective"], sl.summary["objective"]
+    assert abs(j_sl - j_qp) <= 1e-6 * j_qp + SLSQP_FTOL * rows
+    assert sl.summary["limit_active"] == qp.summary["limit_active"]
+    if redundancy:  # the constrained case is one: the limit is active on most rows
+        assert qp.summary["limit_active"]["sddot_max"] > rows // 2
 
 
 @pytest.mark.slow

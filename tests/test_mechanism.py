@@ -264,7 +264,9 @@ def test_closed_form_and_other_methods_refuse_coupled_sliders():
         plan_task(robot, motion, Config(redundancy=RedundancyParams(method="slsqp")))
     assert e.value.key == "redundancy.method"
     assert str(e.value).endswith(
-        "method 'slsqp' plans only the 3-RRR so far; mechanism 'toy_arms' plans with method 'qp'"
+        "method 'slsqp' plans the mechanisms that give their full inverse dynamics: "
+        "mechanism 'toy_arms' gives no full inverse dynamics (it has no replay tree); "
+        "mechanism 'toy_arms' plans with method 'qp'"
     )
     # the global method plans the mechanisms that give effort polynomials (not this one)
     with pytest.raises(ConfigError) as e:

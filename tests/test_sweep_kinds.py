@@ -197,17 +197,16 @@ def test_five_bar_cases_in_process_and_the_heat_map(tmp_path):
     assert png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
 
 
-def test_a_method_the_robot_cannot_plan_fails_its_case_alone():
+def test_a_case_its_robot_refuses_fails_its_case_alone():
     res = sw.run_case(
         {
             "robot": {"kind": "five_bar"},
             "trajectory": {"dt": 0.02},
-            "redundancy": {"method": "slsqp"},
+            "redundancy": {"stroke": 1.5},
         }
     )
     assert res.row["status"] == (
-        "redundancy.method: method 'slsqp' plans only the 3-RRR so far; mechanism "
-        "'five_bar' plans with method 'qp'"
+        "redundancy.stroke: must be at most the track's half-length robot.l2 = 1.0 m, got 1.5"
     )
     assert all(res.row[c] is None for c in FIVE_BAR_METRICS)
 

@@ -30,7 +30,6 @@ from .planner import (
     final_steps,
     finish_at_rest,
     gaps,
-    require_three_rrr,
     return_block,
     start_return,
 )
@@ -185,7 +184,9 @@ class QPPlanner(PerStepPlanner):
 
 
 class SLSQPPlanner(PerStepPlanner):
-    """``slsqp``: the paper's per-step SLSQP on the per-call closed-loop model."""
+    """``slsqp``: the paper's per-step SLSQP on the mechanism's full inverse dynamics
+    (the 3-RRR's per-call closed-loop model; another's :meth:`row_dynamics
+    <rrr_pin.mechanism.Mechanism.row_dynamics>`)."""
 
     name = "slsqp"
 
@@ -193,23 +194,6 @@ class SLSQPPlanner(PerStepPlanner):
         return "scipy-slsqp"
 
     def stepper(self, ctx, optimised):
-        from .slsqp import SLSQPStepper
+        from .slsqp import slsqp_stepper
 
-        require_three_rrr(ctx, self.name)
-        red, dt, rows = ctx.config.redundancy, ctx.config.trajectory.dt, ctx.rows
-        stepper = SLSQPStepper(ctx.dyn, red, ctx.stroke, dt)
-        taubar = rows.taubar.tolist()
-
-        def step(k: int, s: List[float], sd: List[float]) -> List[float]:
-            return stepper.step(
-                k * dt,
-                s,
-                sd,
-                rows.pose[k],
-                rows.twist[k],
-                rows.acc[k],
-                rows.leg_kinematics(k),
-                taubar[k],
-            )
-
-        return step, stepper.stats
+        return slsqp_stepper(ctx, self.name)

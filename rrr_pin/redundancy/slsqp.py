@@ -12,23 +12,29 @@ finite-difference gradients and tolerances are off by dt^-2 = 4e4) and the row i
 row: ``|s_k+1| <= l2``, ``|sd_k+1| <= sdot_max`` and ``|sdd_k| <= sddot_max``, with the
 same room to brake as the QP (:func:`rrr_pin.redundancy.limits.slider_bounds`), so both
 methods solve the same step problem and differ only in the solver.
+
+The full model is the 3-RRR's per-call Pinocchio model (:class:`RRRDynamics
+<rrr_pin.robots.three_rrr.dynamics.RRRDynamics>`) for the 3-RRR, and for any other
+mechanism its own (:meth:`Mechanism.row_dynamics
+<rrr_pin.mechanism.Mechanism.row_dynamics>`: the closed-loop inverse dynamics of its
+tree); a mechanism without one is refused (:func:`slsqp_stepper`).
 """
 
 from __future__ import annotations
 
-from typing import List, Sequence
+from typing import Any, Callable, List, Sequence, Tuple
 
 import numpy as np
 from scipy.optimize import minimize
 
+from ..errors import ConfigError, MechanismError, format_value
 from .qp import StepStats, count_active, row_bounds
-
-__all__ = ["SLSQPStepper", "SLSQP_FTOL", "SLSQP_MAXITER"]
 
 __all__ = [
     "SLSQPStepper",
     "SLSQP_FTOL",
     "SLSQP_MAXITER",
+    "slsqp_stepper",
 ]
 
 
@@ -41,7 +47,8 @@ class SLSQPStepper:
     """Per-step SLSQP on the full inverse dynamics with finite-difference gradients.
 
     Args:
-        dynamics: The robot's inverse dynamics.
+        dynamics: The 3-RRR's inverse dynamics (:meth:`step`), or None for a stepper
+            that is handed each row's efforts (:meth:`solve`).
         red: Redundancy settings.
         l2: Track half-length [m].
         dt: Time step [s].
@@ -65,24 +72,46 @@ class SLSQPStepper:
         kin,
         taubar: Sequence[float],
     ) -> List[float]:
-        """Slider accelerations [m/s^2] of the row at time t [s] from its state (s, sd)
-        and platform motion (``kin``: its leg kinematics)."""
-        red, st, dyn = self.red, self.stats, self.dyn
+        """Slider accelerations [m/s^2] of the 3-RRR's row at time t [s] from its state
+        (s, sd) and platform motion (``kin``: its leg kinematics)."""
+        dyn = self.dyn
+        s_arr, sd_arr = np.asarray(s, float), np.asarray(sd, float)
+
+        def torques(z: np.ndarray) -> np.ndarray:
+            return dyn.inverse_dynamics(pose, twist, acc, s_arr, sd_arr, z, kin=kin).tau
+
+        return self.solve(s, sd, torques, taubar)
+
+    def solve(
+        self,
+        s: Sequence[float],
+        sd: Sequence[float],
+        torques: Callable[[np.ndarray], np.ndarray],
+        taubar: Sequence[float],
+    ) -> List[float]:
+        """Slider accelerations [m/s^2] of a row at slider state (s, sd) [m, m/s].
+
+        Args:
+            s: Slider positions [m].
+            sd: Slider speeds [m/s].
+            torques: ``torques(sdd) -> tau`` (actuated,) [N m] of the row, by the full
+                model at each call.
+            taubar: The row's baseline torques [N m].
+        """
+        red, st = self.red, self.stats
         lam = red.lambda_
         lb, ub, lbk, ubk = row_bounds(s, sd, self.l2, red.sdot_max, red.sddot_max, self.dt, st)
-        s_arr, sd_arr = np.asarray(s, float), np.asarray(sd, float)
         target = lam * np.asarray(taubar, float)
         if all(lo == hi for lo, hi in zip(lb, ub, strict=True)):
             u = list(lb)
         else:
 
             def objective(z: np.ndarray) -> float:
-                tau = dyn.inverse_dynamics(pose, twist, acc, s_arr, sd_arr, z, kin=kin).tau
-                return float(np.sum((tau - target) ** 2))
+                return float(np.sum((torques(z) - target) ** 2))
 
             res = minimize(
                 objective,
-                np.clip(np.zeros(3), lb, ub),
+                np.clip(np.zeros(len(lb)), lb, ub),
                 method="SLSQP",
                 bounds=list(zip(lb, ub, strict=True)),
                 options={"ftol": SLSQP_FTOL, "maxiter": SLSQP_MAXITER},
@@ -92,3 +121,64 @@ class SLSQPStepper:
             u = [min(max(float(x), lo), hi) for x, lo, hi in zip(res.x, lb, ub, strict=True)]
         count_active(u, lb, ub, lbk, ubk, st)
         return u
+
+
+def slsqp_stepper(
+    ctx: Any, method: str = "slsqp"
+) -> Tuple[Callable[[int, List[float], List[float]], List[float]], StepStats]:
+    """(step function ``step(k, s, sd) -> sdd``, its statistics) of a run's per-step SLSQP.
+
+    The 3-RRR evaluates its per-call model ``ctx.dyn`` (built when the run did not give
+    it); another mechanism its :meth:`~rrr_pin.mechanism.Mechanism.row_dynamics`, of
+    whose efforts the first ``actuated`` are the torques.
+
+    Args:
+        ctx: The run's :class:`~rrr_pin.redundancy.planner.PlanContext`.
+        method: The method's name, in a refusal.
+
+    Raises:
+        ConfigError: The mechanism has no full inverse dynamics (key
+            ``redundancy.method``).
+    """
+    from ..robots.three_rrr import ThreeRRR
+
+    red, dt, rows, robot = ctx.config.redundancy, ctx.config.trajectory.dt, ctx.rows, ctx.robot
+    taubar = rows.taubar.tolist()
+    if isinstance(robot, ThreeRRR):
+        dyn = ctx.dyn
+        if dyn is None:
+            from ..robots.three_rrr.dynamics import RRRDynamics
+
+            dyn = RRRDynamics(robot.params)
+        stepper = SLSQPStepper(dyn, red, ctx.stroke, dt)
+
+        def step(k: int, s: List[float], sd: List[float]) -> List[float]:
+            return stepper.step(
+                k * dt,
+                s,
+                sd,
+                rows.pose[k],
+                rows.twist[k],
+                rows.acc[k],
+                rows.leg_kinematics(k),
+                taubar[k],
+            )
+
+        return step, stepper.stats
+    try:
+        dynamics = robot.row_dynamics(rows)
+    except MechanismError as e:
+        raise ConfigError(
+            f"method {format_value(method)} plans the mechanisms that give their full "
+            f"inverse dynamics: {e}; mechanism {format_value(robot.kind)} plans with "
+            "method 'qp'",
+            key="redundancy.method",
+        ) from e
+    generic = SLSQPStepper(None, red, ctx.stroke, dt)
+    n_act = robot.sizes.actuated
+
+    def step_any(k: int, s: List[float], sd: List[float]) -> List[float]:
+        efforts = dynamics(k, s, sd)
+        return generic.solve(s, sd, lambda z: efforts(z)[:n_act], taubar[k])
+
+    return step_any, generic.stats

@@ -20,12 +20,12 @@ coupled row.
 
 from __future__ import annotations
 
-from typing import Any, Dict, List, Optional, Tuple
+from typing import Any, Callable, Dict, List, Optional, Sequence, Tuple
 
 import numpy as np
 
 from ...errors import ConfigError, MechanismError, format_value
-from ...mechanism import AffineRows, Mechanism, MechanismRows, Sizes
+from ...mechanism import AffineRows, Mechanism, MechanismRows, RowDynamics, Sizes
 from ..polynomials import EffortPolynomials
 from .efforts import STRUCTURE_RTOL, _inputs, identify
 from .kinematics import inverse_kinematics
@@ -169,6 +169,27 @@ class UrdfMechanism(Mechanism):
         self, rows: MechanismRows, s: np.ndarray, sd: np.ndarray, sdd: np.ndarray
     ) -> Tuple[np.ndarray, np.ndarray]:
         return _rows(rows).poly.efforts(s, sd, sdd)
+
+    def row_dynamics(self, rows: MechanismRows) -> RowDynamics:
+        """The closed-loop inverse dynamics of the whole tree (with its sliding masses)
+        at row k's tree motion, the internal joints at (s, sd, sdd): Pinocchio's at every
+        call, not the identified polynomials."""
+        kin = _rows(rows).kin
+        um = self._model
+        iq, iv, solve = um.internal_q, um.internal_v, um.dynamics.solve
+
+        def at(k: int, s: Sequence[float], sd: Sequence[float]) -> Callable[..., np.ndarray]:
+            q, v, a0 = kin.q[k].copy(), kin.v[k].copy(), kin.a[k]
+            q[iq], v[iv] = s, sd
+
+            def efforts(sdd: np.ndarray) -> np.ndarray:
+                a = a0.copy()
+                a[iv] = sdd
+                return solve(q, v, a).u
+
+            return efforts
+
+        return at
 
     def effort_polynomials(
         self, rows: MechanismRows, rtol: float = STRUCTURE_RTOL
