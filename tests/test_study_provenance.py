@@ -242,21 +242,3 @@ def test_the_command_runs_and_records_its_config(tmp_path):
     bare = head.index(next(c for c in head if c.startswith("bare")))
     qp = head.index(next(c for c in head if c.startswith("per_step") or c.startswith("qp")))
     assert row[bare] == row0[bare] and row[qp] != row0[qp]
-
-
-def test_the_studies_refuse_the_five_bar_naming_the_kind(tmp_path):
-    (tmp_path / "fb.toml").write_text('[robot]\nkind = "five_bar"\n')
-    for study in ("torque-limit", "tracking"):
-        r = subprocess.run(
-            [EXE, "study", study, "--config", "fb.toml", "--out", "s"],
-            capture_output=True,
-            text=True,
-            cwd=tmp_path,
-            timeout=300,
-        )
-        assert r.returncode == 2
-        assert r.stderr.strip() == (
-            f"rrr-pin study: error: robot.kind: rrr-pin study {study} supports only the "
-            "3-RRR so far, not 'five_bar'"
-        )
-        assert not (tmp_path / "s").exists()

@@ -82,7 +82,7 @@ def cmd_study_tracking(args: argparse.Namespace) -> int:
     TrackingParams(tau_max=1.0, kp=args.kp, kd=args.kd, f_max=args.f_max, substeps=args.substeps)
     check_counts(args.speeds, args.tau_max)
     _check_out(args.out)
-    base = _study_config(args, "rrr-pin study tracking")
+    base = _study_config(args, "rrr-pin study tracking", replay=True)
     with _study_engine(args) as client:
         run_command(
             args.speeds,
@@ -102,14 +102,24 @@ def cmd_study_tracking(args: argparse.Namespace) -> int:
     return 0
 
 
-def _study_config(args: argparse.Namespace, what: str):
+def _study_config(args: argparse.Namespace, what: str, replay: bool = False):
     """The configuration every run of a study starts from: ``--config``'s, or the
-    defaults; refused (exit 2, naming robot.kind) for a robot the studies do not run."""
-    from ..params import load_config, three_rrr_robot
+    defaults. A study runs any robot that has what it needs: the torque-limit study its
+    runs (``qp`` and ``global``), the tracking study (``replay``) also the replay trees
+    of the robot and of its baseline; a robot without them is refused (exit 2, naming
+    robot.kind) before anything runs."""
+    from ..errors import MechanismError
+    from ..params import RobotParams, load_config
 
     base = load_config(args.config)
-    # the studies plan with the global method and track: the 3-RRR's so far
-    three_rrr_robot(base, what)
+    # (the 3-RRR tracks on its own models, another robot on its replay trees)
+    if replay and not isinstance(base.robot, RobotParams):
+        robot = base.mechanism
+        try:
+            robot.replay_tree()
+            robot.baseline_replay_tree(base.redundancy.baseline)
+        except MechanismError as e:
+            raise ConfigError(f"{what} needs the robot's replay tree: {e}", key="robot.kind") from e
     return base
 
 

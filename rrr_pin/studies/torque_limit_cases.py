@@ -50,7 +50,8 @@ class Outcome(NamedTuple):
 
     Attributes:
         peak: max over actuators and rows of |tau_i| [N m]; NaN when the run failed.
-        peaks: Per-actuator peak |tau_i| [N m] (NaN when failed).
+        peaks: Per-actuator peak |tau_i| [N m], one per actuator of the robot (NaN when
+            failed).
         error: ``"ErrorType: message"`` when the run failed, else ``""``.
         wall_s: ``summary.wall_time_s`` of the run (trajectory computation) [s]; NaN
             for bare (it shares the per-step run) and failed runs.
@@ -60,7 +61,7 @@ class Outcome(NamedTuple):
     """
 
     peak: float
-    peaks: Tuple[float, float, float]
+    peaks: Tuple[float, ...]
     error: str
     wall_s: float
     call_s: float
@@ -85,12 +86,13 @@ class RunRecord(NamedTuple):
     """
 
     summary: Optional[Summary]
-    taubar_peaks: Optional[Tuple[float, float, float]]
+    taubar_peaks: Optional[Tuple[float, ...]]
     error: str
     geometry: bool
     call_s: float
 
 
+#: The failed peaks of a 3-RRR (a Runner's are one NaN per actuator of its robot).
 _NAN3 = (math.nan, math.nan, math.nan)
 
 
@@ -124,6 +126,9 @@ class Runner:
 
     def __init__(self, base: Config) -> None:
         self.base = base
+        #: The robot's actuator count: the peaks per actuator.
+        self.actuated = base.mechanism.sizes.actuated
+        self._nan: Tuple[float, ...] = (math.nan,) * self.actuated
         self._runs: Dict[Tuple[str, float], RunRecord] = {}
 
     @staticmethod
@@ -164,9 +169,10 @@ class Runner:
             )
         else:
             call_s = time.perf_counter() - t0
-            taubar = np.column_stack([res.columns[f"taubar{i}"] for i in (1, 2, 3)])
+            act = range(1, self.actuated + 1)
+            taubar = np.column_stack([res.columns[f"taubar{i}"] for i in act])
             peaks = tuple(float(v) for v in np.max(np.abs(taubar), axis=0))
-            rec = RunRecord(res.report, peaks, "", False, call_s)  # type: ignore[arg-type]
+            rec = RunRecord(res.report, peaks, "", False, call_s)
         self._runs[k] = rec
         return rec
 
@@ -188,26 +194,25 @@ class Runner:
                 else:
                     return Outcome(
                         math.nan,
-                        _NAN3,
+                        self._nan,
                         f"qp: {rec.error}; global: {alt.error}",
                         math.nan,
                         math.nan,
                         {},
                     )
             if rec.summary is None:
-                return Outcome(math.nan, _NAN3, rec.error, math.nan, math.nan, {})
+                return Outcome(math.nan, self._nan, rec.error, math.nan, math.nan, {})
             peaks = rec.taubar_peaks
             assert peaks is not None
             return Outcome(max(peaks), peaks, "", math.nan, math.nan, {"taubar_from": source})
         rec = self.record(CASE_METHOD[case], speed)
         if rec.summary is None:
-            return Outcome(math.nan, _NAN3, rec.error, math.nan, rec.call_s, {})
+            return Outcome(math.nan, self._nan, rec.error, math.nan, rec.call_s, {})
         s = rec.summary
         # each row's acceleration acts until the next row: the torque just before a row
         # counts as much as at it
         before = s.peak_tau if s.peak_tau_before_rows is None else s.peak_tau_before_rows
-        tau1, tau2, tau3 = (float(max(a, b)) for a, b in zip(s.peak_tau, before, strict=True))
-        run_peaks = (tau1, tau2, tau3)
+        run_peaks = tuple(float(max(a, b)) for a, b in zip(s.peak_tau, before, strict=True))
         if s.global_ is not None:
             info = {
                 "iterations": s.iterations,

@@ -117,7 +117,8 @@ def peaks_csv_text(res: StudyResult) -> str:
     """``peaks.csv``: one row per evaluated speed (grid and bisection), ascending.
 
     Columns: ``speed`` [m/s], ``source`` (grid / bisection), ``steps``; per case
-    ``{case}_peak`` [N m] (max over actuators), ``{case}_peak1..3`` [N m], ``{case}_error``;
+    ``{case}_peak`` [N m] (max over actuators), ``{case}_peak1..N`` [N m] (N the robot's
+    actuators), ``{case}_error``;
     for the per-step and global cases ``{case}_wall_s`` (trajectory computation) and
     ``{case}_call_s`` (whole run() call) [s]; ``global_iterations``, ``global_converged``,
     ``global_max_violation``, ``per_step_fallbacks``. Empty cells where a case was not
@@ -127,7 +128,7 @@ def peaks_csv_text(res: StudyResult) -> str:
     all_speeds = sorted(set().union(*[set(d) for d in res.evaluated.values()]))
     header = ["speed", "source", "steps"]
     for c in CASES:
-        header += [f"{c}_peak"] + [f"{c}_peak{i}" for i in (1, 2, 3)]
+        header += [f"{c}_peak"] + [f"{c}_peak{i}" for i in range(1, res.actuated + 1)]
         if c != "bare":
             header += [f"{c}_wall_s", f"{c}_call_s"]
         header += [f"{c}_error"]
@@ -144,11 +145,11 @@ def peaks_csv_text(res: StudyResult) -> str:
         row: List[object] = [v, "grid" if v in grid_keys else "bisection", steps]
         for c in CASES:
             o = ev[c]
-            n = 4 + (2 if c != "bare" else 0) + 1
+            n = 1 + res.actuated + (2 if c != "bare" else 0) + 1
             if o is None:
                 row += [""] * n
                 continue
-            row += [o.peak, *o.peaks] if o.ok else [""] * 4
+            row += [o.peak, *o.peaks] if o.ok else [""] * (1 + res.actuated)
             if c != "bare":
                 row += [o.wall_s if o.ok else "", o.call_s if math.isfinite(o.call_s) else ""]
             row.append(o.error)

@@ -46,6 +46,7 @@ class StudyResult(NamedTuple):
         records: Every run, keyed by (method, speed).
         record: The study's ``study.json`` content
             (:func:`~rrr_pin.studies.study_record`, taken before the runs).
+        actuated: The robot's actuator count (the peaks per actuator of each outcome).
     """
 
     speeds: List[float]
@@ -56,6 +57,7 @@ class StudyResult(NamedTuple):
     evaluated: Dict[str, Dict[float, Outcome]]
     records: Dict[Tuple[str, float], RunRecord]
     record: Optional[Dict[str, Any]] = None
+    actuated: int = 3
 
 
 Progress = Callable[[Iterable, int, str], Iterable]
@@ -153,6 +155,7 @@ def study(
         evaluated,
         runner.records(),
         record,
+        runner.actuated,
     )
 
 
