@@ -364,8 +364,9 @@ def test_a_run_folder_whose_urdf_changed(cli_run, tmp_path):
             "rrr-pin viz supports only the 3-RRR and the five-bar so far, not 'urdf'",
         ),
         (
-            ["study", "torque-limit", "--config", "conf/g.toml", "--out", "study"],
-            "rrr-pin study torque-limit supports only the 3-RRR so far, not 'urdf'",
+            ["study", "tracking", "--config", "conf/g.toml", "--out", "study"],
+            "rrr-pin study tracking needs the robot's replay tree: mechanism 'urdf' has no "
+            "replay tree (no forward-dynamics replay for rrr-pin validate)",
         ),
     ],
 )
