@@ -8,7 +8,6 @@ from __future__ import annotations
 import csv
 import json
 import os
-import signal
 import subprocess
 import sys
 import time
@@ -16,6 +15,7 @@ import types
 from pathlib import Path
 
 import pytest
+from children import kill_group, spawn
 
 ROOT = Path(__file__).resolve().parents[1]
 EXE = str(Path(sys.executable).with_name("rrr-pin"))
@@ -139,7 +139,7 @@ def test_a_killed_study_resumes(tmp_path):
     """A study killed (SIGKILL) once its checkpoint has rows: the next call keeps those
     rows (verbatim: a marker put in one survives) and plans only the rest."""
     args = ["--ms", "0.5:3:0.5", "--sddot-max", "8,16", "--out", "d"]
-    p = subprocess.Popen(
+    p = spawn(
         [EXE, "study", "design", *args],
         cwd=tmp_path,
         stdout=subprocess.DEVNULL,
@@ -153,8 +153,7 @@ def test_a_killed_study_resumes(tmp_path):
                 break
             time.sleep(0.05)
     finally:
-        p.send_signal(signal.SIGKILL)
-        p.wait(timeout=30)
+        kill_group(p)
     kept = _rows(ck)
     assert 2 <= len(kept) < 12, "the study finished before it was killed"
     assert not (tmp_path / "d" / "design.csv").exists()
