@@ -284,6 +284,8 @@ class ForwardDynamics:
                 the tracking simulation holds locked sliders fixed).
         """
         x = np.array(x, float)
+        if self.m == 0:  # a tree without closures (a serial arm): nothing to project on
+            return x, np.array(xd, float)
         for _ in range(PROJECTION_ITERATIONS):
             q, _v = self.to_tree(x, xd)
             phi, J, _, _ = self.closure(q)

@@ -327,12 +327,14 @@ def _simulate_mechanism(
     (:meth:`Mechanism.mjcf <rrr_pin.mechanism.Mechanism.mjcf>` at the step h_nom [s]).
 
     What it reads of the MJCF, by name: a joint for each joint of the replay tree's URDF
-    (all of one coordinate; the initial state is copied joint by joint), a motor per
+    (of one coordinate, or a planar joint as the slides ``<name>_x``, ``<name>_y`` and the
+    hinge ``<name>_phi``; the initial state is copied joint by joint), a motor per
     effort (``tau1``.., then ``f1``..), a site ``task`` at the task point (its x, y are
-    compared with the plan) and, per loop closure k of the URDF, the sites ``loop{k}_a``
-    and ``loop{k}_b`` its ``<connect>`` joins (their gap is the closure violation). The
-    stepping is the 3-RRR's (Simpson average of the planned efforts held over each step);
-    the closure's solref and solimp are the MJCF's own, reported from the compiled model.
+    compared with the plan, and its rotation about z for a task with phi) and, per loop
+    closure k of the URDF, the sites ``loop{k}_a`` and ``loop{k}_b`` its ``<connect>``
+    joins (their gap is the closure violation). The stepping is the 3-RRR's (Simpson
+    average of the planned efforts held over each step); the closure's solref and solimp
+    are the MJCF's own, reported from the compiled model.
     """
     robot = plan.robot
     if solref is not None or tuple(solimp) != tuple(DEFAULT_SOLIMP):
@@ -363,15 +365,31 @@ def _simulate_mechanism(
     v_name = {}
     for k in range(1, pm.njoints):
         name = str(pm.names[k])
+        iq, iv = int(pm.idx_qs[k]), int(pm.idx_vs[k])
+        if (pm.joints[k].nq, pm.joints[k].nv) == (4, 3) and pm.joints[k].shortname() == (
+            "JointModelPlanar"
+        ):
+            # a planar joint is MuJoCo's slides <name>_x, <name>_y and hinge <name>_phi:
+            # Pinocchio's (x, y, cos, sin) and body-frame velocity to their coordinates
+            jx, jy, jphi = (find(J, f"{name}_{c}", "joint") for c in ("x", "y", "phi"))
+            c, sn = st.q[iq + 2], st.q[iq + 3]
+            vx, vy = st.v[iv], st.v[iv + 1]
+            d.qpos[m.jnt_qposadr[jx]], d.qpos[m.jnt_qposadr[jy]] = st.q[iq], st.q[iq + 1]
+            d.qpos[m.jnt_qposadr[jphi]] = np.arctan2(sn, c)
+            d.qvel[m.jnt_dofadr[jx]] = c * vx - sn * vy
+            d.qvel[m.jnt_dofadr[jy]] = sn * vx + c * vy
+            d.qvel[m.jnt_dofadr[jphi]] = st.v[iv + 2]
+            continue
         if pm.joints[k].nq != 1 or pm.joints[k].nv != 1:
             raise MechanismError(
                 f"MuJoCo's replay of mechanism {format_value(robot.kind)} copies joints of "
-                f"one coordinate; {format_value(name)} has {pm.joints[k].nq}"
+                f"one coordinate and planar joints; {format_value(name)} has "
+                f"{pm.joints[k].nq}"
             )
         j = find(J, name, "joint")
-        d.qpos[m.jnt_qposadr[j]] = st.q[int(pm.idx_qs[k])]
-        d.qvel[m.jnt_dofadr[j]] = st.v[int(pm.idx_vs[k])]
-        v_name[int(pm.idx_vs[k])] = name
+        d.qpos[m.jnt_qposadr[j]] = st.q[iq]
+        d.qvel[m.jnt_dofadr[j]] = st.v[iv]
+        v_name[iv] = name
     mujoco.mj_forward(m, d)
     isl = [int(m.jnt_qposadr[find(J, v_name[int(i)], "joint")]) for i in plan.replay.sliders]
     sizes = robot.sizes
@@ -387,12 +405,17 @@ def _simulate_mechanism(
         find(mujoco.mjtObj.mjOBJ_EQUALITY, f"loop{k}", "equality") for k in range(1, n_loops + 1)
     ]
     n = sched.t.shape[0]
-    pose = np.empty((n, 2))
+    # the task site's x, y, and its rotation about z for a task with phi
+    with_phi = "phi" in tuple(robot.task_names)
+    pose = np.empty((n, 3 if with_phi else 2))
     sl = np.empty((n, len(isl)))
     viol = np.empty(n)
 
     def record(j: int) -> None:
-        pose[j] = d.site_xpos[task_site, :2]
+        pose[j, :2] = d.site_xpos[task_site, :2]
+        if with_phi:
+            R = d.site_xmat[task_site]  # row-major 3 x 3
+            pose[j, 2] = np.arctan2(R[3], R[0])
         sl[j] = d.qpos[isl]
         gap = d.site_xpos[side_a, :2] - d.site_xpos[side_b, :2]
         viol[j] = float(np.max(np.abs(gap))) if n_loops else 0.0

@@ -16,7 +16,6 @@ from .errors import ConfigError, InputFileError, ValidationError, format_value
 from .params import Config, RobotParams
 from .provenance import RunInputs, check_sources, read_run
 from .robots.three_rrr.dynamics import Baseline
-from .robots.urdf.params import UrdfParams
 from .simulation import DEFAULT_SUBSTEPS, PlannedMotion, Schedule, build_schedule
 from .tracking_metrics import PlannedPath, TrackingMetrics, metrics, planned_path
 from .tracking_params import TrackingParams, check_gains
@@ -150,16 +149,10 @@ def prepare_tracking(
 
     Raises:
         InputFileError: The columns are not the plan of the configuration.
-        ConfigError: The run's robot has no sliding mass, or is a ``urdf`` one (key
-            ``robot.kind``: it has no replay tree yet).
+        ConfigError: The run's robot has no sliding mass.
         MechanismError: The robot has no replay tree (of its baseline).
     """
     t_start = time.perf_counter()
-    if isinstance(config.robot, UrdfParams):  # (no replay tree yet)
-        raise ConfigError(
-            "rrr-pin track supports only the 3-RRR and the five-bar so far, not 'urdf'",
-            key="robot.kind",
-        )
     ms = getattr(config.robot, "ms", None)
     if ms is not None and not ms > 0.0:
         raise ConfigError(

@@ -447,9 +447,13 @@ def format_table(report: ValidationReport) -> str:
         eff = max(
             v / cc.tolerance[c] * EFFORT_RTOL for c, v in cc.max_error.items() if c not in cc.joints
         )
+        # the 3-RRR's and the five-bar's joint columns are theta, beta; a URDF's q_<joint>
+        generic = any(c.startswith("q_") for c in cc.joints)
+        joints = "q_<joint>" if generic else "theta, beta"
+        what, unit = ("max joint error", "rad or m") if generic else ("max angle error", "rad")
         lines.append(
-            f"recomputed columns (theta, beta, taubar, tau, f): max angle error "
-            f"{ang:.3e} rad (tolerance {ANGLE_TOLERANCE:.0e}), max relative effort "
+            f"recomputed columns ({joints}, taubar, tau, f): {what} "
+            f"{ang:.3e} {unit} (tolerance {ANGLE_TOLERANCE:.0e}), max relative effort "
             f"error {eff:.3e} (tolerance {EFFORT_RTOL:.0e})  "
             f"{'ok' if cc.passed else 'FAIL'}"
         )

@@ -38,7 +38,6 @@ from typing import Any, Callable, ContextManager, Dict, Iterator, NamedTuple, Op
 import numpy as np
 
 from .errors import (
-    ConfigError,
     InputFileError,
     MechanismError,
     MissingExtraError,
@@ -47,7 +46,6 @@ from .errors import (
 )
 from .mechanism import Mechanism
 from .params import Config, RobotTable
-from .robots.urdf.params import UrdfParams
 from .run_folder import load_run as _load_run_folder
 from .signals import TERMINATION_SIGNALS, signal_handlers
 
@@ -156,18 +154,12 @@ def load_run(run_dir: Union[str, Path]) -> RunData:
 
     Raises:
         InputFileError: Missing or malformed summary.json or trajectory.csv.
-        ConfigError: summary.json's parameters are invalid, or the run's robot is a
-            ``urdf`` one (key ``robot.kind``: the viewer does not draw it yet).
+        ConfigError: summary.json's parameters are invalid.
         MechanismError: The run's robot has no URDF or lacks a viewer member.
         KinematicsError: A row cannot be placed (names its time).
     """
     folder = Path(run_dir)
     config, c = _load_run_folder(folder, hint=" (not a run folder?)")
-    if isinstance(config.robot, UrdfParams):  # (no viewer members yet)
-        raise ConfigError(
-            "rrr-pin viz supports only the 3-RRR and the five-bar so far, not 'urdf'",
-            key="robot.kind",
-        )
     mech = config.mechanism
     t = np.asarray(c["t"], dtype=float)
     if t.size > 1 and not np.all(np.diff(t) > 0):
@@ -488,7 +480,9 @@ def build_scene(
     anim = meshcat.animation.Animation(default_framerate=fps)
     nodes = []
     if show_robot:
-        lm = load_urdf_text(run.mechanism.urdf())
+        # a URDF mechanism's meshes are named relative to its file
+        dirs = getattr(run.mechanism, "urdf_package_dirs", None)
+        lm = load_urdf_text(run.mechanism.urdf(), package_dirs=dirs() if dirs else None)
         qs = run.q
         if qs.shape[1] != lm.model.nq:
             raise MechanismError(

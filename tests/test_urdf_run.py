@@ -354,15 +354,6 @@ def test_a_run_folder_whose_urdf_changed(cli_run, tmp_path):
 @pytest.mark.parametrize(
     "args, message",
     [
-        (["validate", "run"], "rrr-pin validate supports only the 3-RRR so far, not 'urdf'"),
-        (
-            ["track", "run", "--tau-max", "20"],
-            "rrr-pin track supports only the 3-RRR and the five-bar so far, not 'urdf'",
-        ),
-        (
-            ["viz", "run", "--html", "view.html"],
-            "rrr-pin viz supports only the 3-RRR and the five-bar so far, not 'urdf'",
-        ),
         (
             ["study", "torque-limit", "--config", "conf/g.toml", "--out", "study"],
             "rrr-pin study torque-limit supports only the 3-RRR so far, not 'urdf'",

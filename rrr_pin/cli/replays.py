@@ -10,14 +10,10 @@ __all__ = ["cmd_track", "cmd_validate", "cmd_viz"]
 
 def cmd_validate(args: argparse.Namespace) -> int:
     """Replay a run folder in Pinocchio and MuJoCo; validation.json; status 9 on failure."""
-    from ..params import three_rrr_robot
     from ..provenance import read_run
-    from ..robots.urdf.params import UrdfParams
     from ..validation import format_table, raise_if_failed, validate_run, write_report
 
     cfg, columns, inputs = read_run(args.run_dir, args.config)
-    if isinstance(cfg.robot, UrdfParams):  # (the URDF route has no replay tree yet)
-        three_rrr_robot(cfg, "rrr-pin validate")
     engines = ("pinocchio", "mujoco") if args.engine == "both" else (args.engine,)
     report = validate_run(
         args.run_dir, cfg, columns, engines=engines, substeps=args.substeps, inputs=inputs

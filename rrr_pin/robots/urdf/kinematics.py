@@ -23,7 +23,7 @@ refusal is a :class:`~rrr_pin.errors.KinematicsError` naming the row's time and 
 from __future__ import annotations
 
 import math
-from typing import NamedTuple, Optional
+from typing import NamedTuple, Optional, Tuple
 
 import numpy as np
 import pinocchio as pin
@@ -35,9 +35,16 @@ from ...errors import (
     UnreachablePoseError,
     format_value,
 )
-from .model import ASSEMBLY_TOL, PARALLEL_COND_MAX, SERIAL_COND_MAX, UrdfModel, wrap_angle
+from .model import (
+    ASSEMBLY_TOL,
+    PARALLEL_COND_MAX,
+    SERIAL_COND_MAX,
+    Configuration,
+    UrdfModel,
+    wrap_angle,
+)
 
-__all__ = ["CONTINUATION_STEP", "UrdfKinematics", "inverse_kinematics"]
+__all__ = ["CONTINUATION_STEP", "UrdfKinematics", "inverse_kinematics", "solve_state"]
 
 #: Largest step of the continuation from home to the first row: scaled task coordinates
 #: (over the length scale; rad).
@@ -108,9 +115,6 @@ def inverse_kinematics(
     nq, nv = model.nq, model.nv
     Q, V, A = np.zeros((n, nq)), np.zeros((n, nv)), np.zeros((n, nv))
     det_p, det_s = np.zeros(n), np.zeros(n)
-    nc = um.n_closure_rows
-    cols = um.unknown_v
-    signs = um.signs
     q_prev: Optional[np.ndarray] = None
     for k in range(n):
         t = float(times[k])
@@ -135,54 +139,16 @@ def inverse_kinematics(
                     pose=pose[k],
                     time=t,
                 )
-        kind, cond, dp, ds = um.singular(conf.J)
-        if kind == "parallel":
-            raise ParallelSingularityError(
-                f"parallel singularity: condition number {cond:.3g} of the closures' "
-                f"Jacobian in the passive joints (limit {PARALLEL_COND_MAX:.3g})",
-                pose=pose[k],
-                time=t,
-            )
-        if kind == "serial":
-            raise SerialSingularityError(
-                f"serial singularity: condition number {cond:.3g} of the map from the "
-                f"actuated joints' rates to the task's (limit {SERIAL_COND_MAX:.3g})",
-                pose=pose[k],
-                time=t,
-            )
         since = "home" if k == 0 else f"t = {float(times[k - 1]):.6g} s"
-        if math.copysign(1.0, dp) != signs[0]:
-            raise ParallelSingularityError(
-                f"the path crosses a parallel singularity between {since} and t = {t:.6g} s "
-                "(det of the closures' Jacobian in the passive joints changes sign)",
-                pose=pose[k],
-                time=t,
-            )
-        if math.copysign(1.0, ds) != signs[1]:
-            raise SerialSingularityError(
-                f"the path crosses a serial singularity between {since} and t = {t:.6g} s "
-                "(det of the map from the actuated rates to the task's changes sign: the "
-                "working mode would change)",
-                pose=pose[k],
-                time=t,
-            )
-        J = conf.J
-        rhs = np.zeros(nc + task)
-        rhs[nc:] = twist[k]
-        vn = np.linalg.solve(J, rhs)
-        v = np.zeros(nv)
-        v[cols] = vn
-        rhs = -um.drift(conf.q, v)
-        rhs[nc:] += acc[k]
-        a = np.zeros(nv)
-        a[cols] = np.linalg.solve(J, rhs)
+        dp, ds = _check(um, conf, pose[k], t, since)
+        v, a = _rates(um, conf, twist[k], acc[k])
         Q[k], V[k], A[k] = conf.q, v, a
         det_p[k], det_s[k] = dp, ds
         q_prev = conf.q
     return UrdfKinematics(pose, twist, acc, Q, V, A, det_p, det_s)
 
 
-def _from_home(um: UrdfModel, target: np.ndarray, t: float):
+def _from_home(um: UrdfModel, target: np.ndarray, t: Optional[float]):
     """The first row, reached from the assembled home along the straight task segment."""
     start = um.task_pose(um.home.q)
     delta = np.asarray(target, dtype=float) - start
@@ -205,3 +171,102 @@ def _from_home(um: UrdfModel, target: np.ndarray, t: float):
         q = conf.q
     assert conf is not None
     return conf
+
+
+def _check(um: UrdfModel, conf: Configuration, pose: np.ndarray, t: Optional[float], since: str):
+    """Refuse a singular configuration, or one out of home's working mode (``since``
+    names where the mode was last known); returns the two determinants."""
+    kind, cond, dp, ds = um.singular(conf.J)
+    if kind == "parallel":
+        raise ParallelSingularityError(
+            f"parallel singularity: condition number {cond:.3g} of the closures' "
+            f"Jacobian in the passive joints (limit {PARALLEL_COND_MAX:.3g})",
+            pose=pose,
+            time=t,
+        )
+    if kind == "serial":
+        raise SerialSingularityError(
+            f"serial singularity: condition number {cond:.3g} of the map from the "
+            f"actuated joints' rates to the task's (limit {SERIAL_COND_MAX:.3g})",
+            pose=pose,
+            time=t,
+        )
+    at = "" if t is None else f" and t = {t:.6g} s"
+    if math.copysign(1.0, dp) != um.signs[0]:
+        raise ParallelSingularityError(
+            f"the path crosses a parallel singularity between {since}{at} "
+            "(det of the closures' Jacobian in the passive joints changes sign)",
+            pose=pose,
+            time=t,
+        )
+    if math.copysign(1.0, ds) != um.signs[1]:
+        raise SerialSingularityError(
+            f"the path crosses a serial singularity between {since}{at} "
+            "(det of the map from the actuated rates to the task's changes sign: the "
+            "working mode would change)",
+            pose=pose,
+            time=t,
+        )
+    return dp, ds
+
+
+def _rates(um: UrdfModel, conf: Configuration, twist: np.ndarray, acc: np.ndarray):
+    """Joint velocities and accelerations (nv,) of a solved configuration from the task's
+    rates: ``J v = (0, twist)``, ``J a = (0, acc) - drift`` (internal joints 0)."""
+    nc, nv, cols = um.n_closure_rows, um.model.nv, um.unknown_v
+    J = conf.J
+    rhs = np.zeros(nc + um.n_task)
+    rhs[nc:] = twist
+    v = np.zeros(nv)
+    v[cols] = np.linalg.solve(J, rhs)
+    rhs = -um.drift(conf.q, v)
+    rhs[nc:] += acc
+    a = np.zeros(nv)
+    a[cols] = np.linalg.solve(J, rhs)
+    return v, a
+
+
+def solve_state(
+    um: UrdfModel,
+    pose: np.ndarray,
+    twist: np.ndarray,
+    acc: np.ndarray,
+    start: Optional[np.ndarray] = None,
+) -> Tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """The tree's (q, v, a) at one task state on its own (the internal joints at 0):
+    Newton from ``start`` (a configuration of a nearby state) when it converges in home's
+    working mode, else from the assembled home along the straight task segment (as the
+    first row of :func:`inverse_kinematics`). Nothing is checked against another state.
+
+    Args:
+        um: The mechanism's model.
+        pose: (task,) task coordinates [m, rad].
+        twist: (task,) their rates [m/s, rad/s].
+        acc: (task,) their accelerations [m/s^2, rad/s^2].
+        start: A warm start, or None.
+
+    Raises:
+        UnreachablePoseError, SerialSingularityError, ParallelSingularityError: As
+            :func:`inverse_kinematics`'s first row.
+    """
+    pose = np.asarray(pose, dtype=float)
+    if not (np.all(np.isfinite(pose)) and np.all(np.isfinite(twist)) and np.all(np.isfinite(acc))):
+        raise KinematicsError("non-finite task state")
+    conf = None
+    if start is not None:
+        conf = um.newton(start, pose)
+        if conf.residual > ASSEMBLY_TOL:
+            conf = None
+        else:
+            kind, _, dp, ds = um.singular(conf.J)
+            if (
+                kind
+                or math.copysign(1.0, dp) != um.signs[0]
+                or math.copysign(1.0, ds) != um.signs[1]
+            ):
+                conf = None
+    if conf is None:
+        conf = _from_home(um, pose, None)
+        _check(um, conf, pose, None, "home and this state")
+    v, a = _rates(um, conf, np.asarray(twist, float), np.asarray(acc, float))
+    return conf.q, v, a

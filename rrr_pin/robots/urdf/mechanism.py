@@ -20,15 +20,15 @@ coupled row.
 
 from __future__ import annotations
 
-from typing import Any, Dict, List, Optional, Tuple
+from typing import Any, Dict, List, Mapping, Optional, Tuple
 
 import numpy as np
 
 from ...errors import ConfigError, MechanismError, format_value
-from ...mechanism import AffineRows, Mechanism, MechanismRows, Sizes
+from ...mechanism import AffineRows, Mechanism, MechanismRows, ReplayTree, Sizes
 from ..polynomials import EffortPolynomials
 from .efforts import STRUCTURE_RTOL, _inputs, identify
-from .kinematics import inverse_kinematics
+from .kinematics import UrdfKinematics, inverse_kinematics
 from .model import UrdfModel
 from .params import UrdfParams
 from .rows import UrdfRowAffine, UrdfRows
@@ -282,6 +282,93 @@ class UrdfMechanism(Mechanism):
 
     def urdf(self) -> str:
         return self._model.text
+
+    def state_rows(
+        self,
+        times: np.ndarray,
+        pose: np.ndarray,
+        twist: np.ndarray,
+        acc: np.ndarray,
+        baseline: str = "none",
+    ) -> UrdfRows:
+        """Each state's inverse kinematics on its own (reached from the assembled home),
+        then the identification of all of them at once."""
+        times = np.atleast_1d(np.asarray(times, dtype=float))
+        pose, twist, acc = (np.atleast_2d(np.asarray(x, dtype=float)) for x in (pose, twist, acc))
+        n = int(pose.shape[0])
+        if n == 0:
+            return self.rows(times, pose, twist, acc, baseline)
+        parts = [
+            inverse_kinematics(
+                self._model, times[k : k + 1], pose[k : k + 1], twist[k : k + 1], acc[k : k + 1]
+            )
+            for k in range(n)
+        ]
+        kin = UrdfKinematics(*(np.concatenate(a) for a in zip(*parts, strict=True)))
+        poly, taubar = identify(self._model, kin, times, baseline)
+        if self.diagonal_inputs:
+            self._check_rows_diagonal(poly, times)
+        return UrdfRows(kin, taubar, poly)
+
+    def mjcf(self, timestep: float) -> str:
+        """The MJCF of MuJoCo's replay, generated from the file's tree
+        (:func:`~rrr_pin.robots.urdf.mjcf.mjcf_text`)."""
+        from .mjcf import mjcf_text
+
+        return mjcf_text(self._model, timestep)
+
+    def replay_tree(self) -> ReplayTree:
+        """The file's tree and closures (:func:`~rrr_pin.robots.urdf.replay.replay_tree`).
+
+        Raises:
+            ConfigError: An internal joint that moves no mass (``robot.internal``).
+        """
+        from .replay import replay_tree
+
+        return replay_tree(self._model, "plan")
+
+    def baseline_replay_tree(self, kind: str) -> ReplayTree:
+        """``"none"``: the tree with the bodies the internal joints move given zero
+        inertia; ``"locked"``: the tree with each internal joint's coordinate 0 at its
+        home value (:func:`~rrr_pin.robots.urdf.replay.replay_tree`)."""
+        from .replay import replay_tree
+
+        if kind not in ("none", "locked"):
+            return super().baseline_replay_tree(kind)
+        return replay_tree(self._model, kind)
+
+    # -- the meshcat viewer's scene (:mod:`~rrr_pin.robots.urdf.scene`) -------------------
+
+    def urdf_package_dirs(self) -> List[str]:
+        """Where the viewer looks for the file's meshes: the URDF's own folder."""
+        return [str(self._model.path.resolve().parent)]
+
+    def tree_configurations(self, columns: Mapping[str, np.ndarray]) -> np.ndarray:
+        """The tree's q per row from the table's ``q_<joint>`` columns."""
+        from .scene import tree_configurations
+
+        return tree_configurations(self._model, columns)
+
+    def base_points(self) -> np.ndarray:
+        """The actuated joints' origins at the assembled home."""
+        from .scene import base_points
+
+        return base_points(self._model)
+
+    def workspace_points(self, columns: Mapping[str, np.ndarray]) -> np.ndarray:
+        from .scene import workspace_points
+
+        return workspace_points(self._model, columns)
+
+    def visual_width(self) -> float:
+        from .scene import visual_width
+
+        return visual_width(self._model)
+
+    def torque_marker_radius(self) -> float:
+        from .scene import torque_marker_radius
+
+        return torque_marker_radius(self._model)
 
 
 def _rows(rows: MechanismRows) -> UrdfRows:

@@ -149,7 +149,8 @@ class UrdfModel:
             raise ConfigError(f"the URDF {path} is not UTF-8 text: {e}", key="robot.urdf") from e
         self.sha256 = hashlib.sha256(raw).hexdigest()
         try:
-            loaded = load_urdf_text(self.text)
+            # a mesh of the visual geometry is named relative to the file
+            loaded = load_urdf_text(self.text, package_dirs=[str(path.resolve().parent)])
         except ModelError as e:
             raise ModelError(f"{path}: {e}") from e
         self.path = path

@@ -1,0 +1,210 @@
+"""The user's own URDF through the commands on a run folder (``[robot] kind = "urdf"``):
+``validate`` (Pinocchio's constrained forward dynamics of the file's tree and MuJoCo from
+the MJCF generated from it), ``track`` and ``viz --html``, on the shipped examples: the
+generic 3-RRR (examples/generic_3rrr.toml), the hand-written five-bar pen plotter
+(examples/user_five_bar.urdf, matched against the built-in five-bar) and the serial arm
+(examples/serial_arm.urdf, matched against Lagrange's equations by hand)."""
+
+from __future__ import annotations
+
+import csv
+import dataclasses
+import json
+import shutil
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from rrr_pin.params import load_config
+from rrr_pin.robots.five_bar import FiveBar, FiveBarParams
+from rrr_pin.robots.urdf import UrdfMechanism
+from rrr_pin.run import run
+
+ROOT = Path(__file__).resolve().parent.parent
+EXAMPLES = ROOT / "examples"
+EXE = str(Path(sys.executable).with_name("rrr-pin"))
+#: Bound on one console-script call [s] (a URDF track takes about 40 s on the shared
+#: machine, a validate about 15 s).
+TIMEOUT_S = 600
+
+#: The pen plotter's numbers as the built-in five-bar's parameters: its motors 0.4 m
+#: apart, upper arms 0.8 m (centre of mass at the middle, 0.09 kg m^2 about it), forearms
+#: tracks of half-length 0.9 m centred on the elbow (0.35 kg m^2 about it), 2.2 kg point
+#: weights on them, a 0.7 kg point pen; the left elbow folded one way, the right the
+#: other (working mode (-1, 1) at the path's start).
+PLOTTER = FiveBarParams(
+    base_distance=0.4, l1=0.8, l2=0.9, m1=1.4, m2=1.6, ms=2.2, me=0.7, I1=0.09, I2=0.35
+)
+#: The URDF mechanism against an independent model, relative to each column's peak: the
+#: issue's 1e-6. Both are exact formulations of the same dynamics (Pinocchio's rnea on
+#: the tree and the closures against the five-bar's closed-form kinematics and
+#: virtual-work efforts; Pinocchio against Lagrange's equations with complex-step
+#: derivatives); measured ~1e-13, the Newton residual of the inverse kinematics and
+#: round-off.
+MODEL_RTOL = 1e-6
+#: The serial arm against Lagrange by hand: the issue's 1e-9 relative (measured ~1e-14).
+ARM_RTOL = 1e-9
+
+
+def _cli(*args: str, cwd: Path) -> subprocess.CompletedProcess:
+    return subprocess.run([EXE, *args], capture_output=True, text=True, cwd=cwd, timeout=TIMEOUT_S)
+
+
+def _rel(a, b) -> float:
+    a, b = np.asarray(a, float), np.asarray(b, float)
+    scale = float(np.max(np.abs(b)))
+    return float(np.max(np.abs(a - b))) / (scale if scale > 0.0 else 1.0)
+
+
+def _copy_example(folder: Path, stem: str) -> Path:
+    for name in (f"{stem}.urdf", f"{stem}.toml"):
+        shutil.copy(EXAMPLES / name, folder / name)
+    if stem == "serial_arm":
+        shutil.copytree(EXAMPLES / "meshes", folder / "meshes")
+    return folder / f"{stem}.toml"
+
+
+def _columns(path: Path) -> dict:
+    with open(path, newline="") as fh:
+        rows = list(csv.DictReader(fh))
+    return {k: np.array([float(r[k]) for r in rows]) for k in rows[0] if k != "phase"}
+
+
+@pytest.fixture(scope="module")
+def plotter(tmp_path_factory):
+    """The pen plotter's folder with a qp run (``run``) and a global run (``global``),
+    each through the console script."""
+    folder = tmp_path_factory.mktemp("user_five_bar")
+    _copy_example(folder, "user_five_bar")
+    for out, extra in (("run", ()), ("global", ("--method", "global", "--objective", "peak"))):
+        proc = _cli(
+            "run", "--config", "user_five_bar.toml", "--out", out, "--no-figure", *extra, cwd=folder
+        )
+        assert proc.returncode == 0, proc.stderr
+    return folder
+
+
+# ---------------------------------------------------------------------------------------
+# The pen plotter against the built-in five-bar
+
+
+def test_the_plotter_is_the_five_bar_it_maps_onto():
+    """Sizes, stroke and the assembled home: the hand-written file's five-bar."""
+    robot = load_config(EXAMPLES / "user_five_bar.toml").mechanism
+    assert isinstance(robot, UrdfMechanism)
+    assert robot.sizes == (2, 2, 2) and robot.stroke == PLOTTER.l2 and robot.diagonal_inputs
+    assert robot.result_columns()[-9:] == (
+        "q_gantry_x", "q_gantry_y", "q_left_motor", "q_left_elbow", "q_left_carriage",
+        "q_right_motor", "q_right_elbow", "q_right_carriage", "phase",
+    )  # fmt: skip
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("method", ["qp", "global"])
+@pytest.mark.parametrize("baseline", ["none", "locked"])
+def test_plotter_torques_forces_and_baselines_match_the_five_bar(method, baseline):
+    """The plotter's run (per-step qp, global peak), each baseline: its tau, f and taubar
+    against the built-in five-bar's own model (closed-form kinematics, hand-derived
+    efforts) on the same rows and slider motion."""
+    config = load_config(EXAMPLES / "user_five_bar.toml")
+    red = dataclasses.replace(config.redundancy, method=method, baseline=baseline)
+    if method == "global":
+        red = dataclasses.replace(red, objective="peak")
+    res = run(dataclasses.replace(config, redundancy=red))
+    c = res.columns
+    pose = np.column_stack([c["x"], c["y"]])
+    twist = np.column_stack([c["xd"], c["yd"]])
+    acc = np.column_stack([c["xdd"], c["ydd"]])
+    s, sd, sdd = (np.column_stack([c[f"{p}{i}"] for i in (1, 2)]) for p in ("s", "sd", "sdd"))
+    fast = FiveBar(PLOTTER)
+    rows = fast.rows(c["t"], pose, twist, acc, baseline)
+    tau, f = fast.efforts(rows, s, sd, sdd)
+    errors = {
+        "tau": _rel(np.column_stack([c["tau1"], c["tau2"]]), tau),
+        "f": _rel(np.column_stack([c["f1"], c["f2"]]), f),
+        "taubar": _rel(np.column_stack([c["taubar1"], c["taubar2"]]), rows.taubar),
+    }
+    print(f"plotter ({method}, baseline {baseline}) vs the five-bar: {errors}")
+    assert np.abs(s).max() > 0.05  # the weights move
+    assert max(errors.values()) <= MODEL_RTOL
+    # the joint columns: the five-bar's absolute angles from the file's relative ones
+    assert _rel(c["q_left_motor"], rows.kin.theta[:, 0]) <= MODEL_RTOL
+    assert _rel(c["q_right_motor"] + c["q_right_elbow"], rows.kin.beta[:, 1]) <= MODEL_RTOL
+    assert np.array_equal(c["q_left_carriage"], c["s1"])
+
+
+# ---------------------------------------------------------------------------------------
+# validate
+
+
+def _validate(folder: Path, run_dir: str) -> dict:
+    before = sorted(p.name for p in (folder / run_dir).iterdir())
+    proc = _cli("validate", run_dir, cwd=folder)
+    assert proc.returncode == 0, proc.stderr + proc.stdout
+    assert sorted(p.name for p in (folder / run_dir).iterdir()) == sorted(
+        before + ["validation.json"]
+    )
+    report = json.loads((folder / run_dir / "validation.json").read_text())
+    assert report["passed"] and report["failures"] == []
+    print(
+        f"{run_dir}: pinocchio {report['pinocchio']['max_position_error_m']:.2e} m, "
+        f"mujoco {report['mujoco']['max_position_error_m']:.2e} m, closures "
+        f"{report['pinocchio']['max_constraint_violation_m']:.2e} / "
+        f"{report['mujoco']['max_constraint_violation_m']:.2e} m, pointwise "
+        f"{report['pointwise']['max_acceleration_error']:.2e}"
+    )
+    return report
+
+
+#: Replay errors well inside the tolerances, as the 3-RRR's and the five-bar's replays
+#: measure them (Pinocchio RK4 in minimal coordinates ~1e-12 m; MuJoCo's held inputs and
+#: soft closures ~1e-7 m, validate's documented figures): a replay that picked the wrong
+#: joint, sign, axis or inertia misses by millimetres or more.
+PINOCCHIO_M = 1e-10
+MUJOCO_M = 1e-6
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("run_dir", ["run", "global"])
+def test_validate_the_plotter(plotter, run_dir):
+    report = _validate(plotter, run_dir)
+    assert report["pinocchio"]["max_position_error_m"] <= PINOCCHIO_M
+    assert report["mujoco"]["max_position_error_m"] <= MUJOCO_M
+    # a task without an orientation: null, as for the five-bar
+    assert report["pinocchio"]["max_orientation_error_rad"] is None
+    assert report["columns"]["checked"][:2] == ["q_gantry_x", "q_gantry_y"]
+    assert "Mechanism.mjcf" in report["mujoco"]["settings"]["mjcf"]
+
+
+@pytest.mark.slow
+def test_validate_the_generic_3rrr(tmp_path):
+    """The 3-RRR's own URDF through the generic route, its platform a planar joint: x, y
+    and phi replayed (MuJoCo's two slides and a hinge)."""
+    shutil.copy(EXAMPLES / "generic_3rrr.toml", tmp_path / "g.toml")
+    text = (tmp_path / "g.toml").read_text(encoding="utf-8")
+    urdf = (ROOT / "models" / "urdf" / "rrr_paper.urdf").resolve()
+    (tmp_path / "g.toml").write_text(
+        text.replace('"../models/urdf/rrr_paper.urdf"', json.dumps(str(urdf))), encoding="utf-8"
+    )
+    proc = _cli("run", "--config", "g.toml", "--out", "run", "--no-figure", cwd=tmp_path)
+    assert proc.returncode == 0, proc.stderr
+    report = _validate(tmp_path, "run")
+    assert report["pinocchio"]["max_position_error_m"] <= PINOCCHIO_M
+    assert report["pinocchio"]["max_orientation_error_rad"] <= PINOCCHIO_M
+    assert report["mujoco"]["max_position_error_m"] <= MUJOCO_M
+    assert report["mujoco"]["max_orientation_error_rad"] <= MUJOCO_M
+
+
+@pytest.mark.slow
+def test_validate_the_serial_arm(tmp_path):
+    """No closures: nothing to project, no closure gap."""
+    _copy_example(tmp_path, "serial_arm")
+    proc = _cli("run", "--config", "serial_arm.toml", "--out", "run", "--no-figure", cwd=tmp_path)
+    assert proc.returncode == 0, proc.stderr
+    report = _validate(tmp_path, "run")
+    assert report["pinocchio"]["max_constraint_violation_m"] == 0.0
+    assert report["pinocchio"]["max_position_error_m"] <= PINOCCHIO_M
+    assert report["mujoco"]["max_position_error_m"] <= MUJOCO_M
