@@ -208,3 +208,181 @@ def test_validate_the_serial_arm(tmp_path):
     assert report["pinocchio"]["max_constraint_violation_m"] == 0.0
     assert report["pinocchio"]["max_position_error_m"] <= PINOCCHIO_M
     assert report["mujoco"]["max_position_error_m"] <= MUJOCO_M
+
+
+# ---------------------------------------------------------------------------------------
+# track
+
+
+@pytest.mark.slow
+def test_track_the_plotter_unsaturated(plotter, tmp_path):
+    """No clipping and no initial error: both robots (the weights following their plan,
+    and the bare plotter) reproduce the plan as validate's replay does (the five-bar's
+    1e-9 m bound, tests/test_five_bar_track.py)."""
+    d = tmp_path / "run"
+    shutil.copytree(plotter / "run", d)
+    proc = _cli("track", "run", "--tau-max", "20", "--no-figure", cwd=tmp_path)
+    assert proc.returncode == 0, proc.stderr
+    assert "baseline (none)" in proc.stdout
+    js = json.loads((d / "tracking.json").read_text())
+    for block in (js["with_masses"], js["baseline"]):
+        assert block["max_orientation_error_rad"] is None
+        assert block["max_path_error_m"] <= 1e-9 and block["max_time_error_m"] <= 1e-9
+        assert block["saturated_fraction"] == 0.0
+    # the weights' inertia seen by their own drives is their mass (round-off of the KKT)
+    wm = js["with_masses"]
+    assert wm["actuated_inertia_diagonal_at_start"][2:] == pytest.approx([2.2, 2.2], rel=1e-9)
+    rows = _columns(d / "tracking.csv")
+    traj = _columns(d / "trajectory.csv")
+    n = len(traj["t"])
+    # unclipped, the applied efforts at the first, middle and last rows are the plan's up
+    # to the feedback on integration errors (tests/test_five_bar_track.py's bound)
+    for k in (0, n // 2, n - 1):
+        for i in (1, 2):
+            assert rows[f"tau{i}"][k] == pytest.approx(traj[f"tau{i}"][k], abs=1e-5)
+            assert rows[f"taubar{i}"][k] == pytest.approx(traj[f"taubar{i}"][k], abs=1e-5)
+
+
+@pytest.mark.slow
+def test_track_the_plotter_locked_and_saturated(plotter, tmp_path):
+    """Baseline locked (the weights held at their home value 0 on the file's own tree)
+    with a rating under the plan's peaks (7.6 N m with the weights, 4.3 N m without):
+    both robots saturate and leave the path."""
+    proc = _cli(
+        "run", "--config", str(plotter / "user_five_bar.toml"), "--out", "run", "--no-figure",
+        "--baseline", "locked", cwd=tmp_path,
+    )  # fmt: skip
+    assert proc.returncode == 0, proc.stderr
+    proc = _cli("track", "run", "--tau-max", "2.5", "--no-figure", cwd=tmp_path)
+    assert proc.returncode == 0, proc.stderr
+    js = json.loads((tmp_path / "run" / "tracking.json").read_text())
+    assert js["baseline"]["kind"] == "locked"
+    for block in (js["with_masses"], js["baseline"]):
+        assert block["saturated_fraction"] > 0.0 and block["max_path_error_m"] > 1e-4
+
+
+# ---------------------------------------------------------------------------------------
+# viz
+
+
+@pytest.mark.slow
+def test_viz_html_of_the_plotter(plotter, tmp_path):
+    proc = _cli("viz", str(plotter / "run"), "--html", "plotter.html", cwd=tmp_path)
+    assert proc.returncode == 0, proc.stderr
+    text = (tmp_path / "plotter.html").read_text(encoding="utf-8")
+    # meshcat's viewer and three.js inlined (the scene itself is packed: its nodes are
+    # checked by the next test)
+    assert "new MeshCat.Viewer" in text and len(text) > 500_000
+    assert "<script src" not in text
+
+
+@pytest.mark.slow
+def test_viz_scene_of_the_plotter_and_the_arm(plotter, tmp_path):
+    """The scene's tree configurations put both wrists on the table's pen position, and
+    every moving visual of the file (boxes, spheres, the pen's cylinder; the arm's mesh)
+    is animated."""
+    import pinocchio as pin
+
+    from rrr_pin import visualization as viz
+
+    run_data = viz.load_run(plotter / "run")
+    model = run_data.mechanism.model.model
+    data = model.createData()
+    wrists = [model.getFrameId(f) for f in ("left_wrist", "right_wrist", "pen")]
+    worst = 0.0
+    for k in range(len(run_data.t)):
+        pin.framesForwardKinematics(model, data, run_data.q[k])
+        for f in wrists:
+            worst = max(worst, float(np.abs(data.oMf[f].translation[:2] - run_data.pose[k]).max()))
+    # the q_ columns are the inverse kinematics' own, printed round-trip: Newton's
+    # tolerance (1e-12 of the 0.9 m length scale)
+    assert worst <= 1e-11
+    _copy_example(tmp_path, "serial_arm")
+    proc = _cli("run", "--config", "serial_arm.toml", "--out", "arm", "--no-figure", cwd=tmp_path)
+    assert proc.returncode == 0, proc.stderr
+    arm = viz.load_run(tmp_path / "arm")
+    for r, moving in ((run_data, 7), (arm, 4)):  # plotter: 2 x 3 + pen; arm: 2 + mass + mesh
+        with viz.meshcat_server() as vis:
+            info = viz.build_scene(vis, r)
+        nodes = [n for n in info["nodes"] if n.startswith(viz.ROBOT_NODE)]
+        assert info["frames"] == len(r.t) and len(nodes) == moving, nodes
+    assert any("gripper" in n for n in nodes)  # the mesh
+
+
+# ---------------------------------------------------------------------------------------
+# The serial arm against Lagrange's equations by hand
+
+
+def _arm_mass_matrix(q, p):
+    """M(q) (3, 3) of the arm in (theta1, theta2, s) from its bodies' velocity
+    Jacobians; complex q welcome (the complex-step derivatives)."""
+    th1, th2, s = q
+    u = lambda a: np.array([np.cos(a), np.sin(a)])  # noqa: E731
+    n = lambda a: np.array([-np.sin(a), np.cos(a)])  # noqa: E731
+    p1, p2 = th1, th1 + th2
+    rho = p["a"] + s
+    zero = np.zeros(2, dtype=complex)
+    J1 = np.column_stack([p["c1"] * n(p1), zero, zero])
+    J2 = np.column_stack([p["l1"] * n(p1) + p["c2"] * n(p2), p["c2"] * n(p2), zero])
+    Jm = np.column_stack([p["l1"] * n(p1) + rho * n(p2), rho * n(p2), u(p2)])
+    w1, w2 = np.array([1.0, 0.0, 0.0]), np.array([1.0, 1.0, 0.0])
+    M = p["m1"] * J1.T @ J1 + p["m2"] * J2.T @ J2 + p["ms"] * Jm.T @ Jm
+    return M + p["I1"] * np.outer(w1, w1) + (p["I2"] + p["Is"]) * np.outer(w2, w2)
+
+
+def _arm_lagrange(q, qd, qdd, p):
+    """Generalised forces (tau1, tau2, f) = M qdd + Mdot qd - 1/2 d(qd' M qd)/dq, the
+    derivatives of M by complex step (exact to round-off)."""
+    h = 1e-30
+    dM = [_arm_mass_matrix(q + 1j * h * np.eye(3)[k], p).imag / h for k in range(3)]  # dM / dq_k
+    M = _arm_mass_matrix(q.astype(complex), p).real
+    Mdot = sum(dM[k] * qd[k] for k in range(3))
+    return M @ qdd + Mdot @ qd - 0.5 * np.array([qd @ dM[k] @ qd for k in range(3)])
+
+
+#: examples/serial_arm.urdf's numbers: base joint, lengths, centres of mass [m], masses
+#: [kg], inertias about the centres of mass [kg m^2]; the slide's origin 0.3 m out.
+ARM_EXAMPLE = dict(
+    l1=0.7, c1=0.3, c2=0.25, a=0.3, m1=1.2, m2=0.9, ms=1.5, I1=0.05, I2=0.03, Is=0.004
+)  # fmt: skip
+
+
+@pytest.mark.slow
+def test_the_serial_arm_example_against_lagrange():
+    """examples/serial_arm.toml's run: its tau and f on every row, and taubar of both
+    baselines, against Lagrange's equations of the arm written by hand."""
+    config = load_config(EXAMPLES / "serial_arm.toml")
+    robot = config.mechanism
+    res = run(config)
+    c = res.columns
+    pose = np.column_stack([c["x"], c["y"]])
+    twist = np.column_stack([c["xd"], c["yd"]])
+    acc = np.column_stack([c["xdd"], c["ydd"]])
+    model = robot.model.model
+    iv = [int(model.idx_vs[model.getJointId(n)]) for n in ("shoulder", "elbow")]
+    got = {b: robot.rows(c["t"], pose, twist, acc, b) for b in ("none", "locked")}
+    kin = got["none"].kin
+    th, thd, thdd = kin.q[:, iv], kin.v[:, iv], kin.a[:, iv]
+    assert np.abs(c["s1"]).max() > 0.01  # the mass moves
+    p = ARM_EXAMPLE
+    bare = {**p, "ms": 0.0, "Is": 0.0}
+    want = np.empty((len(c["t"]), 3))
+    want_none = np.empty((len(c["t"]), 2))
+    want_locked = np.empty((len(c["t"]), 2))
+    for k in range(len(c["t"])):
+        q = np.array([th[k, 0], th[k, 1], c["s1"][k]])
+        qd = np.array([thd[k, 0], thd[k, 1], c["sd1"][k]])
+        qdd = np.array([thdd[k, 0], thdd[k, 1], c["sdd1"][k]])
+        want[k] = _arm_lagrange(q, qd, qdd, p)
+        q0, qd0, qdd0 = (np.array([x[0], x[1], 0.0]) for x in (q, qd, qdd))
+        want_none[k] = _arm_lagrange(q0, qd0, qdd0, bare)[:2]
+        want_locked[k] = _arm_lagrange(q0, qd0, qdd0, p)[:2]  # the mass held at s = 0
+    errors = {
+        "tau": _rel(np.column_stack([c["tau1"], c["tau2"]]), want[:, :2]),
+        "f": _rel(c["f1"], want[:, 2]),
+        "taubar none": _rel(got["none"].taubar, want_none),
+        "taubar locked": _rel(got["locked"].taubar, want_locked),
+        "run's taubar": _rel(np.column_stack([c["taubar1"], c["taubar2"]]), want_none),
+    }
+    print(f"serial arm example vs Lagrange by hand: {errors}")
+    assert max(errors.values()) <= ARM_RTOL
