@@ -386,3 +386,51 @@ def test_the_serial_arm_example_against_lagrange():
     }
     print(f"serial arm example vs Lagrange by hand: {errors}")
     assert max(errors.values()) <= ARM_RTOL
+
+
+# ---------------------------------------------------------------------------------------
+# Refusals of the commands
+
+
+@pytest.mark.slow
+def test_a_misspelled_joint_is_refused_by_run(tmp_path):
+    """``rrr-pin run`` on the plotter with a carriage misspelled: exit 2, one line naming
+    the key and the joint and listing the file's movable joints, nothing written."""
+    conf = _copy_example(tmp_path, "user_five_bar")
+    conf.write_text(
+        conf.read_text(encoding="utf-8").replace('"right_carriage"]', '"right_carrage"]'),
+        encoding="utf-8",
+    )
+    proc = _cli("run", "--config", conf.name, "--out", "run", cwd=tmp_path)
+    assert proc.returncode == 2, proc.stderr
+    line = proc.stderr.strip()
+    assert "\n" not in line and line.startswith(
+        "rrr-pin run: error: user_five_bar.toml: robot.internal: no joint 'right_carrage' in "
+        "user_five_bar.urdf "
+        "(movable joints: "
+    ), line
+    assert "right_carriage" in line and "gantry_x" in line
+    assert not (tmp_path / "run").exists()
+
+
+def test_a_slider_without_mass_has_no_replay(tmp_path):
+    """The plotter with its left weight of zero mass plans (the slider acts on nothing),
+    but its replay, which drives the sliders through forward dynamics, is refused naming
+    the joint (exit 2); the bare baseline's tree (no masses by definition) is built."""
+    _copy_example(tmp_path, "user_five_bar")
+    path = tmp_path / "user_five_bar.urdf"
+    text = path.read_text(encoding="utf-8")
+    i = text.index('<link name="left_weight">')
+    j = text.index('<mass value="2.2"/>', i)
+    path.write_text(text[:j] + '<mass value="0"/>' + text[j + 19 :], encoding="utf-8")
+    robot = load_config(tmp_path / "user_five_bar.toml").mechanism
+    from rrr_pin.errors import ConfigError
+
+    with pytest.raises(ConfigError) as e:
+        robot.replay_tree()
+    assert str(e.value) == (
+        "robot.internal: joint 'left_carriage' moves no mass: the replay drives the "
+        "sliders through forward dynamics, which needs a sliding mass on each"
+    )
+    assert e.value.exit_code == 2
+    assert robot.baseline_replay_tree("none").dynamics.model.nv == 8
