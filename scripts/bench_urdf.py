@@ -8,13 +8,18 @@ rrr_paper.urdf, written from ``urdf_string()``) and of :class:`~rrr_pin.robots.t
   the diagonal check); the fast path has none;
 * ``rows``: ``robot.rows`` (inverse kinematics, baseline, effort coefficients), and its
   two parts for the generic route, ``inverse kinematics`` and ``identification``;
-* ``plan_task``: the whole per-step plan (closed form), rows included.
+* ``plan_task``: the whole per-step plan (closed form), rows included;
+* ``run qp`` and ``run global peak``: ``rrr_pin.run.run`` of examples/generic_3rrr.toml
+  (its own URDF, the package's models/urdf/rrr_paper.urdf) against ``run`` of the
+  default configuration (the fast path), per-step (``qp``, closed form) and global
+  (``redundancy.method = "global"``, ``objective = "peak"``): the whole run without
+  figures, the mechanism built from the configuration included.
 
 Every step runs once untimed first (imports, first calls), then ``--repeat`` times; the
 median and the spread (lowest, highest) are printed with the load average before and
 after, and the largest relative difference of the two plans' efforts (a check that both
-computed the same thing). The issue's target: the generic 3-RRR's per-step run within
-0.5 s on the 2-core machine.
+computed the same thing). The issue's targets: the generic 3-RRR's per-step run within
+0.5 s and its global peak within 2 s on the 2-core machine.
 
 Usage: ``python scripts/bench_urdf.py [--repeat N]`` (N >= 1, default 7). Exit status 0,
 or 2 on a usage error.
@@ -49,9 +54,11 @@ def main(argv=None) -> int:
     if args.repeat < 1:
         parser.error("--repeat must be at least 1")
 
+    import dataclasses
+
     import numpy as np
 
-    from rrr_pin.params import Config, TrajectoryParams
+    from rrr_pin.params import Config, TrajectoryParams, load_config
     from rrr_pin.redundancy.task_plan import TaskMotion, plan_task
     from rrr_pin.robots.three_rrr import ThreeRRR
     from rrr_pin.robots.three_rrr import kinematics as rrr_kinematics
@@ -59,6 +66,7 @@ def main(argv=None) -> int:
     from rrr_pin.robots.urdf import UrdfMechanism, UrdfParams
     from rrr_pin.robots.urdf.efforts import identify
     from rrr_pin.robots.urdf.kinematics import inverse_kinematics
+    from rrr_pin.run import run
     from rrr_pin.trajectory import from_params
 
     smp = from_params(TrajectoryParams()).sample_grid()
@@ -95,6 +103,26 @@ def main(argv=None) -> int:
             ("fast rows", lambda: fast.rows(smp.t, smp.pose, smp.twist, smp.acc)),
             ("generic plan_task", lambda: plan_task(generic, motion, config)),
             ("fast plan_task", lambda: plan_task(fast, motion, config)),
+        ]
+        example = Path(__file__).resolve().parent.parent / "examples" / "generic_3rrr.toml"
+        peak = dict(method="global", objective="peak")
+        fast_peak = dataclasses.replace(
+            config, redundancy=dataclasses.replace(config.redundancy, **peak)
+        )
+
+        def generic_run(**changes):
+            cfg = load_config(example)  # the mechanism built from the file each time
+            if changes:
+                cfg = dataclasses.replace(
+                    cfg, redundancy=dataclasses.replace(cfg.redundancy, **changes)
+                )
+            return run(cfg)
+
+        steps += [
+            ("generic run qp", generic_run),
+            ("fast run qp", lambda: run(config)),
+            ("generic run global peak", lambda: generic_run(**peak)),
+            ("fast run global peak", lambda: run(fast_peak)),
         ]
         print(f"paper path: {len(smp.t)} rows; {args.repeat} timed runs per step")
         print(f"{'step':<28} {'median [s]':>11} {'lowest':>9} {'highest':>9}")
