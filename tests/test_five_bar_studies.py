@@ -1,7 +1,7 @@
 """The studies on the five-bar (``rrr-pin study torque-limit`` and ``study tracking``
 with ``--config`` naming ``[robot] kind = "five_bar"``): two actuators, so two peak
-columns per case, and the numbers those of the runs they are made of; a robot without
-the replay tree tracking needs is refused."""
+columns per case, and the numbers those of the runs they are made of; and the tracking
+study of a URDF robot (``kind = "urdf"``) on its own replay trees."""
 
 from __future__ import annotations
 
@@ -142,19 +142,24 @@ def test_tracking_study_of_the_five_bar(tmp_path):
 
 
 @pytest.mark.slow
-def test_tracking_study_refuses_a_robot_without_a_replay_tree(tmp_path):
-    """The generic URDF route has no replay tree (no forward dynamics to track on): one
-    line naming robot.kind, exit 2, nothing written."""
+def test_tracking_study_of_a_urdf_five_bar(tmp_path):
+    """The hand-written pen plotter (``kind = "urdf"``, examples/user_five_bar.toml) is
+    tracked on its own replay trees: at 20 N m no row saturates, so each plan's
+    feedforward on the model it was planned with follows the path to the integrator's
+    error (measured 2.0e-10 m with 4 RK4 substeps; 1e-8 m bounds it, 1 mm is the study's
+    threshold), and each plan's row peak is that of the run of the same configuration
+    (the same deterministic run, written with Python's repr: 1e-12 relative)."""
     proc = _study(
         tmp_path,
         "tracking",
-        *("--config", str(EXAMPLES / "generic_3rrr.toml"), "--speeds", "0.1,0.2,0.1"),
-        *("--tau-max", "8", "--out", "s"),
+        *("--config", str(EXAMPLES / "user_five_bar.toml"), "--speeds", "0.2,0.2,0.1"),
+        *("--tau-max", "20", "--out", "s", "--no-figure"),
     )
-    assert proc.returncode == 2
-    assert proc.stderr.strip() == (
-        "rrr-pin study: error: robot.kind: rrr-pin study tracking needs the robot's replay "
-        "tree: mechanism 'urdf' has no replay tree (no forward-dynamics replay for rrr-pin "
-        "validate)"
-    )
-    assert not (tmp_path / "s").exists()
+    assert proc.returncode == 0, proc.stderr
+    (row,) = _rows(tmp_path / "s" / "tracking_study.csv")
+    for case in ("bare", "per_step", "global"):
+        assert float(row[f"{case}_max_path_error_m"]) < 1e-8, case
+        assert float(row[f"{case}_saturated_fraction"]) == 0.0, case
+    ran = run(load_config(EXAMPLES / "user_five_bar.toml"))
+    assert math.isclose(float(row["bare_row_peak_Nm"]), max(ran.report.peak_taubar), rel_tol=1e-12)
+    assert math.isclose(float(row["per_step_row_peak_Nm"]), max(ran.report.peak_tau), rel_tol=1e-12)

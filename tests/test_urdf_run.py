@@ -351,37 +351,6 @@ def test_a_run_folder_whose_urdf_changed(cli_run, tmp_path):
 
 
 @pytest.mark.slow
-@pytest.mark.parametrize(
-    "args, message",
-    [
-        (["validate", "run"], "rrr-pin validate supports only the 3-RRR so far, not 'urdf'"),
-        (
-            ["track", "run", "--tau-max", "20"],
-            "rrr-pin track supports only the 3-RRR and the five-bar so far, not 'urdf'",
-        ),
-        (
-            ["viz", "run", "--html", "view.html"],
-            "rrr-pin viz supports only the 3-RRR and the five-bar so far, not 'urdf'",
-        ),
-        (
-            ["study", "tracking", "--config", "conf/g.toml", "--out", "study"],
-            "rrr-pin study tracking needs the robot's replay tree: mechanism 'urdf' has no "
-            "replay tree (no forward-dynamics replay for rrr-pin validate)",
-        ),
-    ],
-)
-def test_commands_that_refuse_a_urdf_robot(cli_run, args, message):
-    folder, _ = cli_run
-    before = sorted(p.name for p in (folder / "run").iterdir())
-    proc = _cli(*args, cwd=folder)
-    assert proc.returncode == 2, proc.stderr
-    line = proc.stderr.strip()
-    assert "\n" not in line and line.endswith(f"error: robot.kind: {message}"), line
-    assert sorted(p.name for p in (folder / "run").iterdir()) == before
-    assert not (folder / "view.html").exists() and not (folder / "study").exists()
-
-
-@pytest.mark.slow
 def test_torques_of_a_urdf_robot_give_back_the_run(cli_run):
     """rrr-pin torques on the run's own table: each row's state alone (reached from the
     assembled home, not from the previous row), so the efforts agree to the inverse
