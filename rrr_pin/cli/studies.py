@@ -111,8 +111,9 @@ def cmd_study_design(args: argparse.Namespace) -> int:
     given = {a: getattr(args, AXIS_FLAGS[a].lstrip("-").replace("-", "_")) for a in AXES}
     _check_out(args.out)
     base = load_config(args.config)
-    # the design study's own check (any robot with the global method and a mass ms)
-    check_design_config(base, COMMAND)
+    # the design study's own check (any robot with the global method; --ms only for a
+    # robot with a sliding mass robot.ms)
+    check_design_config(base, COMMAND, given)
     with _study_engine(args) as client:
         run_command(
             base,

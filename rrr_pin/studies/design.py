@@ -5,15 +5,19 @@ A design is a slider specification, the sliding mass ``ms`` [kg] and the limits
 [m/s]; the grid is the Cartesian product of ``--ms``, ``--sdot-max``, ``--sddot-max``,
 ``--stroke`` and ``--speeds`` (each ``A,B,C`` or ``MIN:MAX:STEP``; an axis not given
 takes the configuration's value), everything else the configuration's (``--config``: the
-robot and the path; any robot kind whose mechanism has the global method and a sliding
-mass, the 3-RRR and the five-bar). Each design is planned twice, with the global peak plan
+robot and the path; any robot kind whose mechanism has the global method: the 3-RRR, the
+five-bar, a ``urdf`` robot). A robot without a sliding mass ``robot.ms`` (a ``urdf``
+robot: its masses are its file's) has no ms axis: ``--ms`` is refused for it (exit status
+2), its designs' ``ms`` and ``sens_ms`` are empty, ``--target`` shrinks the other three
+axes and design.png has no ms panel. Each design is planned twice, with the global peak plan
 (``method = "global"``, ``objective = "peak"``) and the per-step plan (``method = "qp"``,
 the configuration's lambda), both with the baseline ``none``, and gives four peaks per
 actuator i, the largest |tau_i| over the rows [N m]:
 
 - ``bare``: the robot without sliding masses (the baseline ``none``'s taubar);
-- ``held``: the masses present, held at s = 0 (the ``locked`` baseline's torques along the
-  same path, over the path's time grid);
+- ``held``: the masses present, held still (the mechanism's ``locked`` baseline's torques
+  along the same path, over the path's time grid: at s = 0 on the 3-RRR and the five-bar,
+  at each internal joint's ``home`` value on a ``urdf`` robot);
 - ``perstep`` and ``global``: the plans' tau, at the rows and just before each row (row
   k's slider acceleration acts until t_k+1: summary.json's ``peak_tau`` and
   ``peak_tau_before_rows``, the larger of the two).
@@ -52,9 +56,10 @@ Outputs in ``--out DIR``, one set (:func:`rrr_pin.studies.write_study_files`):
 ``design.csv`` (one row per design: the grid's, the refined, the target search's),
 ``design.md`` (the best designs and the limit that binds in each; the target's result),
 ``design.png`` (the cut against each parameter with several values, the Pareto fronts of
-the global peak against ms and sdot_max) and ``study.json``. The designs run on the sweep
-engine (:mod:`~rrr_pin.studies.design_engine`: ``--workers N`` or ``--scheduler ADDRESS``,
-chunks of designs per task, resumable from ``DIR/design_checkpoint.csv``).
+the global peak against ms and sdot_max, sdot_max alone without a mass) and
+``study.json``. The designs run on the sweep engine
+(:mod:`~rrr_pin.studies.design_engine`: ``--workers N`` or ``--scheduler ADDRESS``, chunks
+of designs per task, resumable from ``DIR/design_checkpoint.csv``).
 
 Bounds, checked before anything runs (exit status 2): each list at most
 :data:`~rrr_pin.studies.torque_limit_grid.MAX_GRID_VALUES` values, each value within its
@@ -160,18 +165,20 @@ def study_design(
         config_path: The configuration file ``base`` was read from, or None.
 
     Raises:
-        ConfigError: A robot without the global method or a sliding mass, a grid past
-            its bounds or a design the configuration refuses (before anything runs).
+        ConfigError: A robot without the global method, ``ms`` values given for a robot
+            without a sliding mass, a grid past its bounds or a design the configuration
+            refuses (before anything runs).
         OutputError: ``out`` holds another study's record, or cannot be written.
     """
-    check_design_config(base, COMMAND)
+    check_design_config(base, COMMAND, given)
     values = grid_values(base, given)
     check_design_counts(values, refine)
     designs = design_grid(values)
     bd = base.to_dict()
     check_designs(bd, designs)
     check_study_folder(out, "design")
-    options: Dict[str, Any] = {a: list(values[a]) for a in AXES}
+    # a robot without a sliding mass has no ms axis: null, not [null]
+    options: Dict[str, Any] = {a: None if None in values[a] else list(values[a]) for a in AXES}
     options.update(refine=int(refine), target=None if target is None else float(target))
     record = study_record("design", base, options, config_path)
     n = base.mechanism.sizes.actuated

@@ -78,9 +78,11 @@ def _run_peaks(report: Any) -> np.ndarray:
 
 
 def held_peaks(config: Config) -> np.ndarray:
-    """Per-actuator peak |tau_i| [N m] of the robot with its masses held at s = 0 (the
-    ``locked`` baseline) along the configuration's path, over the path's time grid
-    (after it the robot is at rest, its in-plane torques zero)."""
+    """Per-actuator peak |tau_i| [N m] of the held robot along the configuration's path:
+    the mechanism's own ``locked`` baseline, its masses present and held still (at s = 0
+    on the 3-RRR and the five-bar; at each internal joint's ``home`` value on a ``urdf``
+    robot, 0 when the home does not name it), over the path's time grid (after it the
+    robot is at rest, its in-plane torques zero: gravity is normal to the plane)."""
     from ..mechanism import task_motion
     from ..trajectory import from_params
 
@@ -133,7 +135,7 @@ def evaluate(
 
     glob_dict = design_dict(base, d, "global")
     row: Dict[str, Any] = {c: None for c in columns(n_actuated)}
-    row.update(zip(AXES, (float(v) for v in d), strict=True))
+    row.update(zip(AXES, (None if v is None else float(v) for v in d), strict=True))
     row["design"] = case_hash(glob_dict)
     row["source"] = source
     errors: List[str] = []

@@ -149,7 +149,7 @@ class DesignEngine:
         from .design_grid import AXES, design_dict
 
         row: Dict[str, Any] = dict.fromkeys(self.header)
-        row.update(zip(AXES, (float(v) for v in d), strict=True))
+        row.update(zip(AXES, (None if v is None else float(v) for v in d), strict=True))
         row["design"] = case_hash(design_dict(self.base, d, "global"))
         row["source"] = source
         row["status"] = "engine: " + (" ".join(str(e).split()) or type(e).__name__)

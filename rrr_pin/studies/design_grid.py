@@ -29,6 +29,7 @@ __all__ = [
     "design_dict",
     "design_grid",
     "grid_values",
+    "has_mass",
     "value_list",
 ]
 
@@ -65,14 +66,15 @@ class Design(NamedTuple):
     """One design: the sliders' specification and the task's speed.
 
     Attributes:
-        ms: Sliding mass of each slider [kg] (``robot.ms``).
+        ms: Sliding mass of each slider [kg] (``robot.ms``); None for a robot without
+            one (a ``urdf`` robot's masses are its file's: the axis is not varied).
         sdot_max: Slider speed limit [m/s].
         sddot_max: Slider acceleration limit [m/s^2].
         stroke: Slider travel, ``|s_i| <= stroke`` [m].
         speed: Cruise speed of the path [m/s].
     """
 
-    ms: float
+    ms: Optional[float]
     sdot_max: float
     sddot_max: float
     stroke: float
@@ -116,6 +118,10 @@ def grid_values(
     Args:
         base: Configuration every design starts from.
         given: Axis -> its values, or None (not given).
+
+    Returns:
+        Axis -> its sorted values; ``ms`` is ``[None]`` for a robot without a sliding
+        mass ``robot.ms`` (:func:`check_design_config` refuses ``--ms`` for it).
     """
     robot_ms = getattr(base.robot, "ms", None)
     default = {
@@ -129,7 +135,8 @@ def grid_values(
     for axis in AXES:
         values, value = given.get(axis), default[axis]
         if values is None:
-            out[axis] = [math.nan if value is None else float(value)]
+            # None only for ms: a robot without a sliding mass has no ms axis
+            out[axis] = [None if value is None else float(value)]  # type: ignore[list-item]
         else:
             out[axis] = sorted({float(v) for v in values})
     return out
@@ -177,16 +184,27 @@ def design_grid(values: Mapping[str, Sequence[float]]) -> List[Design]:
     return [Design(*p) for p in itertools.product(*(values[a] for a in AXES))]
 
 
-def check_design_config(base: Config, what: str) -> None:
+def has_mass(base: Config) -> bool:
+    """Whether the configuration's robot has a sliding mass ``robot.ms`` to vary (the
+    3-RRR and the five-bar; a ``urdf`` robot's masses are its file's)."""
+    ms = getattr(base.robot, "ms", None)
+    return isinstance(ms, (int, float)) and not isinstance(ms, bool)
+
+
+def check_design_config(
+    base: Config, what: str, given: Optional[Mapping[str, Optional[Sequence[float]]]] = None
+) -> None:
     """Refuse a robot the design study cannot plan: one whose mechanism gives no effort
-    polynomials (no global method) or has no sliding mass ``ms`` to vary.
+    polynomials (no global method); and ``--ms`` for a robot without a sliding mass
+    ``robot.ms`` (such a robot runs over the other four axes).
 
     Args:
         base: The configuration.
         what: The command, named in the message.
+        given: Axis -> its values, or None (not given); None: nothing given.
 
     Raises:
-        ConfigError: Key ``robot.kind`` (exit status 2).
+        ConfigError: Key ``robot.kind``, or ``--ms`` (exit status 2).
     """
     from ..mechanism import Mechanism
 
@@ -198,11 +216,12 @@ def check_design_config(base: Config, what: str) -> None:
             "polynomials)",
             key="robot.kind",
         )
-    if not isinstance(getattr(base.robot, "ms", None), (int, float)):
+    if given is not None and given.get("ms") is not None and not has_mass(base):
         raise ConfigError(
-            f"{what} varies the sliding mass robot.ms, which robot kind "
-            f"{format_value(base.kind)} does not have (its masses are its model file's)",
-            key="robot.kind",
+            f"robot kind {format_value(base.kind)} has no sliding mass robot.ms to vary: "
+            f"its masses are its model file's (leave --ms out: {what} then varies "
+            "sdot_max, sddot_max, stroke and speed)",
+            key="--ms",
         )
 
 
@@ -215,12 +234,13 @@ def design_dict(base: Mapping[str, Any], d: Design, method: str) -> Dict[str, An
         method: ``"qp"`` (the per-step plan) or ``"global"`` (objective ``peak``).
 
     Returns:
-        ``base`` with ``robot.ms``, ``redundancy.sdot_max``, ``sddot_max``, ``stroke``,
-        ``trajectory.speed`` set, the method set and the baseline ``none`` (the bare
-        robot's torques are the baseline's).
+        ``base`` with ``robot.ms`` (unless ``d.ms`` is None), ``redundancy.sdot_max``,
+        ``sddot_max``, ``stroke``, ``trajectory.speed`` set, the method set and the
+        baseline ``none`` (the bare robot's torques are the baseline's).
     """
     out = copy.deepcopy(dict(base))
-    out["robot"] = {**out["robot"], "ms": float(d.ms)}
+    if d.ms is not None:
+        out["robot"] = {**out["robot"], "ms": float(d.ms)}
     out["trajectory"] = {**out["trajectory"], "speed": float(d.speed)}
     red = {
         **out["redundancy"],
@@ -246,5 +266,7 @@ def check_designs(base: Mapping[str, Any], designs: Sequence[Design]) -> None:
         try:
             config_from_dict(design_dict(base, d, "global"))
         except RRRError as e:
-            shown = ", ".join(f"{a} {format_value(v)}" for a, v in zip(AXES, d, strict=True))
+            shown = ", ".join(
+                f"{a} {format_value(v)}" for a, v in zip(AXES, d, strict=True) if v is not None
+            )
             raise ConfigError(f"design ({shown}): {e}") from None

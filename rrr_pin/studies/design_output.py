@@ -38,6 +38,14 @@ def _ok(r: Mapping[str, Any]) -> bool:
     return r.get("status") == STATUS_OK and r.get("cut_percent") is not None
 
 
+def _axes(rows: Sequence[Mapping[str, Any]]) -> Sequence[str]:
+    """The axes the designs have: all five, without ``ms`` for a robot without a sliding
+    mass (its designs' ms is None)."""
+    if rows and all(r.get("ms") is None for r in rows):
+        return AXES[1:]
+    return AXES
+
+
 def _g(x: Optional[float], spec: str = ".4g") -> str:
     return "-" if x is None or not math.isfinite(float(x)) else format(float(x), spec)
 
@@ -73,6 +81,12 @@ def design_md_text(
         targets: The target search's results (:class:`~rrr_pin.studies.design_search.TargetResult`).
     """
     ok = [r for r in rows if _ok(r)]
+    axes = _axes(rows)
+    mass = "ms" in axes
+    heads = [f"{a} [{AXIS_UNITS[a]}]" for a in axes]
+    heads += ["bare", "held", "per-step", "global", "cut [%]", "binds"]
+    sens = ["sdot_max", "sddot_max", "stroke"] + (["ms"] if mass else [])
+    heads += [f"d/d {k}" for k in sens]
     lines = [
         "# Design study",
         "",
@@ -81,21 +95,25 @@ def design_md_text(
         f"{sum(r.get('source') == 'target' for r in rows)} by --target). Peaks are the "
         "largest |tau_i| over the actuators and the rows [N m]; the cut is "
         "100 (1 - global peak / bare peak) at the design's speed; sensitivities are "
-        "d global peak / d parameter.",
+        "d global peak / d parameter."
+        + (
+            ""
+            if mass
+            else f" Robot `{kind}` has no sliding mass robot.ms (its masses are its model "
+            "file's): the designs vary the sliders' limits and the speed only."
+        ),
         "",
         f"## The best {min(BEST_ROWS, len(ok))} designs (largest cut)",
         "",
-        "| ms [kg] | sdot_max [m/s] | sddot_max [m/s^2] | stroke [m] | speed [m/s] | bare | "
-        "held | per-step | global | cut [%] | binds | d/d sdot_max | d/d sddot_max | "
-        "d/d stroke | d/d ms |",
-        "| " + " | ".join(["---"] * 15) + " |",
+        "| " + " | ".join(heads) + " |",
+        "| " + " | ".join(["---"] * len(heads)) + " |",
     ]
-    best = sorted(ok, key=lambda r: (-r["cut_percent"], *(r[a] for a in AXES)))[:BEST_ROWS]
+    best = sorted(ok, key=lambda r: (-r["cut_percent"], *(r[a] for a in axes)))[:BEST_ROWS]
     for r in best:
-        cells = [_g(r[a]) for a in AXES]
+        cells = [_g(r[a]) for a in axes]
         cells += [_g(r[f"{c}_peak"]) for c in ("bare", "held", "perstep", "global")]
         cells += [_g(r["cut_percent"], ".1f"), r.get("binding") or "-"]
-        cells += [_g(r.get(f"sens_{k}"), ".3g") for k in ("sdot_max", "sddot_max", "stroke", "ms")]
+        cells += [_g(r.get(f"sens_{k}"), ".3g") for k in sens]
         lines.append("| " + " | ".join(cells) + " |")
     lines += [
         "",
@@ -112,12 +130,13 @@ def design_md_text(
             )
             continue
         b, br = t.best, t.best_row
+        spec = [a for a in axes if a != "speed"]
         lines.append(
             "Smallest slider specification found: "
-            + ", ".join(f"{a} {_g(getattr(b, a))} {AXIS_UNITS[a]}" for a in AXES[:4])
+            + ", ".join(f"{a} {_g(getattr(b, a))} {AXIS_UNITS[a]}" for a in spec)
             + f"; its own plan's global peak {_g(br['global_peak'])} N m (cut "
             f"{_g(br['cut_percent'], '.1f')} %), from the grid's "
-            + ", ".join(f"{a} {_g(getattr(t.start, a))}" for a in AXES[:4])
+            + ", ".join(f"{a} {_g(getattr(t.start, a))}" for a in spec)
             + f" after {len(t.steps)} re-plans ({sum(s.accepted for s in t.steps)} taken)."
         )
     return "\n".join(lines) + "\n"
@@ -126,7 +145,8 @@ def design_md_text(
 def draw_figure(rows: Sequence[Mapping[str, Any]], values: Mapping[str, Sequence[float]]):
     """design.png: the cut against each parameter with more than one grid value (every
     design a dot), and the Pareto fronts of the global peak against the sliders' mass
-    and speed limit (the bare peak dashed).
+    and speed limit (the bare peak dashed); for a robot without a sliding mass (its
+    designs' ms None) neither the mass's cut nor its front, the speed limit's front only.
 
     Returns:
         A :class:`matplotlib.figure.Figure` with an Agg canvas (no pyplot).
@@ -135,8 +155,11 @@ def draw_figure(rows: Sequence[Mapping[str, Any]], values: Mapping[str, Sequence
     from matplotlib.figure import Figure
 
     ok = [r for r in rows if _ok(r)]
-    varied = [a for a in AXES if len(values[a]) > 1] or ["ms"]
-    n = len(varied) + 2
+    mass = None not in values["ms"]
+    have = AXES if mass else AXES[1:]
+    varied = [a for a in have if len(values[a]) > 1] or [have[0]]
+    fronts = ("ms", "sdot_max") if mass else ("sdot_max",)
+    n = len(varied) + len(fronts)
     cols = min(n, 4)
     nrows = -(-n // cols)
     fig = Figure(figsize=(3.6 * cols, 3.1 * nrows), layout="constrained")
@@ -150,7 +173,7 @@ def draw_figure(rows: Sequence[Mapping[str, Any]], values: Mapping[str, Sequence
         ax.set_ylabel("cut of the peak [%]")
         ax.axhline(0.0, color="0.6", lw=0.8)
         ax.grid(alpha=0.3)
-    for ax, a in zip(flat[len(varied) :], ("ms", "sdot_max"), strict=False):
+    for ax, a in zip(flat[len(varied) :], fronts, strict=False):
         ax.scatter(
             [r[a] for r in ok], [r["global_peak"] for r in ok], s=8, c="0.7", label="designs"
         )

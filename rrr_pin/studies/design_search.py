@@ -79,11 +79,19 @@ def refine_designs(
     return out
 
 
-def spec_size(d: Design, ref: Mapping[str, float]) -> float:
+def _sized(ref: Mapping[str, Optional[float]], k: str) -> bool:
+    """Whether axis ``k`` counts in the size: a largest value that exists (a robot
+    without a sliding mass has none for ``ms``) and is positive."""
+    v = ref[k]
+    return v is not None and v > 0
+
+
+def spec_size(d: Design, ref: Mapping[str, Optional[float]]) -> float:
     """The size of a slider specification: sum over ms, sdot_max, sddot_max, stroke of
     the value divided by the grid's largest value of that axis (an axis whose largest
-    value is 0 counts 0) [-]."""
-    return sum(getattr(d, k) / ref[k] for k in SPEC_AXES if ref[k] > 0)
+    value is 0 counts 0, ``ms`` of a robot without a sliding mass, None, counts
+    nothing) [-]."""
+    return sum(getattr(d, k) / ref[k] for k in SPEC_AXES if _sized(ref, k))
 
 
 class TargetStep(NamedTuple):
@@ -143,7 +151,7 @@ def _propose(d: Design, row: Mapping[str, Any], target: float, frozen: set, ref,
     best = None
     for k in SPEC_AXES:
         value = getattr(d, k)
-        if k in frozen or ref[k] <= 0 or value <= lo[k]:
+        if k in frozen or not _sized(ref, k) or value <= lo[k]:
             continue
         sens = row.get(f"sens_{k}")
         c = -float(sens) if sens is not None else math.inf  # peak added per unit removed
@@ -184,7 +192,7 @@ def target_search(
         lower: Axis -> the smallest value a step may reach (the key's bound).
         plan: Plans a design and returns its row.
     """
-    ref = {k: max(values[k]) for k in SPEC_AXES}
+    ref = {k: None if None in values[k] else max(values[k]) for k in SPEC_AXES}
     here = {d: r for d, r in rows.items() if d.speed == speed}
     peaks = [float(r["global_peak"]) for r in here.values() if _ok(r) and r.get("global_peak")]
     lowest = min(peaks) if peaks else math.nan
