@@ -31,6 +31,16 @@ def _inner(function):
         return numba.njit(function)
 
 
+def _inlined(function):
+    """``numba.njit(inline="always")``: a kernel's body inlined into each of its
+    callers in numba's own IR, so that a caller passing a constant (a row width) gets
+    that body compiled with the constant (its loops unrolled), which LLVM's inliner does
+    not do for a large function. Each call compiles a copy: for the few kernels whose
+    per-size fast paths measurably pay."""
+    with interrupts_deferred():
+        return numba.njit(inline="always")(function)
+
+
 #: The argument types the global method calls the cached kernels with (arrays
 #: C-contiguous): :func:`~rrr_pin.redundancy._compiled.load` loads each kernel for them
 #: before a run's clock starts.

@@ -8,7 +8,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from ._compiled_base import B1, F1, F2, F3, I1, _inner, _jit, b1, f8, i8
+from ._compiled_base import B1, F1, F2, F3, I1, _inlined, _inner, _jit, b1, f8, i8
 from ._compiled_factor import backward, factor, forward, rest_multipliers
 
 __all__ = [
@@ -38,15 +38,17 @@ INLINED_DIGESTS = {
 
 
 @_inner
-def gz(g, g_row, c, z, t, out, paired):
-    """out_r = g_r . z_k(r) + c_r t. (``paired``: see :func:`rank1_terms`; the products
-    of a pair's rows differ in sign only, so they are formed once.)"""
+def gz(g, g_row, c, z, t, out, paired, nw):
+    """out_r = g_r . z_k(r) + c_r t over rows of nw = g.shape[1] variables (passed, so
+    that a caller's constant width unrolls the loops). (``paired``: see
+    :func:`rank1_terms`; the products of a pair's rows differ in sign only, so they are
+    formed once.)"""
     if paired:
         for r in range(0, g.shape[0], 2):
             k = g_row[r]
             acc = c[r] * t
             acc2 = acc
-            for i in range(g.shape[1]):
+            for i in range(nw):
                 p = g[r, i] * z[k, i]
                 acc += p
                 acc2 -= p
@@ -56,22 +58,22 @@ def gz(g, g_row, c, z, t, out, paired):
     for r in range(g.shape[0]):
         k = g_row[r]
         acc = c[r] * t
-        for i in range(g.shape[1]):
+        for i in range(nw):
             acc += g[r, i] * z[k, i]
         out[r] = acc
 
 
 @_inner
-def gtv(g, g_row, c, v, out, paired):
-    """out (n, 3 ns) += sum_r v_r g_r on row k(r); returns sum_r v_r c_r (t's part).
-    (``paired``: as in :func:`gz`.)"""
+def gtv(g, g_row, c, v, out, paired, nw):
+    """out (n, nw) += sum_r v_r g_r on row k(r); returns sum_r v_r c_r (t's part).
+    (``paired``, ``nw``: as in :func:`gz`.)"""
     acc_t = 0.0
     if paired:
         for r in range(0, g.shape[0], 2):
             k = g_row[r]
             v0 = v[r]
             v1 = v[r + 1]
-            for i in range(g.shape[1]):
+            for i in range(nw):
                 gi = g[r, i]
                 out[k, i] = out[k, i] + v0 * gi - v1 * gi
             acc_t += v0 * c[r]
@@ -79,21 +81,22 @@ def gtv(g, g_row, c, v, out, paired):
         return acc_t
     for r in range(g.shape[0]):
         k = g_row[r]
-        for i in range(g.shape[1]):
+        for i in range(nw):
             out[k, i] += v[r] * g[r, i]
         acc_t += v[r] * c[r]
     return acc_t
 
 
 @_inner
-def rank1_terms(g, g_row, c, sig_g, t_col, paired, Q, C, touched):
+def rank1_terms(g, g_row, c, sig_g, t_col, paired, Q, C, touched, nw):
     """Q += sum_r sig_g_r g_r g_r' per row, C = 0 but C[k, :, t_col] = sum_r sig_g_r c_r
     g_r (t's coupling); returns the t-t term sum_r sig_g_r c_r^2 (the rows' part of the
     Newton matrix; its block diagonal Q0 + diag(sigma) is written by :func:`ipm`).
     ``paired``: rows 2c and 2c + 1 are g and -g with one c (the epigraph's two sides of
     one torque), summed as one rank-1 term. The rank-1 terms fill the upper triangles,
-    mirrored at the end. (touched: the rows with rank-1 terms.)"""
-    n, nv = Q.shape[0], Q.shape[1]
+    mirrored at the end. (touched: the rows with rank-1 terms; nw = Q.shape[1], as in
+    :func:`gz`.)"""
+    n, nv = Q.shape[0], nw
     C[:, :, :] = 0.0
     dtt = 0.0
     step = 2 if paired else 1
@@ -187,6 +190,363 @@ def corrector_terms(b0, b1, sigma_mu, b_low, w_b, ze_b, a_b, r_b, iw_b):
         else:
             vu = v
     return vl, vu
+
+
+@_inlined
+def _ipm(
+    Q0,
+    q,
+    b_var,
+    b_low,
+    b_val,
+    b_start,
+    g,
+    g_row,
+    c,
+    h,
+    alpha,
+    beta,
+    first,
+    Gn,
+    elim,
+    T3,
+    T2,
+    Winv,
+    t_col,
+    paired,
+    free,
+    z,
+    settings,
+    warm,
+    ze_b0,
+    ze_g0,
+    y0,
+    nw,
+):
+    """:func:`ipm` on rows of ``nw`` variables (its caller's constant, or the blocks'
+    width); inlined into :func:`ipm` at each call, so that a constant width is one.
+    ``settings``: (max_iter, eps_p, eps_d, eps_g, tau, floor, zeta0) in one tuple (a call
+    of more than 30 arguments compiles to a call with ``*args``, which numba does not
+    inline)."""
+    max_iter, eps_p, eps_d, eps_g, tau, floor, zeta0 = settings
+    n = Q0.shape[0]
+    ns = nw // 3
+    nx = 2 * ns
+    nz = nw * n
+    nv = z.shape[0]
+    peak = t_col >= 0
+    mp = Gn.shape[1]
+    mg = h.shape[0]
+    mb = b_var.shape[0]
+    zs = z[:nz].reshape(n, nw)
+    m_all = mb + mg
+    # the bounds' slacks, multipliers, residuals, slack inverses, steps, affine products
+    w_b = np.zeros(mb)
+    ze_b = np.zeros(mb)
+    for b in range(mb):
+        i = b_var[b]
+        bv = b_val[b]
+        if b_low[b]:
+            w_b[b] = max(z[i] - bv, floor * max(1.0, abs(bv)))
+        else:
+            w_b[b] = max(bv - z[i], floor * max(1.0, abs(bv)))
+        ze_b[b] = max(zeta0, ze_b0[b]) if warm else zeta0
+    tz = z[nz] if peak else 0.0
+    Gz = np.zeros(mg)
+    gz(g, g_row, c, zs, tz, Gz, paired, nw)
+    w_g = np.zeros(mg)
+    ze_g = np.full(mg, zeta0)
+    for r in range(mg):
+        w_g[r] = max(h[r] - Gz[r], floor * max(1.0, abs(h[r])))
+        if warm:
+            ze_g[r] = max(zeta0, ze_g0[r])
+    y = np.zeros((n - 1, nx))
+    if warm:
+        y[:, :] = y0
+    y_new = np.zeros((n - 1, nx))
+    # work arrays
+    L = np.zeros((n, ns, ns))
+    K = np.zeros((n, ns, nx))
+    M = np.zeros((n, ns, mp))
+    Pm = np.zeros((n + 1, nx, nx))
+    Gam = np.zeros((n + 1, nx, mp))
+    Psi = np.zeros((mp, mp))
+    Zw = np.zeros((nw, mp))
+    Qe = Q0.copy()  # (the rows without rank-1 terms keep Q0's off-diagonal entries)
+    Ce = np.zeros((n, nw, mp))
+    touched = np.zeros(n, np.bool_)  # the rows with rank-1 terms
+    for r in range(mg):
+        touched[g_row[r]] = True
+    pv = np.zeros((n + 1, nx))
+    kk = np.zeros((n, ns))
+    psi = np.zeros(mp)
+    pi = np.zeros(mp)
+    dz = np.zeros(nv)
+    dzs = dz[:nz].reshape(n, nw)
+    Qz = np.zeros(nw)
+    ayr = np.zeros(nw)
+    GT = np.zeros((n, nw))
+    r_b = np.zeros(mb)
+    r_g = np.zeros(mg)
+    r_d0 = np.zeros(nv)
+    iw_b = np.zeros(mb)
+    iw_g = np.zeros(mg)
+    s_g = np.zeros(mg)
+    rhs = np.zeros((n, nw))
+    v_g = np.zeros(mg)
+    dw_b = np.zeros(mb)
+    dw_g = np.zeros(mg)
+    dze_b = np.zeros(mb)
+    dze_g = np.zeros(mg)
+    a_b = np.zeros(mb)  # affine products (corrector terms)
+    a_g = np.zeros(mg)
+    Gd = np.zeros(mg)
+    qmax = 0.0
+    for i in range(nv):
+        qmax = max(qmax, abs(q[i]))
+    it = 0
+    status = 1
+    best_merit = np.inf
+    best_it = 0
+    best_z = z.copy()
+    best_y = y.copy()
+    best_b = ze_b.copy()
+    bounds = (b_low, b_val, w_b, ze_b, dw_b, dze_b, iw_b, r_b, best_b)  # (bound_terms)
+    best_g = ze_g.copy()
+    a_p = 0.0  # the last step's lengths, applied at the top of the next iteration
+    a_d = 0.0
+    for it in range(1, max_iter + 1):
+        upd = it > 1
+        # the best iterate so far is kept (returned if the iterations end unconverged):
+        # where that is the last one, it is saved here before the step is applied
+        keep = upd and best_it == it - 1
+        if upd:
+            for r in range(mg):
+                if keep:
+                    best_g[r] = ze_g[r]
+                w_g[r] += a_p * dw_g[r]
+                ze_g[r] += a_d * dze_g[r]
+            for k in range(n - 1):
+                for a in range(nx):
+                    if keep:
+                        best_y[k, a] = y[k, a]
+                    y[k, a] += a_d * (y_new[k, a] - y[k, a])
+        if mg > 0:
+            GT[:, :] = 0.0
+        gt = gtv(g, g_row, c, ze_g, GT, paired, nw)
+        primal = 0.0
+        dual = 0.0
+        gap = 0.0
+        pzmax = 0.0
+        # r_c = w zeta (+ affine products - sigma mu); v = (zeta r_w - r_c) / w
+        for k in range(n):
+            if upd:
+                for j in range(nw):
+                    if keep:
+                        best_z[nw * k + j] = zs[k, j]
+                    zs[k, j] += a_p * dz[nw * k + j]
+            # Q0 z, and the Newton matrix's block diagonal Q0 + diag(sigma) (the rows
+            # without rank-1 terms keep Q0's off-diagonal entries from the start); the
+            # 3-RRR's 9 variables unrolled (the same sums in the same order as the loop)
+            if nw == 9:
+                z0, z1, z2, z3, z4 = zs[k, 0], zs[k, 1], zs[k, 2], zs[k, 3], zs[k, 4]
+                z5, z6, z7, z8 = zs[k, 5], zs[k, 6], zs[k, 7], zs[k, 8]
+                for a in range(9):
+                    q0, q1, q2 = Q0[k, a, 0], Q0[k, a, 1], Q0[k, a, 2]
+                    q3, q4, q5 = Q0[k, a, 3], Q0[k, a, 4], Q0[k, a, 5]
+                    q6, q7, q8 = Q0[k, a, 6], Q0[k, a, 7], Q0[k, a, 8]
+                    acc = 0.0 + q0 * z0 + q1 * z1 + q2 * z2 + q3 * z3 + q4 * z4
+                    Qz[a] = acc + q5 * z5 + q6 * z6 + q7 * z7 + q8 * z8
+                    if touched[k]:
+                        Qe[k, a, 0] = q0
+                        Qe[k, a, 1] = q1
+                        Qe[k, a, 2] = q2
+                        Qe[k, a, 3] = q3
+                        Qe[k, a, 4] = q4
+                        Qe[k, a, 5] = q5
+                        Qe[k, a, 6] = q6
+                        Qe[k, a, 7] = q7
+                        Qe[k, a, 8] = q8
+            else:
+                row_product(Q0, zs, k, touched[k], Qe, Qz)
+            # A' y on the row's variables, for the dynamics rows x_{k+1} - F z_k
+            for j in range(nw):
+                ayr[j] = 0.0
+            if k >= 1:
+                for j in range(nx):
+                    ayr[j] += y[k - 1, j]
+            if k < n - 1:
+                for a in range(3):
+                    for i0 in range(ns):
+                        ayr[ns * a + i0] -= alpha[a] * y[k, i0] + beta[a] * y[k, ns + i0]
+            for j in range(nw):
+                i = nw * k + j
+                qzj = Qz[j]
+                pzmax = max(pzmax, abs(qzj))
+                b0, b1 = b_start[i], b_start[i + 1]
+                if b0 == b1:
+                    # no bound: the terms below with the bounds' at 0 (Qe's diagonal
+                    # stays Q0's; primal and gap do not move)
+                    rd = qzj + q[i] - 0.0 + 0.0 + (GT[k, j] if mg > 0 else 0.0)
+                    r_d0[i] = rd
+                    if free[i]:
+                        dual = max(dual, abs(rd + ayr[j]))
+                    rhs[k, j] = rd - 0.0 + 0.0
+                    continue
+                wl, zl, il, rl, vl, wu, zu, iu, ru, vu = bound_terms(
+                    b0, b1, zs[k, j], upd, keep, a_p, a_d, bounds
+                )
+                primal = max(primal, abs(rl), abs(ru))
+                gap += wl * zl + wu * zu
+                Qe[k, j, j] = Q0[k, j, j] + (zl * il + zu * iu)
+                # the dual residual
+                rd = qzj + q[i] - zl + zu + (GT[k, j] if mg > 0 else 0.0)
+                r_d0[i] = rd
+                if free[i]:
+                    dual = max(dual, abs(rd + ayr[j]))
+                rhs[k, j] = rd - vl + vu
+        sig_t = 0.0
+        vl_t = 0.0
+        vu_t = 0.0
+        if peak:
+            i = nz
+            if upd:
+                if keep:
+                    best_z[i] = z[i]
+                z[i] += a_p * dz[i]
+            wl, zl, il, rl, vl_t, wu, zu, iu, ru, vu_t = bound_terms(
+                b_start[i], b_start[i + 1], z[i], upd, keep, a_p, a_d, bounds
+            )
+            primal = max(primal, abs(rl), abs(ru))
+            gap += wl * zl + wu * zu
+            sig_t = zl * il + zu * iu
+            r_d0[i] = q[i] - zl + zu + gt
+            dual = max(dual, abs(r_d0[i]))
+        vt = 0.0
+        if mg > 0:
+            tz = z[nz] if peak else 0.0
+            gz(g, g_row, c, zs, tz, Gz, paired, nw)
+            for r in range(mg):
+                r_g[r] = Gz[r] + w_g[r] - h[r]
+                primal = max(primal, abs(r_g[r]))
+                gap += w_g[r] * ze_g[r]
+                iw_g[r] = 1.0 / w_g[r]
+                s_g[r] = ze_g[r] * iw_g[r]
+                v_g[r] = (ze_g[r] * r_g[r] - w_g[r] * ze_g[r]) * iw_g[r]
+            GT[:, :] = 0.0
+            vt = gtv(g, g_row, c, v_g, GT, paired, nw)
+            for k in range(n):
+                for j in range(nw):
+                    rhs[k, j] += GT[k, j]
+        mu = gap / m_all
+        dual = dual / (1.0 + max(qmax, pzmax))
+        merit = max(primal / eps_p, dual / eps_d, gap / eps_g)
+        if merit < best_merit:
+            best_merit = merit
+            best_it = it
+        if merit <= 1.0:
+            status = 0
+            break
+        dtt = 0.0
+        if mg > 0 or mp > 0:
+            dtt = rank1_terms(g, g_row, c, s_g, t_col, paired, Qe, Ce, touched, nw)
+        if peak:
+            dtt += sig_t
+        bad = factor(Qe, Ce, alpha, beta, first, Gn, elim, T3, T2, L, K, M, Pm, Gam, Psi, Zw)
+        if bad >= 0:
+            status = 2
+            break
+        if peak:
+            Psi[t_col, t_col] += dtt
+        sigma_mu = 0.0
+        for phase in range(2):
+            if phase == 1:
+                # the corrector's right-hand side
+                for r in range(mg):
+                    rc = w_g[r] * ze_g[r] + a_g[r] - sigma_mu
+                    v_g[r] = (ze_g[r] * r_g[r] - rc) * iw_g[r]
+                if mg > 0:
+                    GT[:, :] = 0.0
+                vt = gtv(g, g_row, c, v_g, GT, paired, nw)
+                for k in range(n):
+                    for j in range(nw):
+                        i = nw * k + j
+                        b0, b1 = b_start[i], b_start[i + 1]
+                        if b0 == b1:
+                            rhs[k, j] = r_d0[i] - 0.0 + 0.0 + (GT[k, j] if mg > 0 else 0.0)
+                            continue
+                        vl, vu = corrector_terms(b0, b1, sigma_mu, b_low, w_b, ze_b, a_b, r_b, iw_b)
+                        rhs[k, j] = r_d0[i] - vl + vu + (GT[k, j] if mg > 0 else 0.0)
+                if peak:
+                    i = nz
+                    vl_t, vu_t = corrector_terms(
+                        b_start[i], b_start[i + 1], sigma_mu, b_low, w_b, ze_b, a_b, r_b, iw_b
+                    )
+            backward(rhs, alpha, beta, L, K, M, first, elim, T3, T2, pv, kk, psi)
+            if peak:
+                psi[t_col] += r_d0[nz] - vl_t + vu_t + vt
+            if mp > 0:
+                pi = np.linalg.solve(Psi, -psi)
+            corr = phase == 1  # (the predictor's multipliers y are not needed)
+            forward(alpha, beta, K, M, kk, Pm, Gam, pv, pi, first, elim, T3, T2, dzs, y_new, corr)
+            if elim and corr:
+                rest_multipliers(Qe, rhs, Ce, pi, dzs, Winv, y_new)
+            dtz = pi[t_col] if peak else 0.0
+            if peak:
+                dz[nz] = dtz
+            if mg > 0:
+                gz(g, g_row, c, dzs, dtz, Gd, paired, nw)
+            # the step lengths (the predictor's: also the affine products; the
+            # corrector's r_c adds them and - sigma mu)
+            a_p = 1.0
+            a_d = 1.0
+            for b in range(mb):
+                wb = w_b[b]
+                zb = ze_b[b]
+                rc = wb * zb
+                if corr:
+                    rc = rc + a_b[b] - sigma_mu
+                if b_low[b]:
+                    dw = -r_b[b] + dz[b_var[b]]
+                else:
+                    dw = -r_b[b] - dz[b_var[b]]
+                dze = (-rc - zb * dw) * iw_b[b]
+                dw_b[b] = dw
+                dze_b[b] = dze
+                if not corr:
+                    a_b[b] = dw * dze
+                if -dw * a_p > wb:
+                    a_p = -wb / dw
+                if -dze * a_d > zb:
+                    a_d = -zb / dze
+            for r in range(mg):
+                rc = w_g[r] * ze_g[r]
+                if corr:
+                    rc = rc + a_g[r] - sigma_mu
+                dw = -r_g[r] - Gd[r]
+                dze = (-rc - ze_g[r] * dw) * iw_g[r]
+                dw_g[r] = dw
+                dze_g[r] = dze
+                if not corr:
+                    a_g[r] = dw * dze
+                if -dw * a_p > w_g[r]:
+                    a_p = -w_g[r] / dw
+                if -dze * a_d > ze_g[r]:
+                    a_d = -ze_g[r] / dze
+            if phase == 0:
+                gap_aff = 0.0
+                for b in range(mb):
+                    gap_aff += (w_b[b] + a_p * dw_b[b]) * (ze_b[b] + a_d * dze_b[b])
+                for r in range(mg):
+                    gap_aff += (w_g[r] + a_p * dw_g[r]) * (ze_g[r] + a_d * dze_g[r])
+                sigma = (gap_aff / gap) ** 3 if gap > 0.0 else 0.0
+                sigma_mu = sigma * mu
+        a_p *= tau
+        a_d *= tau
+    if best_it == it:  # (the last iterate: left in place, not yet stepped from)
+        return best_it, status, y, ze_b, ze_g
+    z[:] = best_z
+    return best_it, status, best_y, best_b, best_g
 
 
 @_jit(
@@ -292,325 +652,74 @@ def ipm(
     for bit.
 
     The sizes come from the blocks: Q0 (n, 3 ns, 3 ns) for ns sliders (the rows'
-    (s, sd, u)); the state is (s, sd), 2 ns."""
-    n, nw = Q0.shape[0], Q0.shape[1]
-    ns = nw // 3
-    nx = 2 * ns
-    nz = nw * n
-    nv = z.shape[0]
-    peak = t_col >= 0
-    mp = Gn.shape[1]
-    mg = h.shape[0]
-    mb = b_var.shape[0]
-    zs = z[:nz].reshape(n, nw)
-    m_all = mb + mg
-    # the bounds' slacks, multipliers, residuals, slack inverses, steps, affine products
-    w_b = np.zeros(mb)
-    ze_b = np.zeros(mb)
-    for b in range(mb):
-        i = b_var[b]
-        bv = b_val[b]
-        if b_low[b]:
-            w_b[b] = max(z[i] - bv, floor * max(1.0, abs(bv)))
-        else:
-            w_b[b] = max(bv - z[i], floor * max(1.0, abs(bv)))
-        ze_b[b] = max(zeta0, ze_b0[b]) if warm else zeta0
-    tz = z[nz] if peak else 0.0
-    Gz = np.zeros(mg)
-    gz(g, g_row, c, zs, tz, Gz, paired)
-    w_g = np.zeros(mg)
-    ze_g = np.full(mg, zeta0)
-    for r in range(mg):
-        w_g[r] = max(h[r] - Gz[r], floor * max(1.0, abs(h[r])))
-        if warm:
-            ze_g[r] = max(zeta0, ze_g0[r])
-    y = np.zeros((n - 1, nx))
-    if warm:
-        y[:, :] = y0
-    y_new = np.zeros((n - 1, nx))
-    # work arrays
-    L = np.zeros((n, ns, ns))
-    K = np.zeros((n, ns, nx))
-    M = np.zeros((n, ns, mp))
-    Pm = np.zeros((n + 1, nx, nx))
-    Gam = np.zeros((n + 1, nx, mp))
-    Psi = np.zeros((mp, mp))
-    Zw = np.zeros((nw, mp))
-    Qe = Q0.copy()  # (the rows without rank-1 terms keep Q0's off-diagonal entries)
-    Ce = np.zeros((n, nw, mp))
-    touched = np.zeros(n, np.bool_)  # the rows with rank-1 terms
-    for r in range(mg):
-        touched[g_row[r]] = True
-    pv = np.zeros((n + 1, nx))
-    kk = np.zeros((n, ns))
-    psi = np.zeros(mp)
-    pi = np.zeros(mp)
-    dz = np.zeros(nv)
-    dzs = dz[:nz].reshape(n, nw)
-    Qz = np.zeros(nw)
-    ayr = np.zeros(nw)
-    GT = np.zeros((n, nw))
-    r_b = np.zeros(mb)
-    r_g = np.zeros(mg)
-    r_d0 = np.zeros(nv)
-    iw_b = np.zeros(mb)
-    iw_g = np.zeros(mg)
-    s_g = np.zeros(mg)
-    rhs = np.zeros((n, nw))
-    v_g = np.zeros(mg)
-    dw_b = np.zeros(mb)
-    dw_g = np.zeros(mg)
-    dze_b = np.zeros(mb)
-    dze_g = np.zeros(mg)
-    a_b = np.zeros(mb)  # affine products (corrector terms)
-    a_g = np.zeros(mg)
-    Gd = np.zeros(mg)
-    qmax = 0.0
-    for i in range(nv):
-        qmax = max(qmax, abs(q[i]))
-    it = 0
-    status = 1
-    best_merit = np.inf
-    best_it = 0
-    best_z = z.copy()
-    best_y = y.copy()
-    best_b = ze_b.copy()
-    bounds = (b_low, b_val, w_b, ze_b, dw_b, dze_b, iw_b, r_b, best_b)  # (bound_terms)
-    best_g = ze_g.copy()
-    a_p = 0.0  # the last step's lengths, applied at the top of the next iteration
-    a_d = 0.0
-    for it in range(1, max_iter + 1):
-        upd = it > 1
-        # the best iterate so far is kept (returned if the iterations end unconverged):
-        # where that is the last one, it is saved here before the step is applied
-        keep = upd and best_it == it - 1
-        if upd:
-            for r in range(mg):
-                if keep:
-                    best_g[r] = ze_g[r]
-                w_g[r] += a_p * dw_g[r]
-                ze_g[r] += a_d * dze_g[r]
-            for k in range(n - 1):
-                for a in range(nx):
-                    if keep:
-                        best_y[k, a] = y[k, a]
-                    y[k, a] += a_d * (y_new[k, a] - y[k, a])
-        if mg > 0:
-            GT[:, :] = 0.0
-        gt = gtv(g, g_row, c, ze_g, GT, paired)
-        primal = 0.0
-        dual = 0.0
-        gap = 0.0
-        pzmax = 0.0
-        # r_c = w zeta (+ affine products - sigma mu); v = (zeta r_w - r_c) / w
-        for k in range(n):
-            if upd:
-                for j in range(nw):
-                    if keep:
-                        best_z[nw * k + j] = zs[k, j]
-                    zs[k, j] += a_p * dz[nw * k + j]
-            # Q0 z, and the Newton matrix's block diagonal Q0 + diag(sigma) (the rows
-            # without rank-1 terms keep Q0's off-diagonal entries from the start); the
-            # 3-RRR's 9 variables unrolled (the same sums in the same order as the loop)
-            if nw == 9:
-                z0, z1, z2, z3, z4 = zs[k, 0], zs[k, 1], zs[k, 2], zs[k, 3], zs[k, 4]
-                z5, z6, z7, z8 = zs[k, 5], zs[k, 6], zs[k, 7], zs[k, 8]
-                for a in range(9):
-                    q0, q1, q2 = Q0[k, a, 0], Q0[k, a, 1], Q0[k, a, 2]
-                    q3, q4, q5 = Q0[k, a, 3], Q0[k, a, 4], Q0[k, a, 5]
-                    q6, q7, q8 = Q0[k, a, 6], Q0[k, a, 7], Q0[k, a, 8]
-                    acc = 0.0 + q0 * z0 + q1 * z1 + q2 * z2 + q3 * z3 + q4 * z4
-                    Qz[a] = acc + q5 * z5 + q6 * z6 + q7 * z7 + q8 * z8
-                    if touched[k]:
-                        Qe[k, a, 0] = q0
-                        Qe[k, a, 1] = q1
-                        Qe[k, a, 2] = q2
-                        Qe[k, a, 3] = q3
-                        Qe[k, a, 4] = q4
-                        Qe[k, a, 5] = q5
-                        Qe[k, a, 6] = q6
-                        Qe[k, a, 7] = q7
-                        Qe[k, a, 8] = q8
-            else:
-                row_product(Q0, zs, k, touched[k], Qe, Qz)
-            # A' y on the row's variables, for the dynamics rows x_{k+1} - F z_k
-            for j in range(nw):
-                ayr[j] = 0.0
-            if k >= 1:
-                for j in range(nx):
-                    ayr[j] += y[k - 1, j]
-            if k < n - 1:
-                for a in range(3):
-                    for i0 in range(ns):
-                        ayr[ns * a + i0] -= alpha[a] * y[k, i0] + beta[a] * y[k, ns + i0]
-            for j in range(nw):
-                i = nw * k + j
-                qzj = Qz[j]
-                pzmax = max(pzmax, abs(qzj))
-                b0, b1 = b_start[i], b_start[i + 1]
-                if b0 == b1:
-                    # no bound: the terms below with the bounds' at 0 (Qe's diagonal
-                    # stays Q0's; primal and gap do not move)
-                    rd = qzj + q[i] - 0.0 + 0.0 + (GT[k, j] if mg > 0 else 0.0)
-                    r_d0[i] = rd
-                    if free[i]:
-                        dual = max(dual, abs(rd + ayr[j]))
-                    rhs[k, j] = rd - 0.0 + 0.0
-                    continue
-                wl, zl, il, rl, vl, wu, zu, iu, ru, vu = bound_terms(
-                    b0, b1, zs[k, j], upd, keep, a_p, a_d, bounds
-                )
-                primal = max(primal, abs(rl), abs(ru))
-                gap += wl * zl + wu * zu
-                Qe[k, j, j] = Q0[k, j, j] + (zl * il + zu * iu)
-                # the dual residual
-                rd = qzj + q[i] - zl + zu + (GT[k, j] if mg > 0 else 0.0)
-                r_d0[i] = rd
-                if free[i]:
-                    dual = max(dual, abs(rd + ayr[j]))
-                rhs[k, j] = rd - vl + vu
-        sig_t = 0.0
-        vl_t = 0.0
-        vu_t = 0.0
-        if peak:
-            i = nz
-            if upd:
-                if keep:
-                    best_z[i] = z[i]
-                z[i] += a_p * dz[i]
-            wl, zl, il, rl, vl_t, wu, zu, iu, ru, vu_t = bound_terms(
-                b_start[i], b_start[i + 1], z[i], upd, keep, a_p, a_d, bounds
-            )
-            primal = max(primal, abs(rl), abs(ru))
-            gap += wl * zl + wu * zu
-            sig_t = zl * il + zu * iu
-            r_d0[i] = q[i] - zl + zu + gt
-            dual = max(dual, abs(r_d0[i]))
-        vt = 0.0
-        if mg > 0:
-            tz = z[nz] if peak else 0.0
-            gz(g, g_row, c, zs, tz, Gz, paired)
-            for r in range(mg):
-                r_g[r] = Gz[r] + w_g[r] - h[r]
-                primal = max(primal, abs(r_g[r]))
-                gap += w_g[r] * ze_g[r]
-                iw_g[r] = 1.0 / w_g[r]
-                s_g[r] = ze_g[r] * iw_g[r]
-                v_g[r] = (ze_g[r] * r_g[r] - w_g[r] * ze_g[r]) * iw_g[r]
-            GT[:, :] = 0.0
-            vt = gtv(g, g_row, c, v_g, GT, paired)
-            for k in range(n):
-                for j in range(nw):
-                    rhs[k, j] += GT[k, j]
-        mu = gap / m_all
-        dual = dual / (1.0 + max(qmax, pzmax))
-        merit = max(primal / eps_p, dual / eps_d, gap / eps_g)
-        if merit < best_merit:
-            best_merit = merit
-            best_it = it
-        if merit <= 1.0:
-            status = 0
-            break
-        dtt = 0.0
-        if mg > 0 or mp > 0:
-            dtt = rank1_terms(g, g_row, c, s_g, t_col, paired, Qe, Ce, touched)
-        if peak:
-            dtt += sig_t
-        bad = factor(Qe, Ce, alpha, beta, first, Gn, elim, T3, T2, L, K, M, Pm, Gam, Psi, Zw)
-        if bad >= 0:
-            status = 2
-            break
-        if peak:
-            Psi[t_col, t_col] += dtt
-        sigma_mu = 0.0
-        for phase in range(2):
-            if phase == 1:
-                # the corrector's right-hand side
-                for r in range(mg):
-                    rc = w_g[r] * ze_g[r] + a_g[r] - sigma_mu
-                    v_g[r] = (ze_g[r] * r_g[r] - rc) * iw_g[r]
-                if mg > 0:
-                    GT[:, :] = 0.0
-                vt = gtv(g, g_row, c, v_g, GT, paired)
-                for k in range(n):
-                    for j in range(nw):
-                        i = nw * k + j
-                        b0, b1 = b_start[i], b_start[i + 1]
-                        if b0 == b1:
-                            rhs[k, j] = r_d0[i] - 0.0 + 0.0 + (GT[k, j] if mg > 0 else 0.0)
-                            continue
-                        vl, vu = corrector_terms(b0, b1, sigma_mu, b_low, w_b, ze_b, a_b, r_b, iw_b)
-                        rhs[k, j] = r_d0[i] - vl + vu + (GT[k, j] if mg > 0 else 0.0)
-                if peak:
-                    i = nz
-                    vl_t, vu_t = corrector_terms(
-                        b_start[i], b_start[i + 1], sigma_mu, b_low, w_b, ze_b, a_b, r_b, iw_b
-                    )
-            backward(rhs, alpha, beta, L, K, M, first, elim, T3, T2, pv, kk, psi)
-            if peak:
-                psi[t_col] += r_d0[nz] - vl_t + vu_t + vt
-            if mp > 0:
-                pi = np.linalg.solve(Psi, -psi)
-            corr = phase == 1  # (the predictor's multipliers y are not needed)
-            forward(alpha, beta, K, M, kk, Pm, Gam, pv, pi, first, elim, T3, T2, dzs, y_new, corr)
-            if elim and corr:
-                rest_multipliers(Qe, rhs, Ce, pi, dzs, Winv, y_new)
-            dtz = pi[t_col] if peak else 0.0
-            if peak:
-                dz[nz] = dtz
-            if mg > 0:
-                gz(g, g_row, c, dzs, dtz, Gd, paired)
-            # the step lengths (the predictor's: also the affine products; the
-            # corrector's r_c adds them and - sigma mu)
-            a_p = 1.0
-            a_d = 1.0
-            for b in range(mb):
-                wb = w_b[b]
-                zb = ze_b[b]
-                rc = wb * zb
-                if corr:
-                    rc = rc + a_b[b] - sigma_mu
-                if b_low[b]:
-                    dw = -r_b[b] + dz[b_var[b]]
-                else:
-                    dw = -r_b[b] - dz[b_var[b]]
-                dze = (-rc - zb * dw) * iw_b[b]
-                dw_b[b] = dw
-                dze_b[b] = dze
-                if not corr:
-                    a_b[b] = dw * dze
-                if -dw * a_p > wb:
-                    a_p = -wb / dw
-                if -dze * a_d > zb:
-                    a_d = -zb / dze
-            for r in range(mg):
-                rc = w_g[r] * ze_g[r]
-                if corr:
-                    rc = rc + a_g[r] - sigma_mu
-                dw = -r_g[r] - Gd[r]
-                dze = (-rc - ze_g[r] * dw) * iw_g[r]
-                dw_g[r] = dw
-                dze_g[r] = dze
-                if not corr:
-                    a_g[r] = dw * dze
-                if -dw * a_p > w_g[r]:
-                    a_p = -w_g[r] / dw
-                if -dze * a_d > ze_g[r]:
-                    a_d = -ze_g[r] / dze
-            if phase == 0:
-                gap_aff = 0.0
-                for b in range(mb):
-                    gap_aff += (w_b[b] + a_p * dw_b[b]) * (ze_b[b] + a_d * dze_b[b])
-                for r in range(mg):
-                    gap_aff += (w_g[r] + a_p * dw_g[r]) * (ze_g[r] + a_d * dze_g[r])
-                sigma = (gap_aff / gap) ** 3 if gap > 0.0 else 0.0
-                sigma_mu = sigma * mu
-        a_p *= tau
-        a_d *= tau
-    if best_it == it:  # (the last iterate: left in place, not yet stepped from)
-        return best_it, status, y, ze_b, ze_g
-    z[:] = best_z
-    return best_it, status, best_y, best_b, best_g
+    (s, sd, u)); the state is (s, sd), 2 ns. The iteration (:func:`_ipm`) is compiled
+    once with the 3-RRR's row width 9 as a constant, which unrolls its loops over a row's
+    variables, and once for any other width (the same operations in the same order, so
+    the same iterates: measured in one process on the paper run's peak subproblems, a
+    solve with the width read from the blocks took 1.18 times the constant's)."""
+    nw = Q0.shape[1]
+    settings = (max_iter, eps_p, eps_d, eps_g, tau, floor, zeta0)
+    if nw == 9:
+        return _ipm(
+            Q0,
+            q,
+            b_var,
+            b_low,
+            b_val,
+            b_start,
+            g,
+            g_row,
+            c,
+            h,
+            alpha,
+            beta,
+            first,
+            Gn,
+            elim,
+            T3,
+            T2,
+            Winv,
+            t_col,
+            paired,
+            free,
+            z,
+            settings,
+            warm,
+            ze_b0,
+            ze_g0,
+            y0,
+            9,
+        )
+    return _ipm(
+        Q0,
+        q,
+        b_var,
+        b_low,
+        b_val,
+        b_start,
+        g,
+        g_row,
+        c,
+        h,
+        alpha,
+        beta,
+        first,
+        Gn,
+        elim,
+        T3,
+        T2,
+        Winv,
+        t_col,
+        paired,
+        free,
+        z,
+        settings,
+        warm,
+        ze_b0,
+        ze_g0,
+        y0,
+        nw,
+    )
 
 
 @_jit(B1, B1, F1, F1, F1, F1)
@@ -647,15 +756,21 @@ def bound_list(lo, up, lb, ub, ze_lo, ze_up):
 
 @_jit(F2, I1, F1, F2, f8, b1, F1)
 def row_products(g, g_row, c, z, t, paired, out):
-    """out_r = g_r . z_k(r) + c_r t: G z by the stage form's rows (:func:`gz`)."""
-    gz(g, g_row, c, z, t, out, paired)
+    """out_r = g_r . z_k(r) + c_r t: G z by the stage form's rows (:func:`gz`; the
+    3-RRR's width 9 a constant)."""
+    if g.shape[1] == 9:
+        gz(g, g_row, c, z, t, out, paired, 9)
+    else:
+        gz(g, g_row, c, z, t, out, paired, g.shape[1])
 
 
 @_jit(F2, I1, F1, F1, b1, F2)
 def row_transpose(g, g_row, c, v, paired, out):
     """out (n, 3 ns) += sum_r v_r g_r on row k(r); returns sum_r v_r c_r: G' v by the stage
-    form's rows (:func:`gtv`)."""
-    return gtv(g, g_row, c, v, out, paired)
+    form's rows (:func:`gtv`; the 3-RRR's width 9 a constant)."""
+    if g.shape[1] == 9:
+        return gtv(g, g_row, c, v, out, paired, 9)
+    return gtv(g, g_row, c, v, out, paired, g.shape[1])
 
 
 @_jit(F2, F1, I1)

@@ -10,7 +10,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from ._compiled_base import F1, F2, F3, F4, I1, _inner, _jit, b1, f8, i8
+from ._compiled_base import F1, F2, F3, F4, I1, _inlined, _inner, _jit, b1, f8, i8
 
 __all__ = [
     "block_matvec",
@@ -220,8 +220,18 @@ def weighted_normal_rows(J, r, w, step, H, g):
     lower triangles are overwritten (H must come in symmetric; it leaves symmetric to the
     last bit): 0.25 against 0.46 ms per call for summing every entry, on the paper run's
     1,357 samples."""
-    n = H.shape[0]
     ne, nv = J.shape[1], J.shape[2]
+    if ne == 3 and nv == 9:
+        _weighted_normal_rows(J, r, w, step, H, g, 3, 9)
+    else:
+        _weighted_normal_rows(J, r, w, step, H, g, ne, nv)
+
+
+@_inlined
+def _weighted_normal_rows(J, r, w, step, H, g, ne, nv):
+    """:func:`weighted_normal_rows` with its sizes ne, nv given: constants where its
+    caller's are (the 3-RRR's, a fast path: the loops unrolled), inlined."""
+    n = H.shape[0]
     touched = np.zeros(n, np.bool_)
     for m_ in range(J.shape[0]):
         k = step[m_]
@@ -326,7 +336,24 @@ def linearise_rows(tau0, Ts, Tsd, Tss, Tssd, b, f0, fs, fsdd, s, sd, u, tau, f, 
     and the efforts just before rows 1..n-1 (tb, fb: (n - 1, ns); the rows' own with the
     previous row's acceleration, exact: the efforts are affine in it). One pass instead
     of NumPy's ~30 temporaries."""
-    n, ns = s.shape[0], s.shape[1]
+    ns = s.shape[1]
+    if ns == 3:
+        _linearise_rows(
+            tau0, Ts, Tsd, Tss, Tssd, b, f0, fs, fsdd, s, sd, u, tau, f, dtau, df, tb, fb, 3
+        )
+    else:
+        _linearise_rows(
+            tau0, Ts, Tsd, Tss, Tssd, b, f0, fs, fsdd, s, sd, u, tau, f, dtau, df, tb, fb, ns
+        )
+
+
+@_inlined
+def _linearise_rows(
+    tau0, Ts, Tsd, Tss, Tssd, b, f0, fs, fsdd, s, sd, u, tau, f, dtau, df, tb, fb, ns
+):
+    """:func:`linearise_rows` with its sizes ns given: constants where its
+    caller's are (the 3-RRR's, a fast path: the loops unrolled), inlined."""
+    n = s.shape[0]
     for k in range(n):
         for a in range(ns):
             t = tau0[k, a]
@@ -367,14 +394,13 @@ def linearise_rows(tau0, Ts, Tsd, Tss, Tssd, b, f0, fs, fsdd, s, sd, u, tau, f, 
             fb[k - 1, a] = f[k, a] + fsdd[k, a] * du
 
 
-@_inner
-def _sample_model(d, src, o, val, k, s, sd, u, J, c, m_):
+@_inlined
+def _sample_model(d, src, o, val, k, s, sd, u, J, c, m_, ns):
     """J[m_] = the derivatives d[src] (ns, 3 ns) in the sliders' own (s, sd, sdd) at ``o`` [s]
     into step k, carried to row k's state x = (s, sd, u) through the step's law
     s = s_k + o sd_k + o^2/2 u_k, sd = sd_k + o u_k (o = 0: the row's own, unchanged);
     c[m_] = val - J[m_] x_k, the linear model's constant."""
     h2 = 0.5 * o * o
-    ns = s.shape[1]
     for a in range(ns):
         for j in range(ns):
             d0 = d[src, a, j]
@@ -400,11 +426,22 @@ def row_samples(tau, tb, dtau, s, sd, u, dt, J, c):
     rows 1..n-1 (row k + 1's derivatives carried through row k's law over a whole step
     dt: s = s_k + dt sd_k + dt^2/2 u_k, sd = sd_k + dt u_k) in the state x = (s, sd, u)
     of row k. J: (2n - 1, ns, 3 ns), c: (2n - 1, ns) (the first 2n - 1 rows written)."""
+    ns = s.shape[1]
+    if ns == 3:
+        _row_samples(tau, tb, dtau, s, sd, u, dt, J, c, 3)
+    else:
+        _row_samples(tau, tb, dtau, s, sd, u, dt, J, c, ns)
+
+
+@_inlined
+def _row_samples(tau, tb, dtau, s, sd, u, dt, J, c, ns):
+    """:func:`row_samples` with its sizes ns given: constants where its
+    caller's are (the 3-RRR's, a fast path: the loops unrolled), inlined."""
     n = s.shape[0]
     for m_ in range(n):
-        _sample_model(dtau, m_, 0.0, tau[m_], m_, s, sd, u, J, c, m_)
+        _sample_model(dtau, m_, 0.0, tau[m_], m_, s, sd, u, J, c, m_, ns)
     for k in range(n - 1):
-        _sample_model(dtau, k + 1, dt, tb[k], k, s, sd, u, J, c, n + k)
+        _sample_model(dtau, k + 1, dt, tb[k], k, s, sd, u, J, c, n + k, ns)
 
 
 @_jit(F2, F3, F3, F1, I1, F4)
@@ -414,6 +451,16 @@ def sample_curvature_rows(w, Tss, Tssd, offset, step, out):
     the sample's own (s_i, sd_i) are ``[[2 sum_a w_a Tss_ai, sum_a w_a Tssd_ai],
     [., 0]]`` (Tss, Tssd: (M, ns, ns)), carried to the row as in :func:`curvature_rows`."""
     ns = w.shape[1]
+    if ns == 3:
+        _sample_curvature_rows(w, Tss, Tssd, offset, step, out, 3)
+    else:
+        _sample_curvature_rows(w, Tss, Tssd, offset, step, out, ns)
+
+
+@_inlined
+def _sample_curvature_rows(w, Tss, Tssd, offset, step, out, ns):
+    """:func:`sample_curvature_rows` with its sizes ns given: constants where its
+    caller's are (the 3-RRR's, a fast path: the loops unrolled), inlined."""
     hss = np.empty((w.shape[0], ns))
     hsd = np.empty((w.shape[0], ns))
     for m_ in range(w.shape[0]):
@@ -580,6 +627,16 @@ def epigraph_rows(J, c, step, scale, g, g_row, h):
     c[m, a], h[2r + 1] = -h[2r] (J: (M, ns, 3 ns), c: (M, ns); g: (2 ns M, 3 ns), g_row,
     h: (2 ns M,))."""
     ns, nv = J.shape[1], J.shape[2]
+    if ns == 3 and nv == 9:
+        _epigraph_rows(J, c, step, scale, g, g_row, h, 3, 9)
+    else:
+        _epigraph_rows(J, c, step, scale, g, g_row, h, ns, nv)
+
+
+@_inlined
+def _epigraph_rows(J, c, step, scale, g, g_row, h, ns, nv):
+    """:func:`epigraph_rows` with its sizes ns, nv given: constants where its
+    caller's are (the 3-RRR's, a fast path: the loops unrolled), inlined."""
     for m_ in range(J.shape[0]):
         k = step[m_]
         for a in range(ns):
@@ -616,7 +673,7 @@ def point_samples(tau, dtau, offset, step, s, sd, u, J, c):
     derivatives carried through the step's law (as :func:`row_samples` does over a whole
     step). J: (m, ns, 3 ns), c: (m, ns)."""
     for m_ in range(step.shape[0]):
-        _sample_model(dtau, m_, offset[m_], tau[m_], step[m_], s, sd, u, J, c, m_)
+        _sample_model(dtau, m_, offset[m_], tau[m_], step[m_], s, sd, u, J, c, m_, s.shape[1])
 
 
 @_jit(F2, F2, f8, f8, f8, f8, F2, F2)

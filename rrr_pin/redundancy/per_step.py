@@ -26,7 +26,7 @@ from .planner import (
     Planner,
     Progress,
     Returns,
-    advance,
+    advance_for,
     final_steps,
     finish_at_rest,
     gaps,
@@ -96,6 +96,7 @@ class PerStepPlanner(Planner):
         out: Tuple[List[List[float]], ...] = ([], [], [])  # s, sd, sdd per row
         labels: List[str] = []
         s, sd = [0.0] * m, [0.0] * m
+        adv = advance_for(m)
         steps: Iterable[int] = range(n)
         if progress is not None:
             steps = progress(steps, n)
@@ -112,7 +113,7 @@ class PerStepPlanner(Planner):
                 out[1].append(sd)
                 out[2].append(u)
                 labels.append(tphase[k])
-                s, sd = advance(s, sd, u, dt)
+                s, sd = adv(s, sd, u, dt)
                 optimise_time += clock() - t_opt
                 continue
             # first row after an optimised phase (or of the run): the rows to the next

@@ -51,6 +51,7 @@ __all__ = [
     "RowAffine",
     "TRAJECTORY_COORDINATES",
     "advance",
+    "advance_for",
     "concat_rows",
     "final_steps",
     "finish_at_rest",
@@ -294,15 +295,46 @@ def start_return(
 
 
 def advance(s: List[float], sd: List[float], u: List[float], dt: float):
-    """The next row's state by the motion law."""
-    # indexed comprehensions: the per-step loop's hottest line after the step itself
-    # (0.8 us a call for three sliders, against 2.6 us with zip(strict=True))
+    """The next row's state by the motion law (any number of sliders;
+    :func:`advance_for` picks the per-step loop's)."""
+    # indexed comprehensions: 0.8 us a call for three sliders, against 2.6 us with
+    # zip(strict=True)
     half = 0.5 * dt * dt
     sliders = range(len(s))
     return (
         [s[i] + sd[i] * dt + u[i] * half for i in sliders],
         [sd[i] + u[i] * dt for i in sliders],
     )
+
+
+def _advance_2(s: List[float], sd: List[float], u: List[float], dt: float):
+    """:func:`advance` of two sliders, written out (the same sums in the same order)."""
+    half = 0.5 * dt * dt
+    return (
+        [s[0] + sd[0] * dt + u[0] * half, s[1] + sd[1] * dt + u[1] * half],
+        [sd[0] + u[0] * dt, sd[1] + u[1] * dt],
+    )
+
+
+def _advance_3(s: List[float], sd: List[float], u: List[float], dt: float):
+    """:func:`advance` of three sliders, written out (the same sums in the same order)."""
+    half = 0.5 * dt * dt
+    return (
+        [
+            s[0] + sd[0] * dt + u[0] * half,
+            s[1] + sd[1] * dt + u[1] * half,
+            s[2] + sd[2] * dt + u[2] * half,
+        ],
+        [sd[0] + u[0] * dt, sd[1] + u[1] * dt, sd[2] + u[2] * dt],
+    )
+
+
+def advance_for(sliders: int) -> Callable[..., Tuple[List[float], List[float]]]:
+    """The motion law :func:`advance` for a plan of ``sliders`` sliders, chosen once per
+    plan: written out for 2 and 3 (the five-bar's and the 3-RRR's; the per-step loop's
+    hottest line after the step itself: 0.3 against 1.0 us a call for three sliders,
+    measured), else the loop over the sliders."""
+    return {2: _advance_2, 3: _advance_3}.get(sliders, advance)
 
 
 class Plan(NamedTuple):
