@@ -114,14 +114,14 @@ __all__ = [
 
 def load(progress: Optional[Callable[[Iterable[Any], int], Iterable[Any]]] = None) -> None:
     """Load every cached kernel for the argument types of the global method's calls, from
-    numba's cache (compiled on the first run after an install: 91 s of CPU for all of
-    them on the 2-core test machine, 42 s before the 3-RRR's fast paths compiled their
-    kernels' bodies a second time with its sizes constant). A run calls it before its clock starts: the first load in a
-    process costs ~0.5 s (numba's typing registries, then each kernel's object code),
-    which is start-up, not the plan's time, and would otherwise fall on whichever kernel
-    a run calls first. Each kernel loads with the interrupts deferred (a half-built LLVM
-    object fails at exit), so a signal waits for one kernel, not for all. A kernel
-    already loaded returns at once.
+    numba's cache (compiled on the first run after an install: 91 s of CPU for all of them
+    on the 2-core test machine, 42 s before the 3-RRR's fast paths compiled their kernels'
+    bodies a second time with its sizes constant). A run calls it before its clock starts:
+    the first load in a process costs ~0.5 s (numba's typing registries, then each kernel's
+    object code), which is start-up, not the plan's time, and would otherwise fall on
+    whichever kernel a run calls first. Each kernel loads with the interrupts deferred (a
+    half-built LLVM object fails at exit), so a signal waits for one kernel, not for all. A
+    kernel already loaded returns at once.
 
     Args:
         progress: Optional wrapper ``progress(iterable, total)`` over the kernels (the
