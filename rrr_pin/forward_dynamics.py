@@ -1,4 +1,4 @@
-"""Constrained forward dynamics of a closed-loop tree (the 3-RRR's, or a mechanism's
+"""Constrained forward dynamics of a closed-loop tree (a mechanism's
 :class:`~rrr_pin.mechanism.ReplayTree`), and its RK4 step.
 
 Dynamics (:class:`ForwardDynamics`)
@@ -31,7 +31,7 @@ is :mod:`rrr_pin.simulation`, which re-exports :class:`ForwardDynamics`.
 from __future__ import annotations
 
 import math
-from typing import Callable, List, Optional, Tuple, Union
+from typing import Any, Callable, List, Optional, Tuple, Union
 
 import numpy as np
 import pinocchio as pin
@@ -39,7 +39,6 @@ from scipy.linalg.lapack import dgesv
 
 from .errors import ModelError, ValidationError, format_value
 from .mechanism import ReplayTree
-from .robots.three_rrr.dynamics import RRRDynamics
 
 __all__ = [
     "BAUMGARTE_GAINS",
@@ -65,7 +64,7 @@ PROJECTION_TARGET = 1e-14
 
 class ForwardDynamics:
     """Constrained forward dynamics of a closed-loop tree (KKT), in minimal coordinates:
-    the 3-RRR's, or any mechanism's :class:`~rrr_pin.mechanism.ReplayTree`.
+    any mechanism's :class:`~rrr_pin.mechanism.ReplayTree`.
 
     Minimal coordinates ``x`` (nv,) follow Pinocchio's velocity ordering: the joint
     coordinate of each revolute / prismatic joint, and ``(x, y, phi)`` of a planar joint
@@ -73,37 +72,39 @@ class ForwardDynamics:
     time derivatives (world-frame planar velocity, where Pinocchio's is body-frame).
 
     Args:
-        dynamics: The 3-RRR's closed-loop model (its Pinocchio model and closures are
-            used; the state of its own ``data`` is not touched), or a mechanism's replay
-            tree (:meth:`Mechanism.replay_tree <rrr_pin.mechanism.Mechanism.replay_tree>`).
+        dynamics: A mechanism's replay tree (:meth:`Mechanism.replay_tree
+            <rrr_pin.mechanism.Mechanism.replay_tree>`), or an object with a
+            ``replay_tree()`` method giving one (a mechanism, the 3-RRR's per-call model:
+            its Pinocchio model and closures are used, the state of its own ``data`` is
+            not touched).
         baumgarte: Gains (alpha, beta) [1/s] added to the acceleration condition, or None.
-        massless_sliders: Accept ``ms = 0`` (3-RRR): for a caller that locks the slider
-            coordinates itself (:mod:`rrr_pin.tracking`'s baseline); the methods here
-            that invert the whole mass matrix are then singular.
+        massless_sliders: Accept a tree whose sliders carry no inertia
+            (:attr:`ReplayTree.massless_sliders <rrr_pin.mechanism.ReplayTree>`, e.g.
+            ``ms = 0``): for a caller that locks the slider coordinates itself
+            (:mod:`rrr_pin.tracking`'s baseline); the methods here that invert the whole
+            mass matrix are then singular.
 
     Raises:
-        ValidationError: ``ms = 0`` without ``massless_sliders`` (the slider coordinates
-            have no inertia, so the forward dynamics is singular).
+        ValidationError: Massless sliders (``ms = 0``) without ``massless_sliders`` (the
+            slider coordinates have no inertia, so the forward dynamics is singular).
         ModelError: The tree has a joint other than revolute, prismatic or one planar
             joint.
     """
 
     def __init__(
         self,
-        dynamics: Union[RRRDynamics, ReplayTree],
+        dynamics: Union[ReplayTree, Any],
         baumgarte: Optional[Tuple[float, float]] = None,
         massless_sliders: bool = False,
     ):
-        if isinstance(dynamics, RRRDynamics):
-            if not (dynamics.robot.ms > 0.0 or massless_sliders):
-                raise ValidationError(
-                    "forward simulation needs a sliding mass ms > 0 (with "
-                    "ms = 0 the slider coordinates carry no inertia)"
-                )
-            self.dyn: Optional[RRRDynamics] = dynamics
-            tree = dynamics.replay_tree()
-        else:
-            self.dyn, tree = None, dynamics
+        tree = dynamics if isinstance(dynamics, ReplayTree) else dynamics.replay_tree()
+        if tree.massless_sliders and not massless_sliders:
+            raise ValidationError(
+                "forward simulation needs a sliding mass ms > 0 (with "
+                "ms = 0 the slider coordinates carry no inertia)"
+            )
+        #: The object given when it is not a tree itself (e.g. the 3-RRR's model), else None.
+        self.dyn: Optional[Any] = None if isinstance(dynamics, ReplayTree) else dynamics
         self.tree = tree
         self.cid = tree.dynamics
         model = self.cid.model

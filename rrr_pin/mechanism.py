@@ -50,6 +50,7 @@ __all__ = [
     "AffineRows",
     "Mechanism",
     "MechanismRows",
+    "MujocoReplay",
     "ReplayTree",
     "RowDynamics",
     "Sizes",
@@ -129,6 +130,13 @@ class ReplayTree(NamedTuple):
             ``tau`` [N m] then ``f`` [N], by the model the plan was made with.
         task: ``task(x) -> pose``: the task coordinates (task,) [m, rad] of the tree at
             minimal coordinates x (nv,): where the replay's task point is.
+        massless_sliders: Whether the sliders carry no inertia (a robot with its sliding
+            masses at 0 kg): the forward dynamics of the whole tree is then singular, so
+            :class:`~rrr_pin.forward_dynamics.ForwardDynamics` refuses it unless its
+            caller locks the sliders (``track``'s baseline).
+        owner: The mechanism's own model the tree was made from (the 3-RRR's per-call
+            :class:`~rrr_pin.robots.three_rrr.dynamics.RRRDynamics`), or None; only
+            for callers of the older API (:attr:`rrr_pin.simulation.PlannedMotion.dyn`).
     """
 
     dynamics: Any
@@ -137,6 +145,33 @@ class ReplayTree(NamedTuple):
     state: Callable[..., Tuple[np.ndarray, np.ndarray, np.ndarray]]
     efforts: Callable[..., np.ndarray]
     task: Callable[[np.ndarray], np.ndarray]
+    massless_sliders: bool = False
+    owner: Any = None
+
+
+class MujocoReplay(NamedTuple):
+    """A mechanism's compiled MuJoCo model, at the replay's initial state, and how
+    ``rrr-pin validate`` drives and reads it (:meth:`Mechanism.mujoco_replay`).
+
+    Attributes:
+        model: The ``mujoco.MjModel``.
+        data: Its ``mujoco.MjData``, at the tree's initial state (``mj_forward`` run).
+        actuators: Motor ids of the efforts, ``tau`` then ``f`` ((actuated + internal,)).
+        read: ``read() -> (pose, s, gap)`` at the data's current state: the task
+            coordinates (task,) [m, rad], the slider positions (internal,) [m] and the
+            largest loop-closure gap [m].
+        settings: What the model was built with (JSON-serialisable; validation.json's
+            ``mujoco.settings`` after the stepping's own): e.g. ``solref``, ``solimp``,
+            ``solver``, ``solver_tolerance``.
+        build_time_s: Wall time of building and compiling the model [s].
+    """
+
+    model: Any
+    data: Any
+    actuators: List[int]
+    read: Callable[[], Tuple[np.ndarray, np.ndarray, float]]
+    settings: Dict[str, Any]
+    build_time_s: float
 
 
 class MechanismRows(Protocol):
@@ -346,6 +381,55 @@ class Mechanism(abc.ABC):
         """
         return {}
 
+    def recompute_columns(
+        self,
+        times: np.ndarray,
+        pose: np.ndarray,
+        twist: np.ndarray,
+        acc: np.ndarray,
+        s: np.ndarray,
+        sd: np.ndarray,
+        sdd: np.ndarray,
+        baseline: str = "none",
+    ) -> Tuple[np.ndarray, Optional[str]]:
+        """The columns a result table derives from its state, recomputed from each row's
+        own state (what ``rrr-pin validate`` compares with the table): the
+        :meth:`joint_columns` [rad or m], then ``taubar`` and ``tau`` per actuator [N m]
+        and ``f`` per slider [N] (:func:`rrr_pin.validation.recomputed_columns`' order).
+
+        By default by :meth:`state_rows` (each row alone: a table's rows are judged one by
+        one, what the run checked between rows is its own business), :meth:`efforts` and
+        :meth:`joint_columns`, the run's model; a mechanism with a second route to its
+        efforts (the 3-RRR's per-call Pinocchio model) recomputes them on that.
+
+        Args:
+            times: (N,) row times [s] (named in the failure).
+            pose: (N, task) task coordinates [m, rad].
+            twist: (N, task) their time derivatives [m/s, rad/s].
+            acc: (N, task) their second derivatives [m/s^2, rad/s^2].
+            s: (N, internal) slider positions [m].
+            sd: (N, internal) slider speeds [m/s].
+            sdd: (N, internal) slider accelerations [m/s^2].
+            baseline: ``"none"`` or ``"locked"`` (``redundancy.baseline``, for taubar).
+
+        Returns:
+            ``(values, failure)``: the (N, columns) values (NaN where not recomputed), and
+            None, or one line saying which row's state cannot be recomputed and why (the
+            values are then not to be compared).
+        """
+        from .errors import KinematicsError
+
+        n = int(np.shape(pose)[0])
+        n_cols = len(self.joint_column_names()) + 2 * self.sizes.actuated + self.sizes.internal
+        try:
+            rows = self.state_rows(times, pose, twist, acc, baseline)
+        except KinematicsError as e:
+            return np.full((n, n_cols), np.nan), f"a row's state cannot be recomputed: {e}"
+        tau, f = self.efforts(rows, s, sd, sdd)
+        jc = self.joint_columns(rows, s)
+        joints = [jc[c] for c in self.joint_column_names()]
+        return np.column_stack([*joints, rows.taubar, tau, f]), None
+
     def result_columns(self) -> Tuple[str, ...]:
         """The columns of a run's result table, in file order: ``t``; the task
         coordinates, their rates (suffix ``d``) and accelerations (``dd``); the
@@ -398,6 +482,34 @@ class Mechanism(abc.ABC):
             MechanismError: The mechanism has none.
         """
         raise MechanismError(f"mechanism {format_value(self.kind)} has no MJCF (no MuJoCo replay)")
+
+    def mujoco_replay(
+        self,
+        mujoco: Any,
+        tree: ReplayTree,
+        q: np.ndarray,
+        v: np.ndarray,
+        timestep: float,
+        solref: Optional[Tuple[float, float]] = None,
+        solimp: Optional[Sequence[float]] = None,
+    ) -> Optional[MujocoReplay]:
+        """MuJoCo's replay model of a mechanism that builds its own
+        (:class:`MujocoReplay`), at the replay tree's initial state.
+
+        None by default: MuJoCo's replay then reads the MJCF of :meth:`mjcf` by name
+        (:mod:`rrr_pin.mujoco_model`, docs/mechanisms.md), with the MJCF's own closure
+        softness. The 3-RRR builds its own (its closures' softness set per call).
+
+        Args:
+            mujoco: The ``mujoco`` module.
+            tree: The run's replay tree (:meth:`replay_tree`).
+            q: The tree's configuration at the replay's start (nq,) [rad, m].
+            v: Its velocity (nv,) [rad/s, m/s].
+            timestep: The replay's nominal step [s] (``dt / substeps``).
+            solref: Loop-closure (timeconst [s], dampratio) asked for, or None.
+            solimp: Loop-closure impedance asked for, or None (the mechanism's default).
+        """
+        return None
 
     def row_dynamics(self, rows: MechanismRows) -> RowDynamics:
         """The full inverse dynamics of the rows, one state at a time: what the paper's

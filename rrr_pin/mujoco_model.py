@@ -44,12 +44,15 @@ Constraint softness
     not the softness, limits it. MuJoCo's default softness (solref 0.02 1, solimp 0.9
     0.95) gives 1.6e-4 m of closure gap and platform error instead.
 
-Another robot (``[robot] kind`` other than the 3-RRR)
-    runs from its own MJCF (:meth:`Mechanism.mjcf <rrr_pin.mechanism.Mechanism.mjcf>`,
-    the five-bar's :mod:`rrr_pin.robots.five_bar.mjcf`), read by name
-    (:func:`_simulate_mechanism`: the URDF's joints, motors ``tau1``.., ``f1``.., a site
-    ``task`` and per loop k the sites ``loop{k}_a``, ``loop{k}_b``), stepped the same
-    way. Five-bar, default square: end point error 1.0e-7 m, closure gap 1.5e-10 m.
+Which model
+    A mechanism that builds its own (:meth:`Mechanism.mujoco_replay
+    <rrr_pin.mechanism.Mechanism.mujoco_replay>`: the 3-RRR's, above, in
+    :mod:`rrr_pin.robots.three_rrr.mujoco`) runs on it; any other runs from its MJCF
+    (:meth:`Mechanism.mjcf <rrr_pin.mechanism.Mechanism.mjcf>`, the five-bar's
+    :mod:`rrr_pin.robots.five_bar.mjcf`), read by name (:func:`_mjcf_replay`: the URDF's
+    joints, motors ``tau1``.., ``f1``.., a site ``task`` and per loop k the sites
+    ``loop{k}_a``, ``loop{k}_b``); both are stepped the same way. Five-bar, default
+    square: end point error 1.0e-7 m, closure gap 1.5e-10 m.
 
 ``mujoco`` is imported only inside functions; without it they raise
 :class:`MissingExtraError` (``pip install rrr-pin[validate]``).
@@ -58,13 +61,16 @@ Another robot (``[robot] kind`` other than the 3-RRR)
 from __future__ import annotations
 
 import time
-from typing import Any, Dict, NamedTuple, Optional, Sequence, Tuple
+from typing import Any, Dict, List, Optional, Sequence, Tuple
 
 import numpy as np
 
 from .errors import MechanismError, MissingExtraError, RRRError, format_value
-from .params import RobotParams
-from .robots.three_rrr.mjcf import DEFAULT_SOLIMP, POINT_INERTIA, SOLVER_TOLERANCE, mjcf_text
+from .mechanism import MujocoReplay
+from .robots.mjcf_common import DEFAULT_SOLIMP, POINT_INERTIA, import_mujoco
+
+# re-exported: the 3-RRR's MuJoCo model lived here before rrr_pin.robots.three_rrr.mujoco
+from .robots.three_rrr.mujoco import MujocoModel, load_mujoco, mjcf_string
 from .simulation import (
     DEFAULT_SUBSTEPS,
     PlannedMotion,
@@ -91,99 +97,6 @@ __all__ = [
 #: vertex (radius 0.25 m) by 1e-3 m; closure gap 1e-4 m. Measured on the paper run with the
 #: defaults: see the module docstring and the validate report.
 MUJOCO_TOLERANCES = Tolerances(position_m=1e-3, orientation_rad=4e-3, constraint_m=1e-4)
-
-
-def import_mujoco():
-    """Import and return the ``mujoco`` module.
-
-    Raises:
-        MissingExtraError: mujoco is not installed.
-    """
-    try:
-        import mujoco
-    except ImportError as e:
-        raise MissingExtraError("MuJoCo is not installed: pip install rrr-pin[validate]") from e
-    return mujoco
-
-
-def mjcf_string(
-    robot: Optional[RobotParams] = None,
-    timestep: float = 0.005 / DEFAULT_SUBSTEPS,
-    solref: Optional[Tuple[float, float]] = None,
-    solimp: Sequence[float] = DEFAULT_SOLIMP,
-) -> str:
-    """MJCF of the manipulator (:func:`rrr_pin.robots.three_rrr.mjcf.mjcf_text`), at the
-    replay's default time step unless given.
-
-    Args:
-        robot: Parameters; the paper's if omitted.
-        timestep: Nominal time step [s] (``opt.timestep``).
-        solref: Loop-closure (timeconst [s], dampratio [-]); default ``(2 timestep, 1)``.
-        solimp: Loop-closure impedance (d0, dwidth, width [m], midpoint, power).
-
-    Returns:
-        The MJCF document (deterministic for given arguments).
-    """
-    return mjcf_text(robot, timestep, solref, solimp)
-
-
-class MujocoModel(NamedTuple):
-    """A compiled MuJoCo model with the addresses the simulation needs.
-
-    Attributes:
-        model: ``mujoco.MjModel``.
-        data: ``mujoco.MjData``.
-        qpos: Joint name -> qpos address.
-        qvel: Joint name -> qvel address.
-        tips: Site ids of ``leg{i}_tip``.
-        vertices: Site ids of ``platform_vertex{i}``.
-        xml: The MJCF text.
-    """
-
-    model: Any
-    data: Any
-    qpos: Dict[str, int]
-    qvel: Dict[str, int]
-    tips: Tuple[int, int, int]
-    vertices: Tuple[int, int, int]
-    xml: str
-
-
-def load_mujoco(
-    robot: Optional[RobotParams] = None,
-    timestep: float = 0.005 / DEFAULT_SUBSTEPS,
-    solref: Optional[Tuple[float, float]] = None,
-    solimp: Sequence[float] = DEFAULT_SOLIMP,
-) -> MujocoModel:
-    """Compile :func:`mjcf_string` and fix the platform-side anchors of the closures.
-
-    Raises:
-        MissingExtraError: mujoco is not installed.
-        RRRError: MuJoCo refuses the model.
-    """
-    mujoco = import_mujoco()
-    robot = robot or RobotParams()
-    xml = mjcf_string(robot, timestep, solref, solimp)
-    try:
-        model = mujoco.MjModel.from_xml_string(xml)
-    except ValueError as e:
-        raise RRRError(f"MuJoCo cannot compile the generated MJCF: {e}") from e
-    A = robot.platform_points
-    for i in range(3):
-        eq = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_EQUALITY, f"loop{i + 1}")
-        model.eq_data[eq, 3:6] = (A[i, 0], A[i, 1], 0.0)
-    data = mujoco.MjData(model)
-    qpos, qvel = {}, {}
-    for j in range(model.njnt):
-        name = mujoco.mj_id2name(model, mujoco.mjtObj.mjOBJ_JOINT, j)
-        qpos[name], qvel[name] = int(model.jnt_qposadr[j]), int(model.jnt_dofadr[j])
-
-    def site(name: str) -> int:
-        return int(mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_SITE, name))
-
-    tips = (site("leg1_tip"), site("leg2_tip"), site("leg3_tip"))
-    vertices = (site("platform_vertex1"), site("platform_vertex2"), site("platform_vertex3"))
-    return MujocoModel(model, data, qpos, qvel, tips, vertices, xml)
 
 
 def _step_through(mujoco: Any, m: Any, d: Any, sched: Schedule, act_ids, record) -> float:
@@ -240,90 +153,60 @@ def simulate_mujoco(
 
     Raises:
         MissingExtraError: mujoco is not installed.
-        MechanismError: Another robot than the 3-RRR without an MJCF, or whose MJCF
-            lacks a name the replay reads (:func:`_simulate_mechanism`).
-        ValueError: ``solref`` or ``solimp`` given for another robot than the 3-RRR
-            (its MJCF sets its own).
+        MechanismError: A robot without a model of its own nor an MJCF, or whose MJCF
+            lacks a name the replay reads (:func:`_mjcf_replay`).
+        ValueError: ``solref`` or ``solimp`` given for a robot without a model of its
+            own (its MJCF sets them).
     """
     mujoco = import_mujoco()
     sched = schedule if schedule is not None else build_schedule(plan, substeps, inputs)
     h_nom = plan.dt / sched.substeps
-    if plan.rrr_dynamics is None:
-        return _simulate_mechanism(mujoco, plan, sched, h_nom, solref, solimp)
-    robot = plan.config.robot
-    assert isinstance(robot, RobotParams)  # rrr_dynamics is set for the 3-RRR only
-    if solref is None:
-        solref = (2.0 * h_nom, 1.0)
-    build0 = time.perf_counter()
-    mm = load_mujoco(robot, h_nom, solref, solimp)
-    t_build = time.perf_counter() - build0
-    m, d = mm.model, mm.data
-    dyn = plan.dyn
+    robot = plan.robot
     st = plan.state(0, float(sched.t[0]))
-    legs = (1, 2, 3)
-    # initial state: the tree's joint coordinates are MuJoCo's (planar joint: x, y, phi)
-    q, v = st.q, st.v
-    qp, vp = int(dyn.q_platform), int(dyn.v_platform)
-    for i in range(3):
-        for name, iq, iv in (
-            ("theta", dyn.q_theta, dyn.v_theta),
-            ("elbow", dyn.q_elbow, dyn.v_elbow),
-            ("slider", dyn.q_slider, dyn.v_slider),
-        ):
-            jn = f"leg{legs[i]}_{name}"
-            d.qpos[mm.qpos[jn]] = q[int(iq[i])]
-            d.qvel[mm.qvel[jn]] = v[int(iv[i])]
-    c, s = q[qp + 2], q[qp + 3]
-    d.qpos[mm.qpos["platform_x"]], d.qpos[mm.qpos["platform_y"]] = q[qp], q[qp + 1]
-    d.qpos[mm.qpos["platform_phi"]] = np.arctan2(s, c)
-    d.qvel[mm.qvel["platform_x"]] = c * v[vp] - s * v[vp + 1]
-    d.qvel[mm.qvel["platform_y"]] = s * v[vp] + c * v[vp + 1]
-    d.qvel[mm.qvel["platform_phi"]] = v[vp + 2]
-    mujoco.mj_forward(m, d)
-
-    ip = [mm.qpos["platform_x"], mm.qpos["platform_y"], mm.qpos["platform_phi"]]
-    isl = [mm.qpos[f"leg{i}_slider"] for i in legs]
-    act_ids = [
-        mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_ACTUATOR, nm)
-        for nm in ("tau1", "tau2", "tau3", "f1", "f2", "f3")
-    ]
+    # the mechanism's own model (the 3-RRR's), else its MJCF read by name
+    replay = robot.mujoco_replay(mujoco, plan.replay, st.q, st.v, h_nom, solref, solimp)
+    if replay is None:
+        replay = _mjcf_replay(mujoco, plan, st, h_nom, solref, solimp)
     n = sched.t.shape[0]
-    pose = np.empty((n, 3))
-    sl = np.empty((n, 3))
+    pose: List[np.ndarray] = [np.empty(0)] * n
+    sl: List[np.ndarray] = [np.empty(0)] * n
     viol = np.empty(n)
-    tips, verts = list(mm.tips), list(mm.vertices)
 
     def record(j: int) -> None:
-        pose[j] = d.qpos[ip]
-        sl[j] = d.qpos[isl]
-        gap = d.site_xpos[tips, :2] - d.site_xpos[verts, :2]
-        viol[j] = float(np.max(np.abs(gap)))
+        pose[j], sl[j], viol[j] = replay.read()
 
-    t_run = _step_through(mujoco, m, d, sched, act_ids, record)
+    t_run = _step_through(mujoco, replay.model, replay.data, sched, replay.actuators, record)
     settings = {
         **_common_settings(mujoco, sched, h_nom),
-        "solref": [float(x) for x in solref],
-        "solimp": [float(x) for x in solimp],
-        "solver": "Newton",
-        "solver_tolerance": SOLVER_TOLERANCE,
+        **replay.settings,
         "input_time_s": sched.build_time_s,
         "integration_time_s": t_run,
-        "model_build_time_s": t_build,
+        "model_build_time_s": replay.build_time_s,
     }
     return compare(
-        "mujoco", sched, pose, sl, viol, None, None, sched.build_time_s + t_run, settings
+        "mujoco",
+        sched,
+        np.array(pose, dtype=float),
+        np.array(sl, dtype=float),
+        viol,
+        None,
+        None,
+        sched.build_time_s + t_run,
+        settings,
     )
 
 
-def _simulate_mechanism(
+def _mjcf_replay(
     mujoco: Any,
     plan: PlannedMotion,
-    sched: Schedule,
+    st: Any,
     h_nom: float,
     solref: Optional[Tuple[float, float]],
     solimp: Sequence[float],
-) -> SimulationResult:
-    """MuJoCo's replay of a robot other than the 3-RRR, from its own MJCF
+) -> MujocoReplay:
+    """MuJoCo's replay model of a mechanism that builds none of its own
+    (:meth:`Mechanism.mujoco_replay <rrr_pin.mechanism.Mechanism.mujoco_replay>` None),
+    from its MJCF
     (:meth:`Mechanism.mjcf <rrr_pin.mechanism.Mechanism.mjcf>` at the step h_nom [s]).
 
     What it reads of the MJCF, by name: a joint for each joint of the replay tree's URDF
@@ -332,9 +215,17 @@ def _simulate_mechanism(
     effort (``tau1``.., then ``f1``..), a site ``task`` at the task point (its x, y are
     compared with the plan, and its rotation about z for a task with phi) and, per loop
     closure k of the URDF, the sites ``loop{k}_a`` and ``loop{k}_b`` its ``<connect>``
-    joins (their gap is the closure violation). The stepping is the 3-RRR's (Simpson
+    joins (their gap is the closure violation). The stepping is every robot's (Simpson
     average of the planned efforts held over each step); the closure's solref and solimp
     are the MJCF's own, reported from the compiled model.
+
+    Args:
+        mujoco: The ``mujoco`` module.
+        plan: The planned motion.
+        st: The replay tree's state at the replay's start (its ``q``, ``v``).
+        h_nom: The nominal step [s].
+        solref: Must be None (the MJCF's own).
+        solimp: Must be :data:`DEFAULT_SOLIMP` (the MJCF's own).
     """
     robot = plan.robot
     if solref is not None or tuple(solimp) != tuple(DEFAULT_SOLIMP):
@@ -361,7 +252,6 @@ def _simulate_mechanism(
 
     J = mujoco.mjtObj.mjOBJ_JOINT
     pm = plan.replay.dynamics.model
-    st = plan.state(0, float(sched.t[0]))
     v_name = {}
     for k in range(1, pm.njoints):
         name = str(pm.names[k])
@@ -404,34 +294,23 @@ def _simulate_mechanism(
     eqs = [
         find(mujoco.mjtObj.mjOBJ_EQUALITY, f"loop{k}", "equality") for k in range(1, n_loops + 1)
     ]
-    n = sched.t.shape[0]
     # the task site's x, y, and its rotation about z for a task with phi
     with_phi = "phi" in tuple(robot.task_names)
-    pose = np.empty((n, 3 if with_phi else 2))
-    sl = np.empty((n, len(isl)))
-    viol = np.empty(n)
 
-    def record(j: int) -> None:
-        pose[j, :2] = d.site_xpos[task_site, :2]
+    def read() -> Tuple[np.ndarray, np.ndarray, float]:
+        pose = np.empty(3 if with_phi else 2)
+        pose[:2] = d.site_xpos[task_site, :2]
         if with_phi:
             R = d.site_xmat[task_site]  # row-major 3 x 3
-            pose[j, 2] = np.arctan2(R[3], R[0])
-        sl[j] = d.qpos[isl]
+            pose[2] = np.arctan2(R[3], R[0])
         gap = d.site_xpos[side_a, :2] - d.site_xpos[side_b, :2]
-        viol[j] = float(np.max(np.abs(gap))) if n_loops else 0.0
+        return pose, d.qpos[isl], float(np.max(np.abs(gap))) if n_loops else 0.0
 
-    t_run = _step_through(mujoco, m, d, sched, act_ids, record)
     settings = {
-        **_common_settings(mujoco, sched, h_nom),
         "mjcf": f"mechanism {format_value(robot.kind)}'s own (Mechanism.mjcf)",
         "solref": [float(x) for x in m.eq_solref[eqs[0]]] if eqs else None,
         "solimp": [float(x) for x in m.eq_solimp[eqs[0]]] if eqs else None,
         "solver": "Newton",
         "solver_tolerance": float(m.opt.tolerance),
-        "input_time_s": sched.build_time_s,
-        "integration_time_s": t_run,
-        "model_build_time_s": t_build,
     }
-    return compare(
-        "mujoco", sched, pose, sl, viol, None, None, sched.build_time_s + t_run, settings
-    )
+    return MujocoReplay(m, d, act_ids, read, settings, t_build)

@@ -21,8 +21,9 @@ Inputs (``inputs="planned"``, the default)
     at that time: within an optimised step the slider acceleration is constant but the
     torques vary with the state, so a piecewise-constant (or linearly interpolated)
     ``tau`` is *not* what produced the planned motion. The efforts are therefore
-    recomputed with :meth:`rrr_pin.dynamics.RRRDynamics.inverse_dynamics` at every RK4
-    stage time. They are open-loop (a function of time only), exactly what a
+    recomputed by the replay tree's ``efforts`` (:meth:`Mechanism.replay_tree
+    <rrr_pin.mechanism.Mechanism.replay_tree>`; the 3-RRR's per-call Pinocchio model) at
+    every RK4 stage time. They are open-loop (a function of time only), exactly what a
     feed-forward controller would send. ``inputs="linear"`` interpolates the CSV's
     ``tau``/``f`` linearly between rows instead; it is kept to measure how much that
     costs. It is not O(dt^2) here but O(dt), mostly because a row holds the efforts
@@ -97,8 +98,7 @@ from .forward_dynamics import (
     rk4_step,
 )
 from .mechanism import Mechanism, ReplayTree, task_motion
-from .params import Config, RobotParams
-from .robots.three_rrr.dynamics import RRRDynamics
+from .params import Config
 from .trajectory import Trajectory, TrajectorySamples, from_params
 
 __all__ = [
@@ -195,8 +195,7 @@ def _numbered(prefix: str, n: int) -> List[str]:
 
 
 class TreeState(NamedTuple):
-    """A state of a replay tree (:meth:`PlannedMotion.state` of a mechanism other than the
-    3-RRR, whose is :class:`~rrr_pin.robots.three_rrr.dynamics.RRRState`).
+    """A state of a replay tree (:meth:`PlannedMotion.state`).
 
     Attributes:
         q: Configuration (nq,) [rad, m].
@@ -220,8 +219,9 @@ class PlannedMotion:
         config: The configuration the run was made with.
         columns: The run's columns (``RunResult.columns`` or
             :func:`rrr_pin.figures.read_trajectory_csv`), the result contract of docs/results.md.
-        dynamics: Inverse dynamics of ``config.robot`` for the 3-RRR (built if omitted;
-            another robot's is its replay tree).
+        dynamics: An object whose ``replay_tree()`` gives the tree to replay on (e.g. the
+            3-RRR's per-call model of ``config.robot``); by default the mechanism's own
+            (:meth:`~rrr_pin.mechanism.Mechanism.replay_tree`).
 
     Raises:
         ValidationError: The columns are not the plan of this configuration (other row
@@ -233,22 +233,19 @@ class PlannedMotion:
         self,
         config: Config,
         columns: Mapping[str, np.ndarray],
-        dynamics: Optional[RRRDynamics] = None,
+        dynamics: Optional[Any] = None,
     ):
         self.config = config
         self.robot: Mechanism = config.mechanism
         self.dt = float(config.trajectory.dt)
-        # the 3-RRR's parameters (the platform radius of a motion file's phases), else the
-        # mechanism (a motion file gives its task's coordinates), as rrr_pin.run reads it
-        traj_robot = config.robot if isinstance(config.robot, RobotParams) else self.robot
-        self.trajectory: Trajectory = from_params(config.trajectory, robot=traj_robot)
-        #: The 3-RRR's per-call model (None for another robot: see :attr:`dyn`).
-        self.rrr_dynamics: Optional[RRRDynamics] = None
-        if isinstance(config.robot, RobotParams):
-            self.rrr_dynamics = dynamics if dynamics is not None else RRRDynamics(config.robot)
-            self.replay: ReplayTree = self.rrr_dynamics.replay_tree()
-        else:
-            self.replay = self.robot.replay_tree()
+        # the mechanism: a motion file gives its task's coordinates (and the 3-RRR's
+        # parameters, which it carries, the platform radius of the file's phases)
+        self.trajectory: Trajectory = from_params(config.trajectory, robot=self.robot)
+        source = self.robot if dynamics is None else dynamics
+        self.replay: ReplayTree = source.replay_tree()
+        #: The mechanism's own model the tree was made from (the 3-RRR's per-call model;
+        #: None for another robot: see :attr:`dyn`).
+        self.rrr_dynamics: Optional[Any] = self.replay.owner
         task = tuple(self.robot.task_names)
         n_act, n_int = self.robot.sizes.actuated, self.robot.sizes.internal
         self.t = np.asarray(columns["t"], float)
@@ -267,13 +264,13 @@ class PlannedMotion:
         self._check_sliders()
 
     @property
-    def dyn(self) -> RRRDynamics:
-        """The 3-RRR's per-call closed-loop model (what ``track`` and MuJoCo's 3-RRR
-        replay use).
+    def dyn(self) -> Any:
+        """The model the replay tree was made from (:attr:`ReplayTree.owner
+        <rrr_pin.mechanism.ReplayTree>`: the 3-RRR's per-call closed-loop model), kept
+        for callers of the older API; the replay itself uses :attr:`replay`.
 
         Raises:
-            MechanismError: The run's robot is not the 3-RRR (its replay is
-                :attr:`replay`).
+            MechanismError: The tree has no such model (its replay is :attr:`replay`).
         """
         if self.rrr_dynamics is None:
             raise MechanismError(
@@ -392,13 +389,11 @@ class PlannedMotion:
             S[j], SD[j], SDD[j] = self.laws[int(k)].evaluate(tj)
         return np.asarray(self.replay.efforts(pose, twist, acc, S, SD, SDD), float)
 
-    def state(self, k: int, t: float):
-        """Planned tree state at time t [s] of step k: the 3-RRR's (q, v, a, kin) (see
-        RRRDynamics.state), another robot's :class:`TreeState`."""
+    def state(self, k: int, t: float) -> TreeState:
+        """Planned tree state (q, v, a) at time t [s] of step k (the replay tree's
+        ``state``)."""
         pose, twist, acc = self.task_samples([t])
         s, sd, sdd = self.laws[k].evaluate(t)
-        if self.rrr_dynamics is not None:
-            return self.rrr_dynamics.state(pose[0], twist[0], acc[0], s, sd, sdd)
         return TreeState(*self.replay.state(pose[0], twist[0], acc[0], s, sd, sdd))
 
     def row_state(self, k: int) -> Tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -664,10 +659,7 @@ def simulate_pinocchio(
         raise ValueError(
             f"stabilisation must be one of {STABILISATIONS}, got {format_value(stabilisation)}"
         )
-    fd = ForwardDynamics(
-        plan.rrr_dynamics if plan.rrr_dynamics is not None else plan.replay,
-        BAUMGARTE_GAINS if stabilisation == "baumgarte" else None,
-    )
+    fd = ForwardDynamics(plan.replay, BAUMGARTE_GAINS if stabilisation == "baumgarte" else None)
     sched = schedule if schedule is not None else build_schedule(plan, substeps, inputs)
     t_start = time.perf_counter()
     st = plan.state(0, float(sched.t[0]))
@@ -750,7 +742,7 @@ def pointwise_check(plan: PlannedMotion) -> PointwiseCheck:
         Per-row errors; they are round-off (the KKT system's condition number, about
         1e3-1e4, times the accelerations' size times machine epsilon).
     """
-    fd = ForwardDynamics(plan.rrr_dynamics if plan.rrr_dynamics is not None else plan.replay)
+    fd = ForwardDynamics(plan.replay)
     n = plan.n_rows
     err, scale, clo = np.empty(n), np.empty(n), np.empty(n)
     u = plan.row_efforts()

@@ -1,5 +1,5 @@
-"""The plant of ``rrr-pin track``: a mechanism's closed-loop forward dynamics (the 3-RRR's,
-or any :class:`~rrr_pin.mechanism.ReplayTree`) with efforts on the actuated joints (the
+"""The plant of ``rrr-pin track``: a mechanism's closed-loop forward dynamics (its
+:class:`~rrr_pin.mechanism.ReplayTree`) with efforts on the actuated joints (the
 controller law of :mod:`rrr_pin.tracking` evaluated at a state, its commands clipped at the
 actuators' limits), optionally with the sliders locked; and the baseline robot it is
 compared with (:class:`BaselineRobot`).
@@ -7,7 +7,7 @@ compared with (:class:`BaselineRobot`).
 
 from __future__ import annotations
 
-from typing import Union
+from typing import Any, Union
 
 import numpy as np
 import pinocchio as pin
@@ -16,7 +16,6 @@ from scipy.linalg.lapack import dgesv
 from .errors import ValidationError
 from .forward_dynamics import ForwardDynamics
 from .mechanism import ReplayTree
-from .robots.three_rrr.dynamics import RRRDynamics
 
 __all__ = [
     "BaselineRobot",
@@ -30,20 +29,20 @@ class BaselineRobot:
 
     Args:
         kind: ``"none"`` or ``"locked"`` (``redundancy.baseline``).
-        source: The 3-RRR's closed-loop model of the baseline (``ms = 0`` for
-            ``"none"``), or a mechanism's baseline replay tree
-            (:meth:`Mechanism.baseline_replay_tree
-            <rrr_pin.mechanism.Mechanism.baseline_replay_tree>`).
+        source: A mechanism's baseline replay tree (:meth:`Mechanism.baseline_replay_tree
+            <rrr_pin.mechanism.Mechanism.baseline_replay_tree>`), or an object with a
+            ``replay_tree()`` method giving it (the 3-RRR's closed-loop model of the
+            baseline, ``ms = 0`` for ``"none"``).
 
     Attributes:
         tree: The replay tree (its ``state``, ``efforts``).
         n_base: Base actuators.
     """
 
-    def __init__(self, kind: str, source: Union[RRRDynamics, ReplayTree]):
+    def __init__(self, kind: str, source: Union[ReplayTree, Any]):
         self.kind = kind
         self.source = source
-        self.tree: ReplayTree = source.replay_tree() if isinstance(source, RRRDynamics) else source
+        self.tree: ReplayTree = source if isinstance(source, ReplayTree) else source.replay_tree()
         self.n_int = int(len(self.tree.sliders))
         self.n_base = int(len(self.tree.actuated)) - self.n_int
 
@@ -74,15 +73,13 @@ class Plant:
     sliders unless locked.
 
     Args:
-        dynamics: The 3-RRR's closed-loop model, or a mechanism's replay tree.
+        dynamics: A mechanism's replay tree, or an object with a ``replay_tree()`` method
+            (:class:`~rrr_pin.forward_dynamics.ForwardDynamics`'s argument).
         lock_sliders: Lock the slider coordinates (baselines); else they are actuated.
     """
 
-    def __init__(self, dynamics: Union[RRRDynamics, ReplayTree], lock_sliders: bool):
-        if isinstance(dynamics, RRRDynamics):
-            fd = ForwardDynamics(dynamics, massless_sliders=lock_sliders)
-        else:
-            fd = ForwardDynamics(dynamics)
+    def __init__(self, dynamics: Union[ReplayTree, Any], lock_sliders: bool):
+        fd = ForwardDynamics(dynamics, massless_sliders=lock_sliders)
         self.fd = fd
         self.dyn = dynamics
         nv = fd.nv

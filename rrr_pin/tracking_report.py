@@ -13,9 +13,8 @@ from typing import Any, Dict, Mapping, NamedTuple, Optional, Tuple, Union
 import numpy as np
 
 from .errors import ConfigError, InputFileError, ValidationError, format_value
-from .params import Config, RobotParams
+from .params import Config
 from .provenance import RunInputs, check_sources, read_run
-from .robots.three_rrr.dynamics import Baseline
 from .simulation import DEFAULT_SUBSTEPS, PlannedMotion, Schedule, build_schedule
 from .tracking_metrics import PlannedPath, TrackingMetrics, metrics, planned_path
 from .tracking_params import TrackingParams, check_gains
@@ -42,10 +41,18 @@ TAUBAR_TOL = 1e-9
 def check_taubar(
     plan: PlannedMotion,
     columns: Mapping[str, Any],
-    baseline: Union[Baseline, BaselineRobot],
+    baseline: Any,
     path: str = "trajectory.csv",
 ) -> float:
     """The run's taubar columns must be the baseline's inverse dynamics at the rows.
+
+    Args:
+        plan: The planned motion.
+        columns: The run's columns.
+        baseline: The baseline robot: its ``kind`` and ``torques(pose, twist, acc)``
+            [N m] (a :class:`~rrr_pin.tracking_plant.BaselineRobot`, or the 3-RRR's
+            :class:`~rrr_pin.robots.three_rrr.dynamics.Baseline`).
+        path: Name of the columns' file, for messages.
 
     Returns:
         The largest difference [N m].
@@ -165,15 +172,9 @@ def prepare_tracking(
     except ValidationError as e:
         raise InputFileError(str(e), path=source) from e
     kind = config.redundancy.baseline
-    baseline: BaselineRobot
-    if isinstance(config.robot, RobotParams):
-        baseline = BaselineRobot(kind, Baseline(config.robot, kind).dynamics)
-        plant_m = Plant(plan.dyn, lock_sliders=False)
-        plant_b = Plant(baseline.source, lock_sliders=True)
-    else:
-        baseline = BaselineRobot(kind, config.mechanism.baseline_replay_tree(kind))
-        plant_m = Plant(plan.replay, lock_sliders=False)
-        plant_b = Plant(baseline.tree, lock_sliders=True)
+    baseline = BaselineRobot(kind, plan.robot.baseline_replay_tree(kind))
+    plant_m = Plant(plan.replay, lock_sliders=False)
+    plant_b = Plant(baseline.tree, lock_sliders=True)
     taubar_err = check_taubar(plan, columns, baseline, source)
     sched = build_schedule(plan, substeps, "planned")
     ref_m, ref_b = _references(plan, sched, plant_m, plant_b, baseline)

@@ -28,7 +28,7 @@ from pathlib import Path
 from typing import Any, Dict, List, NamedTuple, Optional, Sequence, Tuple, Union
 
 from .errors import ConfigError, format_value
-from .params import Config, RobotParams
+from .params import Config
 from .provenance import RunInputs, check_sources, run_inputs
 from .run_folder import load_run
 from .simulation import (
@@ -153,9 +153,11 @@ class ColumnCheck(NamedTuple):
     The joint columns (theta, beta) from the inverse kinematics of the row's task pose;
     taubar from the run's baseline (``redundancy.baseline``) at the row's task motion;
     tau and f from the inverse dynamics of the row's task motion and slider state (s,
-    sd, sdd of the CSV). The 3-RRR's are computed row by row on its per-call Pinocchio
-    model (another route than the run's polynomials); another mechanism's by its own
-    ``state_rows`` and ``efforts`` (the run's model, at each row alone).
+    sd, sdd of the CSV), by the mechanism's
+    :meth:`~rrr_pin.mechanism.Mechanism.recompute_columns` (the 3-RRR's row by row on
+    its per-call Pinocchio model, another route than the run's polynomials; by default
+    the mechanism's own ``state_rows`` and ``efforts``, the run's model at each row
+    alone).
 
     Attributes:
         max_error: Column -> largest |CSV - recomputed| [rad, N m or N].
@@ -195,8 +197,6 @@ def check_columns(config: Config, columns: Dict[str, Any]) -> ColumnCheck:
     """
     import numpy as np
 
-    from .errors import KinematicsError
-
     mech = config.mechanism
     checked = recomputed_columns(mech)
     joints = tuple(mech.joint_column_names())
@@ -209,38 +209,10 @@ def check_columns(config: Config, columns: Dict[str, Any]) -> ColumnCheck:
     t = np.asarray(columns["t"], float)
     pose, twist, acc = cols(*task), cols(*(c + "d" for c in task)), cols(*(c + "dd" for c in task))
     s, sd, sdd = (cols(*(f"{p}{i}" for i in range(1, n_int + 1))) for p in ("s", "sd", "sdd"))
-    n = t.shape[0]
-    got = np.full((n, len(checked)), np.nan)
     failures: List[str] = []
-    if isinstance(config.robot, RobotParams):
-        from .robots.three_rrr.dynamics import Baseline, RRRDynamics
-        from .robots.three_rrr.kinematics import inverse_kinematics
-
-        robot = config.robot
-        dyn = RRRDynamics(robot)
-        base = Baseline(robot, config.redundancy.baseline)
-        for k in range(n):
-            try:
-                kin = inverse_kinematics(robot, pose[k], twist[k], acc[k])
-                res = dyn.inverse_dynamics(pose[k], twist[k], acc[k], s[k], sd[k], sdd[k], kin=kin)
-                bar = base.torques(pose[k], twist[k], acc[k], kin=kin)
-            except KinematicsError as e:
-                failures.append(
-                    f"columns: row {k + 1} (t = {t[k]:.6g} s): its state cannot be recomputed: {e}"
-                )
-                break
-            got[k] = np.concatenate([kin.theta, kin.beta, bar, res.tau, res.f])
-    else:
-        # each row alone (state_rows checks no row against the next: that is the run's
-        # business, and a table's rows are judged one by one)
-        try:
-            rows = mech.state_rows(t, pose, twist, acc, config.redundancy.baseline)
-        except KinematicsError as e:
-            failures.append(f"columns: a row's state cannot be recomputed: {e}")
-        else:
-            tau, f = mech.efforts(rows, s, sd, sdd)
-            jc = mech.joint_columns(rows, s)
-            got = np.column_stack([*(jc[c] for c in joints), rows.taubar, tau, f])
+    got, why = mech.recompute_columns(t, pose, twist, acc, s, sd, sdd, config.redundancy.baseline)
+    if why is not None:
+        failures.append(f"columns: {why}")
     max_error: Dict[str, float] = {}
     worst_row: Dict[str, int] = {}
     tolerance: Dict[str, float] = {}

@@ -470,7 +470,7 @@ def build_scene(
     meshcat, mg, MeshcatVisualizer = _import_meshcat()
     from pinocchio.visualize.meshcat_visualizer import applyScalingOnHomegeneousTransform
 
-    from .robots.three_rrr.model import load_urdf_text
+    from .robots.loop_urdf import load_urdf_text
 
     n = len(run.t)
     k0 = 0 if time is None else int(np.argmin(np.abs(run.t - time)))

@@ -365,6 +365,154 @@ def test_print_layers(graph, capsys):
     assert sum(len(layer) for layer in order) == len(graph)
 
 
+# --- nothing outside rrr_pin/robots/ knows the 3-RRR (issue 31) ------------------------------
+
+THREE_RRR = "rrr_pin.robots.three_rrr"
+
+#: Modules that import the 3-RRR's only to keep its public names where they were: the
+#: package's own re-exports, the old module names (each is the very module, through
+#: ``sys.modules``) and the 3-RRR's MuJoCo model under its old module. Each name they
+#: import from it must be in their ``__all__`` and, but for an alias module, unused in
+#: their own code (checked below).
+RE_EXPORTS = {
+    "rrr_pin": "the package's public names (RRRDynamics, load, ...)",
+    "rrr_pin.analytic": "alias of robots.three_rrr.analytic",
+    "rrr_pin.batch": "alias of robots.three_rrr.batch",
+    "rrr_pin.dynamics": "alias of robots.three_rrr.dynamics",
+    "rrr_pin.kinematics": "alias of robots.three_rrr.kinematics",
+    "rrr_pin.model": "alias of robots.three_rrr.model",
+    "rrr_pin.mujoco_model": "MujocoModel, load_mujoco, mjcf_string (now robots.three_rrr.mujoco)",
+}
+#: The configuration table: a configuration's [robot] table holds the 3-RRR's parameters.
+CONFIGURATION = {"rrr_pin.params"}
+#: Modules outside rrr_pin/robots/ that still know the 3-RRR (import rrr_pin.robots.three_rrr).
+#: This list must only SHRINK: a module cleaned of it is removed here (a stale entry fails
+#: test_three_rrr_allow_list_is_not_stale), and no module is ever added.
+STILL_KNOWS_THE_3RRR = {
+    "rrr_pin.motion_file",
+    "rrr_pin.redundancy.global_planner",
+    "rrr_pin.redundancy.planner",
+    "rrr_pin.redundancy.qp",
+    "rrr_pin.redundancy.scp_model",
+    "rrr_pin.redundancy.slsqp",
+    "rrr_pin.redundancy.task_plan",
+    "rrr_pin.run",
+    "rrr_pin.sweep",
+    "rrr_pin.trajectory",
+}
+#: The replay modules cleaned of the 3-RRR: beyond importing none of its modules, their
+#: code names none of its classes (the branches ``isinstance(config.robot, RobotParams)``,
+#: ``isinstance(x, RRRDynamics)`` are gone: they call the Mechanism's members).
+CLEANED_REPLAYS = (
+    "rrr_pin.forward_dynamics",
+    "rrr_pin.mujoco_model",
+    "rrr_pin.simulation",
+    "rrr_pin.tracking_plant",
+    "rrr_pin.tracking_report",
+    "rrr_pin.validation",
+    "rrr_pin.visualization",
+)
+THREE_RRR_NAMES = {"RobotParams", "RRRDynamics", "ThreeRRR", "Baseline", "RRRState"}
+
+
+def knows_three_rrr(graph: Mapping[str, Iterable[str]]) -> set[str]:
+    """The modules outside ``rrr_pin.robots`` that import a module of the 3-RRR's."""
+    return {
+        m
+        for m, ts in graph.items()
+        if not m.startswith("rrr_pin.robots")
+        and any(t == THREE_RRR or t.startswith(THREE_RRR + ".") for t in ts)
+    }
+
+
+def test_only_the_allow_list_knows_the_three_rrr(graph):
+    known = knows_three_rrr(graph) - set(RE_EXPORTS) - CONFIGURATION
+    new = sorted(known - STILL_KNOWS_THE_3RRR)
+    assert not new, (
+        f"modules outside rrr_pin/robots/ import {THREE_RRR} (go through the Mechanism's "
+        f"members instead): {new}"
+    )
+
+
+def test_three_rrr_allow_list_is_not_stale(graph):
+    # a module that no longer imports the 3-RRR leaves the list, so that it only shrinks
+    stale = sorted(STILL_KNOWS_THE_3RRR - knows_three_rrr(graph))
+    assert not stale, f"STILL_KNOWS_THE_3RRR lists modules cleaned of it: drop {stale}"
+    assert not STILL_KNOWS_THE_3RRR & set(CLEANED_REPLAYS)
+
+
+def _module_all(tree: ast.Module) -> set[str]:
+    for node in tree.body:
+        if isinstance(node, ast.Assign) and any(
+            isinstance(t, ast.Name) and t.id == "__all__" for t in node.targets
+        ):
+            return {ast.literal_eval(e) for e in node.value.elts}  # type: ignore[attr-defined]
+    return set()
+
+
+def _is_alias(tree: ast.Module) -> bool:
+    """Whether the module replaces itself in ``sys.modules`` (an old module name)."""
+    return any(
+        isinstance(node, ast.Assign)
+        and any(
+            isinstance(t, ast.Subscript) and ast.unparse(t.value) == "sys.modules"
+            for t in node.targets
+        )
+        for node in tree.body
+    )
+
+
+@pytest.mark.parametrize("module", sorted(RE_EXPORTS))
+def test_re_export_modules_only_re_export(module):
+    modules = module_names(PACKAGE_DIR)
+    path = modules[module]
+    tree = ast.parse(path.read_text(encoding="utf-8"))
+    if _is_alias(tree):
+        return
+    exported = _module_all(tree)
+    imported: set[str] = set()
+    for node in ast.walk(tree):
+        if isinstance(node, ast.ImportFrom):
+            base = _resolve_from(module, path.name == "__init__.py", node.level, node.module)
+            if base == THREE_RRR or base.startswith(THREE_RRR + "."):
+                imported |= {a.asname or a.name for a in node.names}
+    assert imported, f"{module} imports nothing of {THREE_RRR}: drop it from RE_EXPORTS"
+    assert imported <= exported, f"{module} imports {sorted(imported - exported)} unexported"
+    if module == "rrr_pin":
+        return  # the package's namespace: its public API, nothing else runs there
+    used = {n.id for n in ast.walk(tree) if isinstance(n, ast.Name)}
+    assert not imported & used, f"{module} uses the 3-RRR's {sorted(imported & used)} itself"
+
+
+@pytest.mark.parametrize("module", CLEANED_REPLAYS)
+def test_cleaned_replays_name_no_three_rrr_class(module):
+    path = module_names(PACKAGE_DIR)[module]
+    tree = ast.parse(path.read_text(encoding="utf-8"))
+    names = {n.id for n in ast.walk(tree) if isinstance(n, ast.Name)}
+    names |= {n.attr for n in ast.walk(tree) if isinstance(n, ast.Attribute)}
+    assert not names & THREE_RRR_NAMES, f"{module} names {sorted(names & THREE_RRR_NAMES)}"
+
+
+def test_the_three_rrr_check_sees_an_import(tmp_path):
+    # the check must see a function-level import from a module outside robots/
+    pkg = _package(
+        tmp_path,
+        {
+            "__init__.py": "",
+            "robots/__init__.py": "",
+            "robots/three_rrr/__init__.py": "",
+            "robots/three_rrr/dynamics.py": "X = 1\n",
+            "robots/five_bar.py": "from .three_rrr.dynamics import X\n",
+            "replay.py": "def f():\n    from .robots.three_rrr import dynamics\n",
+        },
+    )
+    g = {
+        m.replace("pkg", "rrr_pin", 1): {t.replace("pkg", "rrr_pin", 1) for t in ts}
+        for m, ts in import_graph(pkg).items()
+    }
+    assert knows_three_rrr(g) == {"rrr_pin.replay"}
+
+
 # --- the checker on synthetic packages ----------------------------------------------------
 
 

@@ -15,8 +15,9 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from rrr_pin.errors import MechanismError
+from rrr_pin.errors import MechanismError, ValidationError
 from rrr_pin.forward_dynamics import ForwardDynamics
+from rrr_pin.mechanism import Mechanism
 from rrr_pin.robots.five_bar import FiveBar
 from rrr_pin.robots.three_rrr import ThreeRRR
 from rrr_pin.tracking_plant import BaselineRobot, Plant
@@ -171,11 +172,37 @@ def test_baseline_trees_of_the_five_bar():
     assert ForwardDynamics(bare).nv == ForwardDynamics(locked).nv
 
 
+class _NoBareTree(ThreeRRR):
+    """The 3-RRR without its own baseline trees: the Mechanism's default."""
+
+    kind = "no_bare_tree"
+    baseline_replay_tree = Mechanism.baseline_replay_tree
+
+
 def test_a_mechanism_without_a_bare_tree_refuses_baseline_none():
-    # the 3-RRR mechanism has no "none" tree of its own (track builds its ms = 0 model)
     with pytest.raises(MechanismError) as e:
-        ThreeRRR().baseline_replay_tree("none")
+        _NoBareTree().baseline_replay_tree("none")
     assert str(e.value) == (
-        "mechanism '3rrr' has no replay tree of baseline 'none' (no torque-limited "
+        "mechanism 'no_bare_tree' has no replay tree of baseline 'none' (no torque-limited "
         "tracking for rrr-pin track)"
     )
+    assert _NoBareTree().baseline_replay_tree("locked").sliders.shape == (3,)
+
+
+def test_the_three_rrr_bare_tree_is_its_ms_0_model():
+    # the 3-RRR's "none" tree (what track drives, issue 31: behind the Mechanism member
+    # now) has massless sliders, which the forward dynamics refuses unless they are locked,
+    # and its efforts at s = sd = sdd = 0 are the rows' taubar of baseline "none"
+    robot = ThreeRRR()
+    bare = robot.baseline_replay_tree("none")
+    assert bare.massless_sliders and not robot.replay_tree().massless_sliders
+    with pytest.raises(ValidationError, match="needs a sliding mass ms > 0"):
+        ForwardDynamics(bare)
+    assert ForwardDynamics(bare, massless_sliders=True).nv == ForwardDynamics(robot).nv
+    pose = np.array([[0.05, -0.02, 0.1], [0.0, 0.03, -0.05]])
+    twist = np.array([[0.1, 0.0, 0.2], [0.0, -0.1, 0.0]])
+    acc = np.array([[0.5, -0.3, 1.0], [0.0, 0.2, -0.4]])
+    rows = robot.state_rows(np.array([0.0, 0.005]), pose, twist, acc, "none")
+    tau = BaselineRobot("none", bare).torques_many(pose, twist, acc)
+    # the same closed-loop model by two routes (per call vs polynomials): round-off
+    np.testing.assert_allclose(tau, rows.taubar, rtol=0, atol=1e-10)

@@ -205,8 +205,8 @@ def test_actuated_inertia_gives_the_kinetic_energy(global_025):
                 if robot == "with_masses"
                 else (zero, zero, zero)
             )
-            st = plant.dyn.state(plan.pose[k], plan.twist[k], plan.acc[k], s, sd, sdd)
-            x, xd = plant.fd.from_tree(st.q, st.v)
+            q, v, _ = plant.fd.tree.state(plan.pose[k], plan.twist[k], plan.acc[k], s, sd, sdd)
+            x, xd = plant.fd.from_tree(q, v)
             lam = plant.actuated_inertia(x, xd)
             qd = xd[plant.act]
             ke = plant.fd.kinetic_energy(x, xd)

@@ -258,7 +258,7 @@ class RRRDynamics:
     def replay_tree(self) -> ReplayTree:
         """This tree as :class:`~rrr_pin.mechanism.ReplayTree` for the forward-dynamics
         replay: the efforts by :meth:`inverse_dynamics` per state, the task the planar
-        platform joint's minimal coordinates (x, y, phi)."""
+        platform joint's minimal coordinates (x, y, phi); its ``owner`` is this model."""
         from ...mechanism import ReplayTree
 
         vp = int(self.v_platform)
@@ -278,7 +278,10 @@ class RRRDynamics:
             return x[vp : vp + 3]
 
         actuated = np.concatenate([self.v_theta, self.v_slider]).astype(int)
-        return ReplayTree(self.cid, actuated, self.v_slider.astype(int), state, efforts, task)
+        massless = not self.robot.ms > 0.0
+        return ReplayTree(
+            self.cid, actuated, self.v_slider.astype(int), state, efforts, task, massless, self
+        )
 
     # -- hot path: precomputed layout ------------------------------------------------------
     # The state is gathered as a flat list of Python floats in a fixed "canonical" order

@@ -13,7 +13,7 @@ from typing import Any, Dict, Mapping, Optional, Sequence, Tuple
 
 import numpy as np
 
-from ...mechanism import AffineRows, Mechanism, MechanismRows, ReplayTree, Sizes
+from ...mechanism import AffineRows, Mechanism, MechanismRows, MujocoReplay, ReplayTree, Sizes
 from ...params import RobotParams
 from ..polynomials import EffortPolynomials
 from .rows import GridRows, RowAffine, platform_rows
@@ -128,6 +128,23 @@ class ThreeRRR(Mechanism):
             out[f"beta{i + 1}"] = kin.beta[:, i].copy()
         return out
 
+    def recompute_columns(
+        self,
+        times: np.ndarray,
+        pose: np.ndarray,
+        twist: np.ndarray,
+        acc: np.ndarray,
+        s: np.ndarray,
+        sd: np.ndarray,
+        sdd: np.ndarray,
+        baseline: str = "none",
+    ) -> Tuple[np.ndarray, Optional[str]]:
+        """Row by row on the per-call Pinocchio model
+        (:func:`rrr_pin.robots.three_rrr.replay.recompute_columns`)."""
+        from .replay import recompute_columns
+
+        return recompute_columns(self._params, times, pose, twist, acc, s, sd, sdd, baseline)
+
     def summary_parameters(self) -> Dict[str, Any]:
         import dataclasses
 
@@ -146,12 +163,37 @@ class ThreeRRR(Mechanism):
 
         return mjcf_text(self._params, timestep)
 
+    def mujoco_replay(
+        self,
+        mujoco: Any,
+        tree: ReplayTree,
+        q: np.ndarray,
+        v: np.ndarray,
+        timestep: float,
+        solref: Optional[Tuple[float, float]] = None,
+        solimp: Optional[Sequence[float]] = None,
+    ) -> MujocoReplay:
+        """The MJCF of :meth:`mjcf` at the asked softness, its closures' anchors fixed
+        (:func:`rrr_pin.robots.three_rrr.mujoco.mujoco_replay`)."""
+        from ..mjcf_common import DEFAULT_SOLIMP
+        from .mujoco import mujoco_replay
+
+        imp = DEFAULT_SOLIMP if solimp is None else solimp
+        return mujoco_replay(mujoco, self._params, tree, q, v, timestep, solref, imp)
+
     def replay_tree(self) -> ReplayTree:
         """The URDF's tree with the platform's planar joint (:meth:`RRRDynamics.replay_tree
         <rrr_pin.robots.three_rrr.dynamics.RRRDynamics.replay_tree>`)."""
         from .dynamics import RRRDynamics
 
         return RRRDynamics(self._params).replay_tree()
+
+    def baseline_replay_tree(self, kind: str) -> ReplayTree:
+        """The baseline robot's tree: ``"none"`` the 3-RRR with ``ms = 0``, ``"locked"``
+        its own (:func:`rrr_pin.robots.three_rrr.replay.baseline_replay_tree`)."""
+        from .replay import baseline_replay_tree
+
+        return baseline_replay_tree(self._params, kind)
 
     def tree_configurations(self, columns: Mapping[str, np.ndarray]) -> np.ndarray:
         """The tree's q per row, from the platform pose and the sliders (the inverse

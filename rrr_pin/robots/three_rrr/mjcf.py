@@ -19,16 +19,12 @@ import xml.etree.ElementTree as ET
 from typing import Optional, Sequence, Tuple
 
 from ...params import RobotParams
+
+# every robot's MJCF shares these (re-exported: they were defined here first)
+from ..mjcf_common import DEFAULT_SOLIMP, POINT_INERTIA, SOLVER_TOLERANCE
 from .model import ROD_AXIAL_INERTIA
 
 __all__ = ["DEFAULT_SOLIMP", "POINT_INERTIA", "SOLVER_TOLERANCE", "mjcf_text"]
-
-#: Rotational inertia [kg m^2] given to the sliding point mass (MuJoCo refuses zero).
-POINT_INERTIA = 1e-9
-#: Default impedance of the loop closures (d0, dwidth, width [m], midpoint, power).
-DEFAULT_SOLIMP = (0.9999, 0.9999, 0.001, 0.5, 2.0)
-#: Constraint solver tolerance (Newton).
-SOLVER_TOLERANCE = 1e-12
 
 
 def _f(x: float) -> str:
