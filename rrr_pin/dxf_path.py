@@ -54,7 +54,7 @@ import numpy as np
 
 from .errors import ConfigError, InputFileError, MissingExtraError, format_value
 from .fillets import round_corners
-from .params import BOUNDS, MAX_ROWS, RobotParams, TrajectoryParams
+from .params import BOUNDS, MAX_ROWS, TrajectoryParams
 from .paths import JOIN_TOL
 from .trajectory import (
     Arc,
@@ -66,7 +66,6 @@ from .trajectory import (
     Trajectory,
     check_path_reachable,
     register_motion_kind,
-    three_rrr_params,
 )
 
 __all__ = [
@@ -666,16 +665,17 @@ def _check_rows(length: float, params: TrajectoryParams, path: str) -> None:
         )
 
 
-def dxf_trajectory(params: TrajectoryParams, robot: Optional[RobotParams] = None) -> Trajectory:
+def dxf_trajectory(params: TrajectoryParams, robot: MotionRobot = None) -> Trajectory:
     """The ``path = "dxf"`` trajectory of ``params`` (module docstring).
 
     Args:
         params: Trajectory parameters (``file``, ``placement``, ``rotation``, ``scale``,
             ``join_tolerance``, ``corner_radius``, ``phi``, ``speed``, ``ramp_time``,
             ``ramp``, ``dt``).
-        robot: When given, the path is checked for reach first; the error names the
-            first unreachable point (in the drawing and in the base frame), its entity
-            and the leg.
+        robot: When given (a mechanism, or the 3-RRR's parameters), the path is checked
+            for reach first (:func:`~rrr_pin.trajectory.check_path_reachable`); the
+            error names the first unreachable point (in the drawing and in the base
+            frame), its entity and the leg.
 
     Raises:
         DxfMissingError: ezdxf is not installed.
@@ -742,8 +742,9 @@ def dxf_trajectory(params: TrajectoryParams, robot: Optional[RobotParams] = None
 
 
 def _build(params: TrajectoryParams, robot: MotionRobot = None, check: bool = False) -> Trajectory:
-    """The DXF path for :func:`rrr_pin.trajectory.from_params` (checked only when asked)."""
-    return dxf_trajectory(params, robot=three_rrr_params(robot) if check else None)
+    """The DXF path for :func:`rrr_pin.trajectory.from_params` (checked only when asked, for
+    any robot)."""
+    return dxf_trajectory(params, robot=robot if check else None)
 
 
 register_motion_kind("dxf", _build)

@@ -43,13 +43,14 @@ from typing import (
 
 import numpy as np
 
-from .errors import ConfigError, MechanismError, format_value
+from .errors import ConfigError, KinematicsError, MechanismError, format_value
 
 __all__ = [
     "Affine",
     "AffineRows",
     "Mechanism",
     "MechanismRows",
+    "PointFault",
     "ReplayTree",
     "RowDynamics",
     "Sizes",
@@ -137,6 +138,28 @@ class ReplayTree(NamedTuple):
     state: Callable[..., Tuple[np.ndarray, np.ndarray, np.ndarray]]
     efforts: Callable[..., np.ndarray]
     task: Callable[[np.ndarray], np.ndarray]
+
+
+class PointFault(NamedTuple):
+    """The first fault of N task points in path order (:meth:`Mechanism.task_point_fault`).
+
+    Attributes:
+        point: The point (0-based among the N) that is out of reach or singular, or, when
+            ``crossed``, the point reached by a singularity crossed from point
+            ``point - 1`` (both of which pass on their own; ``point >= 1``).
+        error: The inverse kinematics' error, without a time (the caller names where the
+            point is): its type (``UnreachablePoseError``, ``SerialSingularityError``,
+            ``ParallelSingularityError``), leg and pose. When ``crossed``, its type is the
+            singularity crossed and its message says what changed between the two points
+            (the 3-RRR's: ``"det of the platform Jacobian changes sign"``), which the
+            caller puts in its own sentence ("the path crosses a parallel singularity
+            (...)").
+        crossed: Whether the fault lies between points ``point - 1`` and ``point``.
+    """
+
+    point: int
+    error: KinematicsError
+    crossed: bool = False
 
 
 class MechanismRows(Protocol):
@@ -272,6 +295,73 @@ class Mechanism(abc.ABC):
                 for i in range(0, len(parts), 2)
             ]
         return parts[0]
+
+    def task_point_fault(
+        self,
+        pose: np.ndarray,
+        times: Optional[np.ndarray] = None,
+        crossing: bool = True,
+    ) -> Optional[PointFault]:
+        """The first fault of N task points in path order, or None: what a waypoint or
+        DXF path (its points every 1 mm) and a motion file (its rows and the cuts between
+        them) are checked with before a run, each caller naming where its point is (the
+        waypoint segment, the drawing entity, the file's row).
+
+        A point out of reach or singular comes first (the first such point); else, with
+        ``crossing``, the first singularity crossed between two consecutive points that
+        pass (a thin set the points step over: a determinant's sign changes). Only the
+        task's position matters: the points are checked at rest.
+
+        By default on :meth:`rows` at rest (zero rates), which checks both: one call when
+        the points pass; on a refusal, the refused point alone by :meth:`state_rows`
+        tells a point's fault from a step's, and the rows restart from that point to look
+        for a point's fault further on. A crossing's ``error`` then carries the rows'
+        message. The 3-RRR and the five-bar override it with their closed-form checks in
+        one vectorised pass (without computing any effort).
+
+        Args:
+            pose: (N, task) task coordinates of the points [m, rad], in path order.
+            times: (N,) their times [s], strictly increasing, when they have them (a
+                motion file's rows and cuts): the default hands them to :meth:`rows`,
+                whose messages may name them; else the points' indices stand for them.
+            crossing: Also look for a singularity crossed between consecutive points
+                (False: the points are independent).
+
+        Returns:
+            The first fault, or None when every point (and step) passes.
+        """
+        pose = np.asarray(pose, dtype=float)
+        n = int(pose.shape[0])
+        t = np.arange(n, dtype=float) if times is None else np.asarray(times, dtype=float)
+        zero = np.zeros_like(pose)
+        first: Optional[PointFault] = None
+        start = 0
+        while start < n:
+            try:
+                self.rows(t[start:], pose[start:], zero[start:], zero[start:])
+                break
+            except KinematicsError as e:
+                k = start + _fault_index(e, t[start:], pose[start:])
+                refused = e
+            try:
+                self.state_rows(t[k : k + 1], pose[k : k + 1], zero[k : k + 1], zero[k : k + 1])
+            except KinematicsError as alone:
+                return PointFault(k, _timeless(alone))
+            if k == start:  # the rows' first point is checked as on its own: cannot pass
+                return PointFault(k, _timeless(refused))
+            if crossing and first is None:
+                first = PointFault(
+                    k,
+                    type(refused)(
+                        f"mechanism {format_value(self.kind)}'s rows refuse the step from the "
+                        f"point before: {refused._message}",
+                        leg=refused.leg,
+                        pose=refused.pose,
+                    ),
+                    True,
+                )
+            start = k  # on from the point that passes alone: a point's fault may follow
+        return first
 
     @abc.abstractmethod
     def row_affine(self, rows: MechanismRows, optimised: np.ndarray) -> AffineRows:
@@ -532,6 +622,25 @@ class Mechanism(abc.ABC):
             MechanismError: The mechanism has no viewer scene.
         """
         raise _no_scene(self, "torque marker radius")
+
+
+def _fault_index(error: KinematicsError, times: np.ndarray, pose: np.ndarray) -> int:
+    """Which of the points an error of :meth:`Mechanism.rows` is about: the one at its
+    time, else at its pose, else the first."""
+    if error.time is not None:
+        hit = np.flatnonzero(times == error.time)
+        if hit.size:
+            return int(hit[0])
+    if error.pose is not None and len(error.pose) == pose.shape[1]:
+        hit = np.flatnonzero(np.all(pose == np.asarray(error.pose), axis=1))
+        if hit.size:
+            return int(hit[0])
+    return 0
+
+
+def _timeless(error: KinematicsError) -> KinematicsError:
+    """The error without its time (a point's caller names where and when)."""
+    return type(error)(error._message, leg=error.leg, pose=error.pose)
 
 
 def _no_scene(mechanism: Mechanism, what: str) -> MechanismError:

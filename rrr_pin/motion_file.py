@@ -79,7 +79,7 @@ from .errors import (
     ConfigError,
     InputFileError,
     KinematicsError,
-    ParallelSingularityError,
+    SerialSingularityError,
     format_value,
 )
 from .mechanism import Mechanism
@@ -330,35 +330,6 @@ class MotionTrajectory:
         return self.sample_many(self.time_grid(dt))
 
 
-def _checked_rows(
-    robot: RobotParams,
-    motion: PlatformMotion,
-    pose: FloatArray,
-    twist: FloatArray,
-    acc: FloatArray,
-    times: FloatArray,
-    rows: NDArray[np.int_],
-) -> Any:
-    """batch.platform_rows of the samples, an error re-raised naming the file and where:
-    ``rows[k]`` is the row of sample k, or -1 - j for a sample inside interval j."""
-    from .robots.three_rrr.batch import platform_rows
-
-    try:
-        return platform_rows(robot, pose, twist, acc, times=times, check_crossing=False)
-    except KinematicsError as e:
-        bad = np.flatnonzero(times == e.time) if e.time is not None else np.zeros(0, int)
-        # (without a time, the error is about a non-finite state: the first one)
-        k = int(bad[0]) if bad.size else int(np.argmin(np.isfinite(pose).all(1)))
-        r = int(rows[k])
-        where = f"row {r + 1}" if r >= 0 else f"between rows {-r} and {-r + 1}"
-        raise type(e)(
-            f"motion file {motion.path}, {where}: {e._message}",
-            leg=e.leg,
-            pose=pose[k],
-            time=float(times[k]),
-        ) from e
-
-
 def _where(rows: NDArray[np.int_], k: int, stretch: bool) -> str:
     """Where sample k lies in the file: ``rows[k]`` is its row, or -1 - j for a sample
     inside interval j; ``stretch``: the fault is in the stretch from sample k - 1 to k."""
@@ -369,7 +340,7 @@ def _where(rows: NDArray[np.int_], k: int, stretch: bool) -> str:
     return f"between rows {j + 1} and {j + 2}"
 
 
-def _mechanism_rows(
+def _check_samples(
     robot: Mechanism,
     motion: PlatformMotion,
     pose: FloatArray,
@@ -377,113 +348,92 @@ def _mechanism_rows(
     acc: FloatArray,
     times: FloatArray,
     rows: NDArray[np.int_],
+    crossing: bool,
 ) -> None:
-    """The mechanism's own checks of the samples (its :meth:`~Mechanism.rows`: each
-    sample, and what it checks from one sample to the next), an error re-raised naming
-    the file and where (``rows`` as in :func:`_where`): a fault of one sample names it,
-    a fault between two (one that each passes alone, e.g. a parallel singularity
-    crossed) names the stretch."""
-    cols = [COORDINATES.index(c) for c in robot.task_names]
-    try:
-        robot.rows(times, pose[:, cols], twist[:, cols], acc[:, cols])
-    except KinematicsError as e:
-        bad = np.flatnonzero(times == e.time) if e.time is not None else np.zeros(0, int)
-        k = int(bad[0]) if bad.size else 0
-        alone = slice(k, k + 1)
-        try:
-            robot.rows(
-                times[alone], pose[alone][:, cols], twist[alone][:, cols], acc[alone][:, cols]
-            )
-            stretch = k > 0  # the sample passes alone: the fault is on the way to it
-        except KinematicsError:
-            stretch = False
-        raise type(e)(
-            f"motion file {motion.path}, {_where(rows, k, stretch)}: {e._message}",
-            leg=e.leg,
-            pose=e.pose,
-            time=e.time,
-        ) from e
-
-
-def _check_mechanism(motion: PlatformMotion, robot: Mechanism) -> None:
-    """:func:`check_reachable` for a mechanism other than the 3-RRR, by its own rows."""
-    m = motion
-    n = m.t.shape[0]
-    # chunks overlap by one row (one sample below), so a check from one row to the next
-    # also runs across the chunks' seams
-    for i0 in range(0, n - 1, _CHECK_CHUNK):
-        k = np.arange(i0, min(i0 + _CHECK_CHUNK + 1, n))
-        _mechanism_rows(robot, m, m.pose[k], m.twist[k], m.acc[k], m.t[k], k)
-    coeffs = _coefficients(m)
-    parts = CHECK_SAMPLES
-    per = max(1, _CHECK_CHUNK // parts)
-    for j0 in range(0, n - 1, per):
-        j = np.arange(j0, min(j0 + per, n - 1))
-        # per interval its first row and parts - 1 cuts, then the row that ends the chunk
-        cut = np.append(np.tile(np.arange(parts), j.shape[0]), parts)
-        jj = np.append(np.repeat(j, parts), j[-1])
-        s = cut / parts * (m.t[jj + 1] - m.t[jj])
-        pose, twist, acc = _hermite(m, coeffs, jj, s)
-        row = np.where(cut == parts, jj + 1, jj)
-        at_row = (cut == 0) | (cut == parts)
-        pose[at_row], twist[at_row], acc[at_row] = (
-            m.pose[row[at_row]],
-            m.twist[row[at_row]],
-            m.acc[row[at_row]],
+    """The robot's :meth:`~rrr_pin.mechanism.Mechanism.task_point_fault` of the samples
+    (``rows`` as in :func:`_where`), its fault raised naming the file and where: a
+    sample's fault its row (or the interval it lies in), a singularity crossed the
+    stretch between the rows, with the times of the two samples."""
+    if not (np.isfinite(pose).all() and np.isfinite(twist).all() and np.isfinite(acc).all()):
+        # (the file's cells are finite: the Hermite motion between far rows can overflow)
+        finite = np.isfinite(pose).all(1) & np.isfinite(twist).all(1) & np.isfinite(acc).all(1)
+        k = int(np.argmin(finite))
+        raise KinematicsError(
+            f"motion file {motion.path}, {_where(rows, k, False)}: non-finite platform "
+            f"state at t = {float(times[k]):.6g} s",
+            pose=pose[k],
+            time=float(times[k]),
         )
-        times = np.where(at_row, m.t[row], m.t[jj] + s)
-        _mechanism_rows(robot, m, pose, twist, acc, times, np.where(at_row, row, -1 - jj))
+    task = robot.task_names
+    points = pose if task == COORDINATES else pose[:, [COORDINATES.index(c) for c in task]]
+    fault = robot.task_point_fault(points, times, crossing)
+    if fault is None:
+        return
+    e, k = fault.error, fault.point
+    t = float(times[k])
+    if not fault.crossed:
+        raise type(e)(
+            f"motion file {motion.path}, {_where(rows, k, False)}: {e._message}",
+            leg=e.leg,
+            pose=pose[k],
+            time=t,
+        ) from e
+    kind = "serial" if isinstance(e, SerialSingularityError) else "parallel"
+    raise type(e)(
+        f"motion file {motion.path}, {_where(rows, k, True)}: the motion crosses a {kind} "
+        f"singularity between t = {float(times[k - 1]):.6g} s and t = {t:.6g} s "
+        f"({e._message})",
+        leg=e.leg,
+        pose=pose[k],
+        time=t,
+    ) from e
 
 
 def check_reachable(motion: PlatformMotion, robot: Union[RobotParams, Mechanism]) -> None:
     """The kinematics of every row and between rows: no pose out of reach or singular,
-    no parallel singularity crossed.
+    no singularity crossed.
 
-    For a mechanism other than the 3-RRR (``robot`` a :class:`~rrr_pin.mechanism.Mechanism`
-    whose parameters are not :class:`~rrr_pin.params.RobotParams`, e.g. the five-bar),
-    the same rows and cuts pass its own :meth:`~rrr_pin.mechanism.Mechanism.rows`, which
-    checks each (the five-bar: reach, serial and parallel singularity) and the step from
-    each to the next (the five-bar: det A changing sign, a parallel singularity crossed);
-    a fault of one row or cut names it, a fault from one to the next names the stretch
-    between the rows.
+    The rows first, each on its own, then every interval cut into :data:`CHECK_SAMPLES`
+    equal parts: the rows and cuts, in time order, pass the robot's
+    :meth:`~rrr_pin.mechanism.Mechanism.task_point_fault` (the 3-RRR's: the checks of
+    :func:`rrr_pin.batch.platform_rows`, reach, serial singularity, conditioning of the
+    platform Jacobian, then the sign of det A_p from a row or cut to the next; the
+    five-bar's: its closed-form checks and det A's sign; another robot's: its own
+    :meth:`~rrr_pin.mechanism.Mechanism.rows`), which catches a singularity that the
+    motion crosses and crosses back between two rows, which the rows alone miss. Batched
+    in chunks of intervals that overlap by one sample, so the memory is bounded whatever
+    the file's length and the step across a seam is checked too.
 
-    The rows first, then every interval cut into :data:`CHECK_SAMPLES` equal parts: at
-    each cut the Hermite motion (:data:`INTERPOLATION`) must pass the checks of
-    :func:`rrr_pin.batch.platform_rows` (reach, serial singularity, conditioning of the
-    platform Jacobian), and the sign of det A_p must not change from a row or cut to the
-    next (a crossing of the parallel singularity, which the rows alone miss when the
-    motion crosses it and comes back between two of them). Batched in chunks of
-    intervals, so the memory is bounded whatever the file's length.
+    Args:
+        motion: The parsed file.
+        robot: A mechanism, or the 3-RRR's parameters.
 
     Raises:
         KinematicsError: The first bad row, else the first bad stretch between rows (its
             error type and leg; the message names the file and the row or rows, the error
             its time).
     """
-    from .robots.three_rrr.kinematics import inverse_kinematics, platform_jacobians, singular_leg
+    from .trajectory import path_mechanism
 
-    params = three_rrr_params(robot)
-    if params is None:
-        assert isinstance(robot, Mechanism)  # (RobotParams are the 3-RRR's)
-        _check_mechanism(motion, robot)
-        return
-    robot = params
+    mech = path_mechanism(robot)
     m = motion
     n = m.t.shape[0]
     for i0 in range(0, n, _CHECK_CHUNK):
         k = np.arange(i0, min(i0 + _CHECK_CHUNK, n))
-        _checked_rows(robot, m, m.pose[k], m.twist[k], m.acc[k], m.t[k], k)
+        _check_samples(mech, m, m.pose[k], m.twist[k], m.acc[k], m.t[k], k, False)
     coeffs = _coefficients(m)
     parts = CHECK_SAMPLES
     per = max(1, _CHECK_CHUNK // parts)  # intervals per chunk
-    prev, prev_t = 0.0, 0.0  # sign of det A_p at the last sample of the previous chunk, time
     for j0 in range(0, n - 1, per):
         j = np.arange(j0, min(j0 + per, n - 1))
-        # per interval: its first row, then its parts - 1 cuts; the last row at the end
+        # per interval: its first row, then its parts - 1 cuts; the last row at the end;
+        # each chunk after the first starts again at the previous chunk's last sample
         cut = np.tile(np.arange(parts), j.shape[0])
         jj = np.repeat(j, parts)
         if j[-1] == n - 2:
             cut, jj = np.append(cut, parts), np.append(jj, n - 2)
+        if j0 > 0:
+            cut, jj = np.insert(cut, 0, parts - 1), np.insert(jj, 0, j0 - 1)
         s = cut / parts * (m.t[jj + 1] - m.t[jj])
         pose, twist, acc = _hermite(m, coeffs, jj, s)
         # the rows exactly as the file gives them (the Hermite reproduces them to round-off)
@@ -495,24 +445,8 @@ def check_reachable(motion: PlatformMotion, robot: Union[RobotParams, Mechanism]
             m.acc[row[at_row]],
         )
         times = np.where(at_row, m.t[row], m.t[jj] + s)
-        kin = _checked_rows(robot, m, pose, twist, acc, times, np.where(at_row, row, -1 - jj))
-        sign = np.sign(kin.det)
-        flips = np.flatnonzero(np.concatenate([[prev], sign[:-1]]) * sign < 0)
-        if flips.size:
-            f = int(flips[0])
-            # the change is inside interval jj[f] (at a cut) or the one before (at its row)
-            i = int(jj[f]) if cut[f] > 0 else int(jj[f]) - 1
-            t0 = float(times[f - 1]) if f > 0 else prev_t
-            kin_f = inverse_kinematics(robot, pose[f], check_singularity=False)
-            raise ParallelSingularityError(
-                f"motion file {m.path}, between rows {i + 1} and {i + 2}: the motion crosses "
-                f"a parallel singularity between t = {t0:.6g} s and t = {float(times[f]):.6g} s "
-                f"(det of the platform Jacobian changes sign)",
-                leg=singular_leg(platform_jacobians(robot, pose[f], kin_f)[0]),
-                pose=pose[f],
-                time=float(times[f]),
-            )
-        prev, prev_t = float(sign[-1]), float(times[-1])
+        rows = np.where(at_row, row, -1 - jj)
+        _check_samples(mech, m, pose, twist, acc, times, rows, True)
 
 
 def motion_trajectory(

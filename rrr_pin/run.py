@@ -57,7 +57,6 @@ from .redundancy.planner import (
 )
 from .redundancy.planners import get_planner
 from .redundancy.returning import longest_return_steps
-from .robots.three_rrr import ThreeRRR
 from .robots.three_rrr.dynamics import RRRDynamics
 from .run_folder import CSV_COLUMNS  # trajectory.csv's column order (re-exported)
 from .summary import PhaseStats, Summary
@@ -233,17 +232,15 @@ def run(
     red = config.redundancy
     dt = config.trajectory.dt
     robot = config.mechanism
-    three_rrr = isinstance(robot, ThreeRRR)
     planner = get_planner(red.method)
-    # a motion file's rows are checked between rows too (motion_file.check_reachable,
-    # another robot's by its own rows()): after the bound on the run's rows below, which
-    # is cheaper; another robot's path is checked by its own rows() (at the rows, and its
-    # singularity between them)
+    # a path is checked along its points, every robot's (its Mechanism.task_point_fault,
+    # naming the waypoint segment or drawing entity); a motion file's rows and the motion
+    # between them after the bound on the run's rows below, which is cheaper
     motion = bool(config.trajectory.motion)
     # the 3-RRR's parameters (its path checks, its platform radius), else the mechanism
     # (a motion file gives its task's coordinates)
     traj_robot = config.robot if isinstance(config.robot, RobotParams) else robot
-    traj = from_params(config.trajectory, robot=traj_robot, check=three_rrr and not motion)
+    traj = from_params(config.trajectory, robot=traj_robot, check=not motion)
     planner.check(config)
     samples = traj.sample_grid()
     # the rows after the grid are the planner's: bounded before any of them is computed

@@ -56,9 +56,9 @@ from typing import Any, Callable, Dict, Mapping, NamedTuple, Optional, Tuple, Un
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from .errors import ConfigError, KinematicsError, ParallelSingularityError
+from .errors import ConfigError, SerialSingularityError
 from .errors import format_value as _fv
-from .mechanism import Mechanism
+from .mechanism import Mechanism, task_motion
 from .params import MAX_ROWS, RobotParams, TrajectoryParams
 from .paths import (
     Arc,
@@ -74,12 +74,6 @@ from .paths import (
 
 # the profiles are their own module; re-exported here
 from .profiles import RAMP_SHAPES, OrientationProfile, ProfilePoint, SpeedProfile
-from .robots.three_rrr.kinematics import (
-    inverse_kinematics,
-    platform_det,
-    platform_jacobians,
-    singular_leg,
-)
 
 __all__ = [
     "Arc",
@@ -103,6 +97,7 @@ __all__ = [
     "from_params",
     "grid_steps",
     "path_from_params",
+    "path_mechanism",
     "polygon",
     "register_motion_kind",
     "rounded_square",
@@ -535,25 +530,42 @@ def from_params(params: TrajectoryParams, robot: MotionRobot = None, check: bool
 CHECK_SPACING = 1e-3
 
 
+def path_mechanism(robot: Union[RobotParams, Mechanism]) -> Mechanism:
+    """The mechanism of ``robot``: itself, or that of the default kind's parameters
+    (:class:`RobotParams` are those of :data:`rrr_pin.robots.DEFAULT_KIND`)."""
+    if isinstance(robot, Mechanism):
+        return robot
+    from . import robots
+
+    return robots.mechanism(robots.DEFAULT_KIND, robot)
+
+
 def check_path_reachable(
-    traj: Trajectory, robot: RobotParams, where: Callable[[float], str]
+    traj: Trajectory, robot: Union[RobotParams, Mechanism], where: Callable[[float], str]
 ) -> None:
-    """Inverse kinematics (with the singularity checks) at points along the path.
+    """The robot's kinematics at points along the path, in path order.
 
     The points are every piece's ends and points at most :data:`CHECK_SPACING` apart, at
-    the orientation the trajectory has there; a sign change of the platform Jacobian's
-    determinant between two points is a parallel singularity crossed.
+    the orientation the trajectory has there, taken in the robot's task coordinates
+    (:func:`rrr_pin.mechanism.task_motion`); the robot's
+    :meth:`~rrr_pin.mechanism.Mechanism.task_point_fault` checks each (reach,
+    singularities) and the step from each to the next (a singularity crossed, e.g. the
+    3-RRR's det of the platform Jacobian changing sign).
 
     Args:
         traj: The trajectory.
-        robot: Robot parameters.
+        robot: The robot: a mechanism, or the 3-RRR's parameters.
         where: Describes the point at arc length u [m] for the message (e.g. "waypoint
             segment 2 from point 2 to 3").
 
     Raises:
-        KinematicsError: The first unreachable or singular point, its error's type, leg
-            and pose, with ``where(u)`` in the message.
+        ConfigError: The path turns phi for a robot without it (naming
+            ``trajectory.phi``).
+        KinematicsError: The first unreachable or singular point (its error's type, leg
+            and pose), or the first singularity crossed if there is none before it, with
+            ``where(u)`` in the message.
     """
+    mech = path_mechanism(robot)
     path = traj.path
     us = [
         np.linspace(a, b, max(2, int(math.ceil((b - a) / CHECK_SPACING)) + 1))
@@ -564,20 +576,31 @@ def check_path_reachable(
     phi = (
         np.full(u.shape, traj.phi) if traj.orientation is None else traj.orientation.evaluate(u)[0]
     )
-    prev = 0.0
-    for k in range(u.size):
-        pose = (float(p[k, 0]), float(p[k, 1]), float(phi[k]))
-        try:
-            kin = inverse_kinematics(robot, pose)
-        except KinematicsError as e:
-            raise type(e)(f"{where(float(u[k]))}: {e._message}", leg=e.leg, pose=pose) from e
-        # a parallel singularity is a thin set the points can step over: det(A) flips
-        sign = math.copysign(1.0, platform_det(robot, pose, kin))
-        if k > 0 and sign != prev:
-            raise ParallelSingularityError(
-                f"{where(float(u[k]))}: the path crosses a parallel singularity (det of the "
-                f"platform Jacobian changes sign)",
-                leg=singular_leg(platform_jacobians(robot, pose, kin)[0]),
-                pose=pose,
-            )
-        prev = sign
+    still = np.zeros((u.size, 3))
+    points = _Points(np.column_stack([p, phi]), still, still)
+    pose = task_motion(mech, points)[0]
+    fault = mech.task_point_fault(pose)
+    if fault is not None and not fault.crossed and fault.point > 1:
+        # the points before it pass: a crossing among them comes first along the path
+        earlier = mech.task_point_fault(pose[: fault.point])
+        fault = earlier if earlier is not None else fault
+    if fault is None:
+        return
+    e, k = fault.error, fault.point
+    at = tuple(float(x) for x in pose[k])
+    if fault.crossed:
+        kind = "serial" if isinstance(e, SerialSingularityError) else "parallel"
+        raise type(e)(
+            f"{where(float(u[k]))}: the path crosses a {kind} singularity ({e._message})",
+            leg=e.leg,
+            pose=at,
+        ) from e
+    raise type(e)(f"{where(float(u[k]))}: {e._message}", leg=e.leg, pose=at) from e
+
+
+class _Points(NamedTuple):
+    """Points of a path at rest, as :func:`~rrr_pin.mechanism.task_motion` reads them."""
+
+    pose: FloatArray
+    twist: FloatArray
+    acc: FloatArray

@@ -18,13 +18,13 @@ Angles are taken literally (no wrapping): the platform turns by ``phi_{i+1} - ph
 from __future__ import annotations
 
 import math
-from typing import Any, Dict, List, Optional, Sequence, Tuple
+from typing import Any, Dict, List, Sequence, Tuple
 
 import numpy as np
 
 from .errors import ConfigError
 from .fillets import Rounded, round_corners
-from .params import RobotParams, TrajectoryParams
+from .params import TrajectoryParams
 from .trajectory import (
     MotionRobot,
     OrientationProfile,
@@ -34,7 +34,6 @@ from .trajectory import (
     Trajectory,
     check_path_reachable,
     register_motion_kind,
-    three_rrr_params,
 )
 
 __all__ = ["waypoint_path", "waypoint_trajectory"]
@@ -101,16 +100,16 @@ def waypoint_path(
     return path, orientation, rounded
 
 
-def waypoint_trajectory(
-    params: TrajectoryParams, robot: Optional[RobotParams] = None
-) -> Trajectory:
+def waypoint_trajectory(params: TrajectoryParams, robot: MotionRobot = None) -> Trajectory:
     """The ``path = "waypoints"`` trajectory of ``params``.
 
     Args:
         params: Trajectory parameters (``points``, ``closed``, ``corner_radius``,
             ``speed``, ``ramp_time``, ``ramp``, ``dt``).
-        robot: When given, every point of the path is checked for reach and singularity
-            first (the error names the waypoint segment or corner).
+        robot: When given (a mechanism, or the 3-RRR's parameters), every point of the
+            path is checked for reach and singularity first, and the path between them
+            for a singularity crossed (:func:`~rrr_pin.trajectory.check_path_reachable`;
+            the error names the waypoint segment or corner).
 
     Raises:
         ConfigError: Bad geometry (see :func:`waypoint_path`) or ramps longer than the
@@ -148,8 +147,9 @@ def waypoint_trajectory(
 
 
 def _build(params: TrajectoryParams, robot: MotionRobot = None, check: bool = False) -> Trajectory:
-    """The waypoint path for :func:`rrr_pin.trajectory.from_params` (checked only when asked)."""
-    return waypoint_trajectory(params, robot=three_rrr_params(robot) if check else None)
+    """The waypoint path for :func:`rrr_pin.trajectory.from_params` (checked only when asked,
+    for any robot)."""
+    return waypoint_trajectory(params, robot=robot if check else None)
 
 
 register_motion_kind("waypoints", _build)

@@ -31,18 +31,22 @@ import numpy as np
 from numpy.typing import ArrayLike
 
 from ...errors import (
+    KinematicsError,
     ParallelSingularityError,
     SerialSingularityError,
     UnreachablePoseError,
 )
+from ...mechanism import PointFault
 from .params import FiveBarParams
 
 __all__ = [
+    "CROSSING",
     "FiveBarKinematics",
     "PARALLEL_TOL",
     "SERIAL_TOL",
     "base_points",
     "inverse_kinematics",
+    "point_fault",
 ]
 
 #: Smallest accepted |sin(beta_i - theta_i)| (about 0.06 degrees from stretched/folded),
@@ -51,6 +55,9 @@ SERIAL_TOL = 1e-3
 #: Smallest accepted |sin(beta2 - beta1)| = |det A| (distal links 0.06 degrees from
 #: aligned: the end point's stiffness along the common direction is then lost).
 PARALLEL_TOL = 1e-3
+#: What a parallel singularity crossed between two points changes (the message of a
+#: crossed :class:`~rrr_pin.mechanism.PointFault`).
+CROSSING = "det of the parallel Jacobian, sin(beta2 - beta1), changes sign"
 
 
 class FiveBarKinematics(NamedTuple):
@@ -239,8 +246,42 @@ def _raise_crossing(kin: FiveBarKinematics, k: int, times) -> None:
         t1 = None
         between = f"row {k - 1} and row {k}"
     raise ParallelSingularityError(
-        f"the path crosses a parallel singularity between {between} (det of the parallel "
-        "Jacobian, sin(beta2 - beta1), changes sign)",
+        f"the path crosses a parallel singularity between {between} ({CROSSING})",
         pose=kin.pose[k],
         time=t1,
     )
+
+
+def point_fault(
+    params: FiveBarParams, pose: ArrayLike, crossing: bool = True
+) -> Optional[PointFault]:
+    """The first fault of N end points in path order, or None (the five-bar's
+    :meth:`~rrr_pin.mechanism.Mechanism.task_point_fault`): the checks of
+    :func:`inverse_kinematics` on all the points at once (at rest), the first refused
+    point with its error; else, with ``crossing``, the first sign change of det A between
+    consecutive points (a parallel singularity crossed, message :data:`CROSSING`).
+
+    Args:
+        params: The five-bar's parameters.
+        pose: (N, 2) end points (x, y) [m].
+        crossing: Also look for det A changing sign between consecutive points.
+    """
+    pose = _rows2(pose, -1, "pose")
+    n = pose.shape[0]
+    if n == 0:
+        return None
+    try:
+        # the indices as times: the error says which point it is about
+        kin = inverse_kinematics(
+            params, pose, times=np.arange(n, dtype=float), check_crossing=False
+        )
+    except KinematicsError as e:
+        assert e.time is not None  # (every refusal of a row names its time)
+        return PointFault(int(e.time), type(e)(e._message, leg=e.leg, pose=e.pose))
+    if not crossing:
+        return None
+    flips = np.flatnonzero(np.sign(kin.det[:-1]) * np.sign(kin.det[1:]) < 0)
+    if not flips.size:
+        return None
+    k = int(flips[0]) + 1
+    return PointFault(k, ParallelSingularityError(CROSSING, pose=pose[k]), True)

@@ -16,7 +16,7 @@ from typing import Any, Dict, Mapping, Optional, Sequence, Tuple
 import numpy as np
 
 from ...errors import MechanismError
-from ...mechanism import AffineRows, Mechanism, MechanismRows, ReplayTree, Sizes
+from ...mechanism import AffineRows, Mechanism, MechanismRows, PointFault, ReplayTree, Sizes
 from ..polynomials import EffortPolynomials
 from .params import FiveBarParams
 from .rows import FiveBarRowAffine, FiveBarRows, five_bar_rows
@@ -98,6 +98,19 @@ class FiveBar(Mechanism):
         baseline: str = "none",
     ) -> FiveBarRows:
         return five_bar_rows(self._params, times, pose, twist, acc, baseline, check_crossing=False)
+
+    def task_point_fault(
+        self,
+        pose: np.ndarray,
+        times: Optional[np.ndarray] = None,
+        crossing: bool = True,
+    ) -> Optional[PointFault]:
+        """The closed-form inverse kinematics of all the points at once (no effort), then
+        the sign of det A between consecutive points; a crossing's message is
+        :data:`.kinematics.CROSSING`."""
+        from .kinematics import point_fault
+
+        return point_fault(self._params, pose, crossing)
 
     def row_affine(self, rows: MechanismRows, optimised: np.ndarray) -> AffineRows:
         return FiveBarRowAffine(_rows(rows).poly, np.asarray(optimised))

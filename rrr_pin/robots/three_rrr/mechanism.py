@@ -13,7 +13,7 @@ from typing import Any, Dict, Mapping, Optional, Sequence, Tuple
 
 import numpy as np
 
-from ...mechanism import AffineRows, Mechanism, MechanismRows, ReplayTree, Sizes
+from ...mechanism import AffineRows, Mechanism, MechanismRows, PointFault, ReplayTree, Sizes
 from ...params import RobotParams
 from ..polynomials import EffortPolynomials
 from .rows import GridRows, RowAffine, platform_rows
@@ -91,6 +91,18 @@ class ThreeRRR(Mechanism):
         baseline: str = "none",
     ) -> GridRows:
         return platform_rows(self._params, baseline, times, pose, twist, acc, check_crossing=False)
+
+    def task_point_fault(
+        self,
+        pose: np.ndarray,
+        times: Optional[np.ndarray] = None,
+        crossing: bool = True,
+    ) -> Optional[PointFault]:
+        """One vectorised pass of the closed-form checks (:mod:`.reach`); a crossing's
+        message is :data:`.reach.CROSSING`."""
+        from .reach import point_fault
+
+        return point_fault(self._params, pose, crossing)
 
     def row_affine(self, rows: MechanismRows, optimised: np.ndarray) -> AffineRows:
         return RowAffine(_grid(rows).poly, np.asarray(optimised))
