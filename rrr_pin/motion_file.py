@@ -11,7 +11,9 @@ A robot whose task has no orientation (the five-bar, task x, y) reads ``t, x, y`
 optionally ``xd, yd, xdd, ydd`` and ``phase``; its platform phi is 0, and a ``phi``,
 ``phid`` or ``phidd`` column, if the file has one (a 3-RRR's motion), must be 0 on every
 row (else refused naming the row and column: :func:`check_zero_columns`). Its rows and
-the motion between them are checked with its own rows (:func:`check_reachable`).
+the motion between them are checked by its own
+:meth:`~rrr_pin.mechanism.Mechanism.task_point_fault`, as the 3-RRR's
+(:func:`check_reachable`).
 
 Derivatives
     A missing derivative column is computed, at the rows, from a quintic interpolating

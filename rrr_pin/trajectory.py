@@ -430,9 +430,9 @@ def three_rrr_params(robot: MotionRobot) -> Optional[RobotParams]:
     """The 3-RRR's parameters of ``robot`` (its :class:`RobotParams`, or a mechanism whose
     parameters they are), else None.
 
-    The paths' reach checks (:func:`check_path_reachable`) and a motion file's platform
-    radius are the 3-RRR's; another robot's path is checked at its rows, by its own
-    :meth:`~rrr_pin.mechanism.Mechanism.rows`, when a run computes them.
+    A motion file's platform radius (which weighs angular accelerations in its phases)
+    is the 3-RRR's; the reach checks are every robot's own
+    (:meth:`~rrr_pin.mechanism.Mechanism.task_point_fault`, :func:`check_path_reachable`).
     """
     if isinstance(robot, RobotParams):
         return robot
@@ -502,9 +502,9 @@ def from_params(params: TrajectoryParams, robot: MotionRobot = None, check: bool
             motion file then gives its task's coordinates
             (:func:`rrr_pin.motion_file.motion_trajectory`).
         check: Check that the motion is reachable by ``robot`` before anything runs,
-            naming the motion file's row or the path's point (and drawing entity). A
-            path is checked for the 3-RRR only (:func:`three_rrr_params`); a motion
-            file for any mechanism.
+            naming the motion file's row or the path's point (and drawing entity), for
+            any robot (its :meth:`~rrr_pin.mechanism.Mechanism.task_point_fault`); a
+            built-in path is checked at the run's rows instead.
 
     Returns:
         The motion.
