@@ -32,18 +32,25 @@ from typing import (
     Callable,
     ClassVar,
     Dict,
-    List,
     Mapping,
-    NamedTuple,
     Optional,
-    Protocol,
     Sequence,
     Tuple,
 )
 
 import numpy as np
 
-from .errors import ConfigError, MechanismError, format_value
+from .errors import ConfigError, KinematicsError, MechanismError, format_value
+from .mechanism_types import (
+    Affine,
+    AffineRows,
+    MechanismRows,
+    MujocoReplay,
+    PointFault,
+    ReplayTree,
+    RowDynamics,
+    Sizes,
+)
 
 __all__ = [
     "Affine",
@@ -51,161 +58,13 @@ __all__ = [
     "Mechanism",
     "MechanismRows",
     "MujocoReplay",
+    "PointFault",
     "ReplayTree",
     "RowDynamics",
     "Sizes",
     "TRAJECTORY_COORDINATES",
     "task_motion",
 ]
-
-
-class Sizes(NamedTuple):
-    """How many of each a mechanism has.
-
-    Attributes:
-        actuated: Base actuators (efforts ``tau``, columns ``tau1..``).
-        internal: Sliding masses (``s``, ``sd``, ``sdd``, ``f`` columns ``s1..``).
-        task: Task coordinates the motion prescribes (e.g. 3 for x, y, phi).
-    """
-
-    actuated: int
-    internal: int
-    task: int
-
-
-class Affine(NamedTuple):
-    """One row's efforts at a slider state, affine in the slider accelerations.
-
-    ``tau = tau_c + B sdd`` and ``f = f_c + C sdd``. With a mechanism whose
-    :attr:`Mechanism.diagonal_inputs` is true, ``B`` and ``C`` are the diagonals (one
-    float per slider; ``actuated == internal``), else full matrices as lists of rows
-    (``actuated`` rows of ``internal`` floats for B, ``internal`` rows for C).
-
-    Attributes:
-        tau_c: Efforts at zero slider acceleration [N m] (actuated,).
-        B: d tau / d sdd [N m / (m/s^2)].
-        f_c: Slider forces at zero slider acceleration [N] (internal,).
-        C: d f / d sdd [N / (m/s^2)].
-    """
-
-    tau_c: List[float]
-    B: Any
-    f_c: List[float]
-    C: Any
-
-
-#: ``affine(k, s, sd)``: row k's :class:`Affine` form at slider state (s, sd), in plain
-#: float lists (the per-step hot loop calls it once per optimised row).
-AffineRows = Callable[[int, Sequence[float], Sequence[float]], Affine]
-
-
-#: ``dynamics(k, s, sd)``: row k's efforts at slider state (s, sd) as a function of the
-#: slider accelerations, ``efforts(sdd) -> u`` ((actuated + internal,): ``tau`` [N m]
-#: then ``f`` [N]), each call by the mechanism's full model (:meth:`Mechanism.row_dynamics`).
-RowDynamics = Callable[[int, Sequence[float], Sequence[float]], Callable[[np.ndarray], np.ndarray]]
-
-
-class ReplayTree(NamedTuple):
-    """The closed-loop Pinocchio tree that ``rrr-pin validate`` drives through forward
-    dynamics (:class:`rrr_pin.forward_dynamics.ForwardDynamics`), and the maps between a
-    result table's state and the tree's (:meth:`Mechanism.replay_tree`).
-
-    The tree's joints are revolute or prismatic (one coordinate each) and at most one
-    planar joint (``x, y, cos phi, sin phi``; the 3-RRR's platform); the replay integrates
-    it in minimal coordinates ``x`` (nv,), Pinocchio's velocity order with ``(x, y,
-    phi)`` in place of a planar joint's four numbers.
-
-    Attributes:
-        dynamics: The tree's closed-loop inverse dynamics
-            (:class:`~rrr_pin.closed_loop.ConstrainedInverseDynamics`: its ``model``,
-            ``constraint_models``, kept ``rows`` and ``residuals``).
-        actuated: Velocity index of each effort, (actuated + internal,) ints: the base
-            actuators in ``tau`` order, then the sliders in ``f`` order.
-        sliders: Velocity index of each slider's coordinate s_i, (internal,) ints.
-        state: ``state(pose, twist, acc, s, sd, sdd) -> (q, v, a)``: the tree's state of
-            one task state ((task,) each [m, rad; /s; /s^2]) and slider state ((internal,)
-            each [m, m/s, m/s^2]); a ``KinematicsError`` for a pose out of reach.
-        efforts: ``efforts(pose, twist, acc, s, sd, sdd) -> u``: the efforts of N such
-            states ((N, task) and (N, internal) arrays), (N, actuated + internal):
-            ``tau`` [N m] then ``f`` [N], by the model the plan was made with.
-        task: ``task(x) -> pose``: the task coordinates (task,) [m, rad] of the tree at
-            minimal coordinates x (nv,): where the replay's task point is.
-        massless_sliders: Whether the sliders carry no inertia (a robot with its sliding
-            masses at 0 kg): the forward dynamics of the whole tree is then singular, so
-            :class:`~rrr_pin.forward_dynamics.ForwardDynamics` refuses it unless its
-            caller locks the sliders (``track``'s baseline).
-        owner: The mechanism's own model the tree was made from (the 3-RRR's per-call
-            :class:`~rrr_pin.robots.three_rrr.dynamics.RRRDynamics`), or None; only
-            for callers of the older API (:attr:`rrr_pin.simulation.PlannedMotion.dyn`).
-    """
-
-    dynamics: Any
-    actuated: np.ndarray
-    sliders: np.ndarray
-    state: Callable[..., Tuple[np.ndarray, np.ndarray, np.ndarray]]
-    efforts: Callable[..., np.ndarray]
-    task: Callable[[np.ndarray], np.ndarray]
-    massless_sliders: bool = False
-    owner: Any = None
-
-
-class MujocoReplay(NamedTuple):
-    """A mechanism's compiled MuJoCo model, at the replay's initial state, and how
-    ``rrr-pin validate`` drives and reads it (:meth:`Mechanism.mujoco_replay`).
-
-    Attributes:
-        model: The ``mujoco.MjModel``.
-        data: Its ``mujoco.MjData``, at the tree's initial state (``mj_forward`` run).
-        actuators: Motor ids of the efforts, ``tau`` then ``f`` ((actuated + internal,)).
-        read: ``read() -> (pose, s, gap)`` at the data's current state: the task
-            coordinates (task,) [m, rad], the slider positions (internal,) [m] and the
-            largest loop-closure gap [m].
-        settings: What the model was built with (JSON-serialisable; validation.json's
-            ``mujoco.settings`` after the stepping's own): e.g. ``solref``, ``solimp``,
-            ``solver``, ``solver_tolerance``.
-        build_time_s: Wall time of building and compiling the model [s].
-    """
-
-    model: Any
-    data: Any
-    actuators: List[int]
-    read: Callable[[], Tuple[np.ndarray, np.ndarray, float]]
-    settings: Dict[str, Any]
-    build_time_s: float
-
-
-class MechanismRows(Protocol):
-    """A mechanism's rows along a task motion: whatever it computes once per run
-    (inverse kinematics, baseline efforts, effort coefficients). The planners read only
-    the baseline; the rest is the mechanism's own, handed back to its methods."""
-
-    @property
-    def taubar(self) -> np.ndarray:
-        """(N, actuated) baseline efforts [N m] (the planners' targets scale these)."""
-        ...  # pragma: no cover
-
-    @property
-    def pose(self) -> np.ndarray:
-        """(N, task) task coordinates of the rows [m, rad]."""
-        ...  # pragma: no cover
-
-    @property
-    def twist(self) -> np.ndarray:
-        """(N, task) their time derivatives [m/s, rad/s]."""
-        ...  # pragma: no cover
-
-    @property
-    def acc(self) -> np.ndarray:
-        """(N, task) their second derivatives [m/s^2, rad/s^2]."""
-        ...  # pragma: no cover
-
-    def take(self, index: Any) -> MechanismRows:
-        """The rows ``index`` (a slice or an integer array: rows may repeat)."""
-        ...  # pragma: no cover
-
-    def concat(self, other: MechanismRows) -> MechanismRows:
-        """These rows followed by ``other``'s."""
-        ...  # pragma: no cover
 
 
 class Mechanism(abc.ABC):
@@ -307,6 +166,73 @@ class Mechanism(abc.ABC):
                 for i in range(0, len(parts), 2)
             ]
         return parts[0]
+
+    def task_point_fault(
+        self,
+        pose: np.ndarray,
+        times: Optional[np.ndarray] = None,
+        crossing: bool = True,
+    ) -> Optional[PointFault]:
+        """The first fault of N task points in path order, or None: what a waypoint or
+        DXF path (its points every 1 mm) and a motion file (its rows and the cuts between
+        them) are checked with before a run, each caller naming where its point is (the
+        waypoint segment, the drawing entity, the file's row).
+
+        A point out of reach or singular comes first (the first such point); else, with
+        ``crossing``, the first singularity crossed between two consecutive points that
+        pass (a thin set the points step over: a determinant's sign changes). Only the
+        task's position matters: the points are checked at rest.
+
+        By default on :meth:`rows` at rest (zero rates), which checks both: one call when
+        the points pass; on a refusal, the refused point alone by :meth:`state_rows`
+        tells a point's fault from a step's, and the rows restart from that point to look
+        for a point's fault further on. A crossing's ``error`` then carries the rows'
+        message. The 3-RRR and the five-bar override it with their closed-form checks in
+        one vectorised pass (without computing any effort).
+
+        Args:
+            pose: (N, task) task coordinates of the points [m, rad], in path order.
+            times: (N,) their times [s], strictly increasing, when they have them (a
+                motion file's rows and cuts): the default hands them to :meth:`rows`,
+                whose messages may name them; else the points' indices stand for them.
+            crossing: Also look for a singularity crossed between consecutive points
+                (False: the points are independent).
+
+        Returns:
+            The first fault, or None when every point (and step) passes.
+        """
+        pose = np.asarray(pose, dtype=float)
+        n = int(pose.shape[0])
+        t = np.arange(n, dtype=float) if times is None else np.asarray(times, dtype=float)
+        zero = np.zeros_like(pose)
+        first: Optional[PointFault] = None
+        start = 0
+        while start < n:
+            try:
+                self.rows(t[start:], pose[start:], zero[start:], zero[start:])
+                break
+            except KinematicsError as e:
+                k = start + _fault_index(e, t[start:], pose[start:])
+                refused = e
+            try:
+                self.state_rows(t[k : k + 1], pose[k : k + 1], zero[k : k + 1], zero[k : k + 1])
+            except KinematicsError as alone:
+                return PointFault(k, _timeless(alone))
+            if k == start:  # the rows' first point is checked as on its own: cannot pass
+                return PointFault(k, _timeless(refused))
+            if crossing and first is None:
+                first = PointFault(
+                    k,
+                    type(refused)(
+                        f"mechanism {format_value(self.kind)}'s rows refuse the step from the "
+                        f"point before: {refused._message}",
+                        leg=refused.leg,
+                        pose=refused.pose,
+                    ),
+                    True,
+                )
+            start = k  # on from the point that passes alone: a point's fault may follow
+        return first
 
     @abc.abstractmethod
     def row_affine(self, rows: MechanismRows, optimised: np.ndarray) -> AffineRows:
@@ -644,6 +570,25 @@ class Mechanism(abc.ABC):
             MechanismError: The mechanism has no viewer scene.
         """
         raise _no_scene(self, "torque marker radius")
+
+
+def _fault_index(error: KinematicsError, times: np.ndarray, pose: np.ndarray) -> int:
+    """Which of the points an error of :meth:`Mechanism.rows` is about: the one at its
+    time, else at its pose, else the first."""
+    if error.time is not None:
+        hit = np.flatnonzero(times == error.time)
+        if hit.size:
+            return int(hit[0])
+    if error.pose is not None and len(error.pose) == pose.shape[1]:
+        hit = np.flatnonzero(np.all(pose == np.asarray(error.pose), axis=1))
+        if hit.size:
+            return int(hit[0])
+    return 0
+
+
+def _timeless(error: KinematicsError) -> KinematicsError:
+    """The error without its time (a point's caller names where and when)."""
+    return type(error)(error._message, leg=error.leg, pose=error.pose)
 
 
 def _no_scene(mechanism: Mechanism, what: str) -> MechanismError:

@@ -36,6 +36,7 @@ TIERS: list[tuple[str, list[str]]] = [
             "rrr_pin.csv_table",
             "rrr_pin.motion_csv",
             "rrr_pin.mechanism",
+            "rrr_pin.mechanism_types",
             "rrr_pin.robots",
         ],
     ),
@@ -389,7 +390,6 @@ CONFIGURATION = {"rrr_pin.params"}
 #: This list must only SHRINK: a module cleaned of it is removed here (a stale entry fails
 #: test_three_rrr_allow_list_is_not_stale), and no module is ever added.
 STILL_KNOWS_THE_3RRR = {
-    "rrr_pin.motion_file",
     "rrr_pin.redundancy.global_planner",
     "rrr_pin.redundancy.planner",
     "rrr_pin.redundancy.qp",
@@ -398,7 +398,6 @@ STILL_KNOWS_THE_3RRR = {
     "rrr_pin.redundancy.task_plan",
     "rrr_pin.run",
     "rrr_pin.sweep",
-    "rrr_pin.trajectory",
 }
 #: The replay modules cleaned of the 3-RRR: beyond importing none of its modules, their
 #: code names none of its classes (the branches ``isinstance(config.robot, RobotParams)``,
