@@ -434,3 +434,47 @@ def test_a_slider_without_mass_has_no_replay(tmp_path):
     )
     assert e.value.exit_code == 2
     assert robot.baseline_replay_tree("none").dynamics.model.nv == 8
+
+
+@pytest.mark.slow
+def test_the_plotter_through_torques_and_sweep(plotter, tmp_path):
+    """The pen plotter's remaining commands. ``torques`` on its run's own table gives the
+    run's efforts back: each row reached alone from the assembled home rather than from
+    the previous row, so to the inverse kinematics' round-off (the generic 3-RRR's:
+    1.6e-12), bounded here by 1e-9 relative. ``sweep`` with the example as its base
+    configuration: each case's peaks equal an in-process run of the same configuration
+    (the same deterministic computation, written with Python's repr: 1e-12 relative)."""
+    proc = _cli(
+        "torques",
+        *("--config", "user_five_bar.toml", "run/trajectory.csv", "-o", str(tmp_path / "tq.csv")),
+        cwd=plotter,
+    )
+    assert proc.returncode == 0, proc.stderr
+    ran, got = _columns(plotter / "run" / "trajectory.csv"), _columns(tmp_path / "tq.csv")
+    for name in ("tau1", "tau2", "f1", "f2"):
+        assert _rel(got[name], ran[name]) < 1e-9, name
+
+    spec = tmp_path / "sweep.toml"
+    spec.write_text(
+        f'[base]\nconfig = "{plotter / "user_five_bar.toml"}"\n[base.trajectory]\ndt = 0.01\n'
+        '[grid]\n"redundancy.sdot_max" = [0.5, 1.0]\n',
+        encoding="utf-8",
+    )
+    proc = _cli("sweep", str(spec), "--out", "out", "--workers", "1", cwd=tmp_path)
+    assert proc.returncode == 0, proc.stderr
+    with open(tmp_path / "out" / "sweep.csv", newline="") as fh:
+        rows = list(csv.DictReader(fh))
+    assert [r["status"] for r in rows] == ["ok", "ok"]
+    base = load_config(plotter / "user_five_bar.toml")
+    for row in rows:
+        cfg = dataclasses.replace(
+            base,
+            trajectory=dataclasses.replace(base.trajectory, dt=0.01),
+            redundancy=dataclasses.replace(
+                base.redundancy, sdot_max=float(row["redundancy.sdot_max"])
+            ),
+        )
+        sm = run(cfg).report
+        for i in (1, 2):
+            assert float(row[f"peak_tau{i}"]) == pytest.approx(sm.peak_tau[i - 1], rel=1e-12)
+            assert float(row[f"peak_taubar{i}"]) == pytest.approx(sm.peak_taubar[i - 1], rel=1e-12)
