@@ -47,6 +47,7 @@ from .errors import ConfigError, MechanismError, format_value
 
 __all__ = [
     "Affine",
+    "AffineForm",
     "AffineRows",
     "Mechanism",
     "MechanismRows",
@@ -102,6 +103,22 @@ AffineRows = Callable[[int, Sequence[float], Sequence[float]], Affine]
 #: slider accelerations, ``efforts(sdd) -> u`` ((actuated + internal,): ``tau`` [N m]
 #: then ``f`` [N]), each call by the mechanism's full model (:meth:`Mechanism.row_dynamics`).
 RowDynamics = Callable[[int, Sequence[float], Sequence[float]], Callable[[np.ndarray], np.ndarray]]
+
+
+class AffineForm(NamedTuple):
+    """A state's efforts as affine functions of the slider accelerations sdd [m/s^2], as
+    arrays: ``tau = tau0 + B @ sdd`` [N m] and ``f = f0 + C @ sdd`` [N] (B (actuated,
+    internal), C (internal, internal)): what the per-step QP solves with
+    (:mod:`rrr_pin.redundancy.qp`). ``kin`` is the mechanism's kinematics of the state
+    (the 3-RRR's legs, :class:`~rrr_pin.robots.three_rrr.kinematics.LegKinematics`), None
+    for a form assembled from its parts (a per-step row).
+    """
+
+    tau0: np.ndarray
+    B: np.ndarray
+    f0: np.ndarray
+    C: np.ndarray
+    kin: Optional[Any]
 
 
 class ReplayTree(NamedTuple):
@@ -399,7 +416,28 @@ class Mechanism(abc.ABC):
         """
         raise MechanismError(f"mechanism {format_value(self.kind)} has no MJCF (no MuJoCo replay)")
 
-    def row_dynamics(self, rows: MechanismRows) -> RowDynamics:
+    def full_model(self, given: Any = None) -> Any:
+        """The mechanism's own model of its full inverse dynamics, built once and handed
+        to :meth:`row_dynamics` (its ``model``): a run builds it once, before its clock
+        starts, and a sweep once per worker thread and robot
+        (:func:`rrr_pin.sweep.cached_dynamics`). Reusing one must be exact (it keeps no
+        state from one call to the next). The 3-RRR's is its closed-loop Pinocchio model
+        (:class:`~rrr_pin.robots.three_rrr.dynamics.RRRDynamics`).
+
+        By default None: the mechanism has no model of its own (its :meth:`row_dynamics`
+        builds what it needs), and ``given`` is ignored.
+
+        Args:
+            given: A model built before (e.g. the ``dynamics`` of
+                :func:`rrr_pin.run.run`), returned when it is this mechanism's; None to
+                build one.
+
+        Raises:
+            ValueError: ``given`` is not a model of this mechanism.
+        """
+        return None
+
+    def row_dynamics(self, rows: MechanismRows, model: Any = None) -> RowDynamics:
         """The full inverse dynamics of the rows, one state at a time: what the paper's
         per-step method (``redundancy.method = "slsqp"``) evaluates at every iterate,
         instead of the affine form or the polynomials.
@@ -412,6 +450,8 @@ class Mechanism(abc.ABC):
 
         Args:
             rows: The rows (:meth:`rows`).
+            model: The mechanism's :meth:`full_model`, when built before (None: built
+                here if the mechanism has one; the default ignores it).
 
         Raises:
             MechanismError: The mechanism has no full model (the default without a

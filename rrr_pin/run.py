@@ -33,13 +33,13 @@ from __future__ import annotations
 
 import dataclasses
 import time
-from typing import Callable, Dict, Iterable, NamedTuple, Optional, Tuple
+from typing import Any, Callable, Dict, Iterable, NamedTuple, Optional, Tuple
 
 import numpy as np
 
 from .errors import ConfigError, InputFileError, format_value
 from .mechanism import Mechanism, MechanismRows
-from .params import MAX_ROWS, Config, RobotParams
+from .params import MAX_ROWS, Config
 from .redundancy.per_step import FALLBACK_RULES
 from .redundancy.planner import (
     LAWS,
@@ -57,8 +57,6 @@ from .redundancy.planner import (
 )
 from .redundancy.planners import get_planner
 from .redundancy.returning import longest_return_steps
-from .robots.three_rrr import ThreeRRR
-from .robots.three_rrr.dynamics import RRRDynamics
 from .run_folder import CSV_COLUMNS  # trajectory.csv's column order (re-exported)
 from .summary import PhaseStats, Summary
 from .trajectory import from_params
@@ -199,7 +197,7 @@ def run(
     config: Config,
     progress: Optional[Callable[[Iterable, int], Iterable]] = None,
     *,
-    dynamics: Optional[RRRDynamics] = None,
+    dynamics: Any = None,
     setup_progress: Optional[Callable[[Iterable, int], Iterable]] = None,
 ) -> RunResult:
     """Run the configured trajectory with the configured redundancy resolution.
@@ -208,9 +206,11 @@ def run(
         config: The whole configuration.
         progress: Optional wrapper ``progress(iterable, total)`` (e.g. a progress bar)
             over the grid rows (per-step methods) or the iterations (global method).
-        dynamics: A model of ``config.robot`` already built, for the methods that use
-            one (``slsqp``, ``global``; sweeps build one per worker); built here if
-            omitted.
+        dynamics: The robot's full model already built (:meth:`Mechanism.full_model
+            <rrr_pin.mechanism.Mechanism.full_model>`: the 3-RRR's
+            :class:`~rrr_pin.dynamics.RRRDynamics`), for the methods that evaluate one
+            (``slsqp``; sweeps build one per worker); built here if omitted, ignored by
+            the other methods and by a robot without one.
         setup_progress: Optional wrapper ``progress(iterable, total)`` over the planner's
             one-time set-up (:meth:`~rrr_pin.redundancy.planner.Planner.prepare`: the
             global method loads its compiled kernels, compiling them on the first run
@@ -233,17 +233,14 @@ def run(
     red = config.redundancy
     dt = config.trajectory.dt
     robot = config.mechanism
-    three_rrr = isinstance(robot, ThreeRRR)
     planner = get_planner(red.method)
     # a motion file's rows are checked between rows too (motion_file.check_reachable,
     # another robot's by its own rows()): after the bound on the run's rows below, which
-    # is cheaper; another robot's path is checked by its own rows() (at the rows, and its
-    # singularity between them)
+    # is cheaper; a path is checked before anything runs where the robot has such a
+    # check (trajectory.from_params: the 3-RRR's), else by the robot's own rows() (at the
+    # rows, and its singularity between them)
     motion = bool(config.trajectory.motion)
-    # the 3-RRR's parameters (its path checks, its platform radius), else the mechanism
-    # (a motion file gives its task's coordinates)
-    traj_robot = config.robot if isinstance(config.robot, RobotParams) else robot
-    traj = from_params(config.trajectory, robot=traj_robot, check=three_rrr and not motion)
+    traj = from_params(config.trajectory, robot=robot, check=not motion)
     planner.check(config)
     samples = traj.sample_grid()
     # the rows after the grid are the planner's: bounded before any of them is computed
@@ -251,14 +248,10 @@ def run(
     if motion:
         from .motion_file import check_reachable
 
-        check_reachable(traj.motion, traj_robot)
-    # the per-call dynamics (Pinocchio) only for the planners that evaluate it per call,
-    # which plan only the 3-RRR (they refuse another robot when they plan)
-    dyn = None
-    if planner.needs_dynamics and isinstance(config.robot, RobotParams):
-        dyn = dynamics if dynamics is not None else RRRDynamics(config.robot)
-        if dyn.robot != config.robot:
-            raise ValueError("run(): the dynamics given are not of config.robot")
+        check_reachable(traj.motion, robot)
+    # the mechanism's own full model only for the planners that evaluate it per call
+    # (None for a mechanism without one: its row_dynamics builds what it needs)
+    dyn = robot.full_model(dynamics) if planner.needs_dynamics else None
     planner.prepare(setup_progress)
     n_grid = samples.t.shape[0]
 

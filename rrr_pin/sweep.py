@@ -201,36 +201,45 @@ def _one_line(e: BaseException) -> str:
     return line if line and line != STATUS_OK else type(e).__name__
 
 
-#: Robot models kept per worker thread by :func:`cached_dynamics` (robot parameters ->
-#: closed-loop model); a sweep over few robots builds each once per worker. Per thread: a
-#: model's work buffers must not be shared by concurrent runs.
+#: Robot models kept per worker thread by :func:`cached_dynamics` (robot -> its full
+#: model); a sweep over few robots builds each once per worker. Per thread: a model's
+#: work buffers must not be shared by concurrent runs.
 _LOCAL = threading.local()
 #: Most models kept (the oldest is dropped beyond it).
 MODEL_CACHE_SIZE = 16
 
 
 def cached_dynamics(robot: Any) -> Any:
-    """The closed-loop model (:class:`~rrr_pin.dynamics.RRRDynamics`) of ``robot``, built
-    once per thread (the per-step method needs none; the others evaluate one per call).
+    """The full model of ``robot`` (:meth:`Mechanism.full_model
+    <rrr_pin.mechanism.Mechanism.full_model>`: the 3-RRR's closed-loop
+    :class:`~rrr_pin.dynamics.RRRDynamics`), built once per thread (the per-step method
+    needs none; ``slsqp`` evaluates one per call). None for a robot without one.
 
     Reusing it is exact: the model keeps no state between calls (its work buffers are
     overwritten by every call), so a run gives the same numbers bit for bit.
 
     Args:
-        robot: :class:`~rrr_pin.params.RobotParams` (frozen, hashable).
+        robot: A :class:`~rrr_pin.mechanism.Mechanism`, or the parameters of a
+            configuration's robot (e.g. :class:`~rrr_pin.params.RobotParams`; frozen,
+            hashable).
     """
-    from .robots.three_rrr.dynamics import RRRDynamics
+    from .mechanism import Mechanism
+    from .params import Config
 
+    mechanism = robot if isinstance(robot, Mechanism) else Config(robot=robot).mechanism
+    key = (mechanism.kind, mechanism.params)
+    try:
+        hash(key)
+    except TypeError:  # parameters that cannot be a key: a model per call
+        return mechanism.full_model()
     cache: Optional[Dict[Any, Any]] = getattr(_LOCAL, "models", None)
     if cache is None:
         cache = _LOCAL.models = {}
-    hit = cache.get(robot)
-    if hit is None:
-        hit = RRRDynamics(robot)
+    if key not in cache:
         while len(cache) >= MODEL_CACHE_SIZE:
             cache.pop(next(iter(cache)))
-        cache[robot] = hit
-    return hit
+        cache[key] = mechanism.full_model()
+    return cache[key]
 
 
 def run_case(
@@ -254,7 +263,7 @@ def run_case(
         ``inputs_sha256``: :func:`inputs_key` of the configuration and of the files as
         the run read them) and, if asked for, the run.
     """
-    from .params import RobotParams, config_from_dict
+    from .params import config_from_dict
     from .redundancy.planners import get_planner
     from .run import run
 
@@ -265,13 +274,10 @@ def run_case(
             "status": STATUS_OK,
             **{c: None for c in metric_columns(cfg.mechanism.sizes.actuated)},
         }
-        # the cached model is the 3-RRR's; another robot's run builds (or refuses) its own
-        if (
-            reuse_models
-            and isinstance(cfg.robot, RobotParams)
-            and get_planner(cfg.redundancy.method).needs_dynamics
-        ):
-            result = run(cfg, dynamics=cached_dynamics(cfg.robot))
+        # the robot's full model (None for a robot without one: its run builds what it
+        # needs, or refuses the method)
+        if reuse_models and get_planner(cfg.redundancy.method).needs_dynamics:
+            result = run(cfg, dynamics=cached_dynamics(cfg.mechanism))
         else:
             result = run(cfg)
     except Exception as e:  # a failing case never stops the sweep

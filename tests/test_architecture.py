@@ -460,3 +460,59 @@ def test_an_upward_import_and_a_module_of_no_tier_fail():
         "p.low (low) imports p.high (high)",
     ]
     assert upward_edges({"p.low": set(), "p.high": {"p.low"}}, tiers) == []
+
+
+#: The modules outside ``rrr_pin/robots/`` that still import the 3-RRR's package
+#: (``rrr_pin.robots.three_rrr``), each ``module: why``. This list only shrinks: a module
+#: that stops importing it is taken off (test_three_rrr_allow_list_is_current), and no
+#: module is added; what a planner, a replay or a view needs of a robot goes through
+#: :class:`rrr_pin.mechanism.Mechanism` (docs/mechanisms.md).
+THREE_RRR_IMPORTERS: dict[str, str] = {
+    # the public API kept where it was: the package's and the old modules' re-exports
+    "rrr_pin": "re-exports RRRDynamics, load, inverse_kinematics, ... (public API)",
+    "rrr_pin.analytic": "the 3-RRR's module under its old name (an alias)",
+    "rrr_pin.batch": "the 3-RRR's module under its old name (an alias)",
+    "rrr_pin.dynamics": "the 3-RRR's module under its old name (an alias)",
+    "rrr_pin.kinematics": "the 3-RRR's module under its old name (an alias)",
+    "rrr_pin.model": "the 3-RRR's module under its old name (an alias)",
+    "rrr_pin.redundancy.planner": "re-exports GridRows, RowAffine, platform_rows, ...",
+    # scripts' and tests' helper: scp.optimise on the 3-RRR's model and leg kinematics
+    "rrr_pin.redundancy.global_planner": "platform_motion (the 3-RRR's PlatformMotion)",
+    # the replays, views and motions: their own helpers' work (issue 31)
+    "rrr_pin.forward_dynamics": "RRRDynamics as a replay model",
+    "rrr_pin.motion_file": "the 3-RRR's reach check of a motion file",
+    "rrr_pin.mujoco_model": "the 3-RRR's MJCF",
+    "rrr_pin.simulation": "RRRDynamics as a replay model",
+    "rrr_pin.tracking_plant": "RRRDynamics as a tracking plant",
+    "rrr_pin.tracking_report": "the 3-RRR's Baseline",
+    "rrr_pin.trajectory": "the 3-RRR's path reach check",
+    "rrr_pin.validation": "the 3-RRR's own replay",
+    "rrr_pin.visualization": "the 3-RRR's URDF loader",
+}
+
+
+def _three_rrr_importers(graph: Mapping[str, Iterable[str]]) -> set[str]:
+    """The modules outside rrr_pin.robots that import rrr_pin.robots.three_rrr(.*)."""
+    pkg = "rrr_pin.robots.three_rrr"
+    return {
+        m
+        for m, targets in graph.items()
+        if m != "rrr_pin.robots"
+        and not m.startswith("rrr_pin.robots.")
+        and any(t == pkg or t.startswith(pkg + ".") for t in targets)
+    }
+
+
+def test_planning_modules_know_no_three_rrr(graph):
+    """No module outside rrr_pin/robots/ imports the 3-RRR's package, but the listed."""
+    extra = sorted(_three_rrr_importers(graph) - set(THREE_RRR_IMPORTERS))
+    assert not extra, (
+        f"{extra} import rrr_pin.robots.three_rrr: reach the robot through "
+        "rrr_pin.mechanism.Mechanism instead"
+    )
+
+
+def test_three_rrr_allow_list_is_current(graph):
+    """Every listed module still imports it (else take it off the list)."""
+    stale = sorted(set(THREE_RRR_IMPORTERS) - _three_rrr_importers(graph))
+    assert not stale, f"{stale} no longer import rrr_pin.robots.three_rrr: take them off"

@@ -197,6 +197,40 @@ def test_three_rrr_inputs_are_diagonal_on_states_it_was_not_derived_on():
         assert_allclose(form.f0, f_c, atol=1e-10)
 
 
+def test_three_rrr_full_model_is_its_closed_loop_model():
+    """The 3-RRR's full model is its RRRDynamics, reused when given and refused when it is
+    another robot's; a mechanism without one (the toy arms) has None."""
+    robot = ThreeRRR()
+    dyn = robot.full_model()
+    assert isinstance(dyn, RRRDynamics) and dyn.robot == robot.params
+    assert robot.full_model(dyn) is dyn
+    with pytest.raises(ValueError, match="not of config.robot"):
+        ThreeRRR(RobotParams(ms=0.5)).full_model(dyn)
+    with pytest.raises(ValueError, match="not of config.robot"):
+        robot.full_model(object())
+    toy = _toy_module().ToyArms()
+    assert toy.full_model() is None and toy.full_model(dyn) is None
+
+
+def test_three_rrr_row_dynamics_is_its_model_at_the_rows():
+    """row_dynamics evaluates the closed-loop model at each row's platform motion: the
+    same efforts as the rows' exact polynomials at random slider states."""
+    robot = ThreeRRR()
+    rng = np.random.default_rng(11)
+    smp = from_params(Config().trajectory, robot=robot.params).sample_grid()
+    rows = robot.rows(smp.t, smp.pose, smp.twist, smp.acc)
+    at = robot.row_dynamics(rows)
+    for k in rng.choice(len(smp.t), size=5, replace=False).tolist():
+        s, sd, sdd = rng.uniform(-0.9, 0.9, 3), rng.uniform(-1, 1, 3), rng.uniform(-5, 5, 3)
+        u = at(k, s.tolist(), sd.tolist())(sdd)
+        tau, f = robot.efforts(rows.take([k]), s[None], sd[None], sdd[None])
+        # efforts of O(10) N m by two formulations (Pinocchio, the polynomials): they
+        # agree to round-off of that size
+        assert u.shape == (6,)
+        assert_allclose(u[:3], tau[0], atol=1e-10)
+        assert_allclose(u[3:], f[0], atol=1e-10)
+
+
 def test_plan_task_on_the_3rrr_is_the_run():
     """The generic route (a task motion handed row by row to :func:`plan_task`) plans
     the 3-RRR exactly as :func:`run` does on the paper's path: the same arithmetic, so

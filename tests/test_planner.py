@@ -92,6 +92,20 @@ class HeldPlanner(Planner):
         )
 
 
+def test_require_three_rrr_is_deprecated_and_still_refuses_another_robot():
+    """The old guard (no method calls it any more) warns, passes the default robot and
+    refuses another one naming the key."""
+    from rrr_pin.redundancy.planner import PlanContext, require_three_rrr
+    from rrr_pin.robots import mechanism
+
+    ctx = PlanContext(Config(), None, None, None, None, mechanism("3rrr"))
+    with pytest.warns(DeprecationWarning, match="require_three_rrr is deprecated"):
+        require_three_rrr(ctx, "slsqp")
+    other = ctx._replace(mechanism=mechanism("five_bar"))
+    with pytest.warns(DeprecationWarning), pytest.raises(ConfigError, match="redundancy.method"):
+        require_three_rrr(other, "slsqp")
+
+
 def test_a_new_planner_is_one_class_and_one_entry(monkeypatch):
     """A planner outside the package, registered by one entry, runs end to end; masses
     held at s = 0 with baseline "locked" (the same robot, masses held) must give

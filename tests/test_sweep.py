@@ -66,6 +66,21 @@ def read_rows(path: Path):
 # ------------------------------------------------------------------ specification
 
 
+def test_cached_dynamics_is_the_robots_full_model_once_per_thread():
+    """The model a sweep's worker reuses is the robot's full_model, one per robot and
+    thread, the same for its parameters and its mechanism; None for a robot without."""
+    from rrr_pin.params import RobotParams
+    from rrr_pin.robots.five_bar.params import FiveBarParams
+    from rrr_pin.robots.three_rrr import ThreeRRR
+
+    robot = RobotParams(ms=0.61)  # (a robot no other test of this thread caches)
+    model = sw.cached_dynamics(robot)
+    assert model.robot == robot
+    assert sw.cached_dynamics(ThreeRRR(robot)) is model
+    assert sw.cached_dynamics(RobotParams(ms=0.62)) is not model
+    assert sw.cached_dynamics(FiveBarParams()) is None
+
+
 def test_cases_are_the_cartesian_product_in_order():
     spec = make_spec({"robot.ms": [1.5, 3.0], "redundancy.sdot_max": [1.0, 1.2, 1.4]})
     cases = spec.cases()

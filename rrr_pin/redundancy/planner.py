@@ -25,14 +25,14 @@ from __future__ import annotations
 
 import abc
 import time
+import warnings
 from typing import Any, Callable, ClassVar, Iterable, List, NamedTuple, Optional, Tuple
 
 import numpy as np
 
 from ..errors import ConfigError, format_value
 from ..mechanism import TRAJECTORY_COORDINATES, Mechanism, task_motion
-from ..params import Config
-from ..robots.three_rrr.dynamics import RRRDynamics
+from ..params import ROBOT_KIND, Config
 from ..robots.three_rrr.rows import GridRows, RowAffine, concat_rows, platform_rows
 from ..summary import PlannerReport, ReturnsReport, Summary
 from .returning import ReturnPlan, SliderReturn, plan_return
@@ -88,8 +88,10 @@ class PlanContext(NamedTuple):
         samples: The grid samples (``phase`` per row).
         rows: The mechanism's rows of the grid (:meth:`Mechanism.rows
             <rrr_pin.mechanism.Mechanism.rows>`).
-        dyn: The 3-RRR's per-call closed-loop model, for the planners that evaluate it
-            (:attr:`Planner.needs_dynamics`), else None.
+        dyn: The mechanism's own model of its full inverse dynamics
+            (:meth:`Mechanism.full_model <rrr_pin.mechanism.Mechanism.full_model>`: the
+            3-RRR's per-call closed-loop model), for the planners that evaluate it
+            (:attr:`Planner.needs_dynamics`), else None (also for a mechanism without one).
         mechanism: The robot; None is the 3-RRR of ``config.robot``.
     """
 
@@ -97,7 +99,7 @@ class PlanContext(NamedTuple):
     traj: Any
     samples: Any
     rows: Any
-    dyn: Optional[RRRDynamics]
+    dyn: Any
     mechanism: Optional[Mechanism] = None
 
     @property
@@ -128,15 +130,22 @@ class PlanContext(NamedTuple):
 
 
 def require_three_rrr(ctx: PlanContext, method: str) -> None:
-    """Refuse a mechanism other than the 3-RRR for a method built on the 3-RRR's own
-    models (its per-call Pinocchio model, or its compiled kernels).
+    """Deprecated: no method needs it any more (each asks the mechanism for what it plans
+    with: :meth:`~rrr_pin.mechanism.Mechanism.row_dynamics`,
+    :meth:`~rrr_pin.mechanism.Mechanism.effort_polynomials`, and refuses a mechanism
+    without it). Refuses a mechanism other than the default robot (kind
+    :data:`~rrr_pin.params.ROBOT_KIND`, the 3-RRR).
 
     Raises:
-        ConfigError: ``ctx.robot`` is not the 3-RRR (key ``redundancy.method``).
+        ConfigError: ``ctx.robot`` is another robot (key ``redundancy.method``).
     """
-    from ..robots.three_rrr import ThreeRRR
-
-    if not isinstance(ctx.robot, ThreeRRR):
+    warnings.warn(
+        "rrr_pin.redundancy.planner.require_three_rrr is deprecated: the methods ask the "
+        "mechanism for what they plan with",
+        DeprecationWarning,
+        stacklevel=2,
+    )
+    if ctx.robot.kind != ROBOT_KIND:
         raise ConfigError(
             f"method {format_value(method)} plans only the 3-RRR so far; mechanism "
             f"{format_value(ctx.robot.kind)} plans with method 'qp'",
@@ -373,8 +382,10 @@ class Planner(abc.ABC):
 
     Attributes:
         name: ``redundancy.method`` value.
-        needs_dynamics: The planner evaluates the per-call closed-loop model
-            (:class:`~rrr_pin.dynamics.RRRDynamics`; the run builds or reuses one).
+        needs_dynamics: The planner evaluates the mechanism's full model per call
+            (``ctx.dyn``: :meth:`Mechanism.full_model
+            <rrr_pin.mechanism.Mechanism.full_model>`, the 3-RRR's closed-loop model; the
+            run builds or reuses one).
         options: ``redundancy`` fields only this planner reads (the CLI refuses their
             flags with another planner).
     """

@@ -36,7 +36,7 @@ import numpy as np
 import qpsolvers
 
 from ..errors import ConfigError, SolverError, format_value
-from ..robots.three_rrr.dynamics import AffineForm
+from ..mechanism import AffineForm
 from . import solvers
 from .limits import LIMIT_NAMES, ROUND_OFF_GAP, slider_bounds
 

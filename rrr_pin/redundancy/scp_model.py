@@ -10,8 +10,9 @@ with coefficients that depend on the row's platform state only. So the whole pat
 efforts, their first derivatives and their (constant) second derivatives follow from a few
 arrays, evaluated for all rows at once: no per-row model call inside the SCP loop.
 
-The coefficients are :func:`rrr_pin.batch.effort_polynomials`' (:class:`PathPolynomials`
-adds the SCP's derivatives and curvature to :class:`rrr_pin.batch.EffortPolynomials`);
+The coefficients are the mechanism's (:meth:`Mechanism.task_polynomials
+<rrr_pin.mechanism.Mechanism.task_polynomials>`; :class:`PathPolynomials` adds the SCP's
+derivatives and curvature to :class:`rrr_pin.robots.polynomials.EffortPolynomials`);
 tests/test_scp.py checks them against the full inverse dynamics.
 """
 
@@ -21,7 +22,7 @@ from typing import NamedTuple, Optional, Sequence, Tuple
 
 import numpy as np
 
-from ..robots.three_rrr.batch import EffortPolynomials, effort_polynomials, platform_rows
+from ..robots.polynomials import EffortPolynomials
 
 
 class PathPolynomials(EffortPolynomials):
@@ -139,9 +140,9 @@ def path_polynomials(
 
     Args:
         dynamics: The robot: a :class:`~rrr_pin.mechanism.Mechanism` that gives its
-            polynomials (:meth:`~rrr_pin.mechanism.Mechanism.task_polynomials`), or the
-            3-RRR's :class:`~rrr_pin.dynamics.RRRDynamics`
-            (:func:`rrr_pin.batch.effort_polynomials`).
+            polynomials (:meth:`~rrr_pin.mechanism.Mechanism.task_polynomials`), or a
+            model of a configuration's robot whose ``robot`` are its parameters (the
+            3-RRR's :class:`~rrr_pin.dynamics.RRRDynamics`): that robot's mechanism.
         pose, twist, acc: (N, task) task motion.
         kin: Unused (kept for the callers' signature; the rows' kinematics are
             recomputed vectorised).
@@ -151,21 +152,15 @@ def path_polynomials(
     """
     from ..mechanism import Mechanism, task_motion
 
-    if isinstance(dynamics, Mechanism):
-        # a trajectory's (x, y, phi) samples in the robot's task coordinates
-        motion = task_motion(
-            dynamics, _Motion(np.asarray(pose), np.asarray(twist), np.asarray(acc))
-        )
-        return PathPolynomials(*dynamics.task_polynomials(*motion))
-    # the caller has checked the path's kinematics row by row (with times in the errors)
-    rows = platform_rows(
-        dynamics.robot,
-        np.asarray(pose, float),
-        np.asarray(twist, float),
-        np.asarray(acc, float),
-        check_crossing=False,
-    )
-    return PathPolynomials(*effort_polynomials(dynamics.robot, rows))
+    if not isinstance(dynamics, Mechanism):
+        # a model of a configuration's robot (its parameters ``robot``): that robot
+        from ..params import Config
+
+        dynamics = Config(robot=dynamics.robot).mechanism
+    # a trajectory's (x, y, phi) samples in the robot's task coordinates (the caller has
+    # checked the path's kinematics row by row, with times in the errors)
+    motion = task_motion(dynamics, _Motion(np.asarray(pose), np.asarray(twist), np.asarray(acc)))
+    return PathPolynomials(*dynamics.task_polynomials(*motion))
 
 
 __all__ = [

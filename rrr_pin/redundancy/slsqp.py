@@ -13,11 +13,10 @@ row: ``|s_k+1| <= l2``, ``|sd_k+1| <= sdot_max`` and ``|sdd_k| <= sddot_max``, w
 same room to brake as the QP (:func:`rrr_pin.redundancy.limits.slider_bounds`), so both
 methods solve the same step problem and differ only in the solver.
 
-The full model is the 3-RRR's per-call Pinocchio model (:class:`RRRDynamics
-<rrr_pin.robots.three_rrr.dynamics.RRRDynamics>`) for the 3-RRR, and for any other
-mechanism its own (:meth:`Mechanism.row_dynamics
-<rrr_pin.mechanism.Mechanism.row_dynamics>`: the closed-loop inverse dynamics of its
-tree); a mechanism without one is refused (:func:`slsqp_stepper`).
+The full model is the mechanism's (:meth:`Mechanism.row_dynamics
+<rrr_pin.mechanism.Mechanism.row_dynamics>`: the 3-RRR's per-call Pinocchio model, by
+default the closed-loop inverse dynamics of the mechanism's tree); a mechanism without
+one is refused (:func:`slsqp_stepper`).
 """
 
 from __future__ import annotations
@@ -128,9 +127,10 @@ def slsqp_stepper(
 ) -> Tuple[Callable[[int, List[float], List[float]], List[float]], StepStats]:
     """(step function ``step(k, s, sd) -> sdd``, its statistics) of a run's per-step SLSQP.
 
-    The 3-RRR evaluates its per-call model ``ctx.dyn`` (built when the run did not give
-    it); another mechanism its :meth:`~rrr_pin.mechanism.Mechanism.row_dynamics`, of
-    whose efforts the first ``actuated`` are the torques.
+    Every mechanism evaluates its :meth:`~rrr_pin.mechanism.Mechanism.row_dynamics` (on
+    its own model ``ctx.dyn`` when the run built one: :meth:`Mechanism.full_model
+    <rrr_pin.mechanism.Mechanism.full_model>`), of whose efforts the first ``actuated``
+    are the torques.
 
     Args:
         ctx: The run's :class:`~rrr_pin.redundancy.planner.PlanContext`.
@@ -140,33 +140,10 @@ def slsqp_stepper(
         ConfigError: The mechanism has no full inverse dynamics (key
             ``redundancy.method``).
     """
-    from ..robots.three_rrr import ThreeRRR
-
     red, dt, rows, robot = ctx.config.redundancy, ctx.config.trajectory.dt, ctx.rows, ctx.robot
     taubar = rows.taubar.tolist()
-    if isinstance(robot, ThreeRRR):
-        dyn = ctx.dyn
-        if dyn is None:
-            from ..robots.three_rrr.dynamics import RRRDynamics
-
-            dyn = RRRDynamics(robot.params)
-        stepper = SLSQPStepper(dyn, red, ctx.stroke, dt)
-
-        def step(k: int, s: List[float], sd: List[float]) -> List[float]:
-            return stepper.step(
-                k * dt,
-                s,
-                sd,
-                rows.pose[k],
-                rows.twist[k],
-                rows.acc[k],
-                rows.leg_kinematics(k),
-                taubar[k],
-            )
-
-        return step, stepper.stats
     try:
-        dynamics = robot.row_dynamics(rows)
+        dynamics = robot.row_dynamics(rows, ctx.dyn)
     except MechanismError as e:
         raise ConfigError(
             f"method {format_value(method)} plans the mechanisms that give their full "

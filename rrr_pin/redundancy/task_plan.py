@@ -147,13 +147,7 @@ def plan_task(
     planner.check(config)
     t = np.asarray(motion.t, dtype=float)
     rows = robot.rows(t, motion.pose, motion.twist, motion.acc, red.baseline)
-    dyn = None
-    if planner.needs_dynamics:
-        from ..robots.three_rrr import ThreeRRR
-        from ..robots.three_rrr.dynamics import RRRDynamics
-
-        if isinstance(robot, ThreeRRR):
-            dyn = RRRDynamics(robot.params)
+    dyn = robot.full_model() if planner.needs_dynamics else None
     phase = np.asarray(motion.phase).astype(str)
     ctx = PlanContext(config, None, _Samples(t, phase), rows, dyn, robot)
     plan = planner.plan(ctx, progress)

@@ -13,7 +13,7 @@ from typing import Any, Dict, List, Mapping, Optional, Sequence
 import numpy as np
 
 from ..errors import RRRError
-from ..params import Config, RobotParams, config_from_dict
+from ..params import Config, config_from_dict
 from ..sweep_spec import case_hash, file_digest, input_files, inputs_key
 from .design_grid import AXES, Design, design_dict
 
@@ -87,8 +87,7 @@ def held_peaks(config: Config) -> np.ndarray:
     from ..trajectory import from_params
 
     robot = config.mechanism
-    traj_robot = config.robot if isinstance(config.robot, RobotParams) else robot
-    traj = from_params(config.trajectory, robot=traj_robot, check=False)
+    traj = from_params(config.trajectory, robot=robot, check=False)
     samples = traj.sample_grid()
     rows = robot.rows(samples.t, *task_motion(robot, samples), "locked")
     return np.max(np.abs(np.asarray(rows.taubar, float)), axis=0)

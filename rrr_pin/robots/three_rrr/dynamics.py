@@ -41,6 +41,7 @@ from ...closed_loop import (  # noqa: F401  (re-exported: the generic solver's o
     _refuse_singular,
 )
 from ...errors import ModelError, format_value
+from ...mechanism import AffineForm  # (also imported from here: its old home)
 from ...params import RobotParams
 from .batch import EffortPolynomials, effort_polynomials, platform_rows
 from .batch import efforts as batch_efforts
@@ -171,20 +172,6 @@ class InverseDynamicsResult(NamedTuple):
     f: np.ndarray
     kin: LegKinematics
     lam: np.ndarray
-
-
-class AffineForm(NamedTuple):
-    """Efforts as affine functions of the slider accelerations sdd [m/s^2].
-
-    ``tau = tau0 + B @ sdd`` [N m] and ``f = f0 + C @ sdd`` [N]. ``kin`` is the leg
-    kinematics of the state, None for a form assembled from its parts (a per-step row).
-    """
-
-    tau0: np.ndarray
-    B: np.ndarray
-    f0: np.ndarray
-    C: np.ndarray
-    kin: Optional[LegKinematics]
 
 
 class Linearisation(NamedTuple):

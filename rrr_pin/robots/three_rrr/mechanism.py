@@ -9,11 +9,11 @@ the per-step QP is exact per slider in closed form.
 
 from __future__ import annotations
 
-from typing import Any, Dict, Mapping, Optional, Sequence, Tuple
+from typing import Any, Callable, Dict, Mapping, Optional, Sequence, Tuple
 
 import numpy as np
 
-from ...mechanism import AffineRows, Mechanism, MechanismRows, ReplayTree, Sizes
+from ...mechanism import AffineRows, Mechanism, MechanismRows, ReplayTree, RowDynamics, Sizes
 from ...params import RobotParams
 from ..polynomials import EffortPolynomials
 from .rows import GridRows, RowAffine, platform_rows
@@ -99,6 +99,41 @@ class ThreeRRR(Mechanism):
         self, rows: MechanismRows, s: np.ndarray, sd: np.ndarray, sdd: np.ndarray
     ) -> Tuple[np.ndarray, np.ndarray]:
         return _grid(rows).poly.efforts(s, sd, sdd)
+
+    def full_model(self, given: Any = None) -> Any:
+        """The closed-loop Pinocchio model (:class:`~.dynamics.RRRDynamics`): ``given``
+        when it is one of this robot's, else a new one.
+
+        Raises:
+            ValueError: ``given`` is a model of another robot.
+        """
+        from .dynamics import RRRDynamics
+
+        if given is None:
+            return RRRDynamics(self._params)
+        if not isinstance(given, RRRDynamics) or given.robot != self._params:
+            raise ValueError("run(): the dynamics given are not of config.robot")
+        return given
+
+    def row_dynamics(self, rows: MechanismRows, model: Any = None) -> RowDynamics:
+        """The per-call closed-loop model (:meth:`full_model`) at each row's platform
+        motion and leg kinematics: ``(tau, f)`` of :meth:`RRRDynamics.inverse_dynamics
+        <rrr_pin.robots.three_rrr.dynamics.RRRDynamics.inverse_dynamics>` per call."""
+        dyn = self.full_model(model)
+        grid = _grid(rows)
+        pose, twist, acc = grid.pose, grid.twist, grid.acc
+
+        def at(k: int, s: Sequence[float], sd: Sequence[float]) -> Callable[..., np.ndarray]:
+            p, v, a, kin = pose[k], twist[k], acc[k], grid.leg_kinematics(k)
+            s_arr, sd_arr = np.asarray(s, float), np.asarray(sd, float)
+
+            def efforts(sdd: np.ndarray) -> np.ndarray:
+                res = dyn.inverse_dynamics(p, v, a, s_arr, sd_arr, sdd, kin=kin)
+                return np.concatenate((res.tau, res.f))
+
+            return efforts
+
+        return at
 
     def effort_polynomials(self, rows: MechanismRows) -> EffortPolynomials:
         return _grid(rows).poly

@@ -170,7 +170,7 @@ class UrdfMechanism(Mechanism):
     ) -> Tuple[np.ndarray, np.ndarray]:
         return _rows(rows).poly.efforts(s, sd, sdd)
 
-    def row_dynamics(self, rows: MechanismRows) -> RowDynamics:
+    def row_dynamics(self, rows: MechanismRows, model: Any = None) -> RowDynamics:
         """The closed-loop inverse dynamics of the whole tree (with its sliding masses)
         at row k's tree motion, the internal joints at (s, sd, sdd): Pinocchio's at every
         call, not the identified polynomials."""
