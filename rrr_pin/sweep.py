@@ -270,14 +270,12 @@ def run_case(
     row: Dict[str, Any] = {"status": STATUS_OK, **{c: None for c in METRIC_COLUMNS}}
     try:
         cfg = config_from_dict(config)
-        row = {
-            "status": STATUS_OK,
-            **{c: None for c in metric_columns(cfg.mechanism.sizes.actuated)},
-        }
+        robot = cfg.mechanism
+        row = {"status": STATUS_OK, **{c: None for c in metric_columns(robot.sizes.actuated)}}
         # the robot's full model (None for a robot without one: its run builds what it
         # needs, or refuses the method)
         if reuse_models and get_planner(cfg.redundancy.method).needs_dynamics:
-            result = run(cfg, dynamics=cached_dynamics(cfg.mechanism))
+            result = run(cfg, dynamics=cached_dynamics(robot))
         else:
             result = run(cfg)
     except Exception as e:  # a failing case never stops the sweep
