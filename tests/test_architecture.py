@@ -462,57 +462,97 @@ def test_an_upward_import_and_a_module_of_no_tier_fail():
     assert upward_edges({"p.low": set(), "p.high": {"p.low"}}, tiers) == []
 
 
-#: The modules outside ``rrr_pin/robots/`` that still import the 3-RRR's package
-#: (``rrr_pin.robots.three_rrr``), each ``module: why``. This list only shrinks: a module
-#: that stops importing it is taken off (test_three_rrr_allow_list_is_current), and no
-#: module is added; what a planner, a replay or a view needs of a robot goes through
-#: :class:`rrr_pin.mechanism.Mechanism` (docs/mechanisms.md).
-THREE_RRR_IMPORTERS: dict[str, str] = {
-    # the public API kept where it was: the package's and the old modules' re-exports
-    "rrr_pin": "re-exports RRRDynamics, load, inverse_kinematics, ... (public API)",
-    "rrr_pin.analytic": "the 3-RRR's module under its old name (an alias)",
-    "rrr_pin.batch": "the 3-RRR's module under its old name (an alias)",
-    "rrr_pin.dynamics": "the 3-RRR's module under its old name (an alias)",
-    "rrr_pin.kinematics": "the 3-RRR's module under its old name (an alias)",
-    "rrr_pin.model": "the 3-RRR's module under its old name (an alias)",
-    "rrr_pin.redundancy.planner": "re-exports GridRows, RowAffine, platform_rows, ...",
-    # scripts' and tests' helper: scp.optimise on the 3-RRR's model and leg kinematics
+# --- the planning side knows no 3-RRR (issue 31) ---------------------------------------
+
+#: The planning side: the planners, the run, the sweeps, the studies and the command line.
+PLANNING = (
+    "rrr_pin.redundancy*",
+    "rrr_pin.run",
+    "rrr_pin.sweep*",
+    "rrr_pin.studies*",
+    "rrr_pin.cli*",
+)
+#: The planning modules that still import the 3-RRR's package (``rrr_pin.robots.three_rrr``),
+#: each ``module: why``. This list only SHRINKS: a module that stops importing it is taken
+#: off (test_planning_allow_list_is_current fails until it is), and no module is added;
+#: what a planner needs of a robot goes through :class:`rrr_pin.mechanism.Mechanism`
+#: (docs/mechanisms.md), the 3-RRR's faster paths as its members (``full_model``,
+#: ``row_dynamics``, ``effort_polynomials``).
+PLANNING_KNOWS_THE_3RRR: dict[str, str] = {
+    "rrr_pin.redundancy.planner": "re-exports GridRows, RowAffine, platform_rows, concat_rows",
+    # scripts' and tests' helper: scp.optimise on the 3-RRR's per-call model, whose
+    # PlatformMotion carries the 3-RRR's leg kinematics per row
     "rrr_pin.redundancy.global_planner": "platform_motion (the 3-RRR's PlatformMotion)",
-    # the replays, views and motions: their own helpers' work (issue 31)
-    "rrr_pin.forward_dynamics": "RRRDynamics as a replay model",
-    "rrr_pin.motion_file": "the 3-RRR's reach check of a motion file",
-    "rrr_pin.mujoco_model": "the 3-RRR's MJCF",
-    "rrr_pin.simulation": "RRRDynamics as a replay model",
-    "rrr_pin.tracking_plant": "RRRDynamics as a tracking plant",
-    "rrr_pin.tracking_report": "the 3-RRR's Baseline",
-    "rrr_pin.trajectory": "the 3-RRR's path reach check",
-    "rrr_pin.validation": "the 3-RRR's own replay",
-    "rrr_pin.visualization": "the 3-RRR's URDF loader",
 }
+#: Planning modules cleaned of the 3-RRR: their code names none of its classes either
+#: (no ``isinstance(robot, ThreeRRR)``, ``isinstance(config.robot, RobotParams)``).
+CLEANED_PLANNING = (
+    "rrr_pin.redundancy.qp",
+    "rrr_pin.redundancy.scp_model",
+    "rrr_pin.redundancy.slsqp",
+    "rrr_pin.redundancy.task_plan",
+    "rrr_pin.run",
+    "rrr_pin.studies.design_cases",
+    "rrr_pin.sweep",
+)
+_THREE_RRR_CLASSES = {"RobotParams", "RRRDynamics", "ThreeRRR", "Baseline", "GridRows"}
 
 
-def _three_rrr_importers(graph: Mapping[str, Iterable[str]]) -> set[str]:
-    """The modules outside rrr_pin.robots that import rrr_pin.robots.three_rrr(.*)."""
+def _planning_three_rrr_importers(graph: Mapping[str, Iterable[str]]) -> set[str]:
+    """The planning modules that import rrr_pin.robots.three_rrr or one of its modules."""
     pkg = "rrr_pin.robots.three_rrr"
     return {
         m
         for m, targets in graph.items()
-        if m != "rrr_pin.robots"
-        and not m.startswith("rrr_pin.robots.")
+        if any(fnmatch.fnmatchcase(m, p) for p in PLANNING)
         and any(t == pkg or t.startswith(pkg + ".") for t in targets)
     }
 
 
 def test_planning_modules_know_no_three_rrr(graph):
-    """No module outside rrr_pin/robots/ imports the 3-RRR's package, but the listed."""
-    extra = sorted(_three_rrr_importers(graph) - set(THREE_RRR_IMPORTERS))
+    """No planning module imports the 3-RRR's package, but the listed ones."""
+    extra = sorted(_planning_three_rrr_importers(graph) - set(PLANNING_KNOWS_THE_3RRR))
     assert not extra, (
         f"{extra} import rrr_pin.robots.three_rrr: reach the robot through "
         "rrr_pin.mechanism.Mechanism instead"
     )
 
 
-def test_three_rrr_allow_list_is_current(graph):
+def test_planning_allow_list_is_current(graph):
     """Every listed module still imports it (else take it off the list)."""
-    stale = sorted(set(THREE_RRR_IMPORTERS) - _three_rrr_importers(graph))
+    stale = sorted(set(PLANNING_KNOWS_THE_3RRR) - _planning_three_rrr_importers(graph))
     assert not stale, f"{stale} no longer import rrr_pin.robots.three_rrr: take them off"
+    assert not set(PLANNING_KNOWS_THE_3RRR) & set(CLEANED_PLANNING)
+
+
+@pytest.mark.parametrize("module", CLEANED_PLANNING)
+def test_cleaned_planning_modules_name_no_three_rrr_class(module):
+    path = module_names(PACKAGE_DIR)[module]
+    tree = ast.parse(path.read_text(encoding="utf-8"))
+    names = {n.id for n in ast.walk(tree) if isinstance(n, ast.Name)}
+    names |= {n.attr for n in ast.walk(tree) if isinstance(n, ast.Attribute)}
+    assert not names & _THREE_RRR_CLASSES, f"{module} names {sorted(names & _THREE_RRR_CLASSES)}"
+
+
+def test_the_planning_check_sees_a_function_level_import(tmp_path):
+    """A planning module importing the 3-RRR inside a function is seen; a robot's module
+    and a module off the planning side are not the check's."""
+    pkg = _package(
+        tmp_path,
+        {
+            "__init__.py": "",
+            "robots/__init__.py": "",
+            "robots/three_rrr/__init__.py": "",
+            "robots/three_rrr/dynamics.py": "X = 1\n",
+            "robots/five_bar.py": "from .three_rrr.dynamics import X\n",
+            "redundancy/__init__.py": "",
+            "redundancy/qp.py": "def f():\n    from ..robots.three_rrr import dynamics\n",
+            "run.py": "X = 1\n",
+            "simulation.py": "from .robots.three_rrr.dynamics import X\n",
+        },
+    )
+    g = {
+        m.replace("pkg", "rrr_pin", 1): {t.replace("pkg", "rrr_pin", 1) for t in ts}
+        for m, ts in import_graph(pkg).items()
+    }
+    assert _planning_three_rrr_importers(g) == {"rrr_pin.redundancy.qp"}
