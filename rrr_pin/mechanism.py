@@ -43,6 +43,7 @@ import numpy as np
 from .errors import ConfigError, KinematicsError, MechanismError, format_value
 from .mechanism_types import (
     Affine,
+    AffineForm,
     AffineRows,
     MechanismRows,
     MujocoReplay,
@@ -54,6 +55,7 @@ from .mechanism_types import (
 
 __all__ = [
     "Affine",
+    "AffineForm",
     "AffineRows",
     "Mechanism",
     "MechanismRows",
@@ -437,7 +439,28 @@ class Mechanism(abc.ABC):
         """
         return None
 
-    def row_dynamics(self, rows: MechanismRows) -> RowDynamics:
+    def full_model(self, given: Any = None) -> Any:
+        """The mechanism's own model of its full inverse dynamics, built once and handed
+        to :meth:`row_dynamics` (its ``model``): a run builds it once, before its clock
+        starts, and a sweep once per worker thread and robot
+        (:func:`rrr_pin.sweep.cached_dynamics`). Reusing one must be exact (it keeps no
+        state from one call to the next). The 3-RRR's is its closed-loop Pinocchio model
+        (:class:`~rrr_pin.robots.three_rrr.dynamics.RRRDynamics`).
+
+        By default None: the mechanism has no model of its own (its :meth:`row_dynamics`
+        builds what it needs), and ``given`` is ignored.
+
+        Args:
+            given: A model built before (e.g. the ``dynamics`` of
+                :func:`rrr_pin.run.run`), returned when it is this mechanism's; None to
+                build one.
+
+        Raises:
+            ValueError: ``given`` is not a model of this mechanism.
+        """
+        return None
+
+    def row_dynamics(self, rows: MechanismRows, model: Any = None) -> RowDynamics:
         """The full inverse dynamics of the rows, one state at a time: what the paper's
         per-step method (``redundancy.method = "slsqp"``) evaluates at every iterate,
         instead of the affine form or the polynomials.
@@ -450,6 +473,8 @@ class Mechanism(abc.ABC):
 
         Args:
             rows: The rows (:meth:`rows`).
+            model: The mechanism's :meth:`full_model`, when built before (None: built
+                here if the mechanism has one; the default ignores it).
 
         Raises:
             MechanismError: The mechanism has no full model (the default without a

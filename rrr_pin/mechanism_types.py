@@ -6,7 +6,7 @@ fault of a path's points, and the protocol of its rows. Re-exported by
 
 from __future__ import annotations
 
-from typing import Any, Callable, Dict, List, NamedTuple, Protocol, Sequence, Tuple
+from typing import Any, Callable, Dict, List, NamedTuple, Optional, Protocol, Sequence, Tuple
 
 import numpy as np
 
@@ -14,6 +14,7 @@ from .errors import KinematicsError
 
 __all__ = [
     "Affine",
+    "AffineForm",
     "AffineRows",
     "MechanismRows",
     "MujocoReplay",
@@ -68,6 +69,22 @@ AffineRows = Callable[[int, Sequence[float], Sequence[float]], Affine]
 #: slider accelerations, ``efforts(sdd) -> u`` ((actuated + internal,): ``tau`` [N m]
 #: then ``f`` [N]), each call by the mechanism's full model (:meth:`Mechanism.row_dynamics`).
 RowDynamics = Callable[[int, Sequence[float], Sequence[float]], Callable[[np.ndarray], np.ndarray]]
+
+
+class AffineForm(NamedTuple):
+    """A state's efforts as affine functions of the slider accelerations sdd [m/s^2], as
+    arrays: ``tau = tau0 + B @ sdd`` [N m] and ``f = f0 + C @ sdd`` [N] (B (actuated,
+    internal), C (internal, internal)): what the per-step QP solves with
+    (:mod:`rrr_pin.redundancy.qp`). ``kin`` is the mechanism's kinematics of the state
+    (the 3-RRR's legs, :class:`~rrr_pin.robots.three_rrr.kinematics.LegKinematics`), None
+    for a form assembled from its parts (a per-step row).
+    """
+
+    tau0: np.ndarray
+    B: np.ndarray
+    f0: np.ndarray
+    C: np.ndarray
+    kin: Optional[Any]
 
 
 class ReplayTree(NamedTuple):

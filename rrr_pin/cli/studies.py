@@ -136,11 +136,10 @@ def _study_config(args: argparse.Namespace, what: str, replay: bool = False):
     of the robot and of its baseline; a robot without them is refused (exit 2, naming
     robot.kind) before anything runs."""
     from ..errors import MechanismError
-    from ..params import RobotParams, load_config
+    from ..params import load_config
 
     base = load_config(args.config)
-    # (the 3-RRR tracks on its own models, another robot on its replay trees)
-    if replay and not isinstance(base.robot, RobotParams):
+    if replay:
         robot = base.mechanism
         try:
             robot.replay_tree()
