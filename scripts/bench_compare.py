@@ -9,7 +9,9 @@ in rounds that alternate, before then after (ABAB...), so that the shared machin
 drifting load falls alike on both trees. Each child runs every case once untimed (numba's
 compiled kernels loaded, first calls), then ``--repeat`` timed runs of each case in turn;
 the timings are the summary's own (``wall_time_s``, ``optimise_time_s``), so imports and
-the kernels' loading are outside them.
+the kernels' loading are outside them, and the CPU time of the process over the whole
+``run()`` call (``run CPU [ms]``, ``time.process_time``: every thread's), which on a
+machine shared with other jobs moves far less from round to round than the wall times.
 
 Cases (those of scripts/bench_run.py and scripts/bench_global.py):
 
@@ -138,7 +140,13 @@ def child(argv: Sequence[str]) -> int:
     for _ in range(repeat):
         # one run of each case in turn, so that a load change falls on all of them
         for name, cfg in configs.items():
-            times, out = _measure(run(cfg).summary)
+            cpu = time.process_time()
+            result = run(cfg)
+            cpu = time.process_time() - cpu
+            times, out = _measure(result.summary)
+            # the process's CPU time (every thread's) of the whole call: unlike the wall
+            # times it leaves out the time the shared machine gives other jobs
+            times["run CPU [ms]"] = cpu * 1e3
             for quantity, value in times.items():
                 samples[name].setdefault(quantity, []).append(value)
             outputs[name].append(out)

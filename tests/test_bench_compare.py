@@ -58,15 +58,17 @@ def test_same_tree_twice_prints_every_case_ratios_and_identical_outputs():
     names = [n for n in mod.CASES if n not in mod.LONG_CASES]
     assert "global peak dt0.0025" not in r.stdout  # --quick leaves the long path out
     header = next(i for i, x in enumerate(out) if x.startswith("case") and "after/before" in x)
-    rows = out[header + 1 : header + 1 + 2 * len(names)]
-    # each case: its first quantity on the line naming it, then the run's wall time
+    rows = out[header + 1 : header + 1 + 3 * len(names)]
+    # each case: its first quantity on the line naming it, then the run's wall time, then
+    # the run's CPU time
     for k, name in enumerate(names):
-        first, wall = rows[2 * k].split(), rows[2 * k + 1].split()
+        first, wall, cpu = (rows[3 * k + j].split() for j in range(3))
         assert " ".join(first[: len(name.split())]) == name, rows
         quantity = "us/optimised step" if name.startswith("qp") else "optimise [ms]"
-        assert rows[2 * k][23:41].strip() == quantity, rows
+        assert rows[3 * k][23:41].strip() == quantity, rows
         assert wall[:2] == ["run", "[ms]"], rows
-        for cols in (first[-4:], wall[-4:]):
+        assert cpu[:3] == ["run", "CPU", "[ms]"], rows
+        for cols in (first[-4:], wall[-4:], cpu[-4:]):
             before, after, ratio = (float(c) for c in cols[:3])
             assert before > 0 and after > 0
             # the printed ratio is after / before of the printed medians, to the
@@ -77,7 +79,7 @@ def test_same_tree_twice_prints_every_case_ratios_and_identical_outputs():
     assert "before, after: medians of 1 samples per case and tree (1 rounds x 1 runs)" in r.stdout
     for name in names:
         # the outputs' table: the case's rows, optimised rows, iterations, objective
-        line = next(x for x in out[header + 1 + 2 * len(names) :] if x.startswith(name))
+        line = next(x for x in out[header + 1 + 3 * len(names) :] if x.startswith(name))
         cols = line[len(name) :].split()
         assert int(cols[0]) > int(cols[1]) > 0
         assert cols[2] == ("-" if name.startswith("qp") else cols[2])

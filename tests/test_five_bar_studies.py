@@ -98,6 +98,44 @@ def test_torque_limit_study_of_the_five_bar(tmp_path):
 
 
 @pytest.mark.slow
+def test_torque_limit_study_of_a_urdf_five_bar(tmp_path):
+    """The hand-written pen plotter (``kind = "urdf"``): one peak column per motor, and
+    per case the peaks of the runs of the same configuration made here (the same
+    deterministic runs, written with Python's repr: 1e-12 relative)."""
+    config = EXAMPLES / "user_five_bar.toml"
+    proc = _study(
+        tmp_path,
+        "torque-limit",
+        *("--config", str(config), "--speeds", "0.1,0.2,0.1", "--tau-max", "6"),
+        *("--refine", "0", "--out", "tl", "--no-figure"),
+    )
+    assert proc.returncode == 0, proc.stderr
+    peaks = _rows(tmp_path / "tl" / "peaks.csv")
+    assert [c for c in peaks[0] if c.startswith("global_peak")] == [
+        "global_peak",
+        "global_peak1",
+        "global_peak2",
+    ]
+    base = load_config(config)
+    for row in peaks:
+        v = float(row["speed"])
+        qp = run(case_config(base, "qp", v)).summary
+        glob = run(case_config(base, "global", v)).summary
+        for case, summary, key in (
+            ("bare", qp, "peak_taubar"),
+            ("per_step", qp, "peak_tau"),
+            ("global", glob, "peak_tau"),
+        ):
+            want = summary[key]
+            if case != "bare":  # each row's acceleration acts until the next row
+                before = summary["peak_tau_before_rows"]
+                want = [max(a, b) for a, b in zip(want, before, strict=True)]
+            got = [float(row[f"{case}_peak{i}"]) for i in (1, 2)]
+            assert got == pytest.approx(want, rel=1e-12), (case, v)
+            assert row[f"{case}_error"] == ""
+
+
+@pytest.mark.slow
 def test_tracking_study_of_the_five_bar(tmp_path):
     """Unlimited motors track every plan to 1e-6 m (the issue's bound; ~1e-10 m
     measured); at 8 N m the per-step plan (peak 11.6 N m at 0.2 m/s) saturates and the
