@@ -18,6 +18,7 @@ from ..sweep_spec import case_hash, file_digest, input_files, inputs_key
 from .design_grid import AXES, Design, design_dict
 
 __all__ = [
+    "BINDING_ELASTICITY",
     "CASES",
     "LIMIT_AXES",
     "SENS_KEYS",
@@ -37,6 +38,12 @@ CASES = ("bare", "held", "perstep", "global")
 SENS_KEYS = ("sdot_max", "sddot_max", "stroke", "ms")
 #: The limits of the sliders (the axes a ``binding`` limit is one of).
 LIMIT_AXES = ("sdot_max", "sddot_max", "stroke")
+#: The least |d peak / d limit| x limit / peak of a limit that binds: 1 % more of it
+#: lowers the peak by 0.01 % or more. The plans' elasticities fall in two groups (the
+#: paper's 1,000-design box: 1e-7 to 1e-3, a limit touched on a few rows at the edge of
+#: an optimum it barely moves, and 0.01 to 0.5, a limit that sets the peak); below the
+#: bound a limit is not what a designer should pay for.
+BINDING_ELASTICITY = 0.01
 #: ``status`` of a design whose plans all completed.
 STATUS_OK = "ok"
 #: Columns that hold text (the others are numbers; empty cell: none).
@@ -100,13 +107,15 @@ def _cut(peak: float, bare: float) -> float:
 def _binding(row: Mapping[str, Any], d: Design, peak: float) -> str:
     """The limit whose next unit is worth most relative to its size: the largest
     |d peak / d limit| x limit / peak (the peak's change in percent per percent of the
-    limit, unit-free) among the limits with a nonzero sensitivity; ``none`` when no limit
-    binds (the mass and the path set the peak); empty when not converged."""
+    limit, unit-free) among the limits at least :data:`BINDING_ELASTICITY`; ``none`` when
+    no limit binds (the mass and the path set the peak); empty when not converged."""
     got = [row.get(f"sens_{k}") for k in LIMIT_AXES]
     if any(v is None or not math.isfinite(v) for v in got):
         return ""
     sens = {k: float(v) for k, v in zip(LIMIT_AXES, got, strict=True) if v is not None}
-    elastic = {k: abs(v) * getattr(d, k) / peak for k, v in sens.items() if v != 0.0}
+    elastic = {
+        k: e for k, v in sens.items() if (e := abs(v) * getattr(d, k) / peak) >= BINDING_ELASTICITY
+    }
     if not elastic:
         return "none"
     return max(elastic, key=lambda k: elastic[k])
