@@ -87,12 +87,16 @@ def test_paper_grid_on_two_workers(tmp_path):
 
 @pytest.mark.slow
 def test_five_bar_grid_with_refine(tmp_path):
-    """The five-bar (2 actuators) from --config, in this process; --refine 2 adds two
-    designs, each the midpoint of two grid neighbours."""
+    """The five-bar (2 actuators) from --config, on two local workers; --refine 2 adds
+    two designs, each the midpoint of two grid neighbours; the study's four files."""
     r = _study(
-        ["--config", str(FIVE_BAR), "--ms", "0.5,1,2", "--refine", "2", "--out", "d"], tmp_path
+        ["--config", str(FIVE_BAR), "--ms", "0.5,1,2", "--refine", "2", "--out", "d"]
+        + ["--workers", "2"],
+        tmp_path,
     )
     assert r.returncode == 0, r.stderr
+    for name in ("design.csv", "design.md", "design.png", "study.json"):
+        assert (tmp_path / "d" / name).stat().st_size > 0, name
     rows = _rows(tmp_path / "d" / "design.csv")
     assert "global_peak_tau2" in rows[0] and "global_peak_tau3" not in rows[0]
     grid = [x for x in rows if x["source"] == "grid"]
