@@ -389,14 +389,20 @@ CONFIGURATION = {"rrr_pin.params"}
 #: Modules outside rrr_pin/robots/ that still know the 3-RRR (import rrr_pin.robots.three_rrr).
 #: This list must only SHRINK: a module cleaned of it is removed here (a stale entry fails
 #: test_three_rrr_allow_list_is_not_stale), and no module is ever added.
-STILL_KNOWS_THE_3RRR = {
-    "rrr_pin.redundancy.global_planner",
-    "rrr_pin.redundancy.planner",
+#: Each ``module: why``; what a planner or replay needs of a robot goes through
+#: :class:`rrr_pin.mechanism.Mechanism` (docs/mechanisms.md), the 3-RRR's faster paths as
+#: its members (``full_model``, ``row_dynamics``, ``effort_polynomials``, ...).
+STILL_KNOWS_THE_3RRR: dict[str, str] = {
+    "rrr_pin.redundancy.planner": "re-exports GridRows, RowAffine, platform_rows, concat_rows",
+    # scripts' and tests' helper: scp.optimise on the 3-RRR's per-call model, whose
+    # PlatformMotion carries the 3-RRR's leg kinematics per row
+    "rrr_pin.redundancy.global_planner": "platform_motion (the 3-RRR's PlatformMotion)",
 }
-#: The replay modules cleaned of the 3-RRR: beyond importing none of its modules, their
-#: code names none of its classes (the branches ``isinstance(config.robot, RobotParams)``,
-#: ``isinstance(x, RRRDynamics)`` are gone: they call the Mechanism's members).
-CLEANED_REPLAYS = (
+#: The modules cleaned of the 3-RRR: beyond importing none of its modules, their code
+#: names none of its classes (the branches ``isinstance(config.robot, RobotParams)``,
+#: ``isinstance(x, RRRDynamics)``, ``isinstance(robot, ThreeRRR)`` are gone: they call
+#: the Mechanism's members). The replays, then the planning side.
+CLEANED = (
     "rrr_pin.forward_dynamics",
     "rrr_pin.mujoco_model",
     "rrr_pin.simulation",
@@ -404,8 +410,15 @@ CLEANED_REPLAYS = (
     "rrr_pin.tracking_report",
     "rrr_pin.validation",
     "rrr_pin.visualization",
+    "rrr_pin.redundancy.qp",
+    "rrr_pin.redundancy.scp_model",
+    "rrr_pin.redundancy.slsqp",
+    "rrr_pin.redundancy.task_plan",
+    "rrr_pin.run",
+    "rrr_pin.studies.design_cases",
+    "rrr_pin.sweep",
 )
-THREE_RRR_NAMES = {"RobotParams", "RRRDynamics", "ThreeRRR", "Baseline", "RRRState"}
+THREE_RRR_NAMES = {"RobotParams", "RRRDynamics", "ThreeRRR", "Baseline", "RRRState", "GridRows"}
 
 
 def knows_three_rrr(graph: Mapping[str, Iterable[str]]) -> set[str]:
@@ -420,7 +433,7 @@ def knows_three_rrr(graph: Mapping[str, Iterable[str]]) -> set[str]:
 
 def test_only_the_allow_list_knows_the_three_rrr(graph):
     known = knows_three_rrr(graph) - set(RE_EXPORTS) - CONFIGURATION
-    new = sorted(known - STILL_KNOWS_THE_3RRR)
+    new = sorted(known - set(STILL_KNOWS_THE_3RRR))
     assert not new, (
         f"modules outside rrr_pin/robots/ import {THREE_RRR} (go through the Mechanism's "
         f"members instead): {new}"
@@ -429,9 +442,9 @@ def test_only_the_allow_list_knows_the_three_rrr(graph):
 
 def test_three_rrr_allow_list_is_not_stale(graph):
     # a module that no longer imports the 3-RRR leaves the list, so that it only shrinks
-    stale = sorted(STILL_KNOWS_THE_3RRR - knows_three_rrr(graph))
+    stale = sorted(set(STILL_KNOWS_THE_3RRR) - knows_three_rrr(graph))
     assert not stale, f"STILL_KNOWS_THE_3RRR lists modules cleaned of it: drop {stale}"
-    assert not STILL_KNOWS_THE_3RRR & set(CLEANED_REPLAYS)
+    assert not set(STILL_KNOWS_THE_3RRR) & set(CLEANED)
 
 
 def _module_all(tree: ast.Module) -> set[str]:
@@ -477,8 +490,8 @@ def test_re_export_modules_only_re_export(module):
     assert not imported & used, f"{module} uses the 3-RRR's {sorted(imported & used)} itself"
 
 
-@pytest.mark.parametrize("module", CLEANED_REPLAYS)
-def test_cleaned_replays_name_no_three_rrr_class(module):
+@pytest.mark.parametrize("module", CLEANED)
+def test_cleaned_modules_name_no_three_rrr_class(module):
     path = module_names(PACKAGE_DIR)[module]
     tree = ast.parse(path.read_text(encoding="utf-8"))
     names = {n.id for n in ast.walk(tree) if isinstance(n, ast.Name)}
@@ -601,99 +614,3 @@ def test_an_upward_import_and_a_module_of_no_tier_fail():
         "p.low (low) imports p.high (high)",
     ]
     assert upward_edges({"p.low": set(), "p.high": {"p.low"}}, tiers) == []
-
-
-# --- the planning side knows no 3-RRR (issue 31) ---------------------------------------
-
-#: The planning side: the planners, the run, the sweeps, the studies and the command line.
-PLANNING = (
-    "rrr_pin.redundancy*",
-    "rrr_pin.run",
-    "rrr_pin.sweep*",
-    "rrr_pin.studies*",
-    "rrr_pin.cli*",
-)
-#: The planning modules that still import the 3-RRR's package (``rrr_pin.robots.three_rrr``),
-#: each ``module: why``. This list only SHRINKS: a module that stops importing it is taken
-#: off (test_planning_allow_list_is_current fails until it is), and no module is added;
-#: what a planner needs of a robot goes through :class:`rrr_pin.mechanism.Mechanism`
-#: (docs/mechanisms.md), the 3-RRR's faster paths as its members (``full_model``,
-#: ``row_dynamics``, ``effort_polynomials``).
-PLANNING_KNOWS_THE_3RRR: dict[str, str] = {
-    "rrr_pin.redundancy.planner": "re-exports GridRows, RowAffine, platform_rows, concat_rows",
-    # scripts' and tests' helper: scp.optimise on the 3-RRR's per-call model, whose
-    # PlatformMotion carries the 3-RRR's leg kinematics per row
-    "rrr_pin.redundancy.global_planner": "platform_motion (the 3-RRR's PlatformMotion)",
-}
-#: Planning modules cleaned of the 3-RRR: their code names none of its classes either
-#: (no ``isinstance(robot, ThreeRRR)``, ``isinstance(config.robot, RobotParams)``).
-CLEANED_PLANNING = (
-    "rrr_pin.redundancy.qp",
-    "rrr_pin.redundancy.scp_model",
-    "rrr_pin.redundancy.slsqp",
-    "rrr_pin.redundancy.task_plan",
-    "rrr_pin.run",
-    "rrr_pin.studies.design_cases",
-    "rrr_pin.sweep",
-)
-_THREE_RRR_CLASSES = {"RobotParams", "RRRDynamics", "ThreeRRR", "Baseline", "GridRows"}
-
-
-def _planning_three_rrr_importers(graph: Mapping[str, Iterable[str]]) -> set[str]:
-    """The planning modules that import rrr_pin.robots.three_rrr or one of its modules."""
-    pkg = "rrr_pin.robots.three_rrr"
-    return {
-        m
-        for m, targets in graph.items()
-        if any(fnmatch.fnmatchcase(m, p) for p in PLANNING)
-        and any(t == pkg or t.startswith(pkg + ".") for t in targets)
-    }
-
-
-def test_planning_modules_know_no_three_rrr(graph):
-    """No planning module imports the 3-RRR's package, but the listed ones."""
-    extra = sorted(_planning_three_rrr_importers(graph) - set(PLANNING_KNOWS_THE_3RRR))
-    assert not extra, (
-        f"{extra} import rrr_pin.robots.three_rrr: reach the robot through "
-        "rrr_pin.mechanism.Mechanism instead"
-    )
-
-
-def test_planning_allow_list_is_current(graph):
-    """Every listed module still imports it (else take it off the list)."""
-    stale = sorted(set(PLANNING_KNOWS_THE_3RRR) - _planning_three_rrr_importers(graph))
-    assert not stale, f"{stale} no longer import rrr_pin.robots.three_rrr: take them off"
-    assert not set(PLANNING_KNOWS_THE_3RRR) & set(CLEANED_PLANNING)
-
-
-@pytest.mark.parametrize("module", CLEANED_PLANNING)
-def test_cleaned_planning_modules_name_no_three_rrr_class(module):
-    path = module_names(PACKAGE_DIR)[module]
-    tree = ast.parse(path.read_text(encoding="utf-8"))
-    names = {n.id for n in ast.walk(tree) if isinstance(n, ast.Name)}
-    names |= {n.attr for n in ast.walk(tree) if isinstance(n, ast.Attribute)}
-    assert not names & _THREE_RRR_CLASSES, f"{module} names {sorted(names & _THREE_RRR_CLASSES)}"
-
-
-def test_the_planning_check_sees_a_function_level_import(tmp_path):
-    """A planning module importing the 3-RRR inside a function is seen; a robot's module
-    and a module off the planning side are not the check's."""
-    pkg = _package(
-        tmp_path,
-        {
-            "__init__.py": "",
-            "robots/__init__.py": "",
-            "robots/three_rrr/__init__.py": "",
-            "robots/three_rrr/dynamics.py": "X = 1\n",
-            "robots/five_bar.py": "from .three_rrr.dynamics import X\n",
-            "redundancy/__init__.py": "",
-            "redundancy/qp.py": "def f():\n    from ..robots.three_rrr import dynamics\n",
-            "run.py": "X = 1\n",
-            "simulation.py": "from .robots.three_rrr.dynamics import X\n",
-        },
-    )
-    g = {
-        m.replace("pkg", "rrr_pin", 1): {t.replace("pkg", "rrr_pin", 1) for t in ts}
-        for m, ts in import_graph(pkg).items()
-    }
-    assert _planning_three_rrr_importers(g) == {"rrr_pin.redundancy.qp"}
