@@ -25,19 +25,13 @@ from __future__ import annotations
 import xml.etree.ElementTree as ET
 from typing import Optional, Sequence, Tuple
 
-from ..three_rrr.mjcf import DEFAULT_SOLIMP, POINT_INERTIA, SOLVER_TOLERANCE
+from ..mjcf_common import DEFAULT_SOLIMP, POINT_INERTIA, add_replay_options
+from ..mjcf_common import mjcf_number as _f
+from ..mjcf_common import mjcf_vector as _v
 from ..three_rrr.model import ROD_AXIAL_INERTIA
 from .params import FiveBarParams
 
 __all__ = ["mjcf_text"]
-
-
-def _f(x: float) -> str:
-    return repr(float(x))
-
-
-def _v(*xs: float) -> str:
-    return " ".join(_f(x) for x in xs)
 
 
 def _inertial(body: ET.Element, pos: Tuple[float, float, float], mass: float, diag) -> None:
@@ -70,18 +64,7 @@ def mjcf_text(
         solref = (2.0 * timestep, 1.0)
     root = ET.Element("mujoco", model="five_bar_internal_redundancy")
     ET.SubElement(root, "compiler", angle="radian", inertiafromgeom="false")
-    opt = ET.SubElement(
-        root,
-        "option",
-        timestep=_f(timestep),
-        integrator="RK4",
-        gravity="0 0 -9.81",
-        solver="Newton",
-        tolerance=_f(SOLVER_TOLERANCE),
-        iterations="100",
-        jacobian="dense",
-    )
-    ET.SubElement(opt, "flag", contact="disable")
+    add_replay_options(root, timestep)
     world = ET.SubElement(root, "worldbody")
     l1, l2 = p.l1, p.l2
     w = 0.02 * max(l1, l2)

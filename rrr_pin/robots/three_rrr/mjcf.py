@@ -21,18 +21,12 @@ from typing import Optional, Sequence, Tuple
 from ...params import RobotParams
 
 # every robot's MJCF shares these (re-exported: they were defined here first)
-from ..mjcf_common import DEFAULT_SOLIMP, POINT_INERTIA, SOLVER_TOLERANCE
+from ..mjcf_common import DEFAULT_SOLIMP, POINT_INERTIA, SOLVER_TOLERANCE, add_replay_options
+from ..mjcf_common import mjcf_number as _f
+from ..mjcf_common import mjcf_vector as _v
 from .model import ROD_AXIAL_INERTIA
 
 __all__ = ["DEFAULT_SOLIMP", "POINT_INERTIA", "SOLVER_TOLERANCE", "mjcf_text"]
-
-
-def _f(x: float) -> str:
-    return repr(float(x))
-
-
-def _v(*xs: float) -> str:
-    return " ".join(_f(x) for x in xs)
 
 
 def mjcf_text(
@@ -57,18 +51,7 @@ def mjcf_text(
         solref = (2.0 * timestep, 1.0)
     root = ET.Element("mujoco", model="rrr_internal_redundancy")
     ET.SubElement(root, "compiler", angle="radian", inertiafromgeom="false")
-    opt = ET.SubElement(
-        root,
-        "option",
-        timestep=_f(timestep),
-        integrator="RK4",
-        gravity="0 0 -9.81",
-        solver="Newton",
-        tolerance=_f(SOLVER_TOLERANCE),
-        iterations="100",
-        jacobian="dense",
-    )
-    ET.SubElement(opt, "flag", contact="disable")
+    add_replay_options(root, timestep)
     world = ET.SubElement(root, "worldbody")
     G = robot.base_points
     l1, l2 = robot.l1, robot.l2

@@ -30,7 +30,9 @@ import numpy as np
 import pinocchio as pin
 
 from ...errors import MechanismError, format_value
-from ..three_rrr.mjcf import DEFAULT_SOLIMP, POINT_INERTIA, SOLVER_TOLERANCE
+from ..mjcf_common import DEFAULT_SOLIMP, POINT_INERTIA, add_replay_options
+from ..mjcf_common import mjcf_number as _f
+from ..mjcf_common import mjcf_vector as _v
 from .model import UrdfModel
 
 __all__ = ["POINT_MASS", "joint_kind", "mjcf_text", "planar_joint_names"]
@@ -38,14 +40,6 @@ __all__ = ["POINT_MASS", "joint_kind", "mjcf_text", "planar_joint_names"]
 #: Mass [kg] MuJoCo gives a moving body of zero mass (it refuses none; 1e-9 kg changes
 #: the replay's motion by round-off next to its 1e-3 m tolerance).
 POINT_MASS = 1e-9
-
-
-def _f(x: float) -> str:
-    return repr(float(x))
-
-
-def _v(*xs: float) -> str:
-    return " ".join(_f(x) for x in xs)
 
 
 def _placement(el_attrs: Dict[str, str], M: pin.SE3) -> Dict[str, str]:
@@ -123,18 +117,7 @@ def mjcf_text(
         boundmass=_f(POINT_MASS),
         boundinertia=_f(POINT_INERTIA),
     )
-    opt = ET.SubElement(
-        root,
-        "option",
-        timestep=_f(timestep),
-        integrator="RK4",
-        gravity="0 0 -9.81",
-        solver="Newton",
-        tolerance=_f(SOLVER_TOLERANCE),
-        iterations="100",
-        jacobian="dense",
-    )
-    ET.SubElement(opt, "flag", contact="disable")
+    add_replay_options(root, timestep)
     world = ET.SubElement(root, "worldbody")
     bodies: Dict[int, ET.Element] = {0: world}
     size = _f(0.01 * um.length)
