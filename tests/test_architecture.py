@@ -383,21 +383,19 @@ RE_EXPORTS = {
     "rrr_pin.kinematics": "alias of robots.three_rrr.kinematics",
     "rrr_pin.model": "alias of robots.three_rrr.model",
     "rrr_pin.mujoco_model": "MujocoModel, load_mujoco, mjcf_string (now robots.three_rrr.mujoco)",
+    "rrr_pin.redundancy.planner": "GridRows, RowAffine, concat_rows, platform_rows (now "
+    "robots.three_rrr.rows)",
 }
 #: The configuration table: a configuration's [robot] table holds the 3-RRR's parameters.
 CONFIGURATION = {"rrr_pin.params"}
-#: Modules outside rrr_pin/robots/ that still know the 3-RRR (import rrr_pin.robots.three_rrr).
-#: This list must only SHRINK: a module cleaned of it is removed here (a stale entry fails
-#: test_three_rrr_allow_list_is_not_stale), and no module is ever added.
+#: Modules outside rrr_pin/robots/ that still know the 3-RRR (import rrr_pin.robots.three_rrr)
+#: for more than a re-export. Empty since the last two (the planner's re-exported rows,
+#: now in RE_EXPORTS, and the global planner's ``platform_motion``, now the mechanism's
+#: rows) were cleaned, and it stays empty: no module is ever added.
 #: Each ``module: why``; what a planner or replay needs of a robot goes through
 #: :class:`rrr_pin.mechanism.Mechanism` (docs/mechanisms.md), the 3-RRR's faster paths as
 #: its members (``full_model``, ``row_dynamics``, ``effort_polynomials``, ...).
-STILL_KNOWS_THE_3RRR: dict[str, str] = {
-    "rrr_pin.redundancy.planner": "re-exports GridRows, RowAffine, platform_rows, concat_rows",
-    # scripts' and tests' helper: scp.optimise on the 3-RRR's per-call model, whose
-    # PlatformMotion carries the 3-RRR's leg kinematics per row
-    "rrr_pin.redundancy.global_planner": "platform_motion (the 3-RRR's PlatformMotion)",
-}
+STILL_KNOWS_THE_3RRR: dict[str, str] = {}
 #: The modules cleaned of the 3-RRR: beyond importing none of its modules, their code
 #: names none of its classes (the branches ``isinstance(config.robot, RobotParams)``,
 #: ``isinstance(x, RRRDynamics)``, ``isinstance(robot, ThreeRRR)`` are gone: they call
@@ -410,6 +408,7 @@ CLEANED = (
     "rrr_pin.tracking_report",
     "rrr_pin.validation",
     "rrr_pin.visualization",
+    "rrr_pin.redundancy.global_planner",
     "rrr_pin.redundancy.qp",
     "rrr_pin.redundancy.scp_model",
     "rrr_pin.redundancy.slsqp",

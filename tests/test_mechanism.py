@@ -132,7 +132,7 @@ def test_three_rrr_viewer_members():
     on its platform vertex, Pinocchio's forward kinematics), the base points are G_i."""
     import pinocchio as pin
 
-    from rrr_pin.robots.three_rrr.model import load_urdf_text
+    from rrr_pin.robots.loop_urdf import load_urdf_text
 
     robot = ThreeRRR()
     cols = {k: np.asarray(v) for k, v in run(Config()).columns.items() if k != "phase"}

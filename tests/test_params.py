@@ -191,3 +191,28 @@ def test_braking_is_bounded_too():
     assert str(ei.value).startswith(
         "c.toml: redundancy.sddot_max: 0.001 m/s^2 needs about 1e+09 steps"
     )
+
+
+def test_robot_params_live_with_the_three_rrr():
+    # the 3-RRR's [robot] table is the robot folder's, re-exported by rrr_pin.params and
+    # the package (the same class, so isinstance and pickling agree wherever it is named)
+    import rrr_pin
+    from rrr_pin.robots.three_rrr import RobotParams as in_folder
+    from rrr_pin.robots.three_rrr.params import VERTEX_ANGLES_DEG
+
+    assert in_folder is RobotParams is rrr_pin.RobotParams
+    assert in_folder.__module__ == "rrr_pin.robots.three_rrr.params"
+    from rrr_pin import params
+
+    assert params.VERTEX_ANGLES_DEG is VERTEX_ANGLES_DEG
+    assert Config().mechanism.params == in_folder()
+
+
+def test_three_rrr_robot_is_deprecated():
+    from rrr_pin.params import three_rrr_robot
+
+    with pytest.warns(DeprecationWarning, match="config.mechanism"):
+        assert three_rrr_robot(Config(), "x") == RobotParams()
+    five = config_from_dict({"robot": {"kind": "five_bar"}})
+    with pytest.warns(DeprecationWarning), pytest.raises(ConfigError, match="only the 3-RRR"):
+        three_rrr_robot(five, "x")

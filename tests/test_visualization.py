@@ -566,7 +566,7 @@ def test_five_bar_rows_put_both_tips_on_the_path(fb_run):
     table's (x, y): forward kinematics through Pinocchio of the URDF the viewer loads."""
     import pinocchio as pin
 
-    from rrr_pin.robots.three_rrr.model import load_urdf_text
+    from rrr_pin.robots.loop_urdf import load_urdf_text
 
     run = fb_run
     model = load_urdf_text(run.mechanism.urdf()).model

@@ -18,7 +18,7 @@ import numpy as np
 
 from ..errors import ConfigError, MechanismError, format_value
 from ..mechanism import Mechanism
-from ..params import Config, three_rrr_robot
+from ..params import Config
 from ..summary import GlobalReport, PlannerReport, Summary
 from . import scp, scp_model, scp_sensitivity, scp_settings
 from .planner import (
@@ -42,42 +42,33 @@ __all__ = ["GlobalPlanner", "platform_motion"]
 
 
 def platform_motion(config: Config, objective: Optional[str] = None) -> scp.PlatformMotion:
-    """The platform path of a configuration as the global method optimises it, for
-    scripts and tests that call :func:`rrr_pin.redundancy.scp.optimise` directly: the
-    grid's poses, velocities and accelerations, their inverse kinematics, the baseline
-    torques and, for ``objective = "peak"``, the breakpoint samples
-    (:func:`~rrr_pin.redundancy.scp.breakpoint_samples`).
+    """The task path of a configuration as the global method optimises it, for scripts
+    and tests that call :func:`rrr_pin.redundancy.scp.optimise` directly: the grid rows'
+    task motion and baseline efforts (:meth:`Mechanism.rows
+    <rrr_pin.mechanism.Mechanism.rows>` of the configuration's mechanism, as
+    :func:`rrr_pin.run.run` computes them) and, for ``objective = "peak"``, the breakpoint
+    samples (:func:`~rrr_pin.redundancy.scp.breakpoint_samples`). Its ``kin`` is empty:
+    what needs a row's kinematics recomputes them.
 
     Args:
         config: Robot, trajectory and baseline.
         objective: The objective the motion is for (``None``: no breakpoint samples).
+
+    Raises:
+        KinematicsError: A row unreachable or singular.
     """
-    from ..robots.three_rrr.dynamics import Baseline, RRRDynamics
-    from ..robots.three_rrr.kinematics import inverse_kinematics
+    from ..mechanism import task_motion
     from ..trajectory import from_params
     from . import scp
 
-    robot = three_rrr_robot(config, "platform_motion")
-    traj = from_params(config.trajectory)
+    robot = config.mechanism
+    traj = from_params(config.trajectory, robot=robot, check=not config.trajectory.motion)
     grid = traj.sample_grid()
-    base = Baseline(robot, config.redundancy.baseline)
-    kins = [
-        inverse_kinematics(robot, p, v, a)
-        for p, v, a in zip(grid.pose, grid.twist, grid.acc, strict=True)
-    ]
-    taubar = np.array(
-        [
-            base.torques(p, v, a, kin=k)
-            for p, v, a, k in zip(grid.pose, grid.twist, grid.acc, kins, strict=True)
-        ]
-    )
-    extra = (
-        scp.breakpoint_samples(RRRDynamics(robot), traj, np.asarray(grid.t, float))
-        if objective == "peak"
-        else None
-    )
+    t = np.asarray(grid.t, float)
+    rows = robot.rows(t, *task_motion(robot, grid), config.redundancy.baseline)
+    extra = scp.breakpoint_samples(robot, traj, t) if objective == "peak" else None
     return scp.PlatformMotion(
-        np.asarray(grid.pose), np.asarray(grid.twist), np.asarray(grid.acc), kins, taubar, extra
+        np.asarray(rows.pose), np.asarray(rows.twist), np.asarray(rows.acc), (), rows.taubar, extra
     )
 
 

@@ -17,8 +17,9 @@ A planner knows the robot only as a :class:`~rrr_pin.mechanism.Mechanism` (``ctx
 its sizes, its track half-length and its rows' affine efforts. Shared here: the returns
 of the masses to rest between optimised phases (:class:`Returns`, :func:`return_block`,
 :func:`finish_at_rest`) and the motion law (:func:`advance`). The 3-RRR's rows
-(:class:`GridRows`, :class:`RowAffine`, :func:`platform_rows`) are re-exported from
-:mod:`rrr_pin.robots.three_rrr`, where they live.
+(:class:`GridRows`, :class:`RowAffine`, :func:`concat_rows`, :func:`platform_rows`) are
+re-exported here under their old names only, for code that imports them from here
+(deprecated: they live in :mod:`rrr_pin.robots.three_rrr.rows`; nothing here uses them).
 """
 
 from __future__ import annotations

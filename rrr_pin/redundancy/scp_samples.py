@@ -8,7 +8,7 @@ with its linear model in its row's state (:class:`_Samples`) and its target
 
 from __future__ import annotations
 
-from typing import List, NamedTuple, Optional, Sequence, Tuple
+from typing import Any, List, NamedTuple, Optional, Sequence, Tuple
 
 import numpy as np
 
@@ -42,8 +42,8 @@ class PlatformMotion(NamedTuple):
         pose: (n, task) poses [m, rad].
         twist: (n, task) velocities.
         acc: (n, task) accelerations.
-        kin: Inverse kinematics per row (the 3-RRR's, for :func:`linearise_path`; empty
-            where unused).
+        kin: Inverse kinematics per row, for a model's per-row linearisation
+            (:func:`linearise_path`); empty: that model recomputes them.
         taubar: (n, ns) baseline torques [N m].
         extra: The samples inside the steps that ``peak`` also bounds (None: none).
     """
@@ -121,9 +121,14 @@ def integrate_plan(u: np.ndarray, dt: float) -> SliderPlan:
 def effort_maps(dynamics, motion: PlatformMotion) -> List[np.ndarray]:
     """:meth:`~rrr_pin.dynamics.RRRDynamics.effort_map` of every row (slider-independent)."""
     return [
-        dynamics.effort_map(motion.pose[k], motion.twist[k], motion.acc[k], kin=motion.kin[k])
+        dynamics.effort_map(motion.pose[k], motion.twist[k], motion.acc[k], kin=_row_kin(motion, k))
         for k in range(motion.pose.shape[0])
     ]
+
+
+def _row_kin(motion: PlatformMotion, k: int) -> Any:
+    """Row ``k``'s inverse kinematics if the motion carries them, else None (recomputed)."""
+    return motion.kin[k] if len(motion.kin) else None
 
 
 def linearise_path(
@@ -137,9 +142,10 @@ def linearise_path(
         plan: Slider motion on the grid.
         maps: :func:`effort_maps` of ``motion``, if computed (faster).
     """
-    n = plan.s.shape[0]
-    tau, f = np.empty((n, 3)), np.empty((n, 3))
-    dtau, df = np.empty((n, 3, 9)), np.empty((n, 3, 9))
+    n, ns = plan.s.shape
+    n_act = motion.taubar.shape[1]
+    tau, f = np.empty((n, n_act)), np.empty((n, ns))
+    dtau, df = np.empty((n, n_act, 3 * ns)), np.empty((n, ns, 3 * ns))
     lin = dynamics.linearise
     for k in range(n):
         r = lin(
@@ -149,7 +155,7 @@ def linearise_path(
             plan.s[k],
             plan.sd[k],
             plan.u[k],
-            kin=motion.kin[k],
+            kin=_row_kin(motion, k),
             effort_map=None if maps is None else maps[k],
         )
         tau[k], f[k], dtau[k], df[k] = r.tau, r.f, r.dtau, r.df

@@ -15,7 +15,18 @@ import pinocchio as pin
 
 from ..errors import ModelError, format_value
 
-__all__ = ["LoadedModel", "LoopClosure", "load_urdf_text", "parse_loop_closures"]
+__all__ = [
+    "LoadedModel",
+    "LoopClosure",
+    "ROD_AXIAL_INERTIA",
+    "load_urdf_text",
+    "parse_loop_closures",
+]
+
+#: Inertia [kg m^2] given to a slender rod about its own axis by every robot's URDF and
+#: MJCF writer (not used by the planar dynamics, but keeps the inertia tensor physical for
+#: engines that check it).
+ROD_AXIAL_INERTIA = 1e-6
 
 
 class LoopClosure(NamedTuple):

@@ -9,8 +9,8 @@ l1 / 2), ``leg{i}_distal`` at ``(l1, 0, 0)`` on a hinge ``leg{i}_elbow`` (relati
 beta_i - theta_i; x axis along e_i, centre of mass at B_i), and the sliding point mass
 ``leg{i}_mass`` on a slide ``leg{i}_slider`` along the distal x axis (s from B_i). The
 end-effector mass is a body ``end_effector`` fixed at leg 1's tip C. Rods carry
-:data:`~rrr_pin.robots.three_rrr.model.ROD_AXIAL_INERTIA` about their axis and the point
-masses :data:`~rrr_pin.robots.three_rrr.mjcf.POINT_INERTIA` (MuJoCo refuses zero).
+:data:`~rrr_pin.robots.loop_urdf.ROD_AXIAL_INERTIA` about their axis and the point
+masses :data:`~rrr_pin.robots.mjcf_common.POINT_INERTIA` (MuJoCo refuses zero).
 
 The loop is closed by one ``<equality><connect>`` between two sites, ``loop1_a`` at
 leg 2's tip and ``loop1_b`` at the end point (so no anchor is computed from MuJoCo's
@@ -25,10 +25,10 @@ from __future__ import annotations
 import xml.etree.ElementTree as ET
 from typing import Optional, Sequence, Tuple
 
+from ..loop_urdf import ROD_AXIAL_INERTIA
 from ..mjcf_common import DEFAULT_SOLIMP, POINT_INERTIA, add_replay_options
 from ..mjcf_common import mjcf_number as _f
 from ..mjcf_common import mjcf_vector as _v
-from ..three_rrr.model import ROD_AXIAL_INERTIA
 from .params import FiveBarParams
 
 __all__ = ["mjcf_text"]

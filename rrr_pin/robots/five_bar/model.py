@@ -10,7 +10,7 @@ a fixed joint), and one element closes the loop, joining leg 2's tip to it::
     <loop_closure name="loop" type="point" frame1="leg2_tip" frame2="end_effector"/>
 
 :func:`load` reads it through the package's loader
-(:func:`rrr_pin.robots.three_rrr.model.load_urdf_text`) and :func:`closed_loop_dynamics`
+(:func:`rrr_pin.robots.loop_urdf.load_urdf_text`) and :func:`closed_loop_dynamics`
 builds :class:`~rrr_pin.closed_loop.ConstrainedInverseDynamics` on it (the z rows of the
 point closure dropped, :data:`~rrr_pin.closed_loop.PLANAR_ROWS`). Pinocchio orders the
 joints its own way (sibling joints by name in 4.1), so coordinates are found by joint
@@ -27,7 +27,7 @@ import numpy as np
 from ...closed_loop import PLANAR_ROWS, ConstrainedInverseDynamics
 from ...errors import ModelError
 from ...mechanism import ReplayTree
-from ..three_rrr.model import ROD_AXIAL_INERTIA, LoadedModel, load_urdf_text
+from ..loop_urdf import ROD_AXIAL_INERTIA, LoadedModel, load_urdf_text
 from .params import FiveBarParams
 
 __all__ = [

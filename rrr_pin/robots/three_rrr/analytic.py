@@ -78,7 +78,7 @@ from typing import NamedTuple, Sequence, Union
 import numpy as np
 
 from ...errors import ParallelSingularityError, SerialSingularityError
-from ...params import RobotParams
+from .params import RobotParams
 
 __all__ = [
     "AnalyticResult",

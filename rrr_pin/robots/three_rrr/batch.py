@@ -47,7 +47,6 @@ import numpy as np
 from numpy.typing import ArrayLike
 
 from ...errors import KinematicsError, ParallelSingularityError, format_value
-from ...params import RobotParams
 from ..polynomials import EffortPolynomials, _mv
 from .kinematics import (
     PARALLEL_COND_MAX,
@@ -56,6 +55,7 @@ from .kinematics import (
     platform_jacobians,
     singular_leg,
 )
+from .params import RobotParams
 
 __all__ = [
     "EffortPolynomials",

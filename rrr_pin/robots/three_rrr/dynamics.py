@@ -42,11 +42,11 @@ from ...closed_loop import (  # noqa: F401  (re-exported: the generic solver's o
 )
 from ...errors import ModelError, format_value
 from ...mechanism import AffineForm  # (also imported from here: its old home)
-from ...params import RobotParams
 from .batch import EffortPolynomials, effort_polynomials, platform_rows
 from .batch import efforts as batch_efforts
 from .kinematics import LegKinematics, inverse_kinematics
 from .model import LoadedModel, load
+from .params import RobotParams
 
 if TYPE_CHECKING:
     from ...mechanism import ReplayTree

@@ -34,7 +34,7 @@ from typing import List, NamedTuple, Optional, Sequence
 import numpy as np
 
 from ...errors import ParallelSingularityError, SerialSingularityError, UnreachablePoseError
-from ...params import RobotParams
+from .params import RobotParams
 
 __all__ = [
     "LegKinematics",

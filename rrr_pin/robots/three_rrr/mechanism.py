@@ -23,8 +23,8 @@ from ...mechanism import (
     RowDynamics,
     Sizes,
 )
-from ...params import RobotParams
 from ..polynomials import EffortPolynomials
+from .params import RobotParams
 from .rows import GridRows, RowAffine, platform_rows
 
 __all__ = ["SIZES", "ThreeRRR"]

@@ -18,13 +18,12 @@ from __future__ import annotations
 import xml.etree.ElementTree as ET
 from typing import Optional, Sequence, Tuple
 
-from ...params import RobotParams
-
 # every robot's MJCF shares these (re-exported: they were defined here first)
 from ..mjcf_common import DEFAULT_SOLIMP, POINT_INERTIA, SOLVER_TOLERANCE, add_replay_options
 from ..mjcf_common import mjcf_number as _f
 from ..mjcf_common import mjcf_vector as _v
 from .model import ROD_AXIAL_INERTIA
+from .params import RobotParams
 
 __all__ = ["DEFAULT_SOLIMP", "POINT_INERTIA", "SOLVER_TOLERANCE", "mjcf_text"]
 

@@ -28,10 +28,16 @@ from typing import Optional, Sequence, Tuple, Union
 import numpy as np
 
 from ...errors import ModelError
-from ...params import RobotParams
 
 # any robot's URDF loading (re-exported: it was defined here first)
-from ..loop_urdf import LoadedModel, LoopClosure, load_urdf_text, parse_loop_closures
+from ..loop_urdf import (
+    ROD_AXIAL_INERTIA,
+    LoadedModel,
+    LoopClosure,
+    load_urdf_text,
+    parse_loop_closures,
+)
+from .params import RobotParams
 
 __all__ = [
     "DEFAULT_URDF",
@@ -50,9 +56,6 @@ __all__ = [
 
 #: Name of the URDF shipped with the package (the paper's manipulator).
 DEFAULT_URDF = "rrr_paper.urdf"
-#: Inertia [kg m^2] given to a slender rod about its own axis (not used by the planar
-#: dynamics, but keeps the inertia tensor physical for engines that check it).
-ROD_AXIAL_INERTIA = 1e-6
 
 _COLOURS = {
     "base": (0.35, 0.35, 0.38, 1.0),

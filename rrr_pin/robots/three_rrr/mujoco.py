@@ -16,9 +16,9 @@ import numpy as np
 
 from ...errors import RRRError
 from ...mechanism import MujocoReplay, ReplayTree
-from ...params import RobotParams
 from ..mjcf_common import DEFAULT_SOLIMP, SOLVER_TOLERANCE, import_mujoco
 from .mjcf import mjcf_text
+from .params import RobotParams
 
 __all__ = ["MujocoModel", "load_mujoco", "mjcf_string", "mujoco_replay"]
 

@@ -17,9 +17,9 @@ import numpy as np
 
 from ...errors import KinematicsError, ParallelSingularityError
 from ...mechanism import PointFault
-from ...params import RobotParams
 from .batch import platform_rows
 from .kinematics import inverse_kinematics, platform_jacobians, singular_leg
+from .params import RobotParams
 
 __all__ = ["CROSSING", "point_fault"]
 

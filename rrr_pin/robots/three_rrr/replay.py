@@ -12,9 +12,9 @@ import numpy as np
 
 from ...errors import KinematicsError
 from ...mechanism import ReplayTree
-from ...params import RobotParams
 from .dynamics import Baseline, RRRDynamics
 from .kinematics import inverse_kinematics
+from .params import RobotParams
 
 __all__ = ["baseline_replay_tree", "recompute_columns"]
 

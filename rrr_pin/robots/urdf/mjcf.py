@@ -5,7 +5,7 @@ Written from the Pinocchio tree of the user's file (so the fixed joints' links a
 already merged into their movable parents, as Pinocchio's dynamics sees them): one body
 per joint, nested as the tree, at the joint's placement in its parent, holding the
 joint's inertia (mass, centre of mass and full rotational inertia in the joint frame,
-plus :data:`~rrr_pin.robots.three_rrr.mjcf.POINT_INERTIA` on the diagonal: MuJoCo
+plus :data:`~rrr_pin.robots.mjcf_common.POINT_INERTIA` on the diagonal: MuJoCo
 refuses a point mass; a massless moving body gets :data:`POINT_MASS`). A revolute joint
 is a ``hinge`` and a prismatic joint a ``slide``, with the URDF's name, axis (in the
 joint frame) and range (``limited="false"``: the plan keeps the sliders in their

@@ -4,7 +4,7 @@ and drift terms).
 
 The file is a kinematic tree closed by ``<loop_closure type="point">`` elements
 (docs/urdf.md), read by the package's loader
-(:func:`rrr_pin.robots.three_rrr.model.load_urdf_text`). The mechanism moves in the
+(:func:`rrr_pin.robots.loop_urdf.load_urdf_text`). The mechanism moves in the
 base's xy plane; each point closure then contributes the x and y rows of its two frames'
 origins meeting (the z rows are identically zero and dropped,
 :data:`~rrr_pin.closed_loop.PLANAR_ROWS`), the task the task frame's origin x, y and
@@ -40,7 +40,7 @@ import pinocchio as pin
 
 from ...closed_loop import PLANAR_ROWS, ConstrainedInverseDynamics
 from ...errors import ConfigError, MechanismError, ModelError, format_value
-from ..three_rrr.model import load_urdf_text
+from ..loop_urdf import load_urdf_text
 from .params import UrdfParams
 
 __all__ = [
