@@ -613,3 +613,43 @@ def test_an_upward_import_and_a_module_of_no_tier_fail():
         "p.low (low) imports p.high (high)",
     ]
     assert upward_edges({"p.low": set(), "p.high": {"p.low"}}, tiers) == []
+
+
+def robot_folders_importing_others(graph: Mapping[str, Iterable[str]]) -> list[str]:
+    """Edges from one robot's folder (``rrr_pin.robots.<a>.*``) into another's
+    (``rrr_pin.robots.<b>.*``, b != a), as lines; the shared modules directly under
+    ``robots/`` (the URDF loader, the MJCF writers' common part) are no robot's."""
+
+    def folder(m: str) -> str | None:
+        parts = m.split(".")
+        if len(parts) >= 3 and parts[:2] == ["rrr_pin", "robots"]:
+            return parts[2] if (PACKAGE_DIR / "robots" / parts[2]).is_dir() else None
+        return None
+
+    return [
+        f"{m} imports {t}"
+        for m in sorted(graph)
+        for t in sorted(graph[m])
+        if folder(m) is not None and folder(t) is not None and folder(m) != folder(t)
+    ]
+
+
+def test_robots_do_not_know_each_other(graph):
+    # each robot's folder stands on its own and on robots/'s shared modules: the five-bar
+    # and the URDF route once took the URDF loader from the 3-RRR's model
+    assert {"three_rrr", "five_bar", "urdf"} <= {
+        p.name for p in (PACKAGE_DIR / "robots").iterdir() if p.is_dir()
+    }
+    bad = robot_folders_importing_others(graph)
+    assert not bad, "robot folders importing another robot's:\n" + "\n".join(bad)
+
+
+def test_the_robot_folder_check_sees_an_import():
+    g = {
+        "rrr_pin.robots.five_bar.model": {"rrr_pin.robots.three_rrr.model"},
+        "rrr_pin.robots.five_bar.mjcf": {"rrr_pin.robots.mjcf_common"},
+        "rrr_pin.robots.urdf.rows": {"rrr_pin.robots.urdf.kinematics"},
+    }
+    assert robot_folders_importing_others(g) == [
+        "rrr_pin.robots.five_bar.model imports rrr_pin.robots.three_rrr.model"
+    ]
