@@ -133,3 +133,23 @@ def test_every_urdf_robot_key_is_documented_with_its_default():
         assert (tuple(documented) if isinstance(documented, list) else documented) == (
             expected if expected != () else {}
         ), f"[robot] {key}: documented {cell}, code {expected!r}"
+
+
+def test_every_mechanism_member_is_in_the_interface_table():
+    # docs/mechanisms.md's table of the interface is hand-written: each public member of
+    # the Mechanism ABC (methods, properties, class attributes) must have its row there,
+    # and each name the table's first column gives must be a member (no stale row)
+    from rrr_pin.mechanism import Mechanism
+
+    members = {n for n in dir(Mechanism) if not n.startswith("_")}
+    members |= {n for n in Mechanism.__annotations__ if not n.startswith("_")}
+    text = (DOCS / "mechanisms.md").read_text(encoding="utf-8")
+    table = text[text.index("## What a mechanism is") : text.index("## Planning a mechanism")]
+    named = {
+        code.split("(")[0]
+        for line in table.splitlines()
+        if line.startswith("| `")
+        for code in re.findall(r"`([^`]+)`", line.split("|")[1])
+    }
+    assert not members - named, f"members without a row: {sorted(members - named)}"
+    assert not named - members, f"rows naming no member: {sorted(named - members)}"
