@@ -37,6 +37,7 @@ from .redundancy_params import (
     TERMINALS,
     RedundancyParams,
 )
+from .robots.five_bar.params import TRAJECTORY_DEFAULTS as FIVE_BAR_TRAJECTORY
 from .robots.five_bar.params import FiveBarParams
 
 # the 3-RRR's parameters live with the robot; a configuration's [robot] table holds them
@@ -90,12 +91,12 @@ ROBOT_TABLES: Dict[str, Type[Any]] = {
     "five_bar": FiveBarParams,
     "urdf": UrdfParams,
 }
-#: ``[trajectory]`` defaults that depend on the robot, by kind: where its default path
-#: starts (the five-bar's workspace is elsewhere than the 3-RRR's; the square of side
-#: 0.17 m then spans x 0.165..0.335 m, y 1.30..1.47 m). A ``urdf`` robot's start is
-#: computed when the configuration is read: the task frame's position at the assembled
-#: home (:func:`config_from_dict`).
-ROBOT_TRAJECTORY_DEFAULTS: Dict[str, Dict[str, Any]] = {"five_bar": {"start": (0.335, 1.345)}}
+#: ``[trajectory]`` defaults that depend on the robot, by kind, each the robot's own
+#: (e.g. the five-bar's start, :data:`rrr_pin.robots.five_bar.params.TRAJECTORY_DEFAULTS`;
+#: the 3-RRR's are the table's). A ``urdf`` robot's start is computed when the
+#: configuration is read: the task frame's position at the assembled home
+#: (:func:`config_from_dict`).
+ROBOT_TRAJECTORY_DEFAULTS: Dict[str, Dict[str, Any]] = {"five_bar": FIVE_BAR_TRAJECTORY}
 #: The keys of ``[robot]`` for ``kind = "urdf"`` (:class:`~rrr_pin.robots.urdf.UrdfParams`'
 #: fields, then ``urdf_sha256``: a summary's record of the file's bytes, accepted on read
 #: and checked against the file), and whether each must be given.

@@ -10,15 +10,19 @@ a :class:`~rrr_pin.errors.ConfigError` naming ``robot.<key>``.
 from __future__ import annotations
 
 from dataclasses import dataclass, fields
-from typing import Any, Optional, Tuple
+from typing import Any, Dict, Optional, Tuple
 
 from ...bounds import Bound, check_number
 from ...errors import ConfigError, format_value
 
-__all__ = ["BASE_DISTANCE_BOUND", "FiveBarParams"]
+__all__ = ["BASE_DISTANCE_BOUND", "FiveBarParams", "TRAJECTORY_DEFAULTS"]
 
 #: Sane range of ``robot.base_distance`` |G1 G2| [m] (the range of the other lengths).
 BASE_DISTANCE_BOUND = Bound(1e-6, 1e3, "m")
+#: The ``[trajectory]`` defaults of a five-bar configuration: where its default path
+#: starts [m] (its workspace is elsewhere than the 3-RRR's; the default square of side
+#: 0.17 m then spans x 0.165..0.335 m, y 1.30..1.47 m, reachable by the default robot).
+TRAJECTORY_DEFAULTS: Dict[str, Any] = {"start": (0.335, 1.345)}
 
 
 def _filled(value: Optional[float], name: str) -> float:
