@@ -19,10 +19,24 @@ __all__ = [
     "MAX_CORNERS",
     "MAX_ROWS",
     "check_number",
+    "filled",
 ]
 
 #: Most corners of a polygon path (and waypoints of a waypoint path).
 MAX_CORNERS = 10_000
+
+
+def filled(value: Optional[float], name: str) -> float:
+    """A parameter dataclass's optional number that its ``__post_init__`` has filled in
+    (an inertia defaulted from the masses and lengths), typed as a float.
+
+    Args:
+        value: The field's value.
+        name: ``Class.field``, named if it is still None.
+    """
+    if value is None:  # pragma: no cover - every __post_init__ fills each None in
+        raise AssertionError(f"{name} was not filled in")
+    return value
 
 
 def _fmt(value: Any) -> str:

@@ -12,7 +12,7 @@ from __future__ import annotations
 from dataclasses import dataclass, fields
 from typing import Any, Dict, Optional, Tuple
 
-from ...bounds import Bound, check_number
+from ...bounds import Bound, check_number, filled
 from ...errors import ConfigError, format_value
 
 __all__ = ["BASE_DISTANCE_BOUND", "FiveBarParams", "TRAJECTORY_DEFAULTS"]
@@ -23,12 +23,6 @@ BASE_DISTANCE_BOUND = Bound(1e-6, 1e3, "m")
 #: starts [m] (its workspace is elsewhere than the 3-RRR's; the default square of side
 #: 0.17 m then spans x 0.165..0.335 m, y 1.30..1.47 m, reachable by the default robot).
 TRAJECTORY_DEFAULTS: Dict[str, Any] = {"start": (0.335, 1.345)}
-
-
-def _filled(value: Optional[float], name: str) -> float:
-    if value is None:  # pragma: no cover - __post_init__ fills every None in
-        raise AssertionError(f"FiveBarParams.{name} was not filled in")
-    return value
 
 
 @dataclass(frozen=True)
@@ -91,7 +85,7 @@ class FiveBarParams:
     @property
     def inertias(self) -> Tuple[float, float]:
         """``(I1, I2)`` with the defaults filled in [kg m^2]."""
-        return _filled(self.I1, "I1"), _filled(self.I2, "I2")
+        return filled(self.I1, "FiveBarParams.I1"), filled(self.I2, "FiveBarParams.I2")
 
     def with_(self, **changes: Any) -> FiveBarParams:
         """A copy with some fields replaced (the inertias re-defaulted unless given, when

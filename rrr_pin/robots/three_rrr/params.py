@@ -17,7 +17,7 @@ from typing import Any, Optional, Tuple
 
 import numpy as np
 
-from ...bounds import _fmt
+from ...bounds import _fmt, filled
 from ...errors import ConfigError
 from ...trajectory_params import check_fields
 
@@ -26,13 +26,6 @@ __all__ = ["RobotParams", "VERTEX_ANGLES_DEG"]
 #: Directions (deg) of the platform vertices A_i from P at phi = 0, and of G_i from
 #: the base centroid (docs/conventions.md).
 VERTEX_ANGLES_DEG = (210.0, -30.0, 90.0)
-
-
-def _filled(value: Optional[float], name: str) -> float:
-    """An optional field that ``__post_init__`` has set."""
-    if value is None:  # pragma: no cover - __post_init__ fills every None in
-        raise AssertionError(f"RobotParams.{name} was not filled in")
-    return value
 
 
 @dataclass(frozen=True)
@@ -129,7 +122,11 @@ class RobotParams:
     def inertias(self) -> Tuple[float, float, float]:
         """``(I1, I2, Ie)`` with the defaults filled in [kg m^2] (typed as floats: the
         fields are Optional only as constructor arguments)."""
-        return _filled(self.I1, "I1"), _filled(self.I2, "I2"), _filled(self.Ie, "Ie")
+        return (
+            filled(self.I1, "RobotParams.I1"),
+            filled(self.I2, "RobotParams.I2"),
+            filled(self.Ie, "RobotParams.Ie"),
+        )
 
     def with_(self, **changes: Any) -> RobotParams:
         """Return a copy with some fields replaced (inertias re-defaulted unless given)."""
