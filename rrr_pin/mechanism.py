@@ -107,6 +107,22 @@ class Mechanism(abc.ABC):
         """Names of the task coordinates (CSV columns), e.g. ``("x", "y", "phi")``."""
         return tuple(f"q{i + 1}" for i in range(self.sizes.task))
 
+    @property
+    def angular_radius(self) -> float:
+        """The length that turns the task's angular acceleration into a linear one where
+        a rule mixes them [m]: a motion file without a ``phase`` column optimises a row
+        where ``|(xdd, ydd)|`` or ``|phidd| * angular_radius`` exceeds
+        ``[trajectory] accel_threshold`` (:class:`rrr_pin.motion_file.MotionTrajectory`).
+
+        The 3-RRR's is its platform radius (the pivots' tangential acceleration); the
+        ``urdf`` kind's, with a task with phi, the farthest point of the task frame's
+        body (its joints and frames) from the task frame in the plane. By default 0.0,
+        right for a task without phi (the five-bar's x, y: its phidd is 0); a mechanism
+        whose task has phi gives a length of its own (else its rows count as
+        accelerating on their linear acceleration alone).
+        """
+        return 0.0
+
     @abc.abstractmethod
     def rows(
         self,

@@ -108,6 +108,16 @@ def test_three_rrr_members():
         ThreeRRR("paper")  # type: ignore[arg-type]
 
 
+def test_angular_radius_is_the_mechanisms():
+    # the 3-RRR's is its platform radius, the same float the motion file's phases read
+    # from RobotParams before; the interface's default 0.0 for a task without phi
+    assert ThreeRRR().angular_radius == RobotParams().platform_radius == 0.25
+    assert ThreeRRR(RobotParams(platform_radius=0.1)).angular_radius == 0.1
+    assert robots.mechanism("five_bar").angular_radius == 0.0
+    toy = _toy_module().ToyArms()
+    assert type(toy).angular_radius is Mechanism.angular_radius and toy.angular_radius == 0.0
+
+
 def test_the_viewer_members_are_optional():
     """A mechanism without a meshcat scene (the toy arms) refuses each viewer member
     with a MechanismError naming its kind and the member."""

@@ -131,6 +131,19 @@ def test_generic_rrr_members(generic_rrr, rrr_file):
     assert isinstance(same, UrdfMechanism) and same == robot and hash(same) == hash(robot)
 
 
+def test_angular_radius_is_the_task_bodys_reach(generic_rrr, rrr_file, tmp_path):
+    # the farthest joint or frame of the task frame's body: from the platform's centre
+    # its pivots (the platform radius), from a pivot the other two (the triangle's side,
+    # sqrt(3) r); 1e-15 m: the pivots' coordinates are written as decimals in the file
+    robot, smp = generic_rrr
+    r = RobotParams().platform_radius
+    assert abs(robot.angular_radius - r) <= 1e-15
+    vertex = UrdfMechanism(rrr_params(rrr_file, smp.pose[0], task_frame="platform_vertex1"))
+    assert abs(vertex.angular_radius - math.sqrt(3.0) * r) <= 1e-15
+    # a task without phi weighs no angular acceleration
+    assert UrdfMechanism(arm_params(arm_file(tmp_path))).angular_radius == 0.0
+
+
 def test_generic_rrr_equals_the_fast_path(generic_rrr):
     """Rows, baselines and efforts of the generic 3-RRR on the paper's path equal the
     3-RRR's closed forms at random slider states; so do the joint angles, and the

@@ -81,6 +81,12 @@ class ThreeRRR(Mechanism):
     def task_names(self) -> Tuple[str, ...]:
         return ("x", "y", "phi")
 
+    @property
+    def angular_radius(self) -> float:
+        """The platform radius [m]: |phidd| times it is the pivots' tangential
+        acceleration."""
+        return self._params.platform_radius
+
     def rows(
         self,
         times: np.ndarray,

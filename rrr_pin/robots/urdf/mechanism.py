@@ -23,6 +23,7 @@ from __future__ import annotations
 from typing import Any, Callable, Dict, List, Mapping, Optional, Sequence, Tuple
 
 import numpy as np
+import pinocchio as pin
 
 from ...errors import ConfigError, MechanismError, format_value
 from ...mechanism import AffineRows, Mechanism, MechanismRows, ReplayTree, RowDynamics, Sizes
@@ -128,6 +129,18 @@ class UrdfMechanism(Mechanism):
     @property
     def task_names(self) -> Tuple[str, ...]:
         return tuple(self._params.task)
+
+    @property
+    def angular_radius(self) -> float:
+        """With a task with phi, the farthest point of the task frame's body from the task
+        frame, in the base's xy plane [m]: the origins of the body's joint, of the joints
+        it carries and of its frames (links fixed to it, loop-closure frames on it), at
+        the assembled home (a rigid body: the distance is the same at every assembly).
+        The generic 3-RRR's (``models/urdf/rrr_paper.urdf``, task frame ``platform``) is
+        its platform radius, to round-off. 0.0 for a task (x, y), which has no angle."""
+        if "phi" not in self._params.task:
+            return 0.0
+        return _body_reach(self._model)
 
     def rows(
         self,
@@ -396,3 +409,17 @@ def _rows(rows: MechanismRows) -> UrdfRows:
     if not isinstance(rows, UrdfRows):
         raise MechanismError(f"a URDF mechanism's rows are UrdfRows, got {type(rows).__name__}")
     return rows
+
+
+def _body_reach(um: UrdfModel) -> float:
+    """The farthest origin of a joint or frame on the task frame's body from the task
+    frame, in the xy plane at the assembled home [m] (:attr:`UrdfMechanism.angular_radius`)."""
+    model = um.model
+    data = model.createData()  # (the model's own data is the kinematics' scratch space)
+    pin.framesForwardKinematics(model, data, um.home.q)
+    body = model.frames[um.task_fid].parentJoint
+    points = [data.oMi[body].translation]
+    points += [data.oMi[j].translation for j in range(1, model.njoints) if model.parents[j] == body]
+    points += [data.oMf[k].translation for k, f in enumerate(model.frames) if f.parentJoint == body]
+    origin = data.oMf[um.task_fid].translation
+    return max(float(np.hypot(*(p - origin)[:2])) for p in points)
