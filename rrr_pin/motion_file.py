@@ -50,12 +50,13 @@ Optimised rows (phases)
     With a ``phase`` column, its labels: ``ramp`` and ``corner`` rows are optimised;
     ``cruise``, ``rest``, ``return`` and ``hold`` rows are not (they become ``cruise``).
     Without one, a row is optimised where the platform accelerates: the norm of the
-    linear acceleration, or the angular acceleration times ``robot.platform_radius``,
-    above ``[trajectory] accel_threshold`` (default 1e-6 m/s^2); it is labelled
-    ``corner`` where the path curves (normal acceleration ``|v x a| / |v|`` above the
-    threshold) and ``ramp`` elsewhere. Computed derivatives are rarely exactly zero on a
-    straight at constant speed, so without a ``phase`` column a larger threshold (or the
-    column) may be wanted.
+    linear acceleration, or the angular acceleration times the robot's
+    :attr:`~rrr_pin.mechanism.Mechanism.angular_radius` (the 3-RRR's platform radius;
+    0 for a robot without phi), above ``[trajectory] accel_threshold`` (default 1e-6
+    m/s^2); it is labelled ``corner`` where the path curves (normal acceleration
+    ``|v x a| / |v|`` above the threshold) and ``ramp`` elsewhere. Computed derivatives
+    are rarely exactly zero on a straight at constant speed, so without a ``phase``
+    column a larger threshold (or the column) may be wanted.
 
 Errors: a malformed file (missing column, cell not a finite plain number, too many rows,
 non-increasing or non-uniform t, a motion that does not end at rest, a derivative column
@@ -72,7 +73,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field
-from typing import Any, Dict, Mapping, Optional, Tuple, Union
+from typing import Any, Dict, Mapping, Optional, Tuple
 
 import numpy as np
 from numpy.typing import NDArray
@@ -105,13 +106,14 @@ from .motion_csv import (
     time_step,
     uniform_step,
 )
-from .params import RobotParams, TrajectoryParams
+from .params import TrajectoryParams
 from .trajectory import (
+    MotionRobot,
     TrajectoryPoint,
     TrajectorySamples,
     grid_steps,
+    path_mechanism,
     register_motion_kind,
-    three_rrr_params,
 )
 
 __all__ = [
@@ -200,7 +202,9 @@ class MotionTrajectory:
         motion: The parsed file.
         dt: Time step of the run's rows [s].
         accel_threshold: Optimised rows without a phase column [m/s^2].
-        platform_radius: Weighs the angular acceleration in that test [m].
+        platform_radius: Weighs the angular acceleration in that test [m]: the robot's
+            :attr:`~rrr_pin.mechanism.Mechanism.angular_radius` (the name is the 3-RRR's,
+            kept for the callers that give it).
         resampled: Whether dt was given (rows at k dt of the Hermite motion, not the
             file's rows); for the record only, the sampling is the same.
         info: Description for summary.json.
@@ -391,7 +395,7 @@ def _check_samples(
     ) from e
 
 
-def check_reachable(motion: PlatformMotion, robot: Union[RobotParams, Mechanism]) -> None:
+def check_reachable(motion: PlatformMotion, robot: MotionRobot) -> None:
     """The kinematics of every row and between rows: no pose out of reach or singular,
     no singularity crossed.
 
@@ -408,15 +412,14 @@ def check_reachable(motion: PlatformMotion, robot: Union[RobotParams, Mechanism]
 
     Args:
         motion: The parsed file.
-        robot: A mechanism, or the 3-RRR's parameters.
+        robot: A mechanism, the default kind's parameters, or None (the default kind's
+            mechanism): :func:`rrr_pin.trajectory.path_mechanism`.
 
     Raises:
         KinematicsError: The first bad row, else the first bad stretch between rows (its
             error type and leg; the message names the file and the row or rows, the error
             its time).
     """
-    from .trajectory import path_mechanism
-
     mech = path_mechanism(robot)
     m = motion
     n = m.t.shape[0]
@@ -453,27 +456,27 @@ def check_reachable(motion: PlatformMotion, robot: Union[RobotParams, Mechanism]
 
 def motion_trajectory(
     params: TrajectoryParams,
-    robot: Optional[Union[RobotParams, Mechanism]] = None,
+    robot: MotionRobot = None,
     check: bool = False,
 ) -> MotionTrajectory:
     """The trajectory of ``params.motion`` (module docstring).
 
     Args:
         params: Trajectory parameters (``motion``, ``dt``, ``accel_threshold``).
-        robot: The 3-RRR's parameters (platform radius; the paper's robot if omitted), or
-            a mechanism: the file gives its task's coordinates (the five-bar's x, y; a
-            ``phi`` column, if any, all 0: :func:`read_platform_motion`).
+        robot: The robot (a mechanism, the default kind's parameters, or None for the
+            default kind's mechanism: :func:`rrr_pin.trajectory.path_mechanism`): the
+            file gives its task's coordinates (the five-bar's x, y; a ``phi`` column, if
+            any, all 0: :func:`read_platform_motion`), and its
+            :attr:`~rrr_pin.mechanism.Mechanism.angular_radius` weighs the angular
+            accelerations in the phases.
         check: Check every row's kinematics with ``robot`` (:func:`check_reachable`).
 
     Raises:
         InputFileError: Malformed file.
         KinematicsError: ``check`` and a row is unreachable or singular.
     """
-    three_rrr = three_rrr_params(robot)
-    task = robot.task_names if isinstance(robot, Mechanism) else COORDINATES
-    # a robot without phi reads phi = 0: the radius that weighs phidd in the phases then
-    # weighs 0
-    radius = (three_rrr if three_rrr is not None else RobotParams()).platform_radius
+    mech = path_mechanism(robot)
+    task = mech.task_names
     motion = read_platform_motion(params.motion, task)
     try:
         file_dt: Optional[float] = uniform_step(motion.t, motion.path)
@@ -481,7 +484,7 @@ def motion_trajectory(
         file_dt = None
     resampled = file_dt is None or abs(file_dt - params.dt) > 1e-15 * file_dt
     if check:
-        check_reachable(motion, robot if robot is not None else RobotParams())
+        check_reachable(motion, mech)
     derivatives, _ = coordinate_columns(task)
     computed = [c for c in derivatives if c not in motion.given]
     info: Dict[str, Any] = {
@@ -501,12 +504,14 @@ def motion_trajectory(
             else f"accelerating rows (accel_threshold = {params.accel_threshold:g} m/s^2)"
         ),
     }
-    return MotionTrajectory(motion, params.dt, params.accel_threshold, radius, resampled, info)
+    return MotionTrajectory(
+        motion, params.dt, params.accel_threshold, mech.angular_radius, resampled, info
+    )
 
 
 def _build(
     params: TrajectoryParams,
-    robot: Optional[Union[RobotParams, Mechanism]] = None,
+    robot: MotionRobot = None,
     check: bool = False,
 ) -> MotionTrajectory:
     """The motion file for :func:`rrr_pin.trajectory.from_params` (``robot`` weighs phases,

@@ -50,6 +50,7 @@ evaluating a path outside ``[0, L]`` or at a non-finite time raises ``ValueError
 from __future__ import annotations
 
 import math
+import warnings
 from dataclasses import dataclass, field
 from typing import Any, Callable, Dict, Mapping, NamedTuple, Optional, Tuple, Union
 
@@ -417,8 +418,12 @@ def path_from_params(params: TrajectoryParams) -> Path:
     return circle((x + r, y), r, math.pi, "cw")
 
 
-#: The robot :func:`from_params` builds a motion for: the 3-RRR's parameters, or a
-#: mechanism (whose task says which coordinates a motion file gives).
+#: The robot :func:`from_params` builds a motion for: a mechanism (its task says which
+#: coordinates a motion file gives, its :attr:`~rrr_pin.mechanism.Mechanism.angular_radius`
+#: weighs the file's angular accelerations in its phases), the parameters of
+#: :data:`rrr_pin.robots.DEFAULT_KIND` (:class:`RobotParams`, the 3-RRR's: kept for the
+#: callers that pass them; :func:`path_mechanism` makes them that kind's mechanism), or
+#: None (the default kind's mechanism with its defaults).
 MotionRobot = Optional[Union[RobotParams, Mechanism]]
 
 #: Builds the motion of one kind: ``build(params, robot, check)`` with the arguments of
@@ -430,10 +435,20 @@ def three_rrr_params(robot: MotionRobot) -> Optional[RobotParams]:
     """The 3-RRR's parameters of ``robot`` (its :class:`RobotParams`, or a mechanism whose
     parameters they are), else None.
 
-    A motion file's platform radius (which weighs angular accelerations in its phases)
-    is the 3-RRR's; the reach checks are every robot's own
-    (:meth:`~rrr_pin.mechanism.Mechanism.task_point_fault`, :func:`check_path_reachable`).
+    Deprecated, unused by the package: the length that weighs a motion file's angular
+    accelerations in its phases is the mechanism's own
+    :attr:`~rrr_pin.mechanism.Mechanism.angular_radius` (``path_mechanism(robot)
+    .angular_radius``), which every robot has, not only the 3-RRR.
+
+    Warns:
+        DeprecationWarning: On every call.
     """
+    warnings.warn(
+        "rrr_pin.trajectory.three_rrr_params is deprecated: use the mechanism's "
+        "angular_radius (rrr_pin.trajectory.path_mechanism(robot).angular_radius)",
+        DeprecationWarning,
+        stacklevel=2,
+    )
     if isinstance(robot, RobotParams):
         return robot
     params = getattr(robot, "params", None)
@@ -497,10 +512,11 @@ def from_params(params: TrajectoryParams, robot: MotionRobot = None, check: bool
 
     Args:
         params: Trajectory parameters.
-        robot: The 3-RRR's parameters (the platform radius weighs angular accelerations
-            in a motion file's phases; default the paper's robot), or a mechanism: a
-            motion file then gives its task's coordinates
-            (:func:`rrr_pin.motion_file.motion_trajectory`).
+        robot: The robot (:data:`MotionRobot`: a mechanism, the default kind's
+            parameters, or None for the default kind's mechanism): a motion file gives
+            its task's coordinates, and its
+            :attr:`~rrr_pin.mechanism.Mechanism.angular_radius` weighs the file's angular
+            accelerations in its phases (:func:`rrr_pin.motion_file.motion_trajectory`).
         check: Check that the motion is reachable by ``robot`` before anything runs,
             naming the motion file's row or the path's point (and drawing entity), for
             any robot (its :meth:`~rrr_pin.mechanism.Mechanism.task_point_fault`); a
@@ -530,9 +546,10 @@ def from_params(params: TrajectoryParams, robot: MotionRobot = None, check: bool
 CHECK_SPACING = 1e-3
 
 
-def path_mechanism(robot: Union[RobotParams, Mechanism]) -> Mechanism:
-    """The mechanism of ``robot``: itself, or that of the default kind's parameters
-    (:class:`RobotParams` are those of :data:`rrr_pin.robots.DEFAULT_KIND`)."""
+def path_mechanism(robot: MotionRobot) -> Mechanism:
+    """The mechanism of ``robot``: itself, that of the default kind's parameters
+    (:class:`RobotParams` are those of :data:`rrr_pin.robots.DEFAULT_KIND`), or for None
+    the default kind's with its defaults (through the registry, :mod:`rrr_pin.robots`)."""
     if isinstance(robot, Mechanism):
         return robot
     from . import robots

@@ -102,7 +102,8 @@ class TrajectoryParams:
             resampled on ``dt``.
         accel_threshold: Motion files without a ``phase`` column: the masses are
             optimised on the rows where the linear acceleration, or the angular one
-            times ``robot.platform_radius``, exceeds this [m/s^2].
+            times the robot's :attr:`~rrr_pin.mechanism.Mechanism.angular_radius` (the
+            3-RRR's ``platform_radius``), exceeds this [m/s^2].
     """
 
     start: Tuple[float, float] = (1.0, 0.4)

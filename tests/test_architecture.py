@@ -401,15 +401,18 @@ STILL_KNOWS_THE_3RRR: dict[str, str] = {
 #: The modules cleaned of the 3-RRR: beyond importing none of its modules, their code
 #: names none of its classes (the branches ``isinstance(config.robot, RobotParams)``,
 #: ``isinstance(x, RRRDynamics)``, ``isinstance(robot, ThreeRRR)`` are gone: they call
-#: the Mechanism's members). The replays, then the planning side.
+#: the Mechanism's members). The replays and the motion's readers, then the planning side.
 CLEANED = (
+    "rrr_pin.dxf_path",
     "rrr_pin.forward_dynamics",
+    "rrr_pin.motion_file",
     "rrr_pin.mujoco_model",
     "rrr_pin.simulation",
     "rrr_pin.tracking_plant",
     "rrr_pin.tracking_report",
     "rrr_pin.validation",
     "rrr_pin.visualization",
+    "rrr_pin.waypoints",
     "rrr_pin.redundancy.qp",
     "rrr_pin.redundancy.scp_model",
     "rrr_pin.redundancy.slsqp",

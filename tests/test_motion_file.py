@@ -2,19 +2,29 @@
 
 from __future__ import annotations
 
+import dataclasses
 import json
 import math
+import warnings
 from pathlib import Path
 
 import numpy as np
 import pytest
 from numpy.testing import assert_allclose
 
+from rrr_pin import robots
 from rrr_pin.cli import main
 from rrr_pin.errors import ConfigError, InputFileError, KinematicsError
-from rrr_pin.motion_file import MotionTrajectory, _hermite_coeffs, read_platform_motion, time_step
-from rrr_pin.params import Config, TrajectoryParams, config_from_dict, load_config
+from rrr_pin.motion_file import (
+    MotionTrajectory,
+    _hermite_coeffs,
+    motion_trajectory,
+    read_platform_motion,
+    time_step,
+)
+from rrr_pin.params import Config, RobotParams, TrajectoryParams, config_from_dict, load_config
 from rrr_pin.results import atomic_write_text, csv_text
+from rrr_pin.robots.three_rrr import ThreeRRR
 from rrr_pin.run import CSV_COLUMNS, run
 from rrr_pin.trajectory import from_params
 
@@ -244,6 +254,57 @@ def test_phases_from_acceleration(tmp_path):
         config_from_dict({"trajectory": {"motion": str(p), "accel_threshold": 1e3}}).trajectory
     )
     assert set(high.sample_grid().phase.tolist()) == {"cruise"}
+
+
+class _NoAngle(ThreeRRR):
+    """The paper's 3-RRR whose phases weigh no angular acceleration."""
+
+    @property
+    def angular_radius(self) -> float:
+        return 0.0
+
+
+def test_phases_weigh_phidd_by_the_mechanisms_angular_radius(tmp_path):
+    # a straight slide in x with a larger turn, min-jerk in time, its derivatives given
+    # (the rows' accelerations are then the file's, exactly): a row is a ramp where
+    # |xdd| > thr or |phidd| r > thr (no curvature: v x a = 0 on a straight)
+    n, T, thr = 61, 0.6, 0.1
+    t = np.arange(n) * (T / (n - 1))
+    tau = t / T
+    sig = tau**3 * (10 - 15 * tau + 6 * tau * tau)
+    sigd = 30 * tau**2 * (1 - tau) ** 2 / T
+    sigdd = 60 * tau * (1 - tau) * (1 - 2 * tau) / T**2
+    zero = np.zeros(n)
+    cols = [t, 1.0 - 0.01 * sig, zero + 0.4, 0.3 * sig]
+    cols += [-0.01 * sigd, zero, 0.3 * sigd, -0.01 * sigdd, zero, 0.3 * sigdd]
+    path = _write(tmp_path / "turn.csv", ["t", "x", "y", "phi"] + DERIV, np.column_stack(cols))
+    params = TrajectoryParams(motion=str(path), dt=T / (n - 1), accel_threshold=thr)
+    lin, phidd = np.abs(cols[7]), np.abs(cols[9])
+
+    def expected(radius: float) -> list:
+        # the rule decided far from round-off on every row (1e-9 m/s^2 of the threshold)
+        assert np.min(np.abs(lin - thr)) > 1e-9 and np.min(np.abs(phidd * radius - thr)) > 1e-9
+        return np.where((lin > thr) | (phidd * radius > thr), "ramp", "cruise").tolist()
+
+    def phases(robot) -> list:
+        with warnings.catch_warnings():  # the package no longer reads RobotParams for it
+            warnings.filterwarnings("error", "three_rrr_params", DeprecationWarning)
+            traj = motion_trajectory(params, robot)
+        grid = traj.sample_grid()
+        assert_allclose(grid.acc[:, 2], cols[9], rtol=0, atol=0)  # the file's own rows
+        return grid.phase.tolist()
+
+    paper = expected(RobotParams().platform_radius)
+    for robot in (None, RobotParams(), robots.mechanism("3rrr")):
+        assert phases(robot) == paper
+    small = dataclasses.replace(RobotParams(), platform_radius=0.1)
+    smaller = expected(0.1)
+    assert phases(robots.mechanism("3rrr", small)) == phases(small) == smaller
+    linear_only = expected(0.0)
+    assert phases(_NoAngle()) == linear_only
+    # each radius moves the rows: the linear acceleration alone marks fewer
+    ramps = [row.count("ramp") for row in (paper, smaller, linear_only)]
+    assert ramps[0] > ramps[1] > ramps[2] > 0, ramps
 
 
 @pytest.fixture(scope="module")

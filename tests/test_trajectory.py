@@ -2,7 +2,9 @@
 
 from __future__ import annotations
 
+import ast
 import math
+import pathlib
 from typing import Tuple
 
 import numpy as np
@@ -10,8 +12,9 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
+from rrr_pin import robots
 from rrr_pin.errors import ConfigError
-from rrr_pin.params import TrajectoryParams
+from rrr_pin.params import RobotParams, TrajectoryParams
 from rrr_pin.trajectory import (
     PHASES,
     Arc,
@@ -21,8 +24,10 @@ from rrr_pin.trajectory import (
     Trajectory,
     circle,
     from_params,
+    path_mechanism,
     polygon,
     rounded_square,
+    three_rrr_params,
 )
 
 DEFAULT = TrajectoryParams()
@@ -472,3 +477,38 @@ def test_a_second_module_cannot_take_a_kind() -> None:
         register_motion_kind("dxf", _build)
     register_motion_kind("dxf", held)  # the same builder again (a reload) is no clash
     assert MOTION_KINDS["dxf"] is held
+
+
+def test_three_rrr_params_is_deprecated_and_unused() -> None:
+    # still importable and answering as before, with a warning pointing to the member
+    small = RobotParams(platform_radius=0.1)
+    with pytest.warns(DeprecationWarning, match="angular_radius"):
+        assert three_rrr_params(small) is small
+    with pytest.warns(DeprecationWarning):
+        assert three_rrr_params(robots.mechanism("3rrr", small)) is small
+    with pytest.warns(DeprecationWarning):
+        assert three_rrr_params(robots.mechanism("five_bar")) is None
+    # the package calls it nowhere (the mechanism's angular_radius replaced it)
+    package = pathlib.Path(robots.__file__).resolve().parent.parent
+    texts = {f: f.read_text(encoding="utf-8") for f in sorted(package.rglob("*.py"))}
+    callers = [
+        str(f.relative_to(package))
+        for f, text in texts.items()
+        if "three_rrr_params" in text  # (parse only the files that name it)
+        and any(
+            isinstance(n, ast.Call)
+            and getattr(n.func, "id", getattr(n.func, "attr", None)) == "three_rrr_params"
+            for n in ast.walk(ast.parse(text))
+        )
+    ]
+    assert package / "trajectory.py" in texts  # the search sees the package
+    assert not callers, callers
+
+
+def test_path_mechanism_of_none_and_params_is_the_default_kinds() -> None:
+    small = RobotParams(platform_radius=0.1)
+    assert path_mechanism(None) == robots.mechanism(robots.DEFAULT_KIND)
+    assert path_mechanism(small) == robots.mechanism(robots.DEFAULT_KIND, small)
+    assert path_mechanism(small).angular_radius == 0.1
+    five_bar = robots.mechanism("five_bar")
+    assert path_mechanism(five_bar) is five_bar
