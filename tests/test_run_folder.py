@@ -186,3 +186,108 @@ def test_row_limit_counts_records(tmp_path, text, rows, over):
 def _write_csv(path, header, rows):
     atomic_write_text(path, csv_text(list(header), rows))
     return path
+
+
+# --- the legacy column lists: the default robot's (the 3-RRR's) columns -------------------
+
+
+def _legs(*prefixes: str, n: int = 3) -> list:
+    return [f"{p}{i}" for p in prefixes for i in range(1, n + 1)]
+
+
+#: The 3-RRR's result contract, written out (docs/results.md, "The full header line is").
+CONTRACT_3RRR = (
+    ["t", "x", "y", "phi", "xd", "yd", "phid", "xdd", "ydd", "phidd"]
+    + _legs("theta", "beta", "s", "sd", "sdd", "tau", "taubar", "f")
+    + ["phase"]
+)
+#: The five-bar's (docs/results.md: two actuators and sliders, no orientation).
+CONTRACT_FIVE_BAR = (
+    "t,x,y,xd,yd,xdd,ydd,theta1,theta2,beta1,beta2,s1,s2,sd1,sd2,sdd1,sdd2,"
+    "tau1,tau2,taubar1,taubar2,f1,f2,phase"
+).split(",")
+PLATFORM_3RRR = ["x", "y", "phi", "xd", "yd", "phid", "xdd", "ydd", "phidd"]
+
+
+def _default_robot():
+    from rrr_pin import robots
+
+    return robots.mechanism(robots.DEFAULT_KIND)
+
+
+def _of_default(what: str):
+    """What the default mechanism gives for a legacy constant, by its own members."""
+    from rrr_pin.validation import recomputed_columns
+
+    robot = _default_robot()
+    result = robot.result_columns()
+    motion = rf.motion_columns(robot)
+    platform = 3 * len(robot.task_names)  # the task, its rates, its accelerations
+    return {
+        "NUMERIC_COLUMNS": tuple(c for c in result if c != "phase"),
+        "RESULT_COLUMNS": result,
+        "CSV_COLUMNS": list(result),
+        "PLATFORM_COLUMNS": motion[:platform],
+        "SLIDER_COLUMNS": motion[platform:],
+        "MOTION_COLUMNS": motion,
+        "RECOMPUTED_COLUMNS": recomputed_columns(robot),
+    }[what]
+
+
+#: (module, name, the literal value and its type): every legacy constant where it lives.
+LEGACY = [
+    ("run_folder", "NUMERIC_COLUMNS", tuple(CONTRACT_3RRR[:-1])),
+    ("run_folder", "RESULT_COLUMNS", tuple(CONTRACT_3RRR)),
+    ("run_folder", "CSV_COLUMNS", list(CONTRACT_3RRR)),
+    ("run_folder", "PLATFORM_COLUMNS", tuple(PLATFORM_3RRR)),
+    ("run_folder", "SLIDER_COLUMNS", tuple(_legs("s", "sd", "sdd"))),
+    ("run_folder", "MOTION_COLUMNS", tuple(PLATFORM_3RRR + _legs("s", "sd", "sdd"))),
+    ("results", "PLATFORM_COLUMNS", tuple(PLATFORM_3RRR)),
+    ("results", "SLIDER_COLUMNS", tuple(_legs("s", "sd", "sdd"))),
+    ("results", "MOTION_COLUMNS", tuple(PLATFORM_3RRR + _legs("s", "sd", "sdd"))),
+    ("figures", "NUMERIC_COLUMNS", tuple(CONTRACT_3RRR[:-1])),
+    ("figures", "RESULT_COLUMNS", tuple(CONTRACT_3RRR)),
+    ("run", "CSV_COLUMNS", list(CONTRACT_3RRR)),
+    ("validation", "RECOMPUTED_COLUMNS", tuple(_legs("theta", "beta", "taubar", "tau", "f"))),
+]
+
+
+@pytest.mark.parametrize(
+    ("module", "name", "literal"), LEGACY, ids=[f"{m}.{n}" for m, n, _ in LEGACY]
+)
+def test_legacy_column_lists_are_the_default_robots(module, name, literal):
+    import importlib
+
+    mod = importlib.import_module(f"rrr_pin.{module}")
+    assert name in mod.__all__
+    value = getattr(mod, name)
+    # the same type (CSV_COLUMNS a list, the others tuples) and the same names in order
+    assert type(value) is type(literal)
+    assert list(value) == list(literal)
+    assert value == _of_default(name)
+    # `from module import NAME` reaches it too
+    namespace: dict = {}
+    exec(f"from rrr_pin.{module} import {name}", namespace)
+    assert namespace[name] == literal
+
+
+def test_default_column_functions_are_the_default_robots():
+    robot = _default_robot()
+    assert rf.motion_columns() == rf.motion_columns(robot) == rf.MOTION_COLUMNS
+    assert rf.torque_columns() == rf.torque_columns(robot)
+    assert rf.torque_columns() == _legs("theta", "beta", "tau", "f")
+    assert robot.result_columns() == tuple(CONTRACT_3RRR)
+
+
+def test_the_five_bar_has_its_own_columns():
+    from rrr_pin import robots
+    from rrr_pin.validation import recomputed_columns
+
+    five = robots.mechanism("five_bar")
+    assert list(five.result_columns()) == CONTRACT_FIVE_BAR != list(rf.RESULT_COLUMNS)
+    assert rf.motion_columns(five) == tuple(
+        ["x", "y", "xd", "yd", "xdd", "ydd"] + _legs("s", "sd", "sdd", n=2)
+    )
+    assert rf.motion_columns(five) != rf.MOTION_COLUMNS
+    assert rf.torque_columns(five) == _legs("theta", "beta", "tau", "f", n=2)
+    assert recomputed_columns(five) == tuple(_legs("theta", "beta", "taubar", "tau", "f", n=2))
