@@ -19,9 +19,27 @@ from typing import Any, Dict, List, Mapping, Optional, Sequence, Tuple, Union
 import numpy as np
 from numpy.typing import ArrayLike
 
+from . import run_folder
 from .errors import OutputError, format_value
 from .results import atomic_write
-from .run_folder import NUMERIC_COLUMNS, PHASES, RESULT_COLUMNS, read_trajectory_csv
+from .run_folder import PHASES, read_trajectory_csv
+
+#: The result contract's column lists of :mod:`rrr_pin.run_folder` under their old names
+#: here: the default robot's (the 3-RRR's), computed at each access by the module's
+#: ``__getattr__``; declared without a value so that type checkers know them. The figures
+#: draw the columns a run has (:func:`write_figures` counts its actuators and sliders).
+NUMERIC_COLUMNS: Tuple[str, ...]
+RESULT_COLUMNS: Tuple[str, ...]
+_COLUMN_LISTS = ("NUMERIC_COLUMNS", "RESULT_COLUMNS")
+
+
+def __getattr__(name: str) -> Any:
+    # the default robot's column lists under their old names here: run_folder's, computed
+    # at each access
+    if name in _COLUMN_LISTS:
+        return getattr(run_folder, name)
+    raise AttributeError(f"module '{__name__}' has no attribute '{name}'")
+
 
 #: Light shading colour of each phase.
 PHASE_COLOURS: Dict[str, str] = {

@@ -49,6 +49,7 @@ from typing import (
 
 import numpy as np
 
+from . import run_folder
 from .atomic_files import (
     _ATOMIC_TMP_RE,
     _RENAME_EXCHANGE,
@@ -63,9 +64,6 @@ from .errors import OutputError
 from .file_sets import write_file_set
 from .output_locks import LOCK_TIMEOUT_S, _flock, _make_parents, _remove_created, folder_lock
 from .run_folder import (
-    MOTION_COLUMNS,
-    PLATFORM_COLUMNS,
-    SLIDER_COLUMNS,
     Motion,
     check_motion_result,
     csv_text,
@@ -103,6 +101,23 @@ __all__ = [
     "write_file_set",
     "write_run",
 ]
+
+
+#: The motion CSV's column lists of :mod:`rrr_pin.run_folder` under their old names here:
+#: the default robot's (the 3-RRR's), computed at each access by the module's
+#: ``__getattr__``; declared without a value so that type checkers know them.
+MOTION_COLUMNS: Tuple[str, ...]
+PLATFORM_COLUMNS: Tuple[str, ...]
+SLIDER_COLUMNS: Tuple[str, ...]
+_COLUMN_LISTS = ("MOTION_COLUMNS", "PLATFORM_COLUMNS", "SLIDER_COLUMNS")
+
+
+def __getattr__(name: str) -> Any:
+    # the default robot's column lists under their old names here: run_folder's, computed
+    # at each access
+    if name in _COLUMN_LISTS:
+        return getattr(run_folder, name)
+    raise AttributeError(f"module '{__name__}' has no attribute '{name}'")
 
 
 # A result folder D is built complete in a hidden folder beside it (same parent, so the

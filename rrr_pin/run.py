@@ -33,10 +33,11 @@ from __future__ import annotations
 
 import dataclasses
 import time
-from typing import Any, Callable, Dict, Iterable, NamedTuple, Optional, Tuple
+from typing import Any, Callable, Dict, Iterable, List, NamedTuple, Optional, Tuple
 
 import numpy as np
 
+from . import run_folder
 from .errors import ConfigError, InputFileError, format_value
 from .mechanism import Mechanism, MechanismRows
 from .params import MAX_ROWS, Config
@@ -57,7 +58,6 @@ from .redundancy.planner import (
 )
 from .redundancy.planners import get_planner
 from .redundancy.returning import longest_return_steps
-from .run_folder import CSV_COLUMNS  # trajectory.csv's column order (re-exported)
 from .summary import PhaseStats, Summary
 from .trajectory import from_params
 
@@ -74,6 +74,22 @@ __all__ = [
 ]
 
 
+#: trajectory.csv's column order under its old name here (:mod:`rrr_pin.run_folder`'s):
+#: the default robot's (the 3-RRR's), computed at each access by the module's
+#: ``__getattr__``; a run's own is its mechanism's
+#: :meth:`~rrr_pin.mechanism.Mechanism.result_columns`.
+CSV_COLUMNS: List[str]
+_COLUMN_LISTS = ("CSV_COLUMNS",)
+
+
+def __getattr__(name: str) -> Any:
+    # the default robot's column lists under their old names here: run_folder's, computed
+    # at each access
+    if name in _COLUMN_LISTS:
+        return getattr(run_folder, name)
+    raise AttributeError(f"module '{__name__}' has no attribute '{name}'")
+
+
 # the names these had in this module (tests and scripts import them from here)
 _platform_rows = platform_rows
 _RowAffine = RowAffine
@@ -83,7 +99,9 @@ class RunResult(NamedTuple):
     """Result of a run.
 
     Attributes:
-        columns: Column name -> array (floats; ``phase`` as str), in :data:`CSV_COLUMNS`.
+        columns: Column name -> array (floats; ``phase`` as str), in the order of the
+            robot's :meth:`~rrr_pin.mechanism.Mechanism.result_columns` (the 3-RRR's:
+            :data:`CSV_COLUMNS`).
         report: The summary, typed (:class:`~rrr_pin.summary.Summary`).
     """
 

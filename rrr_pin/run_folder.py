@@ -1,13 +1,14 @@
 """The run folder and its files: one place for the result contract's columns and formats.
 
-A run folder holds ``trajectory.csv`` (one row per time step, the columns of
-:data:`CSV_COLUMNS`) and ``summary.json`` (the run's parameters and figures of merit);
-``rrr-pin torques`` reads a motion CSV (:data:`MOTION_COLUMNS`, another robot's
+A run folder holds ``trajectory.csv`` (one row per time step, the columns of its robot's
+:meth:`~rrr_pin.mechanism.Mechanism.result_columns`) and ``summary.json`` (the run's
+parameters and figures of merit); ``rrr-pin torques`` reads a motion CSV (the robot's
 :func:`motion_columns`). This module holds
 
-* the column lists of docs/results.md (:data:`CSV_COLUMNS`, :data:`MOTION_COLUMNS`,
-  ...), the phase names, and the text formats, floats in round-trip form
-  (:func:`format_float`, :func:`csv_text`, :func:`trajectory_csv_text`,
+* the column lists of docs/results.md under their old names (:data:`CSV_COLUMNS`,
+  :data:`MOTION_COLUMNS`, ...: the default robot's, the 3-RRR's, computed from its
+  mechanism at each access), the phase names, and the text formats, floats in round-trip
+  form (:func:`format_float`, :func:`csv_text`, :func:`trajectory_csv_text`,
   :func:`summary_json_text`);
 * the readers: :func:`read_csv_table`, :func:`read_motion_csv`,
   :func:`read_trajectory_csv`, :func:`read_summary` and :func:`load_run` (the
@@ -29,6 +30,7 @@ import math
 from pathlib import Path
 from typing import (
     Any,
+    Callable,
     Dict,
     Iterable,
     List,
@@ -43,10 +45,11 @@ from typing import (
 
 import numpy as np
 
+from . import robots
 from .csv_table import numeric_cells, parse_cell, read_csv_table
 from .errors import InputFileError, format_value
 from .mechanism import Mechanism
-from .motion_csv import COORDINATES, check_zero_columns, coordinate_columns
+from .motion_csv import check_zero_columns, coordinate_columns
 from .params import MAX_ROWS, Config, config_from_dict, load_config
 
 __all__ = [
@@ -80,36 +83,62 @@ __all__ = [
 TRAJECTORY_NAME = "trajectory.csv"
 SUMMARY_NAME = "summary.json"
 
-#: Numeric columns of the result contract, in file order.
-NUMERIC_COLUMNS: Tuple[str, ...] = (
-    "t",
-    "x",
-    "y",
-    "phi",
-    "xd",
-    "yd",
-    "phid",
-    "xdd",
-    "ydd",
-    "phidd",
-) + tuple(
-    f"{p}{i}" for p in ("theta", "beta", "s", "sd", "sdd", "tau", "taubar", "f") for i in (1, 2, 3)
-)
-#: All columns of the result contract, in file order (``phase`` last).
-RESULT_COLUMNS: Tuple[str, ...] = NUMERIC_COLUMNS + ("phase",)
 #: The phases a result row may be in.
 PHASES: Tuple[str, ...] = ("ramp", "corner", "return", "hold")
 
-#: Column order of trajectory.csv (the result contract); a list, as the run builds it.
-CSV_COLUMNS: List[str] = list(RESULT_COLUMNS)
+# The column lists of docs/results.md under their old names: the default robot's
+# (rrr_pin.robots.DEFAULT_KIND, the 3-RRR), computed from its mechanism at each access by
+# the module's __getattr__ (PEP 562; nothing is kept). They are declared here without a
+# value so that type checkers know them; this module's own code uses none of them (a
+# run's columns are its mechanism's, Mechanism.result_columns and motion_columns).
 
-#: Platform motion columns of a motion CSV.
-PLATFORM_COLUMNS = ("x", "y", "phi", "xd", "yd", "phid", "xdd", "ydd", "phidd")
-#: Slider motion columns of a motion CSV.
-SLIDER_COLUMNS = tuple(f"{p}{i}" for p in ("s", "sd", "sdd") for i in (1, 2, 3))
-#: Columns a motion CSV must have (``t`` is optional): the 3-RRR's
+#: Numeric columns of the result contract, in file order (the default robot's).
+NUMERIC_COLUMNS: Tuple[str, ...]
+#: All columns of the result contract, in file order, ``phase`` last (the default
+#: robot's; any robot's: :meth:`~rrr_pin.mechanism.Mechanism.result_columns`).
+RESULT_COLUMNS: Tuple[str, ...]
+#: Column order of trajectory.csv (the default robot's result contract); a list, as the
+#: run builds it (a new list at each access).
+CSV_COLUMNS: List[str]
+#: Task motion columns of a motion CSV (the default robot's: ``x, y, phi``, their rates
+#: and accelerations).
+PLATFORM_COLUMNS: Tuple[str, ...]
+#: Slider motion columns of a motion CSV (the default robot's: ``s``, ``sd``, ``sdd`` per
+#: slider).
+SLIDER_COLUMNS: Tuple[str, ...]
+#: Columns a motion CSV must have (``t`` is optional): the default robot's
 #: (:func:`motion_columns` of another robot).
-MOTION_COLUMNS = PLATFORM_COLUMNS + SLIDER_COLUMNS
+MOTION_COLUMNS: Tuple[str, ...]
+
+
+def _default_robot() -> Mechanism:
+    """The mechanism of the default kind with its default parameters."""
+    return robots.mechanism(robots.DEFAULT_KIND)
+
+
+def _task_block(robot: Mechanism) -> int:
+    """How many columns of :func:`motion_columns` are the task's (coordinates, rates,
+    accelerations)."""
+    return 3 * len(robot.task_names)
+
+
+#: The old names' values, from a mechanism.
+_COLUMN_LISTS: Dict[str, Callable[[Mechanism], Sequence[str]]] = {
+    "CSV_COLUMNS": lambda robot: list(robot.result_columns()),
+    "MOTION_COLUMNS": lambda robot: motion_columns(robot),
+    "NUMERIC_COLUMNS": lambda robot: tuple(c for c in robot.result_columns() if c != "phase"),
+    "PLATFORM_COLUMNS": lambda robot: motion_columns(robot)[: _task_block(robot)],
+    "RESULT_COLUMNS": lambda robot: robot.result_columns(),
+    "SLIDER_COLUMNS": lambda robot: motion_columns(robot)[_task_block(robot) :],
+}
+
+
+def __getattr__(name: str) -> Any:
+    # the old column lists: the default robot's, computed at each access (a mechanism is
+    # cheap to build; a kept copy would not follow the registry)
+    if name in _COLUMN_LISTS:
+        return _COLUMN_LISTS[name](_default_robot())
+    raise AttributeError(f"module '{__name__}' has no attribute '{name}'")
 
 
 def motion_columns(robot: Optional[Mechanism] = None) -> Tuple[str, ...]:
@@ -117,11 +146,12 @@ def motion_columns(robot: Optional[Mechanism] = None) -> Tuple[str, ...]:
     coordinates, their rates and accelerations, then ``s``, ``sd``, ``sdd`` per slider.
 
     Args:
-        robot: The mechanism (None: the 3-RRR's, :data:`MOTION_COLUMNS`). The five-bar's:
-            ``x, y, xd, yd, xdd, ydd, s1, s2, sd1, sd2, sdd1, sdd2``.
+        robot: The mechanism (None: the default robot's, the 3-RRR's
+            :data:`MOTION_COLUMNS`). The five-bar's: ``x, y, xd, yd, xdd, ydd, s1, s2,
+            sd1, sd2, sdd1, sdd2``.
     """
     if robot is None:
-        return MOTION_COLUMNS
+        robot = _default_robot()
     task = robot.task_names
     sliders = range(1, robot.sizes.internal + 1)
     return (
@@ -145,7 +175,7 @@ class Motion(NamedTuple):
         sd: (N, internal) slider velocities [m/s].
         sdd: (N, internal) slider accelerations [m/s^2].
         columns: The columns read, in the order of the arrays above
-            (:func:`motion_columns`).
+            (:func:`motion_columns` of the file's robot).
     """
 
     header: List[str]
@@ -157,7 +187,7 @@ class Motion(NamedTuple):
     s: np.ndarray
     sd: np.ndarray
     sdd: np.ndarray
-    columns: Tuple[str, ...] = MOTION_COLUMNS
+    columns: Tuple[str, ...]
 
 
 def read_motion_csv(
@@ -170,7 +200,8 @@ def read_motion_csv(
         path: The file.
         track: Half-length l2 of the sliders' track [m]: a slider position with
             ``|s_i| > l2`` is refused. None skips that check.
-        robot: The mechanism whose columns the file has (None: the 3-RRR's). A
+        robot: The mechanism whose columns the file has (None: the default robot's, the
+            3-RRR's). A
             coordinate outside its task (the five-bar's phi) may be in the file only as
             0 (:func:`~rrr_pin.motion_csv.check_zero_columns`).
 
@@ -182,8 +213,10 @@ def read_motion_csv(
             and column), or non-increasing ``t``.
     """
     p = Path(path)
+    if robot is None:
+        robot = _default_robot()
     columns = motion_columns(robot)
-    task = COORDINATES if robot is None else robot.task_names
+    task = robot.task_names
     header, table = read_csv_table(p, "motion", max_rows=MAX_ROWS)
     missing = [c for c in columns if c not in header]
     if missing:
@@ -299,11 +332,12 @@ def torque_columns(robot: Optional[Mechanism] = None) -> List[str]:
     per slider.
 
     Args:
-        robot: The mechanism (None: the 3-RRR's, ``theta1..3, beta1..3, tau1..3,
-            f1..3``; the five-bar's ``theta1, theta2, beta1, beta2, tau1, tau2, f1, f2``).
+        robot: The mechanism (None: the default robot's, the 3-RRR's ``theta1..3,
+            beta1..3, tau1..3, f1..3``; the five-bar's ``theta1, theta2, beta1, beta2,
+            tau1, tau2, f1, f2``).
     """
     if robot is None:
-        return [f"{p}{i}" for p in ("theta", "beta", "tau", "f") for i in (1, 2, 3)]
+        robot = _default_robot()
     return (
         list(robot.joint_column_names())
         + [f"tau{i}" for i in range(1, robot.sizes.actuated + 1)]
@@ -333,7 +367,7 @@ def summary_json_text(summary: Mapping[str, Any]) -> str:
 
 
 def read_trajectory_csv(
-    path: Union[str, Path], contract: Sequence[str] = RESULT_COLUMNS
+    path: Union[str, Path], contract: Optional[Sequence[str]] = None
 ) -> Dict[str, np.ndarray]:
     """Read a result CSV (docs/results.md, "trajectory.csv") into a column mapping.
 
@@ -342,8 +376,9 @@ def read_trajectory_csv(
 
     Args:
         path: The CSV file.
-        contract: The columns the table must have (the robot's result columns; the
-            3-RRR's by default).
+        contract: The columns the table must have (the robot's
+            :meth:`~rrr_pin.mechanism.Mechanism.result_columns`; None: the default
+            robot's, the 3-RRR's).
 
     Returns:
         One array per column of the file: float arrays [SI units] for every contract
@@ -357,6 +392,8 @@ def read_trajectory_csv(
             data row and the column).
     """
     p = Path(path)
+    if contract is None:
+        contract = _default_robot().result_columns()
     header, table = read_csv_table(p, "trajectory")
     dup = sorted({h for h in header if header.count(h) > 1})
     if dup:
@@ -378,7 +415,7 @@ def read_trajectory_csv(
             )
 
     out: Dict[str, np.ndarray] = {}
-    numeric = set(NUMERIC_COLUMNS) | (set(contract) - {"phase"})
+    numeric = set(contract) - {"phase"}
     for k, name in enumerate(header):
         cells = [row[k].strip() for row in rows]
         if name == "phase":

@@ -27,6 +27,7 @@ import json
 from pathlib import Path
 from typing import Any, Dict, List, NamedTuple, Optional, Sequence, Tuple, Union
 
+from . import robots
 from .errors import ConfigError, format_value
 from .params import Config
 from .provenance import RunInputs, check_sources, run_inputs
@@ -116,10 +117,20 @@ class ValidationReport(NamedTuple):
         return not self.failures
 
 
-#: Columns recomputed from each row's own state by :func:`check_columns`, in check order.
-RECOMPUTED_COLUMNS: Tuple[str, ...] = tuple(
-    f"{p}{i}" for p in ("theta", "beta", "taubar", "tau", "f") for i in (1, 2, 3)
-)
+#: Columns recomputed from each row's own state by :func:`check_columns`, in check order,
+#: of the default robot (the 3-RRR's; any robot's: :func:`recomputed_columns`): computed
+#: from its mechanism at each access by the module's ``__getattr__``, declared without a
+#: value so that type checkers know it.
+RECOMPUTED_COLUMNS: Tuple[str, ...]
+
+
+def __getattr__(name: str) -> Any:
+    # the old name: the default robot's columns, computed at each access
+    if name == "RECOMPUTED_COLUMNS":
+        return recomputed_columns(robots.mechanism(robots.DEFAULT_KIND))
+    raise AttributeError(f"module '{__name__}' has no attribute '{name}'")
+
+
 #: Tolerance of the recomputed angles theta, beta [rad]. The run wrote what the same
 #: inverse kinematics gave for the same (round-trip written) pose, so only libm round-off
 #: (~1e-15 rad) separates them; 1e-9 rad leaves a wide margin and catches any edit
@@ -137,8 +148,8 @@ EFFORT_RTOL = 1e-9
 def recomputed_columns(robot: Any) -> Tuple[str, ...]:
     """The columns :func:`check_columns` recomputes for a mechanism, in check order: its
     joint columns (:meth:`~rrr_pin.mechanism.Mechanism.joint_column_names`), then
-    ``taubar``, ``tau`` per actuator and ``f`` per slider (the 3-RRR's:
-    :data:`RECOMPUTED_COLUMNS`)."""
+    ``taubar``, ``tau`` per actuator and ``f`` per slider (the default robot's, the
+    3-RRR's: :data:`RECOMPUTED_COLUMNS`)."""
     n_act, n_int = robot.sizes.actuated, robot.sizes.internal
     return (
         *robot.joint_column_names(),
@@ -165,8 +176,10 @@ class ColumnCheck(NamedTuple):
         tolerance: Column -> its tolerance.
         failures: One message per column past its tolerance (or a row that cannot be
             recomputed), naming the column, the row and its time.
-        checked: The columns recomputed, in order (:func:`recomputed_columns`).
-        joints: Those of them that are joint columns (judged by
+        checked: The columns recomputed, in order (:func:`recomputed_columns` of the
+            run's mechanism).
+        joints: Those of them that are joint columns (the mechanism's
+            :meth:`~rrr_pin.mechanism.Mechanism.joint_column_names`, judged by
             :data:`ANGLE_TOLERANCE`).
     """
 
@@ -174,8 +187,8 @@ class ColumnCheck(NamedTuple):
     worst_row: Dict[str, int]
     tolerance: Dict[str, float]
     failures: List[str]
-    checked: Tuple[str, ...] = RECOMPUTED_COLUMNS
-    joints: Tuple[str, ...] = RECOMPUTED_COLUMNS[:6]
+    checked: Tuple[str, ...]
+    joints: Tuple[str, ...]
 
     @property
     def passed(self) -> bool:

@@ -461,9 +461,12 @@ def test_a_kinematics_error_of_torques_names_the_row_not_a_time():
 
     pose = np.array([[0.25, 1.35], [3.0, 1.35]])
     zero = np.zeros((2, 2))
-    motion = Motion(["x"], [["0"], ["0"]], None, pose, zero, zero, zero, zero, zero)
+    robot = FiveBar()
+    motion = Motion(
+        ["x"], [["0"], ["0"]], None, pose, zero, zero, zero, zero, zero, motion_columns(robot)
+    )
     with pytest.raises(InputFileError) as e:
-        _state_rows(FiveBar(), motion, "m.csv")
+        _state_rows(robot, motion, "m.csv")
     assert e.value.row == 2 and str(e.value).startswith("m.csv, row 2: leg 1, pose (x=3 m,")
     assert "t = " not in str(e.value)
     assert isinstance(e.value.__cause__, KinematicsError)

@@ -3,6 +3,7 @@ the old import paths of the moved names."""
 
 from __future__ import annotations
 
+import importlib
 import json
 import math
 
@@ -69,8 +70,10 @@ def test_old_import_paths_are_the_moved_objects():
     assert results.read_motion_csv is rf.read_motion_csv
     assert results.csv_text is rf.csv_text and results.Motion is rf.Motion
     assert figures.read_trajectory_csv is rf.read_trajectory_csv
-    assert figures.RESULT_COLUMNS is rf.RESULT_COLUMNS
-    assert run.CSV_COLUMNS is rf.CSV_COLUMNS
+    # the column lists are computed at each access (the default robot's): equal, not one
+    # object
+    assert figures.RESULT_COLUMNS == rf.RESULT_COLUMNS
+    assert run.CSV_COLUMNS == rf.CSV_COLUMNS
     assert validation.load_run is rf.load_run
     assert rf.CSV_COLUMNS == list(rf.RESULT_COLUMNS)
 
@@ -256,8 +259,6 @@ LEGACY = [
     ("module", "name", "literal"), LEGACY, ids=[f"{m}.{n}" for m, n, _ in LEGACY]
 )
 def test_legacy_column_lists_are_the_default_robots(module, name, literal):
-    import importlib
-
     mod = importlib.import_module(f"rrr_pin.{module}")
     assert name in mod.__all__
     value = getattr(mod, name)
@@ -291,3 +292,40 @@ def test_the_five_bar_has_its_own_columns():
     assert rf.motion_columns(five) != rf.MOTION_COLUMNS
     assert rf.torque_columns(five) == _legs("theta", "beta", "tau", "f", n=2)
     assert recomputed_columns(five) == tuple(_legs("theta", "beta", "taubar", "tau", "f", n=2))
+
+
+def test_legacy_column_lists_follow_the_default_kind_at_each_access(monkeypatch):
+    # computed from the default kind's mechanism when read, nothing kept: with another
+    # default kind they are that robot's (DEFAULT_KIND is restored after the test)
+    from rrr_pin import robots
+
+    before = {(m, n): getattr(importlib.import_module(f"rrr_pin.{m}"), n) for m, n, _ in LEGACY}
+    monkeypatch.setattr(robots, "DEFAULT_KIND", "five_bar")
+    for module, name, literal in LEGACY:
+        value = getattr(importlib.import_module(f"rrr_pin.{module}"), name)
+        assert value == _of_default(name) != literal, (module, name)
+    assert rf.CSV_COLUMNS == CONTRACT_FIVE_BAR
+    assert rf.torque_columns() == _legs("theta", "beta", "tau", "f", n=2)
+    monkeypatch.undo()
+    for module, name, literal in LEGACY:
+        assert before[module, name] == literal
+        assert getattr(importlib.import_module(f"rrr_pin.{module}"), name) == literal
+
+
+def test_csv_columns_is_a_new_list_at_each_access():
+    # a caller appending to its copy changes no one else's
+    mine = rf.CSV_COLUMNS
+    mine.append("note")
+    assert rf.CSV_COLUMNS == CONTRACT_3RRR and mine[-1] == "note"
+
+
+def test_an_unknown_name_is_still_an_attribute_error():
+    import rrr_pin.figures as figures
+    import rrr_pin.results as results
+    import rrr_pin.run as run
+    import rrr_pin.validation as validation
+
+    for mod in (rf, figures, results, run, validation):
+        with pytest.raises(AttributeError, match=f"module '{mod.__name__}' has no attribute"):
+            mod.TORQUE_COLUMNS  # noqa: B018
+        assert not hasattr(mod, "COLUMNS")
