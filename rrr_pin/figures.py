@@ -41,6 +41,11 @@ def __getattr__(name: str) -> Any:
     raise AttributeError(f"module '{__name__}' has no attribute '{name}'")
 
 
+def __dir__() -> List[str]:
+    # the names __getattr__ serves are the module's too (dir, completion)
+    return sorted(set(globals()) | set(_COLUMN_LISTS))
+
+
 #: Light shading colour of each phase.
 PHASE_COLOURS: Dict[str, str] = {
     "ramp": "#cfe2f3",  # light blue

@@ -120,6 +120,11 @@ def __getattr__(name: str) -> Any:
     raise AttributeError(f"module '{__name__}' has no attribute '{name}'")
 
 
+def __dir__() -> List[str]:
+    # the names __getattr__ serves are the module's too (dir, completion)
+    return sorted(set(globals()) | set(_COLUMN_LISTS))
+
+
 # A result folder D is built complete in a hidden folder beside it (same parent, so the
 # same filesystem) and swapped in with one renameat2(2) call: RENAME_EXCHANGE when D
 # exists, RENAME_NOREPLACE when it does not. A reader of D sees the whole old result or

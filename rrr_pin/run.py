@@ -90,6 +90,11 @@ def __getattr__(name: str) -> Any:
     raise AttributeError(f"module '{__name__}' has no attribute '{name}'")
 
 
+def __dir__() -> List[str]:
+    # the names __getattr__ serves are the module's too (dir, completion)
+    return sorted(set(globals()) | set(_COLUMN_LISTS))
+
+
 # the names these had in this module (tests and scripts import them from here)
 _platform_rows = platform_rows
 _RowAffine = RowAffine

@@ -141,6 +141,11 @@ def __getattr__(name: str) -> Any:
     raise AttributeError(f"module '{__name__}' has no attribute '{name}'")
 
 
+def __dir__() -> List[str]:
+    # the names __getattr__ serves are the module's too (dir, completion)
+    return sorted(set(globals()) | set(_COLUMN_LISTS))
+
+
 def motion_columns(robot: Optional[Mechanism] = None) -> Tuple[str, ...]:
     """The columns a motion CSV of ``robot`` must have (``t`` is optional): its task
     coordinates, their rates and accelerations, then ``s``, ``sd``, ``sdd`` per slider.

@@ -131,6 +131,11 @@ def __getattr__(name: str) -> Any:
     raise AttributeError(f"module '{__name__}' has no attribute '{name}'")
 
 
+def __dir__() -> List[str]:
+    # the names __getattr__ serves are the module's too (dir, completion)
+    return sorted(set(globals()) | set(("RECOMPUTED_COLUMNS",)))
+
+
 #: Tolerance of the recomputed angles theta, beta [rad]. The run wrote what the same
 #: inverse kinematics gave for the same (round-trip written) pose, so only libm round-off
 #: (~1e-15 rad) separates them; 1e-9 rad leaves a wide margin and catches any edit

@@ -329,3 +329,21 @@ def test_an_unknown_name_is_still_an_attribute_error():
         with pytest.raises(AttributeError, match=f"module '{mod.__name__}' has no attribute"):
             mod.TORQUE_COLUMNS  # noqa: B018
         assert not hasattr(mod, "COLUMNS")
+
+
+@pytest.mark.parametrize(
+    "module, names",
+    [
+        ("rrr_pin.run_folder", ("CSV_COLUMNS", "MOTION_COLUMNS", "RESULT_COLUMNS")),
+        ("rrr_pin.run", ("CSV_COLUMNS",)),
+        ("rrr_pin.results", ("MOTION_COLUMNS", "SLIDER_COLUMNS")),
+        ("rrr_pin.figures", ("NUMERIC_COLUMNS", "RESULT_COLUMNS")),
+        ("rrr_pin.validation", ("RECOMPUTED_COLUMNS",)),
+    ],
+)
+def test_the_lazy_column_lists_are_in_dir(module, names):
+    # a name served by the module's __getattr__ is listed by dir() like any other
+    mod = importlib.import_module(module)
+    listed = dir(mod)
+    assert set(names) <= set(listed) and listed == sorted(listed)
+    assert "__getattr__" in listed and "__dir__" in listed
