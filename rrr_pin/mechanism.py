@@ -50,6 +50,7 @@ from .mechanism_types import (
     PointFault,
     ReplayTree,
     RowDynamics,
+    SingularityMeasure,
     Sizes,
 )
 
@@ -63,6 +64,7 @@ __all__ = [
     "PointFault",
     "ReplayTree",
     "RowDynamics",
+    "SingularityMeasure",
     "Sizes",
     "TRAJECTORY_COORDINATES",
     "task_motion",
@@ -251,6 +253,20 @@ class Mechanism(abc.ABC):
                 )
             start = k  # on from the point that passes alone: a point's fault may follow
         return first
+
+    def singularity_measures(self, rows: MechanismRows) -> Tuple[SingularityMeasure, ...]:
+        """How far each of the rows is from each of the mechanism's singularities: the
+        measures its :meth:`rows` check against their limits, one
+        :class:`SingularityMeasure` each (larger is farther, 0 at the singularity; every
+        row of ``rows`` is at or above each limit, or :meth:`rows` would have refused it).
+
+        Args:
+            rows: The rows (:meth:`rows`).
+
+        Raises:
+            MechanismError: The mechanism gives none (the default).
+        """
+        raise MechanismError(f"mechanism {format_value(self.kind)} gives no singularity measures")
 
     @abc.abstractmethod
     def row_affine(self, rows: MechanismRows, optimised: np.ndarray) -> AffineRows:

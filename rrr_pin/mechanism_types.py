@@ -21,6 +21,7 @@ __all__ = [
     "PointFault",
     "ReplayTree",
     "RowDynamics",
+    "SingularityMeasure",
     "Sizes",
 ]
 
@@ -37,6 +38,31 @@ class Sizes(NamedTuple):
     actuated: int
     internal: int
     task: int
+
+
+class SingularityMeasure(NamedTuple):
+    """One measure of how far a mechanism's rows are from one of its singularities,
+    dimensionless, on one convention for every mechanism: larger is farther, 0 at the
+    singularity, and a row whose value falls below ``limit`` is the one the mechanism's
+    :meth:`~rrr_pin.mechanism.Mechanism.rows` refuse (with a serial or parallel
+    singularity error). A measure given as a condition number ``cond`` is reported as
+    ``1 / cond`` (its limit ``1 / cond_max``).
+
+    Attributes:
+        name: Its name in a summary, e.g. ``"serial1"`` (leg 1), ``"parallel"``.
+        kind: ``"serial"`` (a chain stretched or folded: an actuator loses its hold on
+            the task) or ``"parallel"`` (the task gains a motion the actuators do not
+            hold).
+        values: (N,) the measure at each row [-].
+        limit: The value below which a row is refused [-].
+        definition: What it is, as a formula (e.g. ``"|sin(beta1 - theta1)|"``).
+    """
+
+    name: str
+    kind: str
+    values: np.ndarray
+    limit: float
+    definition: str
 
 
 class Affine(NamedTuple):

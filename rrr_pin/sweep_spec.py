@@ -41,12 +41,12 @@ import hashlib
 import itertools
 import json
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Dict, List, Mapping, NamedTuple, Optional, Sequence, Tuple, Union
 
 from .errors import ConfigError, format_value
-from .params import FILE_KEYS, read_toml
+from .params import FILE_KEYS, ROBOT_KIND, read_toml
 from .provenance import sha256_of
 
 __all__ = [
@@ -74,6 +74,13 @@ _SPEC_TABLES = ("base", "grid")
 _CONFIG_TABLES = ("robot", "trajectory", "redundancy")
 
 
+def _default_robot() -> Any:
+    """The default kind's mechanism (its default parameters)."""
+    from . import robots
+
+    return robots.mechanism(robots.DEFAULT_KIND)
+
+
 @dataclass(frozen=True)
 class SweepSpec:
     """A validated sweep specification.
@@ -82,16 +89,18 @@ class SweepSpec:
         base: Base configuration as a TOML-shaped dictionary (file and inline tables merged).
         grid: ``(dotted key, values)`` pairs in file order; each values tuple is non-empty.
         source: The specification file, for messages.
-        kind: The base robot's ``[robot] kind``; every case has it.
+        kind: The base robot's ``[robot] kind``; every case has it (default: the
+            default robot's, :data:`rrr_pin.params.ROBOT_KIND`).
         actuated: The base robot's actuator count (sweep.csv's ``peak_tau1..N`` ...);
-            every case has it.
+            every case has it (default: the default robot's). :func:`spec_from_dict`
+            gives both from the base configuration.
     """
 
     base: Mapping[str, Any]
     grid: Tuple[Tuple[str, Tuple[Any, ...]], ...]
     source: Optional[str] = None
-    kind: str = "3rrr"
-    actuated: int = 3
+    kind: str = ROBOT_KIND
+    actuated: int = field(default_factory=lambda: _default_robot().sizes.actuated)
 
     @property
     def keys(self) -> Tuple[str, ...]:

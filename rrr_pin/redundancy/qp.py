@@ -257,6 +257,11 @@ def count_active(u: Sequence[float], lb, ub, lbk, ubk, stats: StepStats) -> None
     stats.slider_steps += len(u)
 
 
+def _mechanism(kind: Optional[str]) -> str:
+    """``mechanism 'kind'`` as a message names it (``the mechanism`` with no kind)."""
+    return "the mechanism" if kind is None else f"mechanism {format_value(kind)}"
+
+
 class QPStepper:
     """Per-step QP redundancy resolution: the slider accelerations of one optimised row.
 
@@ -269,14 +274,17 @@ class QPStepper:
         diagonal: B and C come as their diagonals (the mechanism's
             :attr:`~rrr_pin.mechanism.Mechanism.diagonal_inputs`), else as full
             matrices (lists of rows), which the closed form cannot take.
-        kind: The mechanism's kind, named when the closed form is refused.
+        kind: The mechanism's kind, named when the closed form is refused (None: not
+            named).
 
     Raises:
         ConfigError: The solver is not installed, or it is the closed form and B, C are
             full (key ``redundancy.solver``).
     """
 
-    def __init__(self, red, l2: float, dt: float, diagonal: bool = True, kind: str = "3rrr"):
+    def __init__(
+        self, red, l2: float, dt: float, diagonal: bool = True, kind: Optional[str] = None
+    ):
         check_solver(red.solver)
         self.red = red
         self.l2 = l2
@@ -287,7 +295,7 @@ class QPStepper:
         if self.closed_form and not diagonal:
             raise ConfigError(
                 f"{format_value(CLOSED_FORM)} solves only mechanisms whose sliders each act "
-                f"on one effort; mechanism {format_value(kind)} couples them: give a QP "
+                f"on one effort; {_mechanism(kind)} couples them: give a QP "
                 f"solver (one of {', '.join(solvers.installed())})",
                 key="redundancy.solver",
             )
