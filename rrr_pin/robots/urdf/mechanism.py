@@ -26,13 +26,22 @@ import numpy as np
 import pinocchio as pin
 
 from ...errors import ConfigError, MechanismError, format_value
-from ...mechanism import AffineRows, Mechanism, MechanismRows, ReplayTree, RowDynamics, Sizes
+from ...mechanism import (
+    AffineRows,
+    Mechanism,
+    MechanismRows,
+    ReplayTree,
+    RowDynamics,
+    SingularityMeasure,
+    Sizes,
+)
 from ..polynomials import EffortPolynomials
 from .efforts import STRUCTURE_RTOL, _inputs, identify
 from .kinematics import UrdfKinematics, inverse_kinematics
 from .model import UrdfModel
 from .params import UrdfParams
 from .rows import UrdfRowAffine, UrdfRows
+from .singularity import singularity_measures
 
 __all__ = ["DIAGONAL_RTOL", "UrdfMechanism"]
 
@@ -174,6 +183,21 @@ class UrdfMechanism(Mechanism):
                 "though they were at the assemblies checked at construction; the closed form "
                 "cannot plan it"
             )
+
+    def singularity_measures(self, rows: MechanismRows) -> Tuple[SingularityMeasure, ...]:
+        """The two condition numbers the rows were checked on, as ``1 / cond``, at each
+        row's configuration (the rows keep it; no inverse kinematics again):
+        ``serial``, ``1 / cond(J_fwd)`` of the scaled map of the actuated joints' rates
+        to the task's (limit ``1 / SERIAL_COND_MAX``), and ``parallel``,
+        ``1 / cond(J_cp)`` of the scaled closures' Jacobian in the passive joints (limit
+        ``1 / PARALLEL_COND_MAX``). A mechanism without loop closures (a serial chain:
+        no passive joints, no parallel singularity) gives ``serial`` alone
+        (:mod:`~rrr_pin.robots.urdf.singularity`).
+
+        Raises:
+            MechanismError: ``rows`` are not a URDF mechanism's.
+        """
+        return singularity_measures(self._model, _rows(rows).kin.q)
 
     def row_affine(self, rows: MechanismRows, optimised: np.ndarray) -> AffineRows:
         return UrdfRowAffine(_rows(rows).poly, np.asarray(optimised), self.diagonal_inputs)
