@@ -35,7 +35,7 @@ EXAMPLES = ROOT / "examples"
 #: to the SVD's round-off; J_fwd is rebuilt as the inverse of a block of the full
 #: Jacobian's inverse (another route), off by round-off times cond of the full Jacobian
 #: (at most 11 on these rows): ~1e-14 expected, measured 1.3e-15 at most.
-REBUILD_RTOL = 1e-10
+REBUILD_RTOL = 1e-12
 
 
 def _example(stem: str) -> UrdfMechanism:

@@ -3,11 +3,11 @@
 
 The mechanism (:class:`UrdfMechanism`), its parameters (:class:`UrdfParams`), its rows
 (:class:`UrdfRows`, :class:`UrdfRowAffine`); the file's checks and kinematic quantities,
-the tree's inverse kinematics and the efforts' identification are :mod:`.model`,
-:mod:`.kinematics` and :mod:`.efforts`; the replays' trees (``validate``, ``track``), the
-MJCF generated from the file (MuJoCo's replay) and the viewer's scene (``viz``) are
-:mod:`.replay`, :mod:`.mjcf` and :mod:`.scene` (docs/urdf.md, "Your own mechanism from a
-URDF").
+the tree's inverse kinematics, the efforts' identification and the singularity measures
+are :mod:`.model`, :mod:`.kinematics`, :mod:`.efforts` and :mod:`.singularity`; the
+replays' trees (``validate``, ``track``), the MJCF generated from the file (MuJoCo's
+replay) and the viewer's scene (``viz``) are :mod:`.replay`, :mod:`.mjcf` and
+:mod:`.scene` (docs/urdf.md, "Your own mechanism from a URDF").
 
 The parameters are imported with the package (a configuration's ``[robot]`` table holds
 them: :mod:`rrr_pin.params` imports them); the rest when first asked for, since the
