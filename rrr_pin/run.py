@@ -38,7 +38,7 @@ from typing import Any, Callable, Dict, Iterable, List, NamedTuple, Optional, Tu
 import numpy as np
 
 from . import run_folder
-from .errors import ConfigError, InputFileError, format_value
+from .errors import ConfigError, InputFileError, MechanismError, format_value
 from .mechanism import Mechanism, MechanismRows
 from .params import MAX_ROWS, Config
 from .redundancy.per_step import FALLBACK_RULES
@@ -58,7 +58,7 @@ from .redundancy.planner import (
 )
 from .redundancy.planners import get_planner
 from .redundancy.returning import longest_return_steps
-from .summary import PhaseStats, Summary
+from .summary import PhaseStats, SingularityStat, Summary
 from .trajectory import from_params
 
 __all__ = [
@@ -71,6 +71,7 @@ __all__ = [
     "result_columns",
     "rows_bound",
     "run",
+    "singularity_stats",
 ]
 
 
@@ -171,6 +172,38 @@ def _stats(
         tuple(float(v) for v in np.max(np.abs(x), axis=0)),
         tuple(float(v) for v in np.sqrt(np.mean(x**2, axis=0))),
     )
+
+
+def singularity_stats(
+    robot: Mechanism, rows: MechanismRows, t: np.ndarray
+) -> Optional[Tuple[SingularityStat, ...]]:
+    """The closest the rows came to each of the mechanism's singularities (summary.json's
+    ``singularity``): per :meth:`~rrr_pin.mechanism.Mechanism.singularity_measures`
+    measure its smallest value over the rows and that row's time (the first on ties).
+
+    Args:
+        robot: The mechanism.
+        rows: The run's rows (:meth:`~rrr_pin.mechanism.Mechanism.rows`).
+        t: (n,) their times [s].
+
+    Returns:
+        One record per measure, or None when the mechanism gives none (its
+        ``singularity_measures`` raises :class:`~rrr_pin.errors.MechanismError`).
+    """
+    try:
+        measures = robot.singularity_measures(rows)
+    except MechanismError:
+        return None
+    out = []
+    for m in measures:
+        values = np.asarray(m.values, dtype=float)
+        k = int(np.argmin(values))  # the first of equal minima
+        out.append(
+            SingularityStat(
+                m.name, m.kind, m.definition, float(m.limit), float(values[k]), float(t[k])
+            )
+        )
+    return tuple(out)
 
 
 def rows_bound(config: Config, phase: np.ndarray) -> Tuple[int, int]:
@@ -314,6 +347,8 @@ def run(
     tau_before, _ = robot.efforts_before_rows(rows, plan.s, plan.sd, plan.sdd)
     peak_before = _stats(tau_before)[0]
     phases, counts = np.unique(phase, return_counts=True)
+    # after the clock: how near the rows came to a singularity is a report, not planning
+    singularity = singularity_stats(robot, rows, t)
     summary = Summary(
         parameters=config.to_dict(),
         lambda_=red.lambda_,
@@ -336,5 +371,6 @@ def run(
         planner=report,
         wall_time_s=wall,
         peak_tau_before_rows=peak_before,
+        singularity=singularity,
     )
     return RunResult(columns, summary)

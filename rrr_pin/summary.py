@@ -15,7 +15,7 @@ Key order of the JSON (the result contract; kept byte for byte): ``parameters``,
 global method's ``objective``, ``iterations``, ``converged``, ``max_violation``, then
 ``solver_failures``, ``fallbacks``, ``optimise_time_s``, ``fallback_rule`` when a
 fallback happened, and the per-step ``objective`` or the ``global`` block) and
-``wall_time_s``.
+``wall_time_s``, then ``singularity`` (:class:`SingularityStat` per measure, or null).
 """
 
 from __future__ import annotations
@@ -23,7 +23,14 @@ from __future__ import annotations
 import dataclasses
 from typing import Any, Dict, Mapping, Optional, Tuple
 
-__all__ = ["GlobalReport", "PhaseStats", "PlannerReport", "ReturnsReport", "Summary"]
+__all__ = [
+    "GlobalReport",
+    "PhaseStats",
+    "PlannerReport",
+    "ReturnsReport",
+    "SingularityStat",
+    "Summary",
+]
 
 Vec3 = Tuple[float, ...]
 
@@ -97,6 +104,44 @@ class PhaseStats:
             _tuple(d["peak_taubar"]),
             _tuple(d["rms_taubar"]),
         )
+
+
+@dataclasses.dataclass(frozen=True)
+class SingularityStat:
+    """The closest a run's rows came to one of the mechanism's singularities (an entry
+    of ``singularity``), on the convention of
+    :class:`~rrr_pin.mechanism.SingularityMeasure`: dimensionless, larger is farther, 0
+    at the singularity, rows below ``limit`` refused.
+
+    Attributes:
+        name: The measure's name (``serial1``, ..., ``parallel``).
+        kind: ``serial`` or ``parallel``.
+        definition: Its formula.
+        limit: The value below which the mechanism refuses a row [-].
+        min: Its smallest value over the run's rows [-] (>= ``limit``).
+        t_min: The time of that row (the first one on ties) [s].
+    """
+
+    name: str
+    kind: str
+    definition: str
+    limit: float
+    min: float
+    t_min: float
+
+    def to_dict(self) -> Dict[str, Any]:
+        return {
+            "name": self.name,
+            "kind": self.kind,
+            "definition": self.definition,
+            "limit": self.limit,
+            "min": self.min,
+            "t_min": self.t_min,
+        }
+
+    @classmethod
+    def from_dict(cls, d: Mapping[str, Any]) -> SingularityStat:
+        return cls(d["name"], d["kind"], d["definition"], d["limit"], d["min"], d["t_min"])
 
 
 def _sensitivity_dict(s: Optional[Mapping[str, Any]]) -> Optional[Dict[str, Any]]:
@@ -255,6 +300,10 @@ class Summary:
             previous row's acceleration still acts [N m]; with ``peak_tau`` (the rows'
             own values) it bounds the torque jumps of the piecewise-constant slider law.
             None for summaries written before it existed.
+        singularity: The closest the rows came to each of the mechanism's singularities,
+            one record per measure (:meth:`Mechanism.singularity_measures
+            <rrr_pin.mechanism.Mechanism.singularity_measures>`); None for a mechanism
+            that gives none (or for summaries written before it existed).
     """
 
     parameters: Dict[str, Any]
@@ -276,6 +325,7 @@ class Summary:
     planner: PlannerReport
     wall_time_s: float
     peak_tau_before_rows: Optional[Vec3] = None
+    singularity: Optional[Tuple[SingularityStat, ...]] = None
 
     # the planner's fields read on the summary (sm.solver, sm.objective, ...)
     @property
@@ -369,6 +419,9 @@ class Summary:
         else:
             out["global"] = p.global_.to_dict()
         out["wall_time_s"] = self.wall_time_s
+        out["singularity"] = (
+            None if self.singularity is None else [m.to_dict() for m in self.singularity]
+        )
         return out
 
     @classmethod
@@ -415,4 +468,10 @@ class Summary:
             planner,
             d["wall_time_s"],
             None if d.get("peak_tau_before_rows") is None else _tuple(d["peak_tau_before_rows"]),
+            _singularity(d.get("singularity")),
         )
+
+
+def _singularity(v: Any) -> Optional[Tuple[SingularityStat, ...]]:
+    """``singularity``'s records, or None (null, or a summary written before the key)."""
+    return None if v is None else tuple(SingularityStat.from_dict(m) for m in v)

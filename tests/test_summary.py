@@ -94,8 +94,8 @@ def test_method_parts_are_nested_records(runs):
     assert p.solver == "closed-form" and p.objective is not None
     d = p.to_dict()
     assert "global" not in d and "iterations" not in d
-    assert list(d)[-2:] == ["objective", "wall_time_s"]
-    assert list(g.to_dict())[-2:] == ["global", "wall_time_s"]
+    assert list(d)[-3:] == ["objective", "wall_time_s", "singularity"]
+    assert list(g.to_dict())[-3:] == ["global", "wall_time_s", "singularity"]
 
 
 def test_summary_is_immutable(runs):

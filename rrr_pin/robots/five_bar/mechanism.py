@@ -16,7 +16,15 @@ from typing import Any, Dict, Mapping, Optional, Sequence, Tuple
 import numpy as np
 
 from ...errors import MechanismError
-from ...mechanism import AffineRows, Mechanism, MechanismRows, PointFault, ReplayTree, Sizes
+from ...mechanism import (
+    AffineRows,
+    Mechanism,
+    MechanismRows,
+    PointFault,
+    ReplayTree,
+    SingularityMeasure,
+    Sizes,
+)
 from ..polynomials import EffortPolynomials
 from .params import FiveBarParams
 from .rows import FiveBarRowAffine, FiveBarRows, five_bar_rows
@@ -111,6 +119,37 @@ class FiveBar(Mechanism):
         from .kinematics import point_fault
 
         return point_fault(self._params, pose, crossing)
+
+    def singularity_measures(self, rows: MechanismRows) -> Tuple[SingularityMeasure, ...]:
+        """``serial1``, ``serial2``, ``|sin(beta_i - theta_i)|`` (limit
+        :data:`~.kinematics.SERIAL_TOL`), and ``parallel``, ``|det A| =
+        |sin(beta2 - beta1)|`` (limit :data:`~.kinematics.PARALLEL_TOL`): the values the
+        rows' checks compare (:func:`~.kinematics.inverse_kinematics`)."""
+        from .kinematics import PARALLEL_TOL, SERIAL_TOL
+
+        kin = _rows(rows).kin
+        serial = np.abs(np.sin(kin.beta - kin.theta))
+        out = [
+            SingularityMeasure(
+                f"serial{i + 1}",
+                "serial",
+                serial[:, i],
+                SERIAL_TOL,
+                f"|sin(beta{i + 1} - theta{i + 1})|",
+            )
+            for i in range(2)
+        ]
+        out.append(
+            SingularityMeasure(
+                "parallel",
+                "parallel",
+                np.abs(kin.det),
+                PARALLEL_TOL,
+                "|det A| = |sin(beta2 - beta1)|, A the parallel Jacobian with rows "
+                "(cos(beta_i), sin(beta_i)) (unit rows: dimensionless already)",
+            )
+        )
+        return tuple(out)
 
     def row_affine(self, rows: MechanismRows, optimised: np.ndarray) -> AffineRows:
         return FiveBarRowAffine(_rows(rows).poly, np.asarray(optimised))

@@ -64,6 +64,7 @@ __all__ = [
     "effort_polynomials",
     "efforts",
     "platform_rows",
+    "singularity_values",
 ]
 
 
@@ -232,6 +233,33 @@ def _det3(c0: np.ndarray, c1: np.ndarray, c2: np.ndarray) -> np.ndarray:
     d, e, f = c0[:, 1], c1[:, 1], c2[:, 1]
     g, h, i = c0[:, 2], c1[:, 2], c2[:, 2]
     return a * (e * i - f * h) - b * (d * i - f * g) + c * (d * h - e * g)
+
+
+def singularity_values(robot: RobotParams, rows: PlatformRows) -> Tuple[np.ndarray, np.ndarray]:
+    """How far each row is from the singularities :func:`platform_rows` refuses, in the
+    quantities its checks compare with their thresholds.
+
+    Args:
+        robot: Robot parameters.
+        rows: Rows of :func:`platform_rows`.
+
+    Returns:
+        ``(serial, parallel)``: serial (N, 3) ``|sin(beta_i - theta_i)|`` per leg [-]
+        (refused below :data:`~rrr_pin.kinematics.SERIAL_TOL`); parallel (N,)
+        ``1 / cond`` of the dimensionless platform Jacobian, rows
+        ``[u_i^T, (R a_i x u_i) / platform_radius]`` [-] (refused below
+        ``1 / PARALLEL_COND_MAX``).
+    """
+    serial = np.abs(np.sin(rows.beta - rows.theta))
+    # the checks' matrix in their arithmetic and their np.linalg.cond (2-norm, by SVD), so
+    # each value compares with its limit exactly as the checks decided
+    rax, ray = _vertices(robot, rows.pose[:, 2])
+    cb, sb = np.cos(rows.beta), np.sin(rows.beta)
+    m3 = rax * sb - ray * cb
+    if cb.shape[0] == 0:
+        return serial, np.zeros(0)
+    cond = np.linalg.cond(np.stack([cb, sb, m3 / robot.platform_radius], axis=2))
+    return serial, 1.0 / cond
 
 
 def _raise_row(robot: RobotParams, k: int, pose, twist, acc, times) -> None:

@@ -21,6 +21,7 @@ from ...mechanism import (
     PointFault,
     ReplayTree,
     RowDynamics,
+    SingularityMeasure,
     Sizes,
 )
 from ..polynomials import EffortPolynomials
@@ -118,6 +119,38 @@ class ThreeRRR(Mechanism):
         from .reach import point_fault
 
         return point_fault(self._params, pose, crossing)
+
+    def singularity_measures(self, rows: MechanismRows) -> Tuple[SingularityMeasure, ...]:
+        """``serial1..3``, ``|sin(beta_i - theta_i)|`` (limit
+        :data:`~.kinematics.SERIAL_TOL`), and ``parallel``, ``1 / cond`` of the
+        dimensionless platform Jacobian (limit ``1 / PARALLEL_COND_MAX``): the values the
+        rows' checks compare (:func:`.batch.singularity_values`)."""
+        from .batch import singularity_values
+        from .kinematics import PARALLEL_COND_MAX, SERIAL_TOL
+
+        serial, parallel = singularity_values(self._params, _grid(rows).kin)
+        out = [
+            SingularityMeasure(
+                f"serial{i + 1}",
+                "serial",
+                serial[:, i],
+                SERIAL_TOL,
+                f"|sin(beta{i + 1} - theta{i + 1})|",
+            )
+            for i in range(3)
+        ]
+        out.append(
+            SingularityMeasure(
+                "parallel",
+                "parallel",
+                parallel,
+                1.0 / PARALLEL_COND_MAX,
+                "1 / cond(A), A the platform Jacobian with rows [u_i, (R(phi) a_i x u_i) / "
+                "platform_radius], u_i = (cos(beta_i), sin(beta_i)) (dimensionless: its "
+                "third column over the platform radius); cond in the 2-norm",
+            )
+        )
+        return tuple(out)
 
     def row_affine(self, rows: MechanismRows, optimised: np.ndarray) -> AffineRows:
         return RowAffine(_grid(rows).poly, np.asarray(optimised))

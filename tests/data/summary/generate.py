@@ -8,7 +8,9 @@ diff), and the two global cases once more when the global plans started to count
 efforts just before each row (their values changed, every key the same), and those two
 once more when the global method's default solver became ``riccati`` (values moved by
 ~1e-8 relative, the solvers' tolerance; keys the same; every file's ``global_solver``
-parameter line changed with it, nothing else). Rerun only to
+parameter line changed with it, nothing else); the key ``singularity`` was added to
+each file by hand from a run of this script (its lines only, every other byte as it
+was, checked by loading both). Rerun only to
 add a case or a key, or when a method's results change on purpose (then keep only the
 files of that method): ``python tests/data/summary/generate.py tests/data/summary``.
 """
