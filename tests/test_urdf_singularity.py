@@ -307,3 +307,37 @@ def _arm_ray(n: int):
     pose = base + r[:, None] * np.array([math.cos(0.9), math.sin(0.9)])
     times = np.arange(n) * 0.01
     return times, pose, np.zeros_like(pose), np.zeros_like(pose)
+
+
+# ---------------------------------------------------------------------------------------
+# The run's summary
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("stem, names", [("user_five_bar", ("serial", "parallel"))])
+def test_a_urdf_run_reports_its_measures(stem, names):
+    # rrr_pin.run.run's summary key "singularity" for a URDF mechanism: each entry the
+    # minimum over the run's rows of the member's own values (recomputed here from the
+    # rows of the run's task motion: the same configurations, so equal to the bit), at
+    # the first row that attains it, and at or above its limit
+    from rrr_pin.run import run
+
+    cfg = load_config(EXAMPLES / f"{stem}.toml")
+    res = run(cfg)
+    stats = res.report.singularity
+    assert stats is not None and tuple(s.name for s in stats) == names
+    t = np.asarray(res.columns["t"], float)
+    mech = cfg.mechanism
+    task = mech.task_names
+    pose = np.column_stack([res.columns[c] for c in task])
+    twist = np.column_stack([res.columns[c + "d"] for c in task])
+    acc = np.column_stack([res.columns[c + "dd"] for c in task])
+    measures = {m.name: m for m in mech.singularity_measures(mech.rows(t, pose, twist, acc))}
+    for s in stats:
+        m = measures[s.name]
+        assert s.kind == m.kind and s.limit == m.limit and s.limit <= s.min <= 1.0
+        # the table's task columns are the run's, written to 17 significant digits and
+        # read back: the rows' configurations agree to the IK's tolerance, so the
+        # minimum agrees to ~1e-12 relative, not the bit
+        assert s.min == pytest.approx(float(np.min(m.values)), rel=1e-9)
+        assert s.t_min == pytest.approx(float(t[int(np.argmin(m.values))]), abs=1e-12)
