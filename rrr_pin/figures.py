@@ -33,17 +33,9 @@ RESULT_COLUMNS: Tuple[str, ...]
 _COLUMN_LISTS = ("NUMERIC_COLUMNS", "RESULT_COLUMNS")
 
 
-def __getattr__(name: str) -> Any:
-    # the default robot's column lists under their old names here: run_folder's, computed
-    # at each access
-    if name in _COLUMN_LISTS:
-        return getattr(run_folder, name)
-    raise AttributeError(f"module '{__name__}' has no attribute '{name}'")
-
-
-def __dir__() -> List[str]:
-    # the names __getattr__ serves are the module's too (dir, completion)
-    return sorted(set(globals()) | set(_COLUMN_LISTS))
+# the default robot's column lists under their old names here: run_folder's, computed
+# at each access (PEP 562; dir() lists them too)
+__getattr__, __dir__ = run_folder.column_list_access(__name__, _COLUMN_LISTS, globals)
 
 
 #: Light shading colour of each phase.

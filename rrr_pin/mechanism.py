@@ -52,6 +52,7 @@ from .mechanism_types import (
     RowDynamics,
     SingularityMeasure,
     Sizes,
+    indexed_measures,
 )
 
 __all__ = [
@@ -67,6 +68,7 @@ __all__ = [
     "SingularityMeasure",
     "Sizes",
     "TRAJECTORY_COORDINATES",
+    "indexed_measures",
     "task_motion",
 ]
 

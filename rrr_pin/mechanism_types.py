@@ -23,6 +23,7 @@ __all__ = [
     "RowDynamics",
     "SingularityMeasure",
     "Sizes",
+    "indexed_measures",
 ]
 
 
@@ -63,6 +64,28 @@ class SingularityMeasure(NamedTuple):
     values: np.ndarray
     limit: float
     definition: str
+
+
+def indexed_measures(
+    prefix: str, kind: str, values: np.ndarray, limit: float, definition: str
+) -> List[SingularityMeasure]:
+    """One :class:`SingularityMeasure` per column of ``values`` (e.g. one per leg): named
+    ``prefix1``, ``prefix2``, ..., each definition ``definition`` with ``{i}`` the
+    column's 1-based number.
+
+    Args:
+        prefix: The names' stem (``"serial"``).
+        kind: ``"serial"`` or ``"parallel"``.
+        values: (N, k) the measures at the rows [-].
+        limit: Their common limit [-].
+        definition: The formula, with ``{i}`` (e.g. ``"|sin(beta{i} - theta{i})|"``).
+    """
+    return [
+        SingularityMeasure(
+            f"{prefix}{i + 1}", kind, values[:, i], limit, definition.format(i=i + 1)
+        )
+        for i in range(values.shape[1])
+    ]
 
 
 class Affine(NamedTuple):

@@ -54,6 +54,7 @@ from .params import MAX_ROWS, Config, config_from_dict, load_config
 
 __all__ = [
     "CSV_COLUMNS",
+    "ColumnListAccess",
     "MOTION_COLUMNS",
     "Motion",
     "NUMERIC_COLUMNS",
@@ -64,6 +65,7 @@ __all__ = [
     "SUMMARY_NAME",
     "TRAJECTORY_NAME",
     "check_motion_result",
+    "column_list_access",
     "csv_text",
     "format_float",
     "load_run",
@@ -133,17 +135,39 @@ _COLUMN_LISTS: Dict[str, Callable[[Mechanism], Sequence[str]]] = {
 }
 
 
-def __getattr__(name: str) -> Any:
-    # the old column lists: the default robot's, computed at each access (a mechanism is
-    # cheap to build; a kept copy would not follow the registry)
-    if name in _COLUMN_LISTS:
-        return _COLUMN_LISTS[name](_default_robot())
-    raise AttributeError(f"module '{__name__}' has no attribute '{name}'")
+class ColumnListAccess(NamedTuple):
+    """A module's ``__getattr__`` and ``__dir__`` (PEP 562) serving some of this module's
+    old column lists under their names there (:func:`column_list_access`)."""
+
+    getattr: Callable[[str], Any]
+    dir: Callable[[], List[str]]
 
 
-def __dir__() -> List[str]:
-    # the names __getattr__ serves are the module's too (dir, completion)
-    return sorted(set(globals()) | set(_COLUMN_LISTS))
+def column_list_access(
+    module: str, names: Sequence[str], namespace: Callable[[], Mapping[str, Any]]
+) -> ColumnListAccess:
+    """The ``__getattr__`` and ``__dir__`` of a module that re-exports some of this
+    module's column lists (the default robot's, computed at each access here).
+
+    Args:
+        module: The module's name (in the AttributeError of another name).
+        names: The lists it re-exports (each one of this module's).
+        namespace: Its ``globals`` (what ``__dir__`` lists beside ``names``).
+    """
+    served = tuple(names)
+    unknown = sorted(set(served) - set(_COLUMN_LISTS))
+    if unknown:
+        raise ValueError(f"not column lists of {__name__}: {', '.join(unknown)}")
+
+    def get(name: str) -> Any:
+        if name in served:
+            return _COLUMN_LISTS[name](_default_robot())
+        raise AttributeError(f"module '{module}' has no attribute '{name}'")
+
+    def listed() -> List[str]:
+        return sorted(set(namespace()) | set(served))
+
+    return ColumnListAccess(get, listed)
 
 
 def motion_columns(robot: Optional[Mechanism] = None) -> Tuple[str, ...]:
@@ -507,3 +531,8 @@ def load_run(
     # the table the run's robot writes (the configuration says which robot)
     contract = config.mechanism.result_columns()
     return config, read_trajectory_csv(run_dir / TRAJECTORY_NAME, contract)
+
+
+# the old column lists: the default robot's, computed at each access (a mechanism is cheap
+# to build; a kept copy would not follow the registry)
+__getattr__, __dir__ = column_list_access(__name__, tuple(_COLUMN_LISTS), globals)

@@ -11,6 +11,7 @@ import numpy as np
 import pytest
 from numpy.testing import assert_allclose
 
+import rrr_pin.robots
 from rrr_pin import run_folder as rf
 from rrr_pin.errors import InputFileError
 from rrr_pin.params import Config
@@ -347,3 +348,19 @@ def test_the_lazy_column_lists_are_in_dir(module, names):
     listed = dir(mod)
     assert set(names) <= set(listed) and listed == sorted(listed)
     assert "__getattr__" in listed and "__dir__" in listed
+
+
+def test_column_list_access_serves_only_the_lists_it_is_given():
+    # the helper behind the re-exporting modules' __getattr__/__dir__: the names it is
+    # given (the default robot's values), an AttributeError naming the module otherwise,
+    # and a ValueError for a name that is not one of run_folder's lists
+    namespace = {"x": 1}
+    access = rf.column_list_access("pkg.mod", ("CSV_COLUMNS",), lambda: namespace)
+    assert access.getattr("CSV_COLUMNS") == list(
+        rrr_pin.robots.mechanism(rrr_pin.robots.DEFAULT_KIND).result_columns()
+    )
+    with pytest.raises(AttributeError, match="module 'pkg.mod' has no attribute 'MOTION_COLUMNS'"):
+        access.getattr("MOTION_COLUMNS")
+    assert access.dir() == ["CSV_COLUMNS", "x"]
+    with pytest.raises(ValueError, match="not column lists of rrr_pin.run_folder: NOPE"):
+        rf.column_list_access("pkg.mod", ("NOPE",), lambda: namespace)

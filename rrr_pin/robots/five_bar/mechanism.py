@@ -24,6 +24,7 @@ from ...mechanism import (
     ReplayTree,
     SingularityMeasure,
     Sizes,
+    indexed_measures,
 )
 from ..polynomials import EffortPolynomials
 from .params import FiveBarParams
@@ -129,16 +130,7 @@ class FiveBar(Mechanism):
 
         kin = _rows(rows).kin
         serial = np.abs(np.sin(kin.beta - kin.theta))
-        out = [
-            SingularityMeasure(
-                f"serial{i + 1}",
-                "serial",
-                serial[:, i],
-                SERIAL_TOL,
-                f"|sin(beta{i + 1} - theta{i + 1})|",
-            )
-            for i in range(2)
-        ]
+        out = indexed_measures("serial", "serial", serial, SERIAL_TOL, "|sin(beta{i} - theta{i})|")
         out.append(
             SingularityMeasure(
                 "parallel",

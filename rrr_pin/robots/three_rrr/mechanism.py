@@ -23,6 +23,7 @@ from ...mechanism import (
     RowDynamics,
     SingularityMeasure,
     Sizes,
+    indexed_measures,
 )
 from ..polynomials import EffortPolynomials
 from .params import RobotParams
@@ -129,16 +130,7 @@ class ThreeRRR(Mechanism):
         from .kinematics import PARALLEL_COND_MAX, SERIAL_TOL
 
         serial, parallel = singularity_values(self._params, _grid(rows).kin)
-        out = [
-            SingularityMeasure(
-                f"serial{i + 1}",
-                "serial",
-                serial[:, i],
-                SERIAL_TOL,
-                f"|sin(beta{i + 1} - theta{i + 1})|",
-            )
-            for i in range(3)
-        ]
+        out = indexed_measures("serial", "serial", serial, SERIAL_TOL, "|sin(beta{i} - theta{i})|")
         out.append(
             SingularityMeasure(
                 "parallel",
