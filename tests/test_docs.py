@@ -153,3 +153,46 @@ def test_every_mechanism_member_is_in_the_interface_table():
     }
     assert not members - named, f"members without a row: {sorted(members - named)}"
     assert not named - members, f"rows naming no member: {sorted(named - members)}"
+
+
+def _module_map_names() -> set[str]:
+    """The modules docs/development.md's module map names, as paths under rrr_pin/: a
+    row's first column names modules (``a.py``, ``robots/urdf/``; a bare name after the
+    first takes its folder: ``redundancy/planner.py``, ``planners.py``), and a folder's
+    row names its modules in its text (``robots/urdf/``: ``model.py`` ...)."""
+    text = (DOCS / "development.md").read_text(encoding="utf-8")
+    table = text[text.index("| Module |", text.index("## Module map")) :]
+    table = table[: table.index("\n\n")]
+    named: set[str] = set()
+    for line in table.splitlines()[2:]:
+        cells = line.split("|")
+        first, rest = cells[1], "|".join(cells[2:])
+        folder = ""
+        for code in re.findall(r"`([^`]+)`", first):
+            if code.endswith("/"):
+                folder = code
+                named.add(code + "__init__.py")
+                named |= {folder + m for m in re.findall(r"`([a-z_0-9]+\.py)`", rest)}
+                # and the modules beside it it names by path (``robots/loop_urdf.py``)
+                top = folder.split("/")[0] + "/"
+                named |= {
+                    m
+                    for m in re.findall(r"`((?:[a-z_0-9]+/)+[a-z_0-9]+\.py)`", rest)
+                    if m.startswith(top)
+                }
+            elif "/" in code:
+                folder = code.rsplit("/", 1)[0] + "/"
+                named.add(code)
+            else:
+                named.add(folder + code)
+    return named
+
+
+def test_the_module_map_names_every_module():
+    # the map in docs/development.md is hand-written: every module of the package must be
+    # in it, and every module it names must exist
+    package = DOCS.parent / "rrr_pin"
+    modules = {p.relative_to(package).as_posix() for p in package.rglob("*.py")}
+    named = _module_map_names()
+    assert not modules - named, f"modules the map does not name: {sorted(modules - named)}"
+    assert not named - modules, f"the map names no such module: {sorted(named - modules)}"
