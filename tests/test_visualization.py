@@ -455,6 +455,11 @@ def test_torque_markers_follow_the_sign(browser, case, tmp_path):
     assert checked == run.mechanism.sizes.actuated
 
 
+#: The window of the run time the playing page shows after 2 s of browser time [s] (the
+#: head start o of its clock: at real speed 2 + o; test_animation_moves_at_real_speed).
+MID_LOW, MID_HIGH = 1.5, 3.2
+
+
 def test_animation_moves_at_real_speed(browser, pages, run, tmp_path):
     """The CLI's page plays the run at real speed in the browser's (virtual) clock."""
     cam = Camera(run)
@@ -475,16 +480,34 @@ def test_animation_moves_at_real_speed(browser, pages, run, tmp_path):
             assert is_orange(window(img, cam, p, 2)).any(), (t, i)
     # the playing page: mid-run after 2 s of browser time, on its last row after 5 s
     mid = screenshot(browser, pages["run"].as_uri(), tmp_path / "mid.png", budget_ms=2000)
+    t_mid = platform_time(mid, cam, run)
+    # under load the screenshot can hold a frame drawn long before the budget ran out (a
+    # clean-clone CI once drew the platform at t = 0.100 s after 2 s, with every other
+    # check of this test passing): a stale frame only shows an earlier time, never a later
+    # one, so the page is rendered again, at most twice, and the latest time kept. A page
+    # at half speed still shows at most 1 + o / 2 s in every rendering, one at double
+    # speed at least 4 s: the window below refuses both
+    renders = 1
+    for retry in range(2):
+        if t_mid > MID_LOW:
+            break
+        renders += 1
+        again = screenshot(
+            browser, pages["run"].as_uri(), tmp_path / f"mid{retry}.png", budget_ms=2000
+        )
+        t_again = platform_time(again, cam, run)
+        if t_again > t_mid:
+            mid, t_mid = again, t_again
     end = screenshot(browser, pages["run"].as_uri(), tmp_path / "end.png", budget_ms=5000)
     last = screenshot(browser, pages["last"].as_uri(), tmp_path / "last.png")
     n_play = int(differs(mid, end)[rows, cols].sum())
     n_end = int(differs(end, last).sum())
-    t_mid = platform_time(mid, cam, run)
     print(
         f"pixels differing: still page rendered twice {n_noise}; stills at t = {T1} s "
         f"and {T2} s {n_still}; playing page after 2 s and 5 s {n_play}; playing page "
         f"after 5 s vs still of the last row (t = {run.t[-1]:g} s) {n_end}; platform "
-        f"drawn after 2 s where the run has it at t = {t_mid:.3f} s (stills at {T1} s "
+        f"drawn after 2 s where the run has it at t = {t_mid:.3f} s (latest of {renders} "
+        f"renderings; stills at {T1} s "
         f"and {T2} s estimated at {t_stills[0]:.3f} s and {t_stills[1]:.3f} s)"
     )
     assert n_play > 300
@@ -493,7 +516,7 @@ def test_animation_moves_at_real_speed(browser, pages, run, tmp_path):
     # the 2 s by that head start o (measured 0.10-0.17 s on an idle machine, 0.95 s once
     # under the CI's load); at real speed t_mid = 2 + o, at half speed 1 + o / 2 and at
     # double speed 4 + 2 o, so for o <= 1 s the window tells them apart
-    assert 1.5 < t_mid <= 3.2
+    assert MID_LOW < t_mid <= MID_HIGH
 
 
 def test_live_server_serves_and_stops_on_ctrl_c(browser, case, tmp_path):
