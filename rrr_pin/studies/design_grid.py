@@ -12,7 +12,7 @@ from typing import Any, Dict, List, Mapping, NamedTuple, Optional, Sequence
 
 from ..errors import ConfigError, RRRError, format_value
 from ..params import Config, config_from_dict
-from .torque_limit_grid import MAX_GRID_VALUES, MAX_RUNS, _range_count
+from .torque_limit_grid import MAX_GRID_VALUES, MAX_RUNS, number_list
 
 __all__ = [
     "AXES",
@@ -82,32 +82,15 @@ class Design(NamedTuple):
 
 
 def value_list(text: str) -> List[float]:
-    """Parse ``A,B,C`` or ``MIN:MAX:STEP`` into sorted distinct finite values.
+    """Parse ``A,B,C`` or ``MIN:MAX:STEP`` into sorted distinct finite values
+    (:func:`~rrr_pin.studies.torque_limit_grid.number_list`).
 
     Raises:
         ValueError: Not numbers, not finite, a bad range, or more than
             :data:`~rrr_pin.studies.torque_limit_grid.MAX_GRID_VALUES` values (a range
             counted before its list is made).
     """
-    if ":" in text:
-        parts = text.split(":")
-        if len(parts) != 3:
-            raise ValueError(f"expected MIN:MAX:STEP, got {format_value(text)}")
-        lo, hi, step = (float(p) for p in parts)
-        if not (all(math.isfinite(x) for x in (lo, hi, step)) and step > 0 and hi >= lo):
-            raise ValueError(f"needs finite MAX >= MIN and STEP > 0, got {format_value(text)}")
-        n = _range_count(text, lo, hi, step, "values")
-        values = [round(lo + k * step, 12) for k in range(n)]
-    else:
-        parts = text.split(",")
-        if len(parts) > MAX_GRID_VALUES:
-            raise ValueError(f"{len(parts):,} values; at most {MAX_GRID_VALUES:,}")
-        values = [float(p) for p in parts if p.strip()]
-    if not values:
-        raise ValueError("no value given")
-    if not all(math.isfinite(v) for v in values):
-        raise ValueError(f"values must be finite, got {format_value(text)}")
-    return sorted(set(values))
+    return number_list(text, "values", "value", False, "finite MAX >= MIN and STEP > 0")
 
 
 def grid_values(

@@ -26,6 +26,7 @@ __all__ = [
     "SPEED_DECIMALS",
     "check_counts",
     "check_speed_rows",
+    "number_list",
     "rating_list",
     "refine_steps",
     "speed_grid",
@@ -100,6 +101,47 @@ def speed_grid(text: str, base: Optional[Config] = None) -> List[float]:
     return speeds
 
 
+def number_list(
+    text: str, plural: str, singular: str, positive: bool, range_rule: str
+) -> List[float]:
+    """Parse ``A,B,C`` or ``MIN:MAX:STEP`` into sorted distinct finite numbers, for the
+    studies' list options (:func:`rating_list`, the design study's axes).
+
+    Args:
+        text: The option's value.
+        plural: What the numbers are, in the messages (``"ratings"``).
+        singular: One of them (``"rating"``: ``no rating given``).
+        positive: Each must also be > 0.
+        range_rule: What a bad range needs, in its message (``"MAX >= MIN and STEP >
+            0"``).
+
+    Raises:
+        ValueError: Not numbers, a value not finite (or not > 0 with ``positive``), a
+            bad range, or more than :data:`MAX_GRID_VALUES` values (a range counted
+            before its list is made).
+    """
+    if ":" in text:
+        parts = text.split(":")
+        if len(parts) != 3:
+            raise ValueError(f"expected MIN:MAX:STEP, got {format_value(text)}")
+        lo, hi, step = (float(p) for p in parts)
+        if not (all(math.isfinite(x) for x in (lo, hi, step)) and step > 0 and hi >= lo):
+            raise ValueError(f"needs {range_rule}, got {format_value(text)}")
+        n = _range_count(text, lo, hi, step, plural)
+        values = [round(lo + k * step, 12) for k in range(n)]
+    else:
+        parts = text.split(",")
+        if len(parts) > MAX_GRID_VALUES:
+            raise ValueError(f"{len(parts):,} {plural}; at most {MAX_GRID_VALUES:,}")
+        values = [float(p) for p in parts if p.strip()]
+    if not values:
+        raise ValueError(f"no {singular} given")
+    if not all(math.isfinite(v) and (v > 0 or not positive) for v in values):
+        rule = "finite and > 0" if positive else "finite"
+        raise ValueError(f"{plural} must be {rule}, got {format_value(text)}")
+    return sorted(set(values))
+
+
 def rating_list(text: str) -> List[float]:
     """Parse ``A,B,C`` or ``MIN:MAX:STEP`` [N m] into sorted distinct ratings > 0.
 
@@ -107,31 +149,7 @@ def rating_list(text: str) -> List[float]:
         ValueError: Not numbers, a value not finite and > 0, or more than
             :data:`MAX_GRID_VALUES` values.
     """
-    if ":" in text:
-        parts = text.split(":")
-        if len(parts) != 3:
-            raise ValueError(f"expected MIN:MAX:STEP, got {format_value(text)}")
-        lo, hi, step = (float(p) for p in parts)
-        if not (
-            math.isfinite(lo)
-            and math.isfinite(hi)
-            and math.isfinite(step)
-            and step > 0
-            and hi >= lo
-        ):
-            raise ValueError(f"needs MAX >= MIN and STEP > 0, got {format_value(text)}")
-        n = _range_count(text, lo, hi, step, "ratings")
-        values = [round(lo + k * step, 12) for k in range(n)]
-    else:
-        parts = text.split(",")
-        if len(parts) > MAX_GRID_VALUES:
-            raise ValueError(f"{len(parts):,} ratings; at most {MAX_GRID_VALUES:,}")
-        values = [float(p) for p in parts if p.strip()]
-    if not values:
-        raise ValueError("no rating given")
-    if not all(math.isfinite(v) and v > 0 for v in values):
-        raise ValueError(f"ratings must be finite and > 0, got {format_value(text)}")
-    return sorted(set(values))
+    return number_list(text, "ratings", "rating", True, "MAX >= MIN and STEP > 0")
 
 
 def refine_steps(text: str) -> int:
