@@ -6,12 +6,11 @@ five-bar's and the 3-RRR's closed-form overrides find on the same points."""
 
 from __future__ import annotations
 
-import subprocess
-import sys
 from pathlib import Path
 
 import numpy as np
 import pytest
+from test_five_bar_motion import _cli, _refused  # the console script's call and refusal
 
 from rrr_pin.errors import KinematicsError, ParallelSingularityError, UnreachablePoseError
 from rrr_pin.mechanism import Mechanism
@@ -20,11 +19,7 @@ from rrr_pin.robots.five_bar import FiveBar
 from rrr_pin.robots.three_rrr import ThreeRRR
 from rrr_pin.trajectory import from_params
 
-EXE = str(Path(sys.executable).with_name("rrr-pin"))
 EXAMPLES = Path(__file__).resolve().parent.parent / "examples"
-#: Bound on one console-script call [s] (a few seconds idle; it only keeps a hung call
-#: from hanging the suite).
-TIMEOUT_S = 300
 #: A five-bar waypoint path whose segment 1 runs out of reach: the default five-bar's
 #: legs (l1 = l2 = 1 m from G1 = (0, 0), G2 = (0.5, 0)) reach at most 2 m, and (2.5, 1.31)
 #: is 2.83 m from G1.
@@ -41,22 +36,6 @@ class _RowsOnly3(ThreeRRR):
     """The 3-RRR with the default member."""
 
     task_point_fault = Mechanism.task_point_fault
-
-
-def _cli(*args: str, cwd: Path) -> subprocess.CompletedProcess:
-    return subprocess.run(
-        [EXE, *args], capture_output=True, text=True, cwd=cwd, timeout=TIMEOUT_S, check=False
-    )
-
-
-def _refused(r: subprocess.CompletedProcess, code: int, *parts: str) -> str:
-    """The one line of a refusal with exit status ``code`` holding every one of ``parts``."""
-    assert r.returncode == code, r.stderr
-    lines = r.stderr.strip().splitlines()
-    assert len(lines) == 1 and "Traceback" not in r.stderr, r.stderr
-    for p in parts:
-        assert p in lines[0], lines[0]
-    return lines[0]
 
 
 def _run_refused(tmp_path: Path, toml: str, *parts: str) -> None:
