@@ -45,6 +45,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Dict, List, Mapping, NamedTuple, Optional, Sequence, Tuple, Union
 
+from . import robots
 from .errors import ConfigError, format_value
 from .params import FILE_KEYS, ROBOT_KIND, read_toml
 from .provenance import sha256_of
@@ -74,13 +75,6 @@ _SPEC_TABLES = ("base", "grid")
 _CONFIG_TABLES = ("robot", "trajectory", "redundancy")
 
 
-def _default_robot() -> Any:
-    """The default kind's mechanism (its default parameters)."""
-    from . import robots
-
-    return robots.mechanism(robots.DEFAULT_KIND)
-
-
 @dataclass(frozen=True)
 class SweepSpec:
     """A validated sweep specification.
@@ -100,7 +94,9 @@ class SweepSpec:
     grid: Tuple[Tuple[str, Tuple[Any, ...]], ...]
     source: Optional[str] = None
     kind: str = ROBOT_KIND
-    actuated: int = field(default_factory=lambda: _default_robot().sizes.actuated)
+    actuated: int = field(
+        default_factory=lambda: robots.mechanism(robots.DEFAULT_KIND).sizes.actuated
+    )
 
     @property
     def keys(self) -> Tuple[str, ...]:
