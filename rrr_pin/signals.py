@@ -11,6 +11,13 @@ signal 0.9-1.4 s into the run) where it must exit with status 143. So does numba
 import and the building of each kernel: a handler raising inside one of llvmlite's
 constructors left a half-built object that failed again at exit.
 
+Inside the command line (and ``rrr-pin viz``'s live server), every C extension module
+loads with the interrupts deferred too (:func:`extension_imports_deferred`): the package
+imports matplotlib, meshcat, MuJoCo and Dask when a command first needs them, and a
+SIGTERM whose handler raised while matplotlib's ``ft2font`` (pybind11) was loading aborted
+the interpreter at exit ("Fatal Python error: PyThreadState_Get", status -6; once in CI,
+the signal 0.7 s into a global run) where it must exit with status 143.
+
 A signal that is ignored (SIG_IGN) when a block starts stays ignored inside it: POSIX
 manners, so ``nohup rrr-pin run`` (SIGHUP ignored) or a job that a shell started in the
 background (SIGINT ignored) is not ended by the signal its starter chose to ignore.
@@ -23,7 +30,9 @@ whatever the process has). Signals the platform lacks (SIGHUP on Windows) are sk
 from __future__ import annotations
 
 import contextlib
+import importlib.machinery
 import signal
+import sys
 import threading
 from types import FrameType
 from typing import Any, Callable, Collection, Dict, Iterator, List, Mapping, Optional
@@ -42,6 +51,7 @@ __all__ = [
     "Handler",
     "INTERRUPT_SIGNALS",
     "TERMINATION_SIGNALS",
+    "extension_imports_deferred",
     "interrupts_deferred",
     "signal_handlers",
 ]
@@ -132,3 +142,46 @@ def interrupts_deferred() -> Iterator[None]:
         _deferring[0] -= 1
         if pending:
             signal.raise_signal(pending[0])
+
+
+def _is_extension(spec: Any) -> bool:
+    return isinstance(getattr(spec, "loader", None), importlib.machinery.ExtensionFileLoader)
+
+
+@contextlib.contextmanager
+def extension_imports_deferred() -> Iterator[None]:
+    """Inside the block, each C extension module imported for the first time is loaded
+    with SIGINT, SIGTERM and SIGHUP deferred (:func:`interrupts_deferred`), from its
+    initialisation until it is in ``sys.modules``: a handler that raises then takes
+    effect in the code that asked for the import. Pure Python modules load as before (an
+    interrupted one is simply not imported). A no-op outside the main thread (signals
+    reach only the main thread) and in a nested block.
+
+    The deferral must span the whole load, not only the initialisation: matplotlib's
+    ``ft2font`` (pybind11) keeps Python objects in a C++ static map, and when a raise
+    between its initialisation and its entry in ``sys.modules`` dropped the new module,
+    that map's destructor freed them after the interpreter had gone, at the process's
+    exit ("Fatal Python error: PyThreadState_Get", status -6). The one step of the
+    import system that spans it is ``importlib._bootstrap._load_unlocked(spec)`` (the
+    same in Python 3.10 to 3.13), which the import looks up at each call: it is wrapped
+    for the block's length and put back after. Where the import system has no such
+    function the block does nothing.
+    """
+    bootstrap = sys.modules.get("_frozen_importlib")
+    load = getattr(bootstrap, "_load_unlocked", None)
+    if load is None or getattr(load, "_defers_extensions", False):
+        yield
+        return
+
+    def load_deferring(spec: Any) -> Any:
+        if _is_extension(spec):
+            with interrupts_deferred():
+                return load(spec)
+        return load(spec)
+
+    load_deferring._defers_extensions = True  # type: ignore[attr-defined]
+    bootstrap._load_unlocked = load_deferring  # type: ignore[union-attr]
+    try:
+        yield
+    finally:
+        bootstrap._load_unlocked = load  # type: ignore[union-attr]

@@ -33,7 +33,7 @@ import signal
 import time as _time
 import webbrowser
 from pathlib import Path
-from typing import Any, Callable, ContextManager, Dict, Iterator, NamedTuple, Optional, Tuple, Union
+from typing import Any, Callable, Dict, Iterator, NamedTuple, Optional, Tuple, Union
 
 import numpy as np
 
@@ -47,7 +47,7 @@ from .errors import (
 from .mechanism import Mechanism
 from .params import Config, RobotTable
 from .run_folder import load_run as _load_run_folder
-from .signals import TERMINATION_SIGNALS, signal_handlers
+from .signals import TERMINATION_SIGNALS, extension_imports_deferred, signal_handlers
 
 __all__ = [
     "INSTALL_HINT",
@@ -582,9 +582,16 @@ def _raise_interrupt(signum: int, frame: Any) -> None:
     raise KeyboardInterrupt
 
 
-def _termination_as_interrupt() -> ContextManager[Dict[int, Any]]:
-    """SIGTERM and SIGHUP raise KeyboardInterrupt (so cleanup runs) inside the block."""
-    return signal_handlers(dict.fromkeys(TERMINATION_SIGNALS, _raise_interrupt))
+@contextlib.contextmanager
+def _termination_as_interrupt() -> Iterator[Dict[int, Any]]:
+    """SIGTERM and SIGHUP raise KeyboardInterrupt (so cleanup runs) inside the block,
+    where extension modules initialise with the interrupts deferred (see
+    :func:`~rrr_pin.signals.extension_imports_deferred`)."""
+    with (
+        signal_handlers(dict.fromkeys(TERMINATION_SIGNALS, _raise_interrupt)) as replaced,
+        extension_imports_deferred(),
+    ):
+        yield replaced
 
 
 def serve(

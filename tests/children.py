@@ -26,6 +26,7 @@ __all__ = [
     "handles",
     "kill_group",
     "live",
+    "open_files",
     "read_all",
     "spawn",
 ]
@@ -56,6 +57,23 @@ def handles(pid: int, sig: int) -> bool:
         if line.startswith("SigCgt:"):
             return bool(int(line.split()[1], 16) >> (sig - 1) & 1)
     return False
+
+
+def open_files(pid: int) -> Set[str]:
+    """The paths process ``pid`` has open (/proc fd links), empty once it has gone. A
+    descriptor closed while the links are read is skipped: the child runs meanwhile (a
+    path resolved after its fd closed raised FileNotFoundError and failed a test)."""
+    try:
+        fds = list(os.scandir(f"/proc/{pid}/fd"))
+    except OSError:
+        return set()
+    out: Set[str] = set()
+    for fd in fds:
+        try:
+            out.add(os.readlink(fd.path))
+        except OSError:
+            continue
+    return out
 
 
 def kill_group(proc: subprocess.Popen, timeout_s: float = 30.0) -> None:

@@ -241,6 +241,156 @@ def test_numba_builds_nothing_with_interrupts_open(tmp_path):
     assert counts["open"] == {}, counts
 
 
+_EXTENSION_SIGNAL = r"""
+import contextlib, importlib, importlib.machinery, json, signal, sys
+signal.signal(signal.SIGTERM, signal.SIG_DFL)  # (whatever the suite inherited)
+from rrr_pin.signals import extension_imports_deferred, signal_handlers
+
+def extension_init(frame):  # the extension whose ExtensionFileLoader.create_module runs
+    while frame is not None:
+        code = frame.f_code
+        if (
+            code.co_name == "create_module"
+            and "bootstrap_external" in code.co_filename
+            and isinstance(frame.f_locals.get("self"), importlib.machinery.ExtensionFileLoader)
+        ):
+            return frame.f_locals["spec"].name
+        frame = frame.f_back
+    return None
+
+class Stop(Exception):
+    pass
+
+landed, sent = [], []
+
+def handler(signum, frame):
+    landed.append(extension_init(frame))
+    raise Stop
+
+def tracer(frame, event, arg):  # the first Python call made by an extension's init
+    if event == "call" and not sent and extension_init(frame) == sys.argv[2]:
+        sent.append(extension_init(frame))
+        sys.settrace(None)
+        signal.raise_signal(signal.SIGTERM)
+    return None
+
+deferred = extension_imports_deferred() if sys.argv[1] == "1" else contextlib.nullcontext()
+raised = None
+with signal_handlers({"SIGTERM": handler}), deferred:
+    try:
+        sys.settrace(tracer)
+        importlib.import_module("matplotlib.backends.backend_agg")
+    except BaseException as e:
+        raised = type(e).__name__
+    finally:
+        sys.settrace(None)
+print(json.dumps({"sent": sent, "landed": landed, "raised": raised}), flush=True)
+"""
+
+
+@pytest.mark.parametrize("deferred", [False, True])
+def test_a_signal_never_lands_inside_an_extension_init(deferred):
+    """A SIGTERM raised from the first Python call that matplotlib's ``ft2font`` makes
+    as it initialises (a pybind11 module, imported fresh in a child). Without
+    :func:`extension_imports_deferred` its handler runs inside that initialisation (the
+    control: the test does reach the window). With it the handler runs once the module
+    is loaded, the import fails with the handler's exception in the importing code, and
+    the child exits normally; deferring only the initialisation still aborted at exit
+    ("Fatal Python error: PyThreadState_Get", status -6, as in CI)."""
+    out = subprocess.run(
+        [sys.executable, "-c", _EXTENSION_SIGNAL, "1" if deferred else "0", "matplotlib.ft2font"],
+        capture_output=True,
+        text=True,
+        timeout=120,
+        check=False,
+    )
+    if not deferred:
+        got = json.loads(out.stdout.strip().splitlines()[-1]) if out.stdout.strip() else {}
+        assert got.get("landed") == got.get("sent") or "initialization failed" in out.stderr, (
+            out.returncode,
+            out.stdout,
+            out.stderr[-2000:],
+        )
+        return
+    assert out.returncode == 0, out.stderr[-2000:]
+    assert "Fatal Python error" not in out.stderr
+    got = json.loads(out.stdout.strip().splitlines()[-1])
+    assert len(got["sent"]) == 1 and got["landed"] == [None], got
+    assert got["raised"] == "Stop", got
+
+
+def test_extension_imports_deferred_puts_the_import_system_back():
+    """The block wraps one step of the import system and restores it; a nested block
+    wraps nothing more; pure Python modules load unchanged inside."""
+    import _frozen_importlib as bootstrap
+    import importlib
+
+    from rrr_pin.signals import extension_imports_deferred
+
+    before = bootstrap._load_unlocked
+    with extension_imports_deferred():
+        wrapped = bootstrap._load_unlocked
+        assert wrapped is not before
+        with extension_imports_deferred():
+            assert bootstrap._load_unlocked is wrapped
+        assert bootstrap._load_unlocked is wrapped
+        assert importlib.import_module("json.tool").__name__ == "json.tool"
+    assert bootstrap._load_unlocked is before
+
+
+_EXTENSION_AUDIT = r"""
+import importlib.machinery, json, sys
+from rrr_pin import signals
+from rrr_pin.cli import main
+from rrr_pin.cli.parser import build_parser
+
+build_parser()  # (its imports run before the command line's handlers are installed)
+opened, seen = [], []
+original = importlib.machinery.ExtensionFileLoader.create_module
+
+def audited(self, spec):
+    seen.append(spec.name)
+    if signals._deferring[0] == 0:
+        opened.append(spec.name)
+    return original(self, spec)
+
+importlib.machinery.ExtensionFileLoader.create_module = audited
+out = sys.argv[1]
+for argv in (
+    ["run", "--method", "global", "--objective", "peak", "--out", out + "/g"],
+    ["viz", out + "/g", "--html", out + "/g/scene.html"],
+    ["torques", "examples/motion.csv", "-o", out + "/t.csv"],
+):
+    status = main(argv)
+    assert status == 0, (argv, status)
+print(json.dumps({"seen": seen, "open": opened}))
+"""
+
+
+@pytest.mark.slow
+def test_commands_import_no_extension_with_interrupts_open(tmp_path):
+    """Every C extension module first imported while a command runs (matplotlib's for
+    the figures, meshcat's for the scene, ...) initialises with SIGINT / SIGTERM / SIGHUP
+    deferred: a global run with its figures, its static scene and the inverse dynamics
+    of the example motion, in a fresh process. It counts the extensions it saw, so it
+    fails if its own instrumentation stops seeing them."""
+    from pathlib import Path
+
+    root = Path(__file__).resolve().parents[1]
+    out = subprocess.run(
+        [sys.executable, "-c", _EXTENSION_AUDIT, str(tmp_path)],
+        capture_output=True,
+        text=True,
+        timeout=600,
+        check=False,
+        cwd=root,
+    )
+    assert out.returncode == 0, out.stderr[-2000:]
+    got = json.loads(out.stdout.strip().splitlines()[-1])
+    assert any(name.startswith("matplotlib.") for name in got["seen"]), got
+    assert got["open"] == [], got
+
+
 def test_an_ignored_signal_stays_ignored(usr_handlers):
     """POSIX manners: what the process's starter set to be ignored (nohup's SIGHUP, a
     background job's SIGINT) is not replaced, named or not in ``only_over_default``."""

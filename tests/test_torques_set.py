@@ -23,7 +23,7 @@ import time
 from pathlib import Path
 
 import pytest
-from children import kill_group, read_all, spawn
+from children import kill_group, open_files, read_all, spawn
 
 from rrr_pin import results
 from rrr_pin.errors import OutputError
@@ -367,11 +367,7 @@ def test_signal_while_waiting_for_the_lock_writes_nothing(old_pair, tmp_path):
         def waiting():  # the child has the lock file open: it is in its wait
             if p.poll() is not None:
                 return "ended"
-            try:
-                fds = list(Path(f"/proc/{p.pid}/fd").iterdir())
-            except OSError:
-                return None
-            return any(os.path.realpath(f) == str(lock) for f in fds if f.is_symlink())
+            return os.path.realpath(lock) in open_files(p.pid)
 
         assert wait_for(waiting, "the call waiting for the lock") is True
         os.kill(p.pid, signal.SIGTERM)

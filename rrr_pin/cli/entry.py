@@ -10,7 +10,7 @@ import traceback
 from typing import Dict, List, Optional, Sequence
 
 from ..errors import Interrupted, RRRError
-from ..signals import TERMINATION_SIGNALS, Handler, signal_handlers
+from ..signals import TERMINATION_SIGNALS, Handler, extension_imports_deferred, signal_handlers
 from .options import check_options
 from .parser import build_parser
 
@@ -85,9 +85,11 @@ def main(argv: Optional[Sequence[str]] = None) -> int:
     _signal_received.clear()
     handlers: Dict[str, Handler] = dict.fromkeys(TERMINATION_SIGNALS, _on_termination)
     handlers["SIGINT"] = _on_sigint
-    # Ctrl-C keeps a handler an embedding program set; ours only replaces Python's own
+    # Ctrl-C keeps a handler an embedding program set; ours only replaces Python's own.
+    # An extension module whose load one of them cuts aborts the interpreter at exit.
     with signal_handlers(handlers, only_over_default=("SIGINT",)):
-        return _run_command(args)
+        with extension_imports_deferred():
+            return _run_command(args)
 
 
 def _run_command(args: argparse.Namespace) -> int:
