@@ -10,10 +10,12 @@ restores the defaults in the child before it runs.
 
 from __future__ import annotations
 
+import json
 import os
 import queue
 import signal
 import subprocess
+import sys
 import threading
 import time
 from pathlib import Path
@@ -26,7 +28,9 @@ __all__ = [
     "handles",
     "kill_group",
     "live",
+    "last_json",
     "open_files",
+    "python_child",
     "read_all",
     "spawn",
 ]
@@ -57,6 +61,26 @@ def handles(pid: int, sig: int) -> bool:
         if line.startswith("SigCgt:"):
             return bool(int(line.split()[1], 16) >> (sig - 1) & 1)
     return False
+
+
+def python_child(
+    script: str, *args: str, timeout_s: float, cwd: Optional[Path] = None
+) -> subprocess.CompletedProcess:
+    """``python -c script args...`` in this interpreter (a fresh process: nothing
+    imported yet), its output captured, waited on with a timeout."""
+    return subprocess.run(
+        [sys.executable, "-c", script, *args],
+        capture_output=True,
+        text=True,
+        timeout=timeout_s,
+        check=False,
+        cwd=cwd,
+    )
+
+
+def last_json(out: subprocess.CompletedProcess) -> Any:
+    """The JSON a :func:`python_child` script printed last (its report)."""
+    return json.loads(out.stdout.strip().splitlines()[-1])
 
 
 def open_files(pid: int) -> Set[str]:

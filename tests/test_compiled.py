@@ -3,10 +3,10 @@ before a run's clock starts, for exactly the argument types the runs call them w
 
 from __future__ import annotations
 
-import json
-import subprocess
 import sys
 from pathlib import Path
+
+from children import last_json, python_child
 
 EXAMPLES = Path(__file__).resolve().parents[1] / "examples"
 
@@ -81,16 +81,10 @@ def test_runs_call_only_the_loaded_kernels(tmp_path):
     0.6 s for a 0.02 s plan), and no kernel holds a second version. The cases cover the
     three objectives, both end conditions, a qpsolvers solver, a drawing and waypoints
     with corrected steps (checked: the audit fails if those stop being exercised)."""
-    out = subprocess.run(
-        [sys.executable, "-c", _AUDIT, str(EXAMPLES)],
-        capture_output=True,
-        text=True,
-        timeout=900,
-        check=False,
-        cwd=tmp_path,  # (the installed package, not the source tree)
-    )
+    # (cwd: the installed package, not the source tree)
+    out = python_child(_AUDIT, str(EXAMPLES), timeout_s=900, cwd=tmp_path)
     assert out.returncode == 0, out.stderr[-3000:]
-    report = json.loads(out.stdout.strip().splitlines()[-1])
+    report = last_json(out)
     assert report["lazy"] == [], report["lazy"]
     assert report["events"][:2] == ["load", "clock"], report["events"]
     assert len(report["declared"]) >= 20

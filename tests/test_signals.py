@@ -4,13 +4,13 @@ real signals (SIGUSR1, SIGUSR2: nothing else in the test process uses them)."""
 
 from __future__ import annotations
 
-import json
 import signal
 import subprocess
 import sys
 import threading
 
 import pytest
+from children import last_json, python_child
 
 from rrr_pin.signals import (
     INTERRUPT_SIGNALS,
@@ -227,15 +227,9 @@ def test_numba_builds_nothing_with_interrupts_open(tmp_path):
     (SIGTERM)``); timing a signal into that window is not repeatable, so the test checks
     the window is closed. It counts the constructions it saw, so it fails if its own
     instrumentation stops seeing them."""
-    out = subprocess.run(
-        [sys.executable, "-c", _AUDIT, str(tmp_path)],
-        capture_output=True,
-        text=True,
-        timeout=600,
-        check=False,
-    )
+    out = python_child(_AUDIT, str(tmp_path), timeout_s=600)
     assert out.returncode == 0, out.stderr[-2000:]
-    counts = json.loads(out.stdout.strip().splitlines()[-1])
+    counts = last_json(out)
     assert counts["seen"].get("Dispatcher.compile", 0) > 10, counts
     assert counts["seen"].get("TargetMachine", 0) >= 1, counts
     assert counts["open"] == {}, counts
@@ -297,15 +291,11 @@ def test_a_signal_never_lands_inside_an_extension_init(deferred):
     is loaded, the import fails with the handler's exception in the importing code, and
     the child exits normally; deferring only the initialisation still aborted at exit
     ("Fatal Python error: PyThreadState_Get", status -6, as in CI)."""
-    out = subprocess.run(
-        [sys.executable, "-c", _EXTENSION_SIGNAL, "1" if deferred else "0", "matplotlib.ft2font"],
-        capture_output=True,
-        text=True,
-        timeout=120,
-        check=False,
+    out = python_child(
+        _EXTENSION_SIGNAL, "1" if deferred else "0", "matplotlib.ft2font", timeout_s=120
     )
     if not deferred:
-        got = json.loads(out.stdout.strip().splitlines()[-1]) if out.stdout.strip() else {}
+        got = last_json(out) if out.stdout.strip() else {}
         assert got.get("landed") == got.get("sent") or "initialization failed" in out.stderr, (
             out.returncode,
             out.stdout,
@@ -314,7 +304,7 @@ def test_a_signal_never_lands_inside_an_extension_init(deferred):
         return
     assert out.returncode == 0, out.stderr[-2000:]
     assert "Fatal Python error" not in out.stderr
-    got = json.loads(out.stdout.strip().splitlines()[-1])
+    got = last_json(out)
     assert len(got["sent"]) == 1 and got["landed"] == [None], got
     assert got["raised"] == "Stop", got
 
@@ -377,16 +367,9 @@ def test_commands_import_no_extension_with_interrupts_open(tmp_path):
     from pathlib import Path
 
     root = Path(__file__).resolve().parents[1]
-    out = subprocess.run(
-        [sys.executable, "-c", _EXTENSION_AUDIT, str(tmp_path)],
-        capture_output=True,
-        text=True,
-        timeout=600,
-        check=False,
-        cwd=root,
-    )
+    out = python_child(_EXTENSION_AUDIT, str(tmp_path), timeout_s=600, cwd=root)
     assert out.returncode == 0, out.stderr[-2000:]
-    got = json.loads(out.stdout.strip().splitlines()[-1])
+    got = last_json(out)
     assert any(name.startswith("matplotlib.") for name in got["seen"]), got
     assert got["open"] == [], got
 
