@@ -585,7 +585,7 @@ def _raise_interrupt(signum: int, frame: Any) -> None:
 @contextlib.contextmanager
 def _termination_as_interrupt() -> Iterator[Dict[int, Any]]:
     """SIGTERM and SIGHUP raise KeyboardInterrupt (so cleanup runs) inside the block,
-    where extension modules initialise with the interrupts deferred (see
+    where extension modules load with the interrupts deferred (see
     :func:`~rrr_pin.signals.extension_imports_deferred`)."""
     with (
         signal_handlers(dict.fromkeys(TERMINATION_SIGNALS, _raise_interrupt)) as replaced,
