@@ -41,6 +41,31 @@ def _rows(path: Path):
         return list(csv.DictReader(fh))
 
 
+def _assert_peaks_are_the_runs(peaks, base) -> None:
+    """Each row of a two-actuator robot's peaks.csv against separate runs of its speed:
+    the steps, and per case each actuator's peak (per-step and global: the larger of the
+    rows' and the just-before-rows' values) to 1e-12 relative, the case's peak their
+    maximum, no error."""
+    for row in peaks:
+        v = float(row["speed"])
+        qp = run(case_config(base, "qp", v)).summary
+        glob = run(case_config(base, "global", v)).summary
+        assert int(row["steps"]) == qp["steps"]
+        for case, summary, key in (
+            ("bare", qp, "peak_taubar"),
+            ("per_step", qp, "peak_tau"),
+            ("global", glob, "peak_tau"),
+        ):
+            want = summary[key]
+            if case != "bare":  # each row's acceleration acts until the next row
+                before = summary["peak_tau_before_rows"]
+                want = [max(a, b) for a, b in zip(want, before, strict=True)]
+            got = [float(row[f"{case}_peak{i}"]) for i in (1, 2)]  # two actuators
+            assert got == pytest.approx(want, rel=1e-12), (case, v)
+            assert float(row[f"{case}_peak"]) == max(got)
+            assert row[f"{case}_error"] == ""
+
+
 @pytest.mark.slow
 def test_torque_limit_study_of_the_five_bar(tmp_path):
     """Per case the peak over the two actuators and each one's, equal to those of the
@@ -65,24 +90,7 @@ def test_torque_limit_study_of_the_five_bar(tmp_path):
         ]
     base = load_config(tmp_path / "fb.toml")
     assert [float(r["speed"]) for r in peaks] == [0.1, 0.2, 0.3]
-    for row in peaks:
-        v = float(row["speed"])
-        qp = run(case_config(base, "qp", v)).summary
-        glob = run(case_config(base, "global", v)).summary
-        assert int(row["steps"]) == qp["steps"]
-        for case, summary, key in (
-            ("bare", qp, "peak_taubar"),
-            ("per_step", qp, "peak_tau"),
-            ("global", glob, "peak_tau"),
-        ):
-            want = summary[key]
-            if case != "bare":  # each row's acceleration acts until the next row
-                before = summary["peak_tau_before_rows"]
-                want = [max(a, b) for a, b in zip(want, before, strict=True)]
-            got = [float(row[f"{case}_peak{i}"]) for i in (1, 2)]
-            assert got == pytest.approx(want, rel=1e-12), (case, v)
-            assert float(row[f"{case}_peak"]) == max(got)
-            assert row[f"{case}_error"] == ""
+    _assert_peaks_are_the_runs(peaks, base)
     speeds = _rows(tmp_path / "tl" / "speeds.csv")
     assert [float(r["tau_max"]) for r in speeds] == [8.0, 12.0]
     for r in speeds:
@@ -117,22 +125,7 @@ def test_torque_limit_study_of_a_urdf_five_bar(tmp_path):
         "global_peak2",
     ]
     base = load_config(config)
-    for row in peaks:
-        v = float(row["speed"])
-        qp = run(case_config(base, "qp", v)).summary
-        glob = run(case_config(base, "global", v)).summary
-        for case, summary, key in (
-            ("bare", qp, "peak_taubar"),
-            ("per_step", qp, "peak_tau"),
-            ("global", glob, "peak_tau"),
-        ):
-            want = summary[key]
-            if case != "bare":  # each row's acceleration acts until the next row
-                before = summary["peak_tau_before_rows"]
-                want = [max(a, b) for a, b in zip(want, before, strict=True)]
-            got = [float(row[f"{case}_peak{i}"]) for i in (1, 2)]
-            assert got == pytest.approx(want, rel=1e-12), (case, v)
-            assert row[f"{case}_error"] == ""
+    _assert_peaks_are_the_runs(peaks, base)
 
 
 @pytest.mark.slow
