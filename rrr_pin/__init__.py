@@ -1,8 +1,11 @@
-"""rrr_pin: a 3-RRR planar parallel manipulator with internal redundancy, on Pinocchio.
+"""rrr_pin: planar mechanisms with internal redundancy, on Pinocchio.
 
-Each distal link carries an actively driven sliding mass; the package computes the
-closed-loop actuator torques with Pinocchio (cross-checked against the paper's
-virtual-work model) and plans the masses' motion along a trajectory.
+Actively driven masses slide on the links of a closed-loop robot; the package computes
+the closed-loop actuator efforts with Pinocchio and plans the masses' motion along a path
+so that the base actuators need less torque. The planners read a robot through
+`rrr_pin.mechanism.Mechanism`; the robots are found by kind in `rrr_pin.robots` (the
+3-RRR of the source paper, the default, whose names this package re-exports; the
+five-bar; any URDF with loop closures).
 """
 
 # the modules that describe a motion otherwise than the built-in paths enter their kind in

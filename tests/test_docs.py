@@ -23,7 +23,8 @@ else:  # pragma: no cover
     import tomli as tomllib
 
 DOCS = Path(__file__).resolve().parent.parent / "docs"
-PAGES = ("index", "conventions", "results", "configuration", "urdf", "development")
+# every page of docs/, found rather than listed, so that a new page is checked too
+PAGES = tuple(sorted(path.stem for path in DOCS.glob("*.md")))
 
 
 def page(name: str) -> str:
@@ -37,6 +38,19 @@ def test_pages_exist_and_links_resolve():
             if "://" in target:
                 continue
             assert (DOCS / target).resolve().exists(), f"docs/{name}.md links {target}"
+
+
+def test_the_index_names_every_page():
+    linked = set(re.findall(r"^\| \[[^]]+\]\(([a-z_]+)\.md\)", page("index"), re.M))
+    assert {"index", "results", "mechanisms"} <= set(PAGES), PAGES  # the glob found docs/
+    assert linked == set(PAGES) - {"index"}, "docs/index.md's table against the pages"
+
+
+def test_the_readme_names_every_page():
+    readme = (DOCS.parent / "README.md").read_text(encoding="utf-8")
+    section = readme.split("## Documentation", 1)[1].split("\n## ", 1)[0]
+    linked = set(re.findall(r"^- \[docs/([a-z_]+)\.md\]", section, re.M))
+    assert linked == set(PAGES), "the README's Documentation list against docs/"
 
 
 def test_csv_header_is_the_code_s():

@@ -54,7 +54,10 @@ def build_parser() -> argparse.ArgumentParser:
     """The ``rrr-pin`` argument parser."""
     parser = _Parser(
         prog="rrr-pin",
-        description="3-RRR planar parallel manipulator with internal redundancy (Pinocchio).",
+        description=(
+            "Planar mechanisms with internal redundancy (Pinocchio): the 3-RRR (default),"
+            " the five-bar or your own URDF, by [robot] kind."
+        ),
     )
     parser.add_argument("--version", action="version", version=f"rrr-pin {__version__}")
     parser.add_argument("--debug", action="store_true", help="show tracebacks on errors")
