@@ -9,7 +9,7 @@ configuration names (:mod:`rrr_pin.motion_csv`) can use the bounds below
 from __future__ import annotations
 
 import math
-from typing import Any, Dict, NamedTuple, Optional
+from typing import Any, Dict, Mapping, NamedTuple, Optional, Tuple
 
 from .errors import ConfigError, format_value
 
@@ -19,7 +19,9 @@ __all__ = [
     "MAX_CORNERS",
     "MAX_ROWS",
     "check_number",
+    "fill_defaults",
     "filled",
+    "working_mode_signs",
 ]
 
 #: Most corners of a polygon path (and waypoints of a waypoint path).
@@ -37,6 +39,48 @@ def filled(value: Optional[float], name: str) -> float:
     if value is None:  # pragma: no cover - every __post_init__ fills each None in
         raise AssertionError(f"{name} was not filled in")
     return value
+
+
+def fill_defaults(obj: Any, defaults: Mapping[str, float]) -> None:
+    """Set a frozen parameter dataclass's optional numbers in its ``__post_init__``: each
+    field of ``defaults`` that is None gets its default, every one becomes a float.
+
+    Args:
+        obj: The dataclass instance (frozen: set through ``object.__setattr__``).
+        defaults: Field name -> its default (e.g. an inertia from a mass and a length).
+    """
+    for key, default in defaults.items():
+        value = getattr(obj, key)
+        object.__setattr__(obj, key, float(default if value is None else value))
+
+
+#: How many legs a ``working_mode`` has, in the words of its message.
+_LEG_COUNT_WORDS = {2: "two", 3: "three"}
+
+
+def working_mode_signs(value: Any, legs: int, key: str = "robot.working_mode") -> Tuple[int, ...]:
+    """A mechanism's per-leg branch signs, checked: ``legs`` values each +1 or -1.
+
+    Args:
+        value: The configured signs (a tuple or list).
+        legs: How many legs the mechanism has.
+        key: The configuration key named in the message.
+
+    Returns:
+        The signs as a tuple of ints.
+
+    Raises:
+        ConfigError: Not a tuple or list of ``legs`` values each +1 or -1 (a bool is
+            refused: ``True == 1``).
+    """
+    if (
+        not isinstance(value, (tuple, list))
+        or len(value) != legs
+        or any(isinstance(w, bool) or w not in (1, -1) for w in value)
+    ):
+        count = _LEG_COUNT_WORDS.get(legs, str(legs))
+        raise ConfigError(f"must be {count} values each +1 or -1, got {_fmt(value)}", key=key)
+    return tuple(int(w) for w in value)
 
 
 def _fmt(value: Any) -> str:

@@ -12,8 +12,7 @@ from __future__ import annotations
 from dataclasses import dataclass, fields
 from typing import Any, Dict, Optional, Tuple
 
-from ...bounds import Bound, check_number, filled
-from ...errors import ConfigError, format_value
+from ...bounds import Bound, check_number, fill_defaults, filled, working_mode_signs
 
 __all__ = ["BASE_DISTANCE_BOUND", "FiveBarParams", "TRAJECTORY_DEFAULTS"]
 
@@ -64,23 +63,12 @@ class FiveBarParams:
                 continue
             key = f"robot.{f.name}"
             check_number(key, value, BASE_DISTANCE_BOUND if f.name == "base_distance" else None)
-        defaults = {"I1": self.m1 * self.l1**2 / 12.0, "I2": self.m2 * (2.0 * self.l2) ** 2 / 12.0}
-        for key, default in defaults.items():
-            value = getattr(self, key)
-            object.__setattr__(self, key, float(default if value is None else value))
+        fill_defaults(
+            self, {"I1": self.m1 * self.l1**2 / 12.0, "I2": self.m2 * (2.0 * self.l2) ** 2 / 12.0}
+        )
         for key in ("base_distance", "l1", "l2", "m1", "m2", "ms", "me"):
             object.__setattr__(self, key, float(getattr(self, key)))
-        wm = self.working_mode
-        if (
-            not isinstance(wm, (tuple, list))
-            or len(wm) != 2
-            or any(isinstance(w, bool) or w not in (1, -1) for w in wm)
-        ):
-            raise ConfigError(
-                f"must be two values each +1 or -1, got {format_value(wm)}",
-                key="robot.working_mode",
-            )
-        object.__setattr__(self, "working_mode", tuple(int(w) for w in wm))
+        object.__setattr__(self, "working_mode", working_mode_signs(self.working_mode, 2))
 
     @property
     def inertias(self) -> Tuple[float, float]:

@@ -17,7 +17,7 @@ from typing import Any, Optional, Tuple
 
 import numpy as np
 
-from ...bounds import _fmt, filled
+from ...bounds import _fmt, fill_defaults, filled, working_mode_signs
 from ...errors import ConfigError
 from ...trajectory_params import check_fields
 
@@ -62,27 +62,15 @@ class RobotParams:
 
     def __post_init__(self) -> None:
         check_fields(self, "robot", skip=("working_mode",))
-        defaults = {
-            "I1": self.m1 * self.l1**2 / 12.0,
-            "I2": self.m2 * (2.0 * self.l2) ** 2 / 12.0,
-            "Ie": self.me * self.platform_radius**2 / 4.0,
-        }
-        for key, default in defaults.items():
-            value = getattr(self, key)
-            if value is None:
-                object.__setattr__(self, key, float(default))
-            else:
-                object.__setattr__(self, key, float(value))
-        wm = self.working_mode
-        if (
-            not isinstance(wm, (tuple, list))
-            or len(wm) != 3
-            or any(isinstance(w, bool) or w not in (1, -1) for w in wm)
-        ):
-            raise ConfigError(
-                f"must be three values each +1 or -1, got {_fmt(wm)}", key="robot.working_mode"
-            )
-        object.__setattr__(self, "working_mode", tuple(int(w) for w in wm))
+        fill_defaults(
+            self,
+            {
+                "I1": self.m1 * self.l1**2 / 12.0,
+                "I2": self.m2 * (2.0 * self.l2) ** 2 / 12.0,
+                "Ie": self.me * self.platform_radius**2 / 4.0,
+            },
+        )
+        object.__setattr__(self, "working_mode", working_mode_signs(self.working_mode, 3))
         if self.platform_radius >= self.base_radius:
             raise ConfigError(
                 f"must be smaller than robot.base_radius = {_fmt(self.base_radius)}, "
