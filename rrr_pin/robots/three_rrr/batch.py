@@ -186,8 +186,7 @@ def platform_rows(
     if np.any(suspect):
         idx = np.flatnonzero(suspect & ~bad.any(1))
         if idx.size:
-            Ap = np.stack([cb[idx], sb[idx], m3[idx] / rp], axis=2)
-            cond = np.linalg.cond(Ap)
+            cond = np.linalg.cond(_scaled_jacobian(cb[idx], sb[idx], m3[idx], rp))
             bad[idx[~(cond <= PARALLEL_COND_MAX)], 0] = True
     if np.any(bad):
         _raise_row(robot, int(np.argmax(bad.any(1))), pose, twist, acc, times)
@@ -235,6 +234,14 @@ def _det3(c0: np.ndarray, c1: np.ndarray, c2: np.ndarray) -> np.ndarray:
     return a * (e * i - f * h) - b * (d * i - f * g) + c * (d * h - e * g)
 
 
+def _scaled_jacobian(cb: np.ndarray, sb: np.ndarray, m3: np.ndarray, rp: float) -> np.ndarray:
+    """The dimensionless platform Jacobian of each row, (N, 3, 3): rows
+    ``[cos(beta_i), sin(beta_i), m3_i / rp]`` with ``m3_i = (R a_i) x u_i``, whose
+    condition number :func:`platform_rows` bounds and :func:`singularity_values` reports
+    (one matrix for both, so a reported value is the one the check compared)."""
+    return np.stack([cb, sb, m3 / rp], axis=2)
+
+
 def singularity_values(robot: RobotParams, rows: PlatformRows) -> Tuple[np.ndarray, np.ndarray]:
     """How far each row is from the singularities :func:`platform_rows` refuses, in the
     quantities its checks compare with their thresholds.
@@ -251,14 +258,14 @@ def singularity_values(robot: RobotParams, rows: PlatformRows) -> Tuple[np.ndarr
         ``1 / PARALLEL_COND_MAX``).
     """
     serial = np.abs(np.sin(rows.beta - rows.theta))
-    # the checks' matrix in their arithmetic and their np.linalg.cond (2-norm, by SVD), so
-    # each value compares with its limit exactly as the checks decided
+    # the checks' matrix (the one _scaled_jacobian) and their np.linalg.cond (2-norm, by
+    # SVD), so each value compares with its limit exactly as the checks decided
     rax, ray = _vertices(robot, rows.pose[:, 2])
     cb, sb = np.cos(rows.beta), np.sin(rows.beta)
     m3 = rax * sb - ray * cb
     if cb.shape[0] == 0:
         return serial, np.zeros(0)
-    cond = np.linalg.cond(np.stack([cb, sb, m3 / robot.platform_radius], axis=2))
+    cond = np.linalg.cond(_scaled_jacobian(cb, sb, m3, robot.platform_radius))
     return serial, 1.0 / cond
 
 
